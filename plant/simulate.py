@@ -1,0 +1,198 @@
+"""The simulator's public entry points: the whole rig, and the mechanics alone.
+
+Outputs are sampled every ``dt`` like a rig's 1 kHz logger; the internal step is the
+simulator's business (``max_step``; see ``_kernels`` for the scheme).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any, Callable
+
+import numpy as np
+import pandas as pd
+
+from . import _kernels
+from .errors import InputError
+from .friction import LuGre
+
+if TYPE_CHECKING:
+    from .bundle import Bundle
+
+#: Default internal step of the full plant [s]; see tests/plant/test_convergence.py.
+DEFAULT_MAX_STEP = 2.5e-4
+
+PLANT_COLUMNS = ("t", "y", "v", "p1", "p2", "z", "u")
+MECHANICS_COLUMNS = ("t", "y", "v", "z", "friction")
+
+
+def _positive(name: str, value: Any, unit: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) or not math.isfinite(value) \
+            or value <= 0:
+        raise InputError(f"{name}: expected a positive finite number [{unit}], found {value!r}")
+    return float(value)
+
+
+def substeps_for(dt: float, max_step: float) -> int:
+    """Number of equal substeps of one sample period dt [s] so that each is <= max_step [s]."""
+    return max(1, int(math.ceil(dt / max_step - 1e-9)))
+
+
+def _signal(name: str, values: Any, n: int | None = None, unit: str = "") -> np.ndarray:
+    arr = np.asarray(values, dtype=float)
+    if arr.ndim == 0 and n is not None:
+        arr = np.full(n, float(arr))
+    if arr.ndim != 1 or arr.size == 0:
+        raise InputError(f"{name}: expected a 1-D array of samples [{unit}], found shape {arr.shape}")
+    if n is not None and arr.size != n:
+        raise InputError(f"{name}: expected {n} samples, found {arr.size}")
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        raise InputError(f"{name}: expected finite values [{unit}], found {int(bad.sum())} non-finite "
+                         f"(first at sample {int(np.argmax(bad))})")
+    return np.ascontiguousarray(arr)
+
+
+def simulate(
+    bundle: "Bundle",
+    u: Any,
+    dt: float = 1e-3,
+    y0: float | None = None,
+    p0: tuple[float, float] | None = None,
+    clamp: bool = False,
+    *,
+    v0: float = 0.0,
+    z0: float = 0.0,
+    external_force: Any = 0.0,
+    max_step: float = DEFAULT_MAX_STEP,
+) -> pd.DataFrame:
+    """Open-loop run of the rig (paper eqs 4-9) under held valve commands.
+
+    u : commands [V], u[k] held for dt from t = k dt (a DAC's zero-order hold);
+    dt : sample period [s]; y0 : initial position [m] (default mid-stroke);
+    p0 : initial chamber pressures (p1, p2) [Pa absolute] (default both at the mean of
+    supply and atmosphere); clamp : hold the piston at y0 (the valve identification
+    experiment); v0 [m/s], z0 [m] : initial velocity and bristle deflection;
+    external_force : F_e [N], scalar or one value per sample; max_step : internal step [s].
+
+    Returns a DataFrame with columns t, y, v, p1, p2, z, u: row k is the state at t_k,
+    when command u[k] is applied, as a rig logs it. ``attrs["final_state"]`` holds
+    (y, v, p1, p2, z) after the last command.
+    """
+    dt = _positive("dt", dt, "s")
+    max_step = _positive("max_step", max_step, "s")
+    u_arr = _signal("u", u, unit="V")
+    n = u_arr.size
+    f_ext = _signal("external_force", external_force, n, "N")
+    rig = bundle.rig
+    if y0 is None:
+        y0 = rig.stroke / 2
+    if not (0.0 <= y0 <= rig.stroke):
+        raise InputError(f"y0: expected a position in [0, {rig.stroke:g}] m, found {y0!r}")
+    if p0 is None:
+        p_mid = 0.5 * (rig.supply_pressure + rig.atmospheric_pressure)
+        p0 = (p_mid, p_mid)
+    p10 = _positive("p0[0]", p0[0], "Pa")
+    p20 = _positive("p0[1]", p0[1], "Pa")
+    if clamp:
+        v0 = 0.0
+    k = bundle.valve.kernel
+    samples, final = _kernels.simulate_kernel(
+        u_arr, f_ext, dt, substeps_for(dt, max_step), float(y0), float(v0), p10, p20, float(z0), bool(clamp),
+        bundle.rig_array(), bundle.friction.as_array(), k.kind, k.knots, k.opening, k.coef, k.cond,
+    )
+    frame = pd.DataFrame(
+        {
+            "t": np.arange(n) * dt,
+            "y": samples[:, 0],
+            "v": samples[:, 1],
+            "p1": samples[:, 2],
+            "p2": samples[:, 3],
+            "z": samples[:, 4],
+            "u": u_arr,
+        }
+    )
+    frame.attrs["final_state"] = tuple(float(x) for x in final)
+    frame.attrs["dt"] = dt
+    frame.attrs["clamp"] = bool(clamp)
+    return frame
+
+
+def default_mechanics_step(friction: LuGre, mass: float, dt: float) -> float:
+    """Internal step [s] that resolves the presliding oscillation sqrt(sigma0/M) and the damping
+    time M/(sigma1 + sigma2) with 50 steps per unit (the z relaxation is integrated exactly)."""
+    omega = math.sqrt(friction.sigma0 / mass)
+    rate = max(omega, (friction.sigma1 + friction.sigma2) / mass)
+    return min(dt, 0.02 / rate)
+
+
+def _is_numba_function(obj: Any) -> bool:
+    try:
+        from numba.core.registry import CPUDispatcher
+    except ImportError:  # pragma: no cover
+        return False
+    return isinstance(obj, CPUDispatcher)
+
+
+def simulate_mechanics(
+    friction: LuGre,
+    mass: float,
+    force: Any,
+    t_end: float,
+    dt: float = 1e-3,
+    y0: float = 0.0,
+    v0: float = 0.0,
+    *,
+    z0: float = 0.0,
+    max_step: float | None = None,
+) -> pd.DataFrame:
+    """The mechanical subsystem alone, M y'' = F(t) - F_a (paper eq. 12), a free mass.
+
+    friction : LuGre parameters; mass : M [kg]; force : driving force [N], either samples
+    every dt from t = 0 (linear in between; at least t_end/dt + 1 of them) or a callable
+    force(t [s], y [m], v [m/s]) evaluated at every internal step — a numba ``@njit``
+    function runs compiled, a plain Python one runs at Python speed;
+    t_end : duration [s]; dt : output sample period [s]; y0 [m], v0 [m/s], z0 [m] : initial state;
+    max_step : internal step [s] (default :func:`default_mechanics_step`).
+
+    Returns a DataFrame with columns t, y, v, z, friction (F_a [N]) at t = k dt.
+    """
+    if not isinstance(friction, LuGre):
+        raise InputError(f"friction: expected a servopneu.plant.LuGre, found {type(friction).__name__}")
+    mass = _positive("mass", mass, "kg")
+    t_end = _positive("t_end", t_end, "s")
+    dt = _positive("dt", dt, "s")
+    n = int(round(t_end / dt)) + 1
+    h = default_mechanics_step(friction, mass, dt) if max_step is None else _positive("max_step", max_step, "s")
+    nsub = substeps_for(dt, h)
+    fr = friction.as_array()
+    if callable(force):
+        if _is_numba_function(force):
+            out = _kernels.mechanics_callable_kernel(force, n, dt, nsub, float(y0), float(v0), float(z0), mass, fr)
+        else:
+            out = _python_force_loop(force, n, dt, nsub, float(y0), float(v0), float(z0), mass, fr)
+    else:
+        f = _signal("force", force, unit="N")
+        if f.size < n:
+            raise InputError(f"force: expected at least {n} samples for t_end = {t_end:g} s at dt = {dt:g} s, "
+                             f"found {f.size}")
+        out = _kernels.mechanics_kernel(np.ascontiguousarray(f[:n]), dt, nsub, float(y0), float(v0), float(z0),
+                                        mass, fr)
+    return pd.DataFrame({"t": np.arange(n) * dt, "y": out[:, 0], "v": out[:, 1], "z": out[:, 2],
+                         "friction": out[:, 3]})
+
+
+def _python_force_loop(force: Callable[[float, float, float], float], n: int, dt: float, nsub: int,
+                       y: float, v: float, z: float, mass: float, fr: np.ndarray) -> np.ndarray:
+    out = np.empty((n, 4))
+    h = dt / nsub
+    for k in range(n):
+        out[k] = (y, v, z, _kernels.friction_now(z, v, fr))
+        if k == n - 1:
+            break
+        for j in range(nsub):
+            f = float(force(k * dt + j * h, y, v))
+            if not math.isfinite(f):
+                raise InputError(f"force: the callable returned {f!r} at t = {k * dt + j * h:g} s")
+            y, v, z = _kernels.piston_update(y, v, z, f, h, mass, fr, -np.inf, np.inf)
+    return out

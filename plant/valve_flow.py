@@ -1,0 +1,188 @@
+"""Valve mass-flow model functions, compiled for the simulator and vectorised for users.
+
+Both valve models are separable: the net flow into chamber i is
+``q_mi(p_i, u) = B_k(p_i) * a_i(u)``, an opening a_i(u) in [0, 1] (dead zone and
+saturation) times a pressure branch B_k chosen by sign(u): positive u connects
+chamber 1 to supply (path 0) and chamber 2 to exhaust (path 3); negative u
+connects chamber 1 to exhaust (path 1) and chamber 2 to supply (path 2).
+This is the Perondi-Guenther form ``q_mi = f_pi(p_i, sign u) f_ui(u)``
+(NOTES.md); ISO 6358 with C(u) = C_path a_i(u) has the same structure.
+
+Kernel layout (all float64 unless said):
+  kind   : int, 0 Perondi-Guenther polynomial branches, 1 ISO 6358
+  knots  : (K,) ascending command knots [V]
+  opening: (2, K) opening of chamber 1 and 2 at the knots [-]
+  coef   : (4, P) per path: polynomial coefficients [kg/s] (kind 0) or (C [m^3/(s Pa)], b, m) (kind 1)
+  cond   : (3,) supply pressure [Pa], atmospheric pressure [Pa], supply temperature [K]
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._jit import jit
+from .rig import RHO0, T0
+
+PERONDI_GUENTHER = 0
+ISO6358 = 1
+
+#: ISO 6358-1:2013 replaces the subsonic curve by a straight (laminar) line above this ratio,
+#: which keeps dq/dp finite as the pressure ratio tends to one.
+LAMINAR_RATIO = 0.999
+
+
+@jit
+def iso6358_psi(pr, b, m):
+    """ISO 6358 normalised flow psi(r) [-] for pressure ratio r = p_down / p_up (NOTES.md).
+
+    psi = 1 for r <= b (choked); [1 - ((r - b)/(1 - b))^2]^m for b < r <= 0.999;
+    linear to 0 at r = 1 above 0.999 (ISO 6358-1:2013 laminar region).
+    pr : pressure ratio [-]; b : critical pressure ratio [-]; m : subsonic index [-].
+    """
+    if pr <= b:
+        return 1.0
+    if pr <= LAMINAR_RATIO:
+        return (1.0 - ((pr - b) / (1.0 - b)) ** 2) ** m
+    if pr < 1.0:
+        psi_l = (1.0 - ((LAMINAR_RATIO - b) / (1.0 - b)) ** 2) ** m
+        return psi_l * (1.0 - pr) / (1.0 - LAMINAR_RATIO)
+    return 0.0
+
+
+@jit
+def iso6358_flow(p_up, p_down, C, b, m, T_up):
+    """Mass flow from p_up to p_down through a restriction [kg/s] (ISO 6358; NOTES.md).
+
+    q = C rho0 p_up sqrt(T0/T_up) psi(p_down/p_up); reverses sign when p_down > p_up.
+    p_up, p_down : absolute pressures [Pa]; C : sonic conductance [m^3/(s Pa)];
+    b : critical pressure ratio [-]; m : subsonic index [-]; T_up : upstream temperature [K].
+    """
+    if p_up >= p_down:
+        return C * RHO0 * p_up * math.sqrt(T0 / T_up) * iso6358_psi(p_down / p_up, b, m)
+    return -C * RHO0 * p_down * math.sqrt(T0 / T_up) * iso6358_psi(p_up / p_down, b, m)
+
+
+@jit
+def polynomial_branch(x, coef, charging):
+    """Perondi-Guenther pressure branch [kg/s] at normalised pressure x = (p - p_atm)/(ps - p_atm).
+
+    charging: (1 - x) P(x), zero at supply; discharging: x P(x), zero at atmosphere, with
+    P(x) = sum_k coef[k] x^k evaluated on x clipped to [0, 1], so that outside the
+    supply/atmosphere range the branch continues as a straight line (reverse flow).
+    Returns the magnitude of the path flow (sign is applied by the caller).
+    """
+    xc = min(max(x, 0.0), 1.0)
+    acc = 0.0
+    for k in range(coef.shape[0] - 1, -1, -1):
+        acc = acc * xc + coef[k]
+    if charging:
+        return (1.0 - x) * acc
+    return x * acc
+
+
+@jit
+def path_flow(kind, path, p, coef, cond):
+    """Signed flow into the chamber through one valve path at full opening [kg/s].
+
+    path : 0 supply->1, 1 1->exhaust, 2 supply->2, 3 2->exhaust; p : chamber pressure [Pa].
+    """
+    charging = path == 0 or path == 2
+    c = coef[path]
+    if kind == PERONDI_GUENTHER:
+        x = (p - cond[1]) / (cond[0] - cond[1])
+        q = polynomial_branch(x, c, charging)
+    elif charging:
+        q = iso6358_flow(cond[0], p, c[0], c[1], c[2], cond[2])
+    else:
+        q = iso6358_flow(p, cond[1], c[0], c[1], c[2], cond[2])
+    return q if charging else -q
+
+
+@jit
+def chamber_path(chamber, u):
+    """Valve path feeding ``chamber`` (1 or 2) for command u [V]: see the module docstring."""
+    if chamber == 1:
+        return 0 if u > 0.0 else 1
+    return 3 if u > 0.0 else 2
+
+
+@jit
+def mass_flow_scalar(chamber, p, u, kind, knots, opening, coef, cond):
+    """Net mass flow into chamber 1 or 2 [kg/s] (the q_mi(p_i, u) of paper eqs 4-5).
+
+    p : chamber pressure [Pa absolute]; u : valve command [V] relative to the null.
+    """
+    a = np.interp(u, knots, opening[chamber - 1])
+    if a == 0.0:
+        return 0.0
+    return a * path_flow(kind, chamber_path(chamber, u), p, coef, cond)
+
+
+@jit
+def mass_flow_array(chamber, p, u, kind, knots, opening, coef, cond):
+    """:func:`mass_flow_scalar` over equal-length 1-D arrays ``p`` [Pa] and ``u`` [V]."""
+    out = np.empty(p.shape[0])
+    for i in range(p.shape[0]):
+        out[i] = mass_flow_scalar(chamber, p[i], u[i], kind, knots, opening, coef, cond)
+    return out
+
+
+@jit
+def u_hat_scalar(p1, p2, V1, V2, u, rRT, kind, knots, opening, coef, cond):
+    """u_hat(p1, p2, y, u) = r R T [q_m1/V1 - q_m2/V2] [Pa/s] (paper eq. 14).
+
+    p1, p2 : chamber pressures [Pa]; V1, V2 : chamber volumes [m^3]; u : command [V]; rRT [J/kg].
+    """
+    q1 = mass_flow_scalar(1, p1, u, kind, knots, opening, coef, cond)
+    q2 = mass_flow_scalar(2, p2, u, kind, knots, opening, coef, cond)
+    return rRT * (q1 / V1 - q2 / V2)
+
+
+@jit
+def valve_inverse_scalar(p1, p2, V1, V2, target, rRT, u_min, u_max, kind, knots, opening, coef, cond):
+    """The command u with u_hat(p1, p2, y, u) = target [V] (paper eq. 38).
+
+    Exact: with a common knot grid both openings are linear between knots and the
+    pressure branches do not depend on u, so u_hat(u) is piecewise linear and
+    monotone on each side of the null; the segment holding ``target`` is found and
+    interpolated. An unreachable target saturates at u_min or u_max.
+    target : desired u_hat [Pa/s]; u_min, u_max : command range [V].
+    """
+    if target == 0.0:
+        return 0.0
+    positive = target > 0.0
+    g1 = rRT * path_flow(kind, chamber_path(1, 1.0 if positive else -1.0), p1, coef, cond) / V1
+    g2 = -rRT * path_flow(kind, chamber_path(2, 1.0 if positive else -1.0), p2, coef, cond) / V2
+    n = knots.shape[0]
+    u_prev = 0.0
+    uh_prev = g1 * np.interp(0.0, knots, opening[0]) + g2 * np.interp(0.0, knots, opening[1])
+    u_end = u_max if positive else u_min
+    for j in range(n + 1):
+        if j < n:
+            k = j if positive else n - 1 - j
+            uk = knots[k]
+            if (positive and (uk <= 0.0 or uk >= u_end)) or ((not positive) and (uk >= 0.0 or uk <= u_end)):
+                continue
+        else:
+            uk = u_end
+        uh = g1 * np.interp(uk, knots, opening[0]) + g2 * np.interp(uk, knots, opening[1])
+        if (positive and uh >= target) or ((not positive) and uh <= target):
+            if uh == uh_prev:
+                return uk
+            return u_prev + (target - uh_prev) / (uh - uh_prev) * (uk - u_prev)
+        u_prev = uk
+        uh_prev = uh
+    return u_end
+
+
+@jit
+def valve_inverse_array(p1, p2, V1, V2, target, rRT, u_min, u_max, kind, knots, opening, coef, cond):
+    """:func:`valve_inverse_scalar` over equal-length 1-D arrays."""
+    out = np.empty(p1.shape[0])
+    for i in range(p1.shape[0]):
+        out[i] = valve_inverse_scalar(
+            p1[i], p2[i], V1[i], V2[i], target[i], rRT, u_min, u_max, kind, knots, opening, coef, cond
+        )
+    return out
