@@ -4,41 +4,40 @@ Integrator (per substep h, first order, stable where the model is stiff):
   1. piston (eq. 6 with LuGre eq. 7): the damping sigma1 + sigma2 is implicit in v;
   2. end stops: the piston is clamped to [0, L] and its velocity into the stop zeroed;
   3. bristle state (eq. 8): exact exponential update at the new velocity (NOTES.md);
-  4. chamber pressures (eqs 4-5) at the new position: linearly-implicit Euler, the
-     Jacobian dp_dot/dp from a one-sided difference of the flow, so small dead
-     volumes near the end stops do not force microsecond steps.
+  4. chamber pressures (eqs 4-5) at the new position: linearly-implicit Euler with
+     the analytic Jacobian dp_dot/dp, so small dead volumes near the end stops do not
+     force microsecond steps.
 Arrays: rig = [A, L, V10, V20, M, T, r, R]; friction = [sigma0, sigma1, sigma2, Fc, Fs, vs].
 """
 
 from __future__ import annotations
+
+import math
 
 import numba
 import numpy as np
 
 from ._jit import jit
 from .friction import bristle_rate, bristle_update, stribeck
-from .valve_flow import mass_flow_scalar
+from .valve_flow import chamber_path, interp_row, path_flow_slope
 
 stribeck_nb = jit(stribeck)
 bristle_update_nb = jit(bristle_update)
 bristle_rate_nb = jit(bristle_rate)
 
-#: relative pressure increment of the difference Jacobian [-]
-_JAC_REL = 1e-6
-
-
 @jit
-def pressure_update(p, chamber, V, dV, u, h, rRT, r, kind, knots, opening, coef, cond):
+def pressure_update(p, inv_V, dV, a, path, h, rRT, r, kind, coef, cond):
     """Chamber pressure after h [Pa] (paper eqs 4-5), linearly-implicit Euler.
 
-    dp/dt = -r p dV/V + r R T q_m(p, u)/V with dV the volume rate [m^3/s]
-    (A v for chamber 1, -A v for chamber 2).
+    dp/dt = -r p dV/V + r R T a q_path(p)/V with dV the volume rate [m^3/s]
+    (A v for chamber 1, -A v for chamber 2), inv_V = 1/V [1/m^3], a the opening [-]
+    of the held command.
+    The Jacobian is analytic; a positive one (expansion) is not used, so the update
+    is never amplified by the implicit factor.
     """
-    q = mass_flow_scalar(chamber, p, u, kind, knots, opening, coef, cond)
-    f = (-r * p * dV + rRT * q) / V
-    dp = _JAC_REL * p + 1e-3
-    q_d = mass_flow_scalar(chamber, p + dp, u, kind, knots, opening, coef, cond)
-    jac = (-r * dV + rRT * (q_d - q) / dp) / V
+    q, dq = path_flow_slope(kind, path, p, coef, cond)
+    f = (-r * p * dV + rRT * a * q) * inv_V
+    jac = (-r * dV + rRT * a * dq) * inv_V
     if jac > 0.0:
         jac = 0.0
     p_new = p + h * f / (1.0 - h * jac)
@@ -47,18 +46,18 @@ def pressure_update(p, chamber, V, dV, u, h, rRT, r, kind, knots, opening, coef,
 
 
 @jit
-def piston_update(y, v, z, force, h, M, fr, y_min, y_max):
+def piston_update_g(y, v, z, inv_g, force, h, inv_den, M, fr, y_min, y_max):
     """Piston position, velocity and bristle state after h under a net driving force [N] (eqs 6-8).
 
-    force : A (p1 - p2) - F_e [N]; M : moving mass [kg]; y_min, y_max : end stops [m]
-    (use -inf/inf for a free mass).
+    inv_g : 1/g(v) [1/N] at the start (eq. 9), returned for the new velocity so that a chain
+    of substeps evaluates the Stribeck curve once each; force : A (p1 - p2) - F_e [N];
+    inv_den : 1/(M + h (sigma1 + sigma2)) [1/kg]; M : moving mass [kg];
+    y_min, y_max : end stops [m] (-inf/inf for a free mass). Returns (y, v, z, 1/g).
     """
     s0 = fr[0]
     s1 = fr[1]
-    s2 = fr[2]
-    g = stribeck_nb(v, fr[3], fr[4], fr[5])
     # F_a = s0 z + s1 (v - s0 |v| z / g) + s2 v, with the damping terms implicit in v.
-    v_new = (M * v + h * (force - s0 * z + s1 * s0 * abs(v) * z / g)) / (M + h * (s1 + s2))
+    v_new = (M * v + h * (force - s0 * z + s1 * s0 * abs(v) * z * inv_g)) * inv_den
     y_new = y + h * v_new
     if y_new <= y_min:
         y_new = y_min
@@ -69,8 +68,19 @@ def piston_update(y, v, z, force, h, M, fr, y_min, y_max):
         if v_new > 0.0:
             v_new = 0.0
     g_new = stribeck_nb(v_new, fr[3], fr[4], fr[5])
-    z_new = bristle_update_nb(z, v_new, h, s0, g_new)
-    return y_new, v_new, z_new
+    inv_g_new = 1.0 / g_new
+    # exact bristle relaxation at constant v_new (NOTES.md); bristle_update without its divisions
+    z_ss = np.sign(v_new) * g_new / s0
+    z_new = z + (z_ss - z) * (-math.expm1(-s0 * abs(v_new) * h * inv_g_new))
+    return y_new, v_new, z_new, inv_g_new
+
+
+@jit
+def piston_update(y, v, z, force, h, M, fr, y_min, y_max):
+    """:func:`piston_update_g` computing g(v) itself; returns (y, v, z)."""
+    inv_g = 1.0 / stribeck_nb(v, fr[3], fr[4], fr[5])
+    y, v, z, _ = piston_update_g(y, v, z, inv_g, force, h, 1.0 / (M + h * (fr[1] + fr[2])), M, fr, y_min, y_max)
+    return y, v, z
 
 
 @jit
@@ -81,18 +91,28 @@ def friction_now(z, v, fr):
 
 
 @jit
-def plant_substep(y, v, p1, p2, z, u, h, f_ext, clamp, rig, fr, kind, knots, opening, coef, cond):
-    """One substep of the whole plant (eqs 4-8) with command u [V] held; returns (y, v, p1, p2, z)."""
+def plant_tick(y, v, p1, p2, z, u, nsub, h, f_ext, clamp, rig, fr, kind, knots, opening, coef, cond):
+    """nsub substeps of h [s] of the whole plant (eqs 4-8) under command u [V] held; returns (y, v, p1, p2, z).
+
+    The openings and valve paths depend on u only, so they are evaluated once per tick.
+    """
     A = rig[0]
     L = rig[1]
     r = rig[6]
     rRT = r * rig[7] * rig[5]
-    if not clamp:
-        y, v, z = piston_update(y, v, z, A * (p1 - p2) - f_ext, h, rig[4], fr, 0.0, L)
-    V1 = A * y + rig[2]
-    V2 = A * (L - y) + rig[3]
-    p1 = pressure_update(p1, 1, V1, A * v, u, h, rRT, r, kind, knots, opening, coef, cond)
-    p2 = pressure_update(p2, 2, V2, -A * v, u, h, rRT, r, kind, knots, opening, coef, cond)
+    a1 = interp_row(u, knots, opening, 0)
+    a2 = interp_row(u, knots, opening, 1)
+    path1 = chamber_path(1, u)
+    path2 = chamber_path(2, u)
+    inv_g = 1.0 / stribeck_nb(v, fr[3], fr[4], fr[5])
+    inv_den = 1.0 / (rig[4] + h * (fr[1] + fr[2]))
+    for _ in range(nsub):
+        if not clamp:
+            y, v, z, inv_g = piston_update_g(y, v, z, inv_g, A * (p1 - p2) - f_ext, h, inv_den, rig[4], fr, 0.0, L)
+        V1 = A * y + rig[2]
+        V2 = A * (L - y) + rig[3]
+        p1 = pressure_update(p1, 1.0 / V1, A * v, a1, path1, h, rRT, r, kind, coef, cond)
+        p2 = pressure_update(p2, 1.0 / V2, -A * v, a2, path2, h, rRT, r, kind, coef, cond)
     return y, v, p1, p2, z
 
 
@@ -112,10 +132,8 @@ def simulate_kernel(u_cmd, f_ext, dt, nsub, y0, v0, p10, p20, z0, clamp, rig, fr
         out[k, 2] = p1
         out[k, 3] = p2
         out[k, 4] = z
-        u = u_cmd[k]
-        fe = f_ext[k]
-        for _ in range(nsub):
-            y, v, p1, p2, z = plant_substep(y, v, p1, p2, z, u, h, fe, clamp, rig, fr, kind, knots, opening, coef, cond)
+        y, v, p1, p2, z = plant_tick(y, v, p1, p2, z, u_cmd[k], nsub, h, f_ext[k], clamp, rig, fr,
+                                     kind, knots, opening, coef, cond)
     final = np.array([y, v, p1, p2, z])
     return out, final
 

@@ -20,7 +20,7 @@ if TYPE_CHECKING:
     from .bundle import Bundle
 
 #: Default internal step of the full plant [s]; see tests/plant/test_convergence.py.
-DEFAULT_MAX_STEP = 2.5e-4
+DEFAULT_MAX_STEP = 5e-4
 
 PLANT_COLUMNS = ("t", "y", "v", "p1", "p2", "z", "u")
 MECHANICS_COLUMNS = ("t", "y", "v", "z", "friction")

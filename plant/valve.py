@@ -250,7 +250,8 @@ class PerondiGuenther(ValveModel):
             np.array(self.opening.u),
             np.array([self.opening.chamber_1, self.opening.chamber_2]),
             coef,
-            np.array([self.supply_pressure, self.atmospheric_pressure, self.supply_temperature]),
+            np.array([self.supply_pressure, self.atmospheric_pressure, self.supply_temperature,
+                      1.0 / (self.supply_pressure - self.atmospheric_pressure)]),
             self.command_range[0],
             self.command_range[1],
         )
@@ -365,7 +366,8 @@ class ISO6358Valve(ValveModel):
             np.array(self.opening.u),
             np.array([self.opening.chamber_1, self.opening.chamber_2]),
             coef,
-            np.array([self.supply_pressure, self.atmospheric_pressure, self.supply_temperature]),
+            np.array([self.supply_pressure, self.atmospheric_pressure, self.supply_temperature,
+                      1.0 / (self.supply_pressure - self.atmospheric_pressure)]),
             self.command_range[0],
             self.command_range[1],
         )

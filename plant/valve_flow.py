@@ -13,7 +13,8 @@ Kernel layout (all float64 unless said):
   knots  : (K,) ascending command knots [V]
   opening: (2, K) opening of chamber 1 and 2 at the knots [-]
   coef   : (4, P) per path: polynomial coefficients [kg/s] (kind 0) or (C [m^3/(s Pa)], b, m) (kind 1)
-  cond   : (3,) supply pressure [Pa], atmospheric pressure [Pa], supply temperature [K]
+  cond   : (4,) supply pressure [Pa], atmospheric pressure [Pa], supply temperature [K],
+           1/(supply - atmospheric) [1/Pa]
 """
 
 from __future__ import annotations
@@ -31,6 +32,27 @@ ISO6358 = 1
 #: ISO 6358-1:2013 replaces the subsonic curve by a straight (laminar) line above this ratio,
 #: which keeps dq/dp finite as the pressure ratio tends to one.
 LAMINAR_RATIO = 0.999
+
+
+@jit
+def interp_row(x, xp, fp, row):
+    """Piecewise-linear interpolation of (xp, fp[row]) at x, flat outside: np.interp for one
+    scalar, without the allocations (array views cost reference counting in a hot loop)."""
+    n = xp.shape[0]
+    if x <= xp[0]:
+        return fp[row, 0]
+    if x >= xp[n - 1]:
+        return fp[row, n - 1]
+    lo = 0
+    hi = n - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if xp[mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    w = (x - xp[lo]) / (xp[hi] - xp[lo])
+    return fp[row, lo] + w * (fp[row, hi] - fp[row, lo])
 
 
 @jit
@@ -65,21 +87,79 @@ def iso6358_flow(p_up, p_down, C, b, m, T_up):
 
 
 @jit
-def polynomial_branch(x, coef, charging):
+def polynomial_branch(x, coef, row, charging):
     """Perondi-Guenther pressure branch [kg/s] at normalised pressure x = (p - p_atm)/(ps - p_atm).
 
     charging: (1 - x) P(x), zero at supply; discharging: x P(x), zero at atmosphere, with
-    P(x) = sum_k coef[k] x^k evaluated on x clipped to [0, 1], so that outside the
+    P(x) = sum_k coef[row, k] x^k evaluated on x clipped to [0, 1], so that outside the
     supply/atmosphere range the branch continues as a straight line (reverse flow).
     Returns the magnitude of the path flow (sign is applied by the caller).
     """
     xc = min(max(x, 0.0), 1.0)
     acc = 0.0
-    for k in range(coef.shape[0] - 1, -1, -1):
-        acc = acc * xc + coef[k]
+    for k in range(coef.shape[1] - 1, -1, -1):
+        acc = acc * xc + coef[row, k]
     if charging:
         return (1.0 - x) * acc
     return x * acc
+
+
+@jit
+def iso6358_psi_slope(pr, b, m):
+    """psi(r) and dpsi/dr of :func:`iso6358_psi` (ISO 6358; NOTES.md)."""
+    if pr <= b:
+        return 1.0, 0.0
+    if pr <= LAMINAR_RATIO:
+        s = (pr - b) / (1.0 - b)
+        base = 1.0 - s * s
+        psi = base ** m
+        return psi, -2.0 * m * s / (1.0 - b) * (psi / base)
+    psi_l = (1.0 - ((LAMINAR_RATIO - b) / (1.0 - b)) ** 2) ** m
+    if pr < 1.0:
+        return psi_l * (1.0 - pr) / (1.0 - LAMINAR_RATIO), -psi_l / (1.0 - LAMINAR_RATIO)
+    return 0.0, -psi_l / (1.0 - LAMINAR_RATIO)
+
+
+@jit
+def iso6358_flow_slope(p_up, p_down, C, b, m, T_up):
+    """:func:`iso6358_flow` [kg/s] with its partial derivatives d/dp_up, d/dp_down [kg/(s Pa)]."""
+    k = C * RHO0 * math.sqrt(T0 / T_up)
+    if p_up >= p_down:
+        r = p_down / p_up
+        psi, dpsi = iso6358_psi_slope(r, b, m)
+        return k * p_up * psi, k * (psi - r * dpsi), k * dpsi
+    r = p_up / p_down
+    psi, dpsi = iso6358_psi_slope(r, b, m)
+    return -k * p_down * psi, -k * dpsi, -k * (psi - r * dpsi)
+
+
+@jit
+def path_flow_slope(kind, path, p, coef, cond):
+    """Signed full-opening flow into the chamber through ``path`` [kg/s] and its slope d/dp [kg/(s Pa)].
+
+    The analytic slope feeds the linearly-implicit pressure update of the simulator.
+    """
+    charging = path == 0 or path == 2
+    if kind == PERONDI_GUENTHER:
+        inv_span = cond[3]
+        x = (p - cond[1]) * inv_span
+        inside = 0.0 < x < 1.0
+        xc = min(max(x, 0.0), 1.0)
+        acc = 0.0
+        dacc = 0.0
+        for k in range(coef.shape[1] - 1, -1, -1):
+            dacc = dacc * xc + acc
+            acc = acc * xc + coef[path, k]
+        if not inside:
+            dacc = 0.0
+        if charging:
+            return (1.0 - x) * acc, ((1.0 - x) * dacc - acc) * inv_span
+        return -x * acc, -(acc + x * dacc) * inv_span
+    if charging:
+        q, _, dq = iso6358_flow_slope(cond[0], p, coef[path, 0], coef[path, 1], coef[path, 2], cond[2])
+        return q, dq
+    q, dq, _ = iso6358_flow_slope(p, cond[1], coef[path, 0], coef[path, 1], coef[path, 2], cond[2])
+    return -q, -dq
 
 
 @jit
@@ -89,14 +169,13 @@ def path_flow(kind, path, p, coef, cond):
     path : 0 supply->1, 1 1->exhaust, 2 supply->2, 3 2->exhaust; p : chamber pressure [Pa].
     """
     charging = path == 0 or path == 2
-    c = coef[path]
     if kind == PERONDI_GUENTHER:
-        x = (p - cond[1]) / (cond[0] - cond[1])
-        q = polynomial_branch(x, c, charging)
+        x = (p - cond[1]) * cond[3]
+        q = polynomial_branch(x, coef, path, charging)
     elif charging:
-        q = iso6358_flow(cond[0], p, c[0], c[1], c[2], cond[2])
+        q = iso6358_flow(cond[0], p, coef[path, 0], coef[path, 1], coef[path, 2], cond[2])
     else:
-        q = iso6358_flow(p, cond[1], c[0], c[1], c[2], cond[2])
+        q = iso6358_flow(p, cond[1], coef[path, 0], coef[path, 1], coef[path, 2], cond[2])
     return q if charging else -q
 
 
@@ -114,7 +193,7 @@ def mass_flow_scalar(chamber, p, u, kind, knots, opening, coef, cond):
 
     p : chamber pressure [Pa absolute]; u : valve command [V] relative to the null.
     """
-    a = np.interp(u, knots, opening[chamber - 1])
+    a = interp_row(u, knots, opening, chamber - 1)
     if a == 0.0:
         return 0.0
     return a * path_flow(kind, chamber_path(chamber, u), p, coef, cond)
@@ -157,7 +236,7 @@ def valve_inverse_scalar(p1, p2, V1, V2, target, rRT, u_min, u_max, kind, knots,
     g2 = -rRT * path_flow(kind, chamber_path(2, 1.0 if positive else -1.0), p2, coef, cond) / V2
     n = knots.shape[0]
     u_prev = 0.0
-    uh_prev = g1 * np.interp(0.0, knots, opening[0]) + g2 * np.interp(0.0, knots, opening[1])
+    uh_prev = g1 * interp_row(0.0, knots, opening, 0) + g2 * interp_row(0.0, knots, opening, 1)
     u_end = u_max if positive else u_min
     for j in range(n + 1):
         if j < n:
@@ -167,7 +246,7 @@ def valve_inverse_scalar(p1, p2, V1, V2, target, rRT, u_min, u_max, kind, knots,
                 continue
         else:
             uk = u_end
-        uh = g1 * np.interp(uk, knots, opening[0]) + g2 * np.interp(uk, knots, opening[1])
+        uh = g1 * interp_row(uk, knots, opening, 0) + g2 * interp_row(uk, knots, opening, 1)
         if (positive and uh >= target) or ((not positive) and uh <= target):
             if uh == uh_prev:
                 return uk

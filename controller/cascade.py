@@ -1,0 +1,158 @@
+"""The cascade controller with LuGre friction compensation (paper, sections 4-5).
+
+The equations are implemented, each with its number, in ``controller/_kernel.py``
+(``cascade_law``); this class holds the gains, checks them against the paper's
+stability conditions (46)-(48), and packs them for the compiled loop.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from servopneu.plant import Bundle
+from servopneu.plant.errors import ParameterError, StabilityWarning
+
+#: Paper's gains (Experimental Results) and the defaults of DESIGN.md's [controller] section.
+PAPER_GAINS = {"KD": 40.0, "lam": 20.0, "Kp": 150.0, "K": 2.22e-6}
+
+
+def smoothing_m(v: Any, kv: float) -> Any:
+    """m(v) = (2/pi) v atan(kv v) [m/s], the smoothed |v| of the modified observer (paper, eq. 23)."""
+    return 2.0 / math.pi * np.asarray(v) * np.arctan(kv * np.asarray(v))
+
+
+@dataclass(frozen=True)
+class StabilityReport:
+    """The paper's sufficient conditions for a uniformly positive definite N2 (eqs 46-48) at m_bar."""
+
+    v_max: float
+    m_bar: float
+    condition_46: bool
+    condition_47: bool
+    condition_48: bool
+    KD_required: float
+    v_guaranteed: float
+
+    @property
+    def ok(self) -> bool:
+        return self.condition_46 and self.condition_47 and self.condition_48
+
+
+@dataclass(frozen=True)
+class CascadeController:
+    """The paper's cascade controller.
+
+    bundle : the controller's model of the rig (nominal parameters: geometry, valve map for the
+    inverse of eq. 38, LuGre values for the observer); KD [N s/m], lam [1/s], Kp [1/s] : gains of
+    eqs 26, 27, 31; K : observer gain of eq. 23 [m/(N s)... as in the paper]; kv [s/m] : slope of the
+    smoothing m(v); velocity_filter_tau [s] : first-order low-pass on the backward difference of y
+    (0 = raw difference); friction_compensation : add the LuGre observer's F_hat (eqs 21, 23).
+    """
+
+    bundle: Bundle
+    KD: float = PAPER_GAINS["KD"]
+    lam: float = PAPER_GAINS["lam"]
+    Kp: float = PAPER_GAINS["Kp"]
+    K: float = PAPER_GAINS["K"]
+    kv: float = 1000.0
+    velocity_filter_tau: float = 0.005
+    friction_compensation: bool = True
+    extra: Mapping[str, Any] = field(default_factory=dict, compare=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.bundle, Bundle):
+            raise ParameterError(f"bundle: expected a servopneu.plant.Bundle, found {type(self.bundle).__name__}")
+        for name, unit in (("KD", "N s/m"), ("lam", "1/s"), ("Kp", "1/s"), ("K", "m/(N s)"), ("kv", "s/m")):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+                raise ParameterError(f"controller gain {name}: expected a positive finite number [{unit}], found {value!r}")
+            object.__setattr__(self, name, float(value))
+        tau = self.velocity_filter_tau
+        if isinstance(tau, bool) or not isinstance(tau, (int, float)) or not math.isfinite(tau) or tau < 0:
+            raise ParameterError(f"velocity_filter_tau: expected a non-negative time [s], found {tau!r}")
+        object.__setattr__(self, "velocity_filter_tau", float(tau))
+        if not isinstance(self.friction_compensation, bool):
+            raise ParameterError(f"friction_compensation: expected true or false, found {self.friction_compensation!r}")
+        limit = 2.0 / self.bundle.friction.sigma1 if self.bundle.friction.sigma1 > 0 else math.inf
+        if self.friction_compensation and self.K >= limit:
+            raise ParameterError(
+                f"controller gain K: expected K < 2/sigma1 = {limit:.4g} (paper eq. 46), found {self.K:g}"
+            )
+
+    @classmethod
+    def from_settings(cls, bundle: Bundle, settings: Any) -> "CascadeController":
+        """From a mapping or an object with KD, lam (or lambda), Kp, K, kv, velocity_filter_tau,
+        friction_compensation (a rig file's [controller] section)."""
+        get = settings.get if isinstance(settings, Mapping) else (lambda k, d=None: getattr(settings, k, d))
+        kwargs = {}
+        for name in ("KD", "Kp", "K", "kv", "velocity_filter_tau", "friction_compensation"):
+            value = get(name, None)
+            if value is not None:
+                kwargs[name] = value
+        lam = get("lam", None)
+        if lam is None:
+            lam = get("lambda", None)
+        if lam is not None:
+            kwargs["lam"] = lam
+        return cls(bundle, **kwargs)
+
+    def stability(self, v_max: float) -> StabilityReport:
+        """Evaluate eqs 46-48 with m_bar = m(v_max), g bounded by Fs (paper, Stability Analysis)."""
+        fr = self.bundle.friction
+        m_bar = float(smoothing_m(abs(v_max), self.kv))
+        s0s1 = fr.sigma0 * fr.sigma1
+        c46 = self.K < (2.0 / fr.sigma1 if fr.sigma1 > 0 else math.inf)
+        c48 = self.K < 0.5 * m_bar / fr.Fs
+        kd_req = s0s1 * (0.5 * m_bar / fr.Fs - self.K)
+        c47 = self.KD > kd_req
+        # the largest |v| at which (ii) holds, with g at its lower bound Fc
+        m_ok = 2.0 * fr.Fc * (self.KD + s0s1 * self.K) / s0s1 if s0s1 > 0 else math.inf
+        v_ok = _inverse_m(m_ok, self.kv)
+        return StabilityReport(float(abs(v_max)), m_bar, c46, c47, c48, kd_req, v_ok)
+
+    def warn_stability(self, v_max: float) -> StabilityReport:
+        """Warn (StabilityWarning) if eqs 46-48 fail for speeds up to v_max [m/s]."""
+        rep = self.stability(v_max)
+        if self.friction_compensation and not rep.ok:
+            failed = [f"({n})" for n, ok in ((46, rep.condition_46), (47, rep.condition_47), (48, rep.condition_48)) if not ok]
+            detail = ""
+            if not rep.condition_47:
+                detail = (f"; (47) needs KD > {rep.KD_required:.4g} N s/m at |v| = {rep.v_max:.3g} m/s, "
+                          f"found KD = {self.KD:g}: the convergence proof covers |v| < {rep.v_guaranteed * 1e3:.3g} mm/s only")
+            warnings.warn(f"cascade controller gains break the paper's stability condition(s) {', '.join(failed)}"
+                          f"{detail}", StabilityWarning, stacklevel=3)
+        return rep
+
+    def to_array(self) -> np.ndarray:
+        """Gains and nominal rig for the compiled loop (layout in ``controller/_kernel.py``)."""
+        r = self.bundle.rig
+        return np.array([
+            self.KD, self.lam, self.Kp, self.K, self.kv, self.velocity_filter_tau,
+            1.0 if self.friction_compensation else 0.0, r.moving_mass, r.piston_area, r.stroke,
+            r.dead_volume_1, r.dead_volume_2, r.heat_capacity_ratio,
+            r.heat_capacity_ratio * r.gas_constant * r.temperature,
+        ])
+
+    def settings(self) -> dict[str, Any]:
+        """The [controller] section of a rig file describing this controller."""
+        return {"KD": self.KD, "lambda": self.lam, "Kp": self.Kp, "K": self.K, "kv": self.kv,
+                "velocity_filter_tau": self.velocity_filter_tau, "friction_compensation": self.friction_compensation}
+
+
+def _inverse_m(m: float, kv: float) -> float:
+    """The v >= 0 with m(v) = m (bisection; m is increasing on v >= 0)."""
+    if not math.isfinite(m):
+        return math.inf
+    lo, hi = 0.0, max(1.0, m * 2 + 1.0)
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        if float(smoothing_m(mid, kv)) < m:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)

@@ -1,0 +1,125 @@
+"""The closed loop: the cascade controller sampling a simulated rig at 1 kHz.
+
+The controller sees what a rig controller sees: y, p1, p2 sampled every dt with
+sensor noise and quantisation (:class:`SensorNoise`), velocity from a filtered
+backward difference. The plant is the truth bundle given to :func:`closed_loop`,
+the controller works from its own (nominal) bundle.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from servopneu.plant import Bundle
+from servopneu.plant.errors import InputError
+from servopneu.plant.simulate import DEFAULT_MAX_STEP, substeps_for
+
+from . import _kernel
+from .cascade import CascadeController
+from .references import make_reference, sample_reference
+
+OUTPUT_COLUMNS = _kernel.OUTPUT_COLUMNS
+
+
+@dataclass(frozen=True)
+class SensorNoise:
+    """Sensor model: white Gaussian noise and quantisation.
+
+    position_std [m], pressure_std [Pa] : noise standard deviations; position_lsb [m],
+    pressure_lsb [Pa] : quantisation steps (0 = none).
+    """
+
+    position_std: float = 0.0
+    pressure_std: float = 0.0
+    position_lsb: float = 0.0
+    pressure_lsb: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("position_std", "pressure_std", "position_lsb", "pressure_lsb"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+                raise InputError(f"noise.{name}: expected a non-negative finite number, found {value!r}")
+
+    @classmethod
+    def typical(cls, stroke: float = 1.0) -> "SensorNoise":
+        """A potentiometer on a 16-bit ADC over the stroke, piezoresistive pressure sensors
+        (0-10 bar, 16-bit, 0.05 % noise): what the paper's dSPACE rig would log."""
+        return cls(position_std=2e-5, pressure_std=300.0, position_lsb=stroke / 2**16, pressure_lsb=1e6 / 2**16)
+
+
+def closed_loop(
+    bundle: Bundle,
+    controller: CascadeController,
+    reference: Any,
+    t_end: float,
+    dt: float = 1e-3,
+    noise: SensorNoise | None = None,
+    seed: int = 0,
+    *,
+    y0: float | None = None,
+    p0: tuple[float, float] | None = None,
+    max_step: float = DEFAULT_MAX_STEP,
+    check_stability: bool = True,
+) -> pd.DataFrame:
+    """Run ``controller`` on the plant ``bundle`` tracking ``reference`` for t_end [s].
+
+    reference : "paper-polynomial", "paper-sine", a Reference or a callable t -> (y_d, dy_d, ddy_d, dddy_d);
+    dt : control period [s]; noise : sensor model (None = perfect sensors); seed : noise RNG seed;
+    y0 : initial position [m] (default y_d(0)); p0 : initial (p1, p2) [Pa] (default both at the
+    mean of supply and atmosphere); max_step : plant internal step [s].
+
+    Returns a DataFrame: t, y_ref, v_ref, y, v, p1, p2, u, z, z_hat, F_hat, v_hat, y_meas,
+    p1_meas, p2_meas, p_delta_d, friction (row k: the state at t_k and the command computed from it).
+    """
+    if not isinstance(bundle, Bundle):
+        raise InputError(f"bundle: expected a servopneu.plant.Bundle, found {type(bundle).__name__}")
+    if not isinstance(controller, CascadeController):
+        raise InputError(f"controller: expected a CascadeController, found {type(controller).__name__}")
+    for name, value in (("t_end", t_end), ("dt", dt), ("max_step", max_step)):
+        if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+            raise InputError(f"{name}: expected a positive number of seconds, found {value!r}")
+    n = int(round(t_end / dt))
+    t = np.arange(n) * dt
+    ref = make_reference(reference, bundle.rig.stroke)
+    ref_samples = np.ascontiguousarray(sample_reference(ref, t, bundle.rig.stroke))
+    if check_stability:
+        controller.warn_stability(float(np.max(np.abs(ref_samples[1]))))
+    rig = bundle.rig
+    if y0 is None:
+        y0 = float(ref_samples[0, 0])
+    if not 0.0 <= y0 <= rig.stroke:
+        raise InputError(f"y0: expected a position in [0, {rig.stroke:g}] m, found {y0!r}")
+    if p0 is None:
+        p_mid = 0.5 * (rig.supply_pressure + rig.atmospheric_pressure)
+        p0 = (p_mid, p_mid)
+    noise = noise or SensorNoise()
+    rng = np.random.default_rng(seed)
+    noise_samples = np.zeros((3, n))
+    if noise.position_std > 0:
+        noise_samples[0] = rng.normal(0.0, noise.position_std, n)
+    if noise.pressure_std > 0:
+        noise_samples[1:] = rng.normal(0.0, noise.pressure_std, (2, n))
+    nv = controller.bundle.valve.kernel
+    pv = bundle.valve.kernel
+    x0 = np.array([y0, 0.0, float(p0[0]), float(p0[1]), 0.0])
+    out = _kernel.closed_loop_kernel(
+        ref_samples, noise_samples, float(noise.position_lsb), float(noise.pressure_lsb), float(dt),
+        substeps_for(dt, max_step), x0, controller.to_array(), controller.bundle.friction.as_array(),
+        nv.kind, nv.knots, nv.opening, nv.coef, nv.cond, nv.u_min, nv.u_max,
+        bundle.rig_array(), bundle.friction.as_array(), pv.kind, pv.knots, pv.opening, pv.coef, pv.cond,
+    )
+    frame = pd.DataFrame(out, columns=list(_kernel.OUTPUT_COLUMNS), copy=False)
+    frame.attrs.update({"dt": dt, "reference": ref.name, "friction_compensation": controller.friction_compensation,
+                        "seed": seed})
+    return frame
+
+
+def tracking_error(frame: pd.DataFrame) -> np.ndarray:
+    """y - y_ref [m] of a closed-loop result."""
+    return frame["y"].to_numpy() - frame["y_ref"].to_numpy()
+

@@ -1,0 +1,140 @@
+"""Reference trajectories y_d(t) with their first three derivatives.
+
+``paper-polynomial``: eqs 55-56 of the paper. Eq. 55 as printed is 0.3 times the
+7th-order smooth step s(tau) = -20 tau^7 + 70 tau^6 - 84 tau^5 + 35 tau^4 and so
+would only rise by 0.3 m; the text says the piston goes from 0.05 m to 0.95 m, so
+the step is scaled by 0.9 m here (DESIGN.md, "Known pitfalls in the paper").
+Each 2 s transition uses tau = (t - t0)/2 s, then a 2 s hold; the cycle repeats every 8 s.
+
+``paper-sine``: y_d = y_mid + 0.45 sin(2 t) m about mid-stroke (paper, "Experimental Results").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from servopneu.plant.errors import InputError
+
+
+def smooth_step(tau: Any) -> np.ndarray:
+    """s(tau) and its first three derivatives d^k s/dtau^k, shape (4, N), tau clipped to [0, 1]."""
+    x = np.clip(np.asarray(tau, dtype=float), 0.0, 1.0)
+    inside = (np.asarray(tau) > 0.0) & (np.asarray(tau) < 1.0)
+    x2 = x * x
+    x3 = x2 * x
+    s = x2 * x2 * (35 + x * (-84 + x * (70 - 20 * x)))
+    d1 = x3 * (140 + x * (-420 + x * (420 - 140 * x)))
+    d2 = x2 * (420 + x * (-1680 + x * (2100 - 840 * x)))
+    d3 = x * (840 + x * (-5040 + x * (8400 - 4200 * x)))
+    return np.array([s, d1 * inside, d2 * inside, d3 * inside])
+
+
+class Reference:
+    """A reference trajectory: ``evaluate(t)`` returns y_d, dy_d, ddy_d, dddy_d (shape (4, N)) [m, m/s, m/s^2, m/s^3]."""
+
+    name = "reference"
+
+    def evaluate(self, t: Any) -> np.ndarray:  # pragma: no cover - interface
+        raise TypeError(f"{type(self).__name__} does not implement evaluate(t)")
+
+
+@dataclass(frozen=True)
+class PaperPolynomial(Reference):
+    """Eqs 55-56: low -> high in ``rise`` s, hold ``hold`` s, high -> low, hold; repeats."""
+
+    low: float = 0.05
+    high: float = 0.95
+    rise: float = 2.0
+    hold: float = 2.0
+
+    name = "paper-polynomial"
+
+    @property
+    def period(self) -> float:
+        return 2 * (self.rise + self.hold)
+
+    def evaluate(self, t: Any) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        tc = np.mod(t, self.period)
+        amp = self.high - self.low
+        up = tc < self.rise + self.hold
+        t0 = np.where(up, 0.0, self.rise + self.hold)
+        s = smooth_step((tc - t0) / self.rise)
+        scale = amp / self.rise ** np.arange(4)[:, None]
+        sign = np.where(up, 1.0, -1.0)
+        out = sign * s * scale
+        out[0] += np.where(up, self.low, self.high)
+        return out
+
+
+@dataclass(frozen=True)
+class PaperSine(Reference):
+    """y_d = centre + amplitude sin(omega t) (paper: 0.45 m at 2 rad/s; centred at mid-stroke)."""
+
+    amplitude: float = 0.45
+    omega: float = 2.0
+    centre: float = 0.5
+
+    name = "paper-sine"
+
+    def evaluate(self, t: Any) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        a, w = self.amplitude, self.omega
+        ph = w * t
+        return np.array([self.centre + a * np.sin(ph), a * w * np.cos(ph), -a * w**2 * np.sin(ph),
+                         -a * w**3 * np.cos(ph)])
+
+
+@dataclass(frozen=True)
+class CallableReference(Reference):
+    """Wraps a user function f(t) -> (y_d, dy_d, ddy_d, dddy_d) for an array t [s]."""
+
+    function: Callable[[np.ndarray], Any]
+    name: str = "callable"
+
+    def evaluate(self, t: Any) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        try:
+            out = np.asarray(self.function(t), dtype=float)
+        except Exception as exc:  # noqa: BLE001 - a user function; say which and why
+            raise InputError(f"reference: the callable raised {type(exc).__name__}: {exc}") from exc
+        if out.shape != (4, t.size):
+            raise InputError(f"reference: expected the callable to return (y_d, dy_d, ddy_d, dddy_d) "
+                             f"for {t.size} times, i.e. shape (4, {t.size}), found shape {out.shape}")
+        return out
+
+
+def make_reference(reference: Any, stroke: float = 1.0) -> Reference:
+    """A Reference from a name ("paper-polynomial", "paper-sine"), a Reference, or a callable.
+
+    The sine is centred at mid-stroke of a rig with the given stroke [m]; the polynomial
+    keeps the paper's 0.05 m and 0.95 m (scaled to the stroke).
+    """
+    if isinstance(reference, Reference):
+        return reference
+    if reference == "paper-polynomial":
+        return PaperPolynomial(low=0.05 * stroke, high=0.95 * stroke)
+    if reference == "paper-sine":
+        return PaperSine(amplitude=0.45 * stroke, centre=0.5 * stroke)
+    if callable(reference):
+        return CallableReference(reference)
+    raise InputError(f"reference: expected 'paper-polynomial', 'paper-sine', a Reference or a callable, "
+                     f"found {reference!r}")
+
+
+def sample_reference(reference: Reference, t: np.ndarray, stroke: float) -> np.ndarray:
+    """Evaluate on the sample times and check it is finite and inside [0, stroke] [m]."""
+    out = reference.evaluate(t)
+    if not np.all(np.isfinite(out)):
+        bad = int(np.argmax(~np.all(np.isfinite(out), axis=0)))
+        raise InputError(f"reference {reference.name}: expected finite values, found a non-finite one at t = {t[bad]:g} s")
+    y = out[0]
+    outside = (y < 0.0) | (y > stroke)
+    if outside.any():
+        i = int(np.argmax(outside))
+        raise InputError(f"reference {reference.name}: expected positions inside the stroke [0, {stroke:g}] m, "
+                         f"found y_d = {y[i]:g} m at t = {t[i]:g} s")
+    return out
