@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from servopneu.plant._jit import jit
-from servopneu.plant._kernels import friction_now, plant_tick
+from servopneu.plant._kernels import plant_tick
 from servopneu.plant.valve_flow import valve_inverse_scalar
 
 TWO_OVER_PI = 2.0 / math.pi
@@ -108,7 +108,7 @@ def closed_loop_kernel(ref, noise, q_y, q_p, dt, nsub, x0, ctrl, fr_n, nkind, nk
     q_y, q_p : quantisation steps of position [m] and pressure [Pa] (0 = none); x0 : initial
     (y, v, p1, p2, z). Returns (N, 17) in the order of ``OUTPUT_COLUMNS`` (t, y_ref, v_ref, y, v, p1, p2, z, u,
     z_hat, F_hat, v_hat, y_meas, p1_meas, p2_meas, p_delta_d, friction), so that it becomes a
-    DataFrame without a copy.
+    DataFrame without a copy; the friction column is left for the caller to fill.
     """
     n = ref.shape[1]
     out = np.empty((n, 17))
@@ -151,7 +151,6 @@ def closed_loop_kernel(ref, noise, q_y, q_p, dt, nsub, x0, ctrl, fr_n, nkind, nk
         out[k, 13] = p1m
         out[k, 14] = p2m
         out[k, 15] = p_delta_d
-        out[k, 16] = friction_now(z, v, fr)
         if ctrl[6] > 0.5:
             z_hat = observer_update(z_hat, m * fr_n[0] / g, v_hat - fr_n[0] * ctrl[3] * s, dt)
         y, v, p1, p2, z = plant_tick(y, v, p1, p2, z, u, nsub, h, 0.0, False, rig, fr, kind, knots, opening, coef, cond)

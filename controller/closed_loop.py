@@ -17,6 +17,7 @@ import pandas as pd
 
 from servopneu.plant import Bundle
 from servopneu.plant.errors import InputError
+from servopneu.plant.friction import bristle_rate, friction_force
 from servopneu.plant.simulate import DEFAULT_MAX_STEP, substeps_for
 
 from . import _kernel
@@ -113,6 +114,10 @@ def closed_loop(
         nv.kind, nv.knots, nv.opening, nv.coef, nv.cond, nv.u_min, nv.u_max,
         bundle.rig_array(), bundle.friction.as_array(), pv.kind, pv.knots, pv.opening, pv.coef, pv.cond,
     )
+    fr = bundle.friction
+    z, v = out[:, 7], out[:, 4]
+    # eq. 7 with eq. 8, vectorised here: computing it inside the compiled loop slowed the loop by a third
+    out[:, 16] = friction_force(z, bristle_rate(z, v, fr.sigma0, fr.g(v)), v, fr.sigma0, fr.sigma1, fr.sigma2)
     frame = pd.DataFrame(out, columns=list(_kernel.OUTPUT_COLUMNS), copy=False)
     frame.attrs.update({"dt": dt, "reference": ref.name, "friction_compensation": controller.friction_compensation,
                         "seed": seed})

@@ -244,9 +244,10 @@ def valve_inverse_scalar(p1, p2, V1, V2, target, rRT, u_min, u_max, kind, knots,
             uk = knots[k]
             if (positive and (uk <= 0.0 or uk >= u_end)) or ((not positive) and (uk >= 0.0 or uk <= u_end)):
                 continue
+            uh = g1 * opening[0, k] + g2 * opening[1, k]
         else:
             uk = u_end
-        uh = g1 * interp_row(uk, knots, opening, 0) + g2 * interp_row(uk, knots, opening, 1)
+            uh = g1 * interp_row(uk, knots, opening, 0) + g2 * interp_row(uk, knots, opening, 1)
         if (positive and uh >= target) or ((not positive) and uh <= target):
             if uh == uh_prev:
                 return uk

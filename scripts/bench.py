@@ -1,0 +1,136 @@
+"""Benchmarks: prints ``name: value`` lines, ratios against baselines measured in the same run.
+
+    python scripts/bench.py            # everything
+    python scripts/bench.py --quick    # shorter baselines
+
+closed_loop_ms                 one 16 s closed-loop run of the paper-polynomial trajectory, after warm-up
+closed_loop_realtime_factor    simulated seconds per wall-clock second of that run (target >= 1000)
+scipy_baseline_realtime_factor the same loop with the plant integrated by scipy.integrate.solve_ivp (RK45)
+                               between the 1 kHz control ticks (the plain SciPy way)
+speedup_vs_scipy               ratio of the two
+scipy_max_position_difference_mm  how far the baseline's trajectory is from ours (same model, same accuracy)
+log_read_*                     reading a 100 s, 1 kHz, six-topic ROS 2 MCAP log (scripts/bench_logs.py)
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from servopneu.controller import CascadeController, closed_loop
+from servopneu.controller import _kernel as ck
+from servopneu.controller.references import PaperPolynomial
+from servopneu.plant import Bundle
+from servopneu.plant.friction import bristle_rate, friction_force, stribeck
+
+
+def best_of(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def scipy_closed_loop(bundle: Bundle, controller: CascadeController, t_end: float, dt: float = 1e-3) -> np.ndarray:
+    """The closed loop with the plant (eqs 4-9) integrated by solve_ivp(RK45) between control ticks.
+
+    The controller law is the package's compiled ``cascade_law`` (as in ``closed_loop``), so the
+    comparison isolates the plant integration. Returns y at the ticks.
+    """
+    rig, fr, valve = bundle.rig, bundle.friction, bundle.valve
+    A, L, M = rig.piston_area, rig.stroke, rig.moving_mass
+    r = rig.heat_capacity_ratio
+    rRT = r * rig.gas_constant * rig.temperature
+
+    def rhs(_t, x, u):
+        y, v, p1, p2, z = x
+        g = stribeck(v, fr.Fc, fr.Fs, fr.vs)
+        dz = bristle_rate(z, v, fr.sigma0, g)
+        fa = friction_force(z, dz, v, fr.sigma0, fr.sigma1, fr.sigma2)
+        V1, V2 = A * y + rig.dead_volume_1, A * (L - y) + rig.dead_volume_2
+        q1 = valve.mass_flow(1, p1, u)
+        q2 = valve.mass_flow(2, p2, u)
+        return [v, (A * (p1 - p2) - fa) / M, (-r * p1 * A * v + rRT * q1) / V1, (r * p2 * A * v + rRT * q2) / V2, dz]
+
+    n = int(round(t_end / dt))
+    ref = PaperPolynomial().evaluate(np.arange(n) * dt)
+    ctrl = controller.to_array()
+    fr_n = controller.bundle.friction.as_array()
+    k = controller.bundle.valve.kernel
+    p_mid = 0.5 * (rig.supply_pressure + rig.atmospheric_pressure)
+    x = np.array([ref[0, 0], 0.0, p_mid, p_mid, 0.0])
+    alpha = dt / (controller.velocity_filter_tau + dt)
+    v_hat, z_hat, y_prev = 0.0, 0.0, x[0]
+    ys = np.empty(n)
+    for i in range(n):
+        ys[i] = x[0]
+        v_hat += alpha * ((x[0] - y_prev) / dt - v_hat)
+        y_prev = x[0]
+        u, _, _, s, m, g = ck.cascade_law(x[0], x[2], x[3], v_hat, z_hat, ref[0, i], ref[1, i], ref[2, i], ref[3, i],
+                                          ctrl, fr_n, k.kind, k.knots, k.opening, k.coef, k.cond, k.u_min, k.u_max)
+        z_hat = ck.observer_update(z_hat, m * fr_n[0] / g, v_hat - fr_n[0] * ctrl[3] * s, dt)
+        sol = solve_ivp(rhs, (0.0, dt), x, method="RK45", args=(u,), rtol=1e-6,
+                        atol=[1e-8, 1e-7, 1.0, 1.0, 1e-10])
+        x = sol.y[:, -1]
+    return ys
+
+
+def bench_closed_loop(quick: bool) -> list[tuple[str, float]]:
+    bundle = Bundle.paper()
+    controller = CascadeController(bundle)
+    t_end = 16.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        closed_loop(bundle, controller, "paper-polynomial", t_end)  # warm-up (compile or load cache)
+        t_fast = best_of(lambda: closed_loop(bundle, controller, "paper-polynomial", t_end, check_stability=False), 20)
+        fast = closed_loop(bundle, controller, "paper-polynomial", t_end, check_stability=False)
+    t_base_end = 0.3 if quick else 1.0
+    t0 = time.perf_counter()
+    y_base = scipy_closed_loop(bundle, controller, t_base_end)
+    t_base = time.perf_counter() - t0
+    rt_fast = t_end / t_fast
+    rt_base = t_base_end / t_base
+    diff = float(np.max(np.abs(y_base - fast["y"].to_numpy()[: y_base.size])))
+    return [
+        ("closed_loop_ms", 1e3 * t_fast),
+        ("closed_loop_realtime_factor", rt_fast),
+        ("scipy_baseline_realtime_factor", rt_base),
+        ("speedup_vs_scipy", rt_fast / rt_base),
+        ("scipy_max_position_difference_mm", 1e3 * diff),
+    ]
+
+
+def bench_logs(quick: bool) -> list[tuple[str, float]]:
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    try:
+        from bench_logs import bench_log_reading
+    except ImportError:
+        return []
+    return bench_log_reading(duration_s=20.0 if quick else 100.0)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="shorter baselines")
+    parser.add_argument("--only", choices=["closed_loop", "logs"], help="run one group")
+    args = parser.parse_args(argv)
+    groups = {"closed_loop": bench_closed_loop, "logs": bench_logs}
+    for name, fn in groups.items():
+        if args.only and name != args.only:
+            continue
+        for key, value in fn(args.quick):
+            print(f"{key}: {value:.4g}" if math.isfinite(value) else f"{key}: {value}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
