@@ -1,0 +1,1 @@
+"""Synthetic rigs with a known truth and the experiments a lab runs on a real one."""
