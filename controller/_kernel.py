@@ -1,9 +1,9 @@
 """Compiled closed loop: the cascade controller (paper eqs 21-38) at 1 kHz around the plant kernel.
 
 Controller array ``ctrl`` layout:
-  0 KD [N s/m], 1 lambda [1/s], 2 Kp [1/s], 3 K [m/N s... (observer gain)], 4 kv [s/m],
+  0 KD [N s/m], 1 lambda [1/s], 2 Kp [1/s], 3 K [observer gain], 4 kv [s/m],
   5 velocity filter tau [s], 6 friction compensation (1.0 / 0.0), 7 M [kg], 8 A [m^2],
-  9 L [m], 10 V10 [m^3], 11 V20 [m^3], 12 r [-], 13 r R T [J/kg]
+  9 L [m], 10 V10 [m^3], 11 V20 [m^3], 12 r [-], 13 r R T [J/kg], 14 inverse blend band [Pa/s]
 Nominal friction ``fr_n`` = [sigma0, sigma1, sigma2, Fc, Fs, vs] (the controller's model).
 """
 
@@ -95,7 +95,15 @@ def cascade_law(y, p1, p2, v_hat, z_hat, yd, vd, ad, jd, ctrl, fr_n, kind, knots
     h_hat = -r * A * v_hat * (p1 / V1 + p2 / V2)               # eq. 15
     u_a = dp_delta_d - h_hat                                   # eq. 35
     u_hat = u_a - Kp * (p_delta - p_delta_d) - A * s           # eq. 31 (A s kept: DESIGN.md)
-    u = valve_inverse_scalar(p1, p2, V1, V2, u_hat, rRT, u_min, u_max, kind, knots, opening, coef, cond)  # eq. 38
+    blend = ctrl[14]
+    if abs(u_hat) < blend:
+        # Near u_hat = 0 the exact inverse jumps across the dead zone; blend linearly from the
+        # command for +-blend to 0 V so that noise does not make the spool chatter (NOTES.md).
+        edge = valve_inverse_scalar(p1, p2, V1, V2, math.copysign(blend, u_hat), rRT, u_min, u_max,
+                                    kind, knots, opening, coef, cond)
+        u = edge * abs(u_hat) / blend
+    else:
+        u = valve_inverse_scalar(p1, p2, V1, V2, u_hat, rRT, u_min, u_max, kind, knots, opening, coef, cond)  # eq. 38
     return u, F_hat, p_delta_d, s, m, g
 
 

@@ -51,7 +51,12 @@ class CascadeController:
     inverse of eq. 38, LuGre values for the observer); KD [N s/m], lam [1/s], Kp [1/s] : gains of
     eqs 26, 27, 31; K : observer gain of eq. 23 [m/(N s)... as in the paper]; kv [s/m] : slope of the
     smoothing m(v); velocity_filter_tau [s] : first-order low-pass on the backward difference of y
-    (0 = raw difference); friction_compensation : add the LuGre observer's F_hat (eqs 21, 23).
+    (0 = raw difference); friction_compensation : add the LuGre observer's F_hat (eqs 21, 23);
+    inverse_blend [Pa/s] : for |u_hat| below it the command is blended linearly to 0 V instead of
+    jumping across the valve's dead zone (0 = the exact inverse of eq. 38 everywhere). The default,
+    about 3 % of u_hat at full opening mid-stroke, corresponds to a pressure error of
+    inverse_blend / Kp = 3.3 kPa, i.e. 1.4 N on the paper's piston; with SensorNoise.typical() it
+    cuts dead-zone crossings while holding from ~1000 to ~20 in 2 s.
     """
 
     bundle: Bundle
@@ -62,6 +67,7 @@ class CascadeController:
     kv: float = 1000.0
     velocity_filter_tau: float = 0.005
     friction_compensation: bool = True
+    inverse_blend: float = 5.0e5
     extra: Mapping[str, Any] = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
@@ -72,10 +78,11 @@ class CascadeController:
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
                 raise ParameterError(f"controller gain {name}: expected a positive finite number [{unit}], found {value!r}")
             object.__setattr__(self, name, float(value))
-        tau = self.velocity_filter_tau
-        if isinstance(tau, bool) or not isinstance(tau, (int, float)) or not math.isfinite(tau) or tau < 0:
-            raise ParameterError(f"velocity_filter_tau: expected a non-negative time [s], found {tau!r}")
-        object.__setattr__(self, "velocity_filter_tau", float(tau))
+        for name, unit in (("velocity_filter_tau", "s"), ("inverse_blend", "Pa/s")):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+                raise ParameterError(f"{name}: expected a non-negative number [{unit}], found {value!r}")
+            object.__setattr__(self, name, float(value))
         if not isinstance(self.friction_compensation, bool):
             raise ParameterError(f"friction_compensation: expected true or false, found {self.friction_compensation!r}")
         limit = 2.0 / self.bundle.friction.sigma1 if self.bundle.friction.sigma1 > 0 else math.inf
@@ -135,7 +142,7 @@ class CascadeController:
             self.KD, self.lam, self.Kp, self.K, self.kv, self.velocity_filter_tau,
             1.0 if self.friction_compensation else 0.0, r.moving_mass, r.piston_area, r.stroke,
             r.dead_volume_1, r.dead_volume_2, r.heat_capacity_ratio,
-            r.heat_capacity_ratio * r.gas_constant * r.temperature,
+            r.heat_capacity_ratio * r.gas_constant * r.temperature, self.inverse_blend,
         ])
 
     def settings(self) -> dict[str, Any]:
