@@ -1,0 +1,532 @@
+"""The workbench's MCAP log layout, and writers for it and for ROS 2 style rig logs.
+
+Workbench layout (``servopneu.log`` version 1), what :func:`write_log` produces:
+
+- JSON message encoding with ``jsonschema`` schemas (Foxglove shows them natively),
+  zstd-compressed chunks, ``log_time`` in ns;
+- one topic per sensor group, each message carrying its time as
+  ``"timestamp": {"sec", "nsec"}`` (Foxglove's time convention) next to the values in SI:
+
+  ======================  ==========================  ======================================
+  topic                   schema                      fields
+  ======================  ==========================  ======================================
+  ``/servopneu/position``   ``servopneu.Position``      ``y`` [m]
+  ``/servopneu/pressures``  ``servopneu.Pressures``     ``p1``, ``p2``, ``ps`` [Pa absolute]
+  ``/servopneu/valve``      ``servopneu.Valve``         ``u`` [V, relative to the null]
+  ``/servopneu/reference``  ``servopneu.Reference``     ``y_ref`` [m]
+  ``/servopneu/temperature`` ``servopneu.Temperature``  ``T`` [K]
+  ======================  ==========================  ======================================
+
+- MCAP metadata records (values are str -> str, so every value is JSON-encoded):
+  ``servopneu.layout`` (``format``, ``version``, ``signals``: signal -> [topic, field]),
+  ``servopneu.rig`` (the :class:`~servopneu.plant.rig.RigGeometry` fields) and
+  ``servopneu.experiment`` (what was run: ``kind`` such as ``"valve-step"``, ``"motion"``,
+  ``"presliding"``, ``"tracking"``, plus whatever the experiment needs, e.g. a clamp
+  position or the truth it was generated from).
+
+:func:`write_ros2_log` writes what a ROS 2 rig records instead (CDR, one topic per sensor,
+each with its own slightly jittered timestamps, no workbench metadata), and
+:func:`ros2_rig_toml` the rig file that maps it.
+
+This module lives in ``datasets`` because the data sets write logs; ``identify`` reads them.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Callable, Mapping
+
+import numpy as np
+import pandas as pd
+from mcap.well_known import MessageEncoding, SchemaEncoding
+from mcap.writer import CompressionType, Writer
+
+from servopneu.plant.errors import InputError
+from servopneu.plant.rig import RigGeometry
+
+LAYOUT_FORMAT = "servopneu.log"
+LAYOUT_VERSION = 1
+METADATA_LAYOUT = "servopneu.layout"
+METADATA_RIG = "servopneu.rig"
+METADATA_EXPERIMENT = "servopneu.experiment"
+
+#: the signals of the workbench, in column order, with their SI units (DESIGN.md)
+SIGNAL_UNITS: Mapping[str, str] = MappingProxyType(
+    {"y": "m", "p1": "Pa", "p2": "Pa", "ps": "Pa", "u": "V", "y_ref": "m", "T": "K"}
+)
+
+#: a fixed epoch for written logs [ns since the Unix epoch], so that the same frame gives
+#: byte-identical files (stable checksums in bundle provenance)
+DEFAULT_START_NS = 1_700_000_000_000_000_000
+
+_DESCRIPTIONS = MappingProxyType(
+    {
+        "y": "piston position [m], 0 at the chamber-1 end",
+        "p1": "chamber 1 pressure [Pa absolute]",
+        "p2": "chamber 2 pressure [Pa absolute]",
+        "ps": "supply pressure [Pa absolute]",
+        "u": "valve command [V] relative to the valve null",
+        "y_ref": "reference position [m]",
+        "T": "supply air temperature [K]",
+    }
+)
+
+
+@dataclass(frozen=True)
+class LayoutTopic:
+    """One topic of the workbench layout: its schema name and the signals it carries."""
+
+    topic: str
+    schema_name: str
+    signals: tuple[str, ...]
+
+
+LAYOUT_TOPICS: tuple[LayoutTopic, ...] = (
+    LayoutTopic("/servopneu/position", "servopneu.Position", ("y",)),
+    LayoutTopic("/servopneu/pressures", "servopneu.Pressures", ("p1", "p2", "ps")),
+    LayoutTopic("/servopneu/valve", "servopneu.Valve", ("u",)),
+    LayoutTopic("/servopneu/reference", "servopneu.Reference", ("y_ref",)),
+    LayoutTopic("/servopneu/temperature", "servopneu.Temperature", ("T",)),
+)
+
+
+def encode_metadata(values: Mapping[str, Any], where: str) -> dict[str, str]:
+    """JSON-encode each value of a mapping (MCAP metadata holds str -> str only)."""
+    if not isinstance(values, Mapping):
+        raise InputError(f"{where}: expected a mapping, found {type(values).__name__}")
+    out: dict[str, str] = {}
+    for key, value in values.items():
+        if not isinstance(key, str):
+            raise InputError(f"{where}: keys must be strings, found {key!r}")
+        try:
+            out[key] = json.dumps(value, default=_json_default, allow_nan=False, sort_keys=True)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"{where}.{key}: expected a JSON-serialisable finite value, found {value!r} ({exc})") from None
+    return out
+
+
+def decode_metadata(values: Mapping[str, str], where: str) -> dict[str, Any]:
+    """Inverse of :func:`encode_metadata`; a value that is not JSON is an :class:`InputError`."""
+    out: dict[str, Any] = {}
+    for key, text in values.items():
+        try:
+            out[key] = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise InputError(f"{where}.{key}: expected a JSON value, found {text[:60]!r} ({exc.msg})") from None
+    return out
+
+
+def _json_default(value: Any) -> Any:
+    # numpy scalars and arrays show up in experiment descriptions written by the data sets
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"{type(value).__name__} is not JSON serialisable")
+
+
+def json_schema(layout_topic: LayoutTopic, signals: tuple[str, ...]) -> bytes:
+    """The ``jsonschema`` text of one workbench topic carrying ``signals``."""
+    properties: dict[str, Any] = {
+        "timestamp": {
+            "type": "object",
+            "title": "time",
+            "description": "sample time (equals the message log_time)",
+            "properties": {
+                "sec": {"type": "integer", "minimum": 0},
+                "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999},
+            },
+        }
+    }
+    for name in signals:
+        properties[name] = {"type": "number", "description": _DESCRIPTIONS[name]}
+    schema = {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": layout_topic.schema_name,
+        "type": "object",
+        "properties": properties,
+        "required": ["timestamp", *signals],
+    }
+    return json.dumps(schema, indent=1).encode()
+
+
+def _check_frame(frame: pd.DataFrame, where: str, allow_nan: bool = False) -> tuple[np.ndarray, list[str]]:
+    """Validate a signal frame; returns t [s] and the signal columns present, in layout order.
+    ``allow_nan``: signal values (not t) may be non-finite, as a faulty sensor logs them."""
+    if not isinstance(frame, pd.DataFrame):
+        raise InputError(f"{where}: expected a pandas DataFrame, found {type(frame).__name__}")
+    if "t" not in frame.columns:
+        raise InputError(f"{where}: expected a column 't' [s]; found columns {list(map(str, frame.columns))}")
+    unknown = [str(c) for c in frame.columns if c != "t" and c not in SIGNAL_UNITS]
+    if unknown:
+        raise InputError(f"{where}: unknown column {unknown[0]!r}; expected 't' and any of {list(SIGNAL_UNITS)}")
+    signals = [name for name in SIGNAL_UNITS if name in frame.columns]
+    if not signals:
+        raise InputError(f"{where}: no signal columns; expected any of {list(SIGNAL_UNITS)}")
+    if len(frame) == 0:
+        raise InputError(f"{where}: the frame has no rows")
+    t = frame["t"].to_numpy(dtype=float)
+    for name in ["t"] if allow_nan else ["t", *signals]:
+        values = frame[name].to_numpy(dtype=float)
+        bad = ~np.isfinite(values)
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise InputError(f"{where}: column {name!r} has {int(bad.sum())} non-finite values, first at row {k}")
+    if len(t) > 1 and not np.all(np.diff(t) > 0):
+        k = int(np.argmax(np.diff(t) <= 0))
+        raise InputError(f"{where}: column 't' must be strictly increasing; row {k + 1} has t = {t[k + 1]!r} after {t[k]!r}")
+    return t, signals
+
+
+def _times_ns(t: np.ndarray, start_ns: int, where: str) -> np.ndarray:
+    """Sample times [s] -> log times [ns since the Unix epoch]."""
+    ns = np.round(t * 1e9).astype(np.int64) + np.int64(start_ns)
+    if ns[0] < 0:
+        raise InputError(f"{where}: t[0] = {t[0]!r} s lies before the epoch (start_ns = {start_ns})")
+    if len(ns) > 1 and not np.all(np.diff(ns) > 0):
+        raise InputError(f"{where}: sample times closer than 1 ns cannot be logged")
+    return ns
+
+
+def _atomic_write(path: Path, write: Callable[[Any], None]) -> Path:
+    """Run ``write(binary file)`` on a temporary file next to ``path``, then rename it into place."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return path
+
+
+def write_log(
+    path: str | os.PathLike[str],
+    frame: pd.DataFrame,
+    rig: RigGeometry,
+    experiment: Mapping[str, Any],
+    *,
+    start_ns: int = DEFAULT_START_NS,
+    chunk_size: int = 1024 * 1024,
+) -> Path:
+    """Write a workbench-layout MCAP log atomically and return its path.
+
+    frame : columns ``t`` [s] (strictly increasing) and any of ``y`` [m], ``p1``, ``p2``,
+        ``ps`` [Pa absolute], ``u`` [V], ``y_ref`` [m], ``T`` [K]; all finite.
+    rig : the rig the log belongs to (stored as ``servopneu.rig`` metadata).
+    experiment : what was run; must have a string ``kind`` (stored as ``servopneu.experiment``).
+    start_ns : log time of ``t = 0`` [ns since the Unix epoch].
+    chunk_size : uncompressed bytes per chunk [B].
+    """
+    where = f"log {os.fspath(path)}"
+    t, signals = _check_frame(frame, where)
+    if not isinstance(rig, RigGeometry):
+        raise InputError(f"{where}: rig: expected a RigGeometry, found {type(rig).__name__}")
+    if not isinstance(experiment, Mapping) or not isinstance(experiment.get("kind"), str):
+        raise InputError(f"{where}: experiment: expected a mapping with a string 'kind', found {experiment!r}")
+    experiment_meta = encode_metadata(experiment, f"{where}: experiment")
+    ns = _times_ns(t, start_ns, where)
+    sec = (ns // 1_000_000_000).tolist()
+    nsec = (ns % 1_000_000_000).tolist()
+    ns_list = ns.tolist()
+    columns = {name: frame[name].to_numpy(dtype=float).tolist() for name in signals}
+
+    topics = [(lt, tuple(s for s in lt.signals if s in columns)) for lt in LAYOUT_TOPICS]
+    topics = [(lt, sigs) for lt, sigs in topics if sigs]
+    layout = {
+        "format": LAYOUT_FORMAT,
+        "version": LAYOUT_VERSION,
+        "signals": {s: [lt.topic, s] for lt, sigs in topics for s in sigs},
+    }
+
+    def write(fh: Any) -> None:
+        writer = Writer(fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        writer.start(profile="", library=f"servopneu {LAYOUT_FORMAT}/{LAYOUT_VERSION}")
+        channel_ids = []
+        for lt, sigs in topics:
+            schema_id = writer.register_schema(lt.schema_name, SchemaEncoding.JSONSchema, json_schema(lt, sigs))
+            channel_ids.append(writer.register_channel(lt.topic, MessageEncoding.JSON, schema_id))
+        # Interleave topics sample by sample, as a recorder would; dumps of a dict keeps
+        # the float repr, so values round-trip exactly.
+        dumps = json.JSONEncoder(allow_nan=False, separators=(",", ":")).encode
+        for k in range(len(ns_list)):
+            stamp = {"sec": sec[k], "nsec": nsec[k]}
+            for (lt, sigs), channel_id in zip(topics, channel_ids):
+                message = {"timestamp": stamp}
+                for s in sigs:
+                    message[s] = columns[s][k]
+                writer.add_message(channel_id, ns_list[k], dumps(message).encode(), ns_list[k], sequence=k)
+        writer.add_metadata(METADATA_LAYOUT, encode_metadata(layout, where))
+        writer.add_metadata(METADATA_RIG, encode_metadata(rig.to_dict(), f"{where}: rig"))
+        writer.add_metadata(METADATA_EXPERIMENT, experiment_meta)
+        writer.finish()
+
+    return _atomic_write(Path(path), write)
+
+
+# --- ROS 2 style rig logs -------------------------------------------------------------------
+
+_TIME_MSGDEF = """================================================================================
+MSG: builtin_interfaces/Time
+# Time indicates a specific point in time, relative to a clock's 0 point.
+int32 sec
+uint32 nanosec
+"""
+
+_HEADER_MSGDEF = """================================================================================
+MSG: std_msgs/Header
+# Standard metadata for higher-level stamped data types.
+builtin_interfaces/Time stamp
+string frame_id
+""" + _TIME_MSGDEF
+
+#: ROS 2 message definitions (the concatenated ``ros2msg`` text rosbag2 stores as MCAP schema)
+MSGDEFS: Mapping[str, str] = MappingProxyType(
+    {
+        "sensor_msgs/msg/JointState": (
+            "# This is a message that holds data to describe the state of a set of joints.\n"
+            "std_msgs/Header header\n\n"
+            "string[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n\n"
+        ) + _HEADER_MSGDEF,
+        "sensor_msgs/msg/FluidPressure": (
+            "# Single pressure reading for fluids (air, water, etc); absolute pressure in Pa.\n"
+            "std_msgs/Header header\n\nfloat64 fluid_pressure\nfloat64 variance\n\n"
+        ) + _HEADER_MSGDEF,
+        "sensor_msgs/msg/Temperature": (
+            "# Single temperature reading, in degrees Celsius.\n"
+            "std_msgs/Header header\n\nfloat64 temperature\nfloat64 variance\n\n"
+        ) + _HEADER_MSGDEF,
+        "std_msgs/msg/Float64": "float64 data\n",
+    }
+)
+
+
+@dataclass(frozen=True)
+class Ros2Signal:
+    """Where a ROS 2 rig log puts a signal: default topic, message type, field path, frame id."""
+
+    topic: str
+    datatype: str
+    field: str
+    frame_id: str = ""
+
+
+ROS2_SIGNALS: Mapping[str, Ros2Signal] = MappingProxyType(
+    {
+        "y": Ros2Signal("/rig/cylinder/joint_states", "sensor_msgs/msg/JointState", "position[0]", "cylinder"),
+        "p1": Ros2Signal("/rig/chamber1/pressure", "sensor_msgs/msg/FluidPressure", "fluid_pressure", "chamber1"),
+        "p2": Ros2Signal("/rig/chamber2/pressure", "sensor_msgs/msg/FluidPressure", "fluid_pressure", "chamber2"),
+        "ps": Ros2Signal("/rig/supply/pressure", "sensor_msgs/msg/FluidPressure", "fluid_pressure", "supply"),
+        "u": Ros2Signal("/rig/valve/command", "std_msgs/msg/Float64", "data"),
+        "y_ref": Ros2Signal("/rig/reference/position", "std_msgs/msg/Float64", "data"),
+        "T": Ros2Signal("/rig/supply/temperature", "sensor_msgs/msg/Temperature", "temperature", "supply"),
+    }
+)
+
+#: raw units a ROS 2 log uses by default, as (scale, offset) with SI = raw * scale + offset:
+#: sensor_msgs/Temperature is in degrees Celsius
+ROS2_DEFAULT_UNITS: Mapping[str, tuple[float, float]] = MappingProxyType({"T": (1.0, 273.15)})
+
+
+def _ros2_units(units: Mapping[str, tuple[float, float]] | None, where: str) -> dict[str, tuple[float, float]]:
+    merged = dict(ROS2_DEFAULT_UNITS)
+    for name, pair in (units or {}).items():
+        if name not in SIGNAL_UNITS:
+            raise InputError(f"{where}: units: unknown signal {name!r}; expected any of {list(SIGNAL_UNITS)}")
+        try:
+            scale, offset = (float(v) for v in pair)
+        except (TypeError, ValueError):
+            raise InputError(f"{where}: units[{name!r}]: expected (scale, offset), found {pair!r}") from None
+        if not (math.isfinite(scale) and math.isfinite(offset)) or scale == 0.0:
+            raise InputError(f"{where}: units[{name!r}]: expected a finite non-zero scale and finite offset, found {pair!r}")
+        merged[name] = (scale, offset)
+    return merged
+
+
+def _ros2_topics(topics: Mapping[str, str] | None, where: str) -> dict[str, str]:
+    merged = {name: spec.topic for name, spec in ROS2_SIGNALS.items()}
+    for name, topic in (topics or {}).items():
+        if name not in ROS2_SIGNALS:
+            raise InputError(f"{where}: topics: unknown signal {name!r}; expected any of {list(ROS2_SIGNALS)}")
+        if not isinstance(topic, str) or not topic:
+            raise InputError(f"{where}: topics[{name!r}]: expected a non-empty string, found {topic!r}")
+        merged[name] = topic
+    if len(set(merged.values())) != len(merged):
+        raise InputError(f"{where}: topics: every signal needs its own topic, found {merged}")
+    return merged
+
+
+def _ros2_message(spec: Ros2Signal, sec: int, nanosec: int, value: float) -> dict[str, Any]:
+    header = {"stamp": {"sec": sec, "nanosec": nanosec}, "frame_id": spec.frame_id}
+    if spec.datatype == "sensor_msgs/msg/JointState":
+        return {"header": header, "name": ["piston"], "position": [value], "velocity": [], "effort": []}
+    if spec.datatype == "sensor_msgs/msg/FluidPressure":
+        return {"header": header, "fluid_pressure": value, "variance": 0.0}
+    if spec.datatype == "sensor_msgs/msg/Temperature":
+        return {"header": header, "temperature": value, "variance": 0.0}
+    return {"data": value}
+
+
+def write_ros2_log(
+    path: str | os.PathLike[str],
+    frame: pd.DataFrame,
+    *,
+    topics: Mapping[str, str] | None = None,
+    jitter_s: float = 3e-4,
+    seed: int = 0,
+    units: Mapping[str, tuple[float, float]] | None = None,
+    start_ns: int = DEFAULT_START_NS,
+    chunk_size: int = 1024 * 1024,
+    allow_nan: bool = False,
+) -> Path:
+    """Write ``frame`` as a ROS 2 rig would record it (CDR via ``mcap_ros2``), atomically.
+
+    Each signal goes to its own topic (:data:`ROS2_SIGNALS`; ``topics`` overrides names):
+    ``y`` as ``sensor_msgs/msg/JointState`` ``position[0]``, pressures as
+    ``sensor_msgs/msg/FluidPressure``, ``u`` and ``y_ref`` as ``std_msgs/msg/Float64``,
+    ``T`` as ``sensor_msgs/msg/Temperature`` [degC]. ``header.stamp`` is the sample time
+    ``t`` [s] after ``start_ns``; each topic's ``log_time`` lags it by its own seeded uniform
+    delay in ``[0, jitter_s)`` [s], as a recorder receiving several publishers would.
+    units : per signal ``(scale, offset)`` of the raw unit written, SI = raw * scale + offset
+        (default: identity, except T in degC).
+    chunk_size : uncompressed bytes per chunk [B].
+    allow_nan : let non-finite signal values through (a faulty sensor's log).
+    """
+    from mcap_ros2.writer import Writer as Ros2Writer
+
+    where = f"log {os.fspath(path)}"
+    t, signals = _check_frame(frame, where, allow_nan=allow_nan)
+    topic_names = _ros2_topics(topics, where)
+    unit_map = _ros2_units(units, where)
+    if not (isinstance(jitter_s, (int, float)) and math.isfinite(jitter_s) and jitter_s >= 0):
+        raise InputError(f"{where}: jitter_s: expected a finite value >= 0 [s], found {jitter_s!r}")
+    if len(t) > 1 and jitter_s >= float(np.min(np.diff(t))):
+        raise InputError(f"{where}: jitter_s = {jitter_s!r} s must stay below the sample interval "
+                         f"({float(np.min(np.diff(t))):g} s) or messages would reorder")
+    stamp_ns = _times_ns(t, start_ns, where)
+    rng = np.random.default_rng(seed)
+    order_t, order_sig, order_k = [], [], []
+    per_signal_ns = {}
+    for i, name in enumerate(signals):
+        delay = np.floor(rng.uniform(0.0, jitter_s * 1e9, size=len(t))).astype(np.int64)
+        per_signal_ns[name] = stamp_ns + delay
+        order_t.append(per_signal_ns[name])
+        order_sig.append(np.full(len(t), i, dtype=np.int64))
+        order_k.append(np.arange(len(t), dtype=np.int64))
+    all_t = np.concatenate(order_t)
+    order = np.argsort(all_t, kind="stable")  # a recorder writes in arrival order
+    sig_idx = np.concatenate(order_sig)[order].tolist()
+    k_idx = np.concatenate(order_k)[order].tolist()
+    log_ns = all_t[order].tolist()
+    sec = (stamp_ns // 1_000_000_000).tolist()
+    nsec = (stamp_ns % 1_000_000_000).tolist()
+    raw = {}
+    for name in signals:
+        scale, offset = unit_map.get(name, (1.0, 0.0))
+        si = frame[name].to_numpy(dtype=float)
+        raw[name] = (si if (scale, offset) == (1.0, 0.0) else (si - offset) / scale).tolist()
+
+    def write(fh: Any) -> None:
+        writer = Ros2Writer(fh, chunk_size=chunk_size)
+        schemas = {}
+        for datatype in sorted({ROS2_SIGNALS[name].datatype for name in signals}):
+            schemas[datatype] = writer.register_msgdef(datatype, MSGDEFS[datatype])
+        specs = [ROS2_SIGNALS[name] for name in signals]
+        topic_list = [topic_names[name] for name in signals]
+        raw_list = [raw[name] for name in signals]
+        sequence = [0] * len(signals)
+        for s, k, lt in zip(sig_idx, k_idx, log_ns):
+            spec = specs[s]
+            message = _ros2_message(spec, sec[k], nsec[k], raw_list[s][k])
+            writer.write_message(topic_list[s], schemas[spec.datatype], message, log_time=lt,
+                                 publish_time=lt, sequence=sequence[s])
+            sequence[s] += 1
+        writer.finish()
+
+    return _atomic_write(Path(path), write)
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(float(value))
+    return json.dumps(str(value))  # a JSON string is a valid TOML basic string
+
+
+def ros2_rig_toml(
+    signals: tuple[str, ...] | list[str] = ("y", "p1", "p2", "ps", "u", "y_ref"),
+    *,
+    rig: RigGeometry | None = None,
+    topics: Mapping[str, str] | None = None,
+    units: Mapping[str, tuple[float, float]] | None = None,
+    controller: Mapping[str, Any] | None = None,
+    time: str | None = None,
+) -> str:
+    """Rig-file text (DESIGN.md, "The rig file") mapping a log written by :func:`write_ros2_log`
+    with the same ``topics`` and ``units``; ``time = "header.stamp"`` maps header times."""
+    where = "rig file"
+    topic_names = _ros2_topics(topics, where)
+    unit_map = _ros2_units(units, where)
+    lines = ["# rig file written by servopneu.datasets.logformat.ros2_rig_toml", ""]
+    if rig is not None:
+        lines.append("[rig]")
+        lines += [f"{key} = {_toml_value(value)}" for key, value in rig.to_dict().items()]
+        lines.append("")
+    for name in signals:
+        if name not in ROS2_SIGNALS:
+            raise InputError(f"{where}: unknown signal {name!r}; expected any of {list(ROS2_SIGNALS)}")
+        spec = ROS2_SIGNALS[name]
+        lines += [f"[signals.{name}]", f"topic = {_toml_value(topic_names[name])}", f"field = {_toml_value(spec.field)}"]
+        scale, offset = unit_map.get(name, (1.0, 0.0))
+        if scale != 1.0:
+            lines.append(f"scale = {_toml_value(scale)}")
+        if offset != 0.0:
+            lines.append(f"offset = {_toml_value(offset)}")
+        if time is not None and spec.datatype != "std_msgs/msg/Float64":
+            lines.append(f"time = {_toml_value(time)}")
+        lines.append("")
+    if controller is not None:
+        lines.append("[controller]")
+        lines += [f"{key} = {_toml_value(value)}" for key, value in controller.items()]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def example_frame(duration_s: float = 2.0, rate_hz: float = 1000.0, seed: int = 0) -> pd.DataFrame:
+    """A plausible-looking signal frame for format tests and benchmarks (not a simulation).
+
+    Columns t [s], y, y_ref [m], p1, p2, ps [Pa absolute], u [V]; seeded noise.
+    """
+    rng = np.random.default_rng(seed)
+    n = int(round(duration_s * rate_hz))
+    t = np.arange(n) / rate_hz
+    phase = 2 * np.pi * 0.5 * t
+    y_ref = 0.5 + 0.3 * np.sin(phase)
+    return pd.DataFrame(
+        {
+            "t": t,
+            "y": y_ref - 0.002 * np.cos(phase) + rng.normal(0.0, 1e-5, n),
+            "p1": 4.0e5 + 1.5e5 * np.sin(phase + 0.3) + rng.normal(0.0, 300.0, n),
+            "p2": 4.0e5 - 1.5e5 * np.sin(phase + 0.3) + rng.normal(0.0, 300.0, n),
+            "ps": 7.0e5 + rng.normal(0.0, 500.0, n),
+            "u": 2.0 * np.cos(phase) + rng.normal(0.0, 0.01, n),
+            "y_ref": y_ref,
+        }
+    )

@@ -1,0 +1,154 @@
+"""Putting signals from different topics on one time base.
+
+The base time line is one signal's own time stamps (``y``'s, else the fastest required
+signal's). Every other signal is sampled at the last value at or before each base time
+(zero-order hold: what a controller running at the base rate would have seen). A held value
+older than ``gap_factor`` times its topic's median period is stale: that row is dropped, and
+the gap it falls in is reported, never interpolated across.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: an interval longer than this many median periods is a gap
+GAP_FACTOR = 3.0
+#: intervals per window when looking for rate changes, and the relative change that counts
+RATE_WINDOW = 100
+RATE_TOLERANCE = 0.25
+
+
+@dataclass(frozen=True)
+class Stream:
+    """One signal as logged: strictly increasing time stamps [ns] and SI values.
+
+    ``period_ns``: median interval between messages [ns] (inf for a single message).
+    """
+
+    signal: str
+    topic: str
+    t_ns: np.ndarray
+    values: np.ndarray
+    period_ns: float = field(init=False)
+
+    def __post_init__(self) -> None:
+        period = float(np.median(np.diff(self.t_ns))) if len(self.t_ns) > 1 else float("inf")
+        object.__setattr__(self, "period_ns", period)
+
+
+@dataclass
+class Aligned:
+    """Signals on the base time line, with what was dropped and why."""
+
+    base: str
+    t_ns: np.ndarray
+    columns: dict[str, np.ndarray]
+    gaps: list[dict] = field(default_factory=list)
+    lags: dict[str, dict] = field(default_factory=dict)
+    trimmed: dict[str, int] = field(default_factory=dict)
+
+
+def find_gaps(t_ns: np.ndarray, period_ns: float, factor: float = GAP_FACTOR) -> np.ndarray:
+    """Indices k where ``t[k+1] - t[k]`` exceeds ``factor`` median intervals ``period_ns``."""
+    if len(t_ns) < 3:
+        return np.zeros(0, dtype=np.int64)
+    return np.flatnonzero(np.diff(t_ns) > factor * period_ns)
+
+
+def rate_changes(t_ns: np.ndarray, period_ns: float, window: int = RATE_WINDOW,
+                 tolerance: float = RATE_TOLERANCE) -> list[tuple[int, int, float]]:
+    """Stretches whose local median interval differs from the overall ``period_ns`` by more
+    than ``tolerance``: (first index, last index, local period [ns]); single gaps do not count."""
+    dt = np.diff(t_ns)
+    blocks = len(dt) // window
+    if blocks < 2:
+        return []
+    local = np.median(dt[: blocks * window].reshape(blocks, window), axis=1)
+    off = np.abs(local / period_ns - 1.0) > tolerance
+    out = []
+    k = 0
+    while k < blocks:
+        if off[k]:
+            j = k
+            while j + 1 < blocks and off[j + 1]:
+                j += 1
+            out.append((k * window, min((j + 1) * window, len(t_ns) - 1), float(np.median(local[k:j + 1]))))
+            k = j + 1
+        else:
+            k += 1
+    return out
+
+
+def choose_base(streams: dict[str, Stream], required: tuple[str, ...]) -> str:
+    """``y`` if logged, else the required signal with the shortest median period."""
+    if "y" in streams:
+        return "y"
+    candidates = [s for s in required if s in streams] or list(streams)
+    return min(candidates, key=lambda s: streams[s].period_ns)
+
+
+def align(streams: dict[str, Stream], base: str, gap_factor: float = GAP_FACTOR) -> Aligned:
+    """Zero-order-hold every stream onto ``streams[base].t_ns``, dropping stale rows.
+
+    Gap times in the report are [s] relative to the first row kept.
+    """
+    tb = streams[base].t_ns
+    keep = np.ones(len(tb), dtype=bool)
+    held: dict[str, np.ndarray] = {base: np.zeros(len(tb), dtype=np.int64)}
+    ages: dict[str, np.ndarray] = {base: np.zeros(len(tb), dtype=np.int64)}
+    columns = {base: streams[base].values}
+    stale_by: dict[str, np.ndarray] = {}
+    for name, s in streams.items():
+        if name == base:
+            continue
+        idx = np.searchsorted(s.t_ns, tb, side="right") - 1
+        has = idx >= 0
+        idx = np.maximum(idx, 0)
+        age = tb - s.t_ns[idx]
+        fresh = has & (age <= gap_factor * s.period_ns)
+        keep &= fresh
+        columns[name] = s.values[idx]
+        held[name], ages[name] = idx, age
+        stale_by[name] = ~fresh
+
+    out = Aligned(base=base, t_ns=tb[keep], columns={k: v[keep] for k, v in columns.items()})
+    if not keep.any():
+        return out
+    first, last = int(np.argmax(keep)), len(keep) - 1 - int(np.argmax(keep[::-1]))
+    t0 = int(tb[first])
+    out.trimmed = {"start": first, "end": len(keep) - 1 - last}
+    inner = np.zeros(len(keep), dtype=bool)
+    inner[first:last + 1] = True
+
+    def seconds(ns: float) -> float:
+        return (ns - t0) / 1e9
+
+    for name, s in streams.items():
+        period = s.period_ns
+        if name != base:
+            stale = stale_by[name]
+            lead = int(np.count_nonzero(stale[:first]))
+            if first and s.t_ns[0] - tb[0] > gap_factor * period:
+                out.gaps.append(_gap("start", name, s.topic, seconds(tb[0]), seconds(s.t_ns[0]), lead, period))
+            tail = int(np.count_nonzero(stale[last + 1:]))
+            if tail and tb[-1] - s.t_ns[-1] > gap_factor * period:
+                out.gaps.append(_gap("end", name, s.topic, seconds(s.t_ns[-1]), seconds(tb[-1]), tail, period))
+        for k in find_gaps(s.t_ns, period, gap_factor):
+            lo, hi = s.t_ns[k], s.t_ns[k + 1]
+            rows = 0 if name == base else int(np.count_nonzero(stale_by[name] & inner & (tb > lo) & (tb < hi)))
+            out.gaps.append(_gap("gap", name, s.topic, seconds(lo), seconds(hi), rows, period))
+        for i, j, local in rate_changes(s.t_ns, period):
+            entry = _gap("rate-change", name, s.topic, seconds(s.t_ns[i]), seconds(s.t_ns[j]), 0, period)
+            entry["local_period"] = local / 1e9
+            out.gaps.append(entry)
+        age = ages[name][keep]
+        out.lags[name] = {"topic": s.topic, "median": float(np.median(age)) / 1e9, "max": float(age.max()) / 1e9}
+    out.gaps.sort(key=lambda g: (g["start"], g["signal"]))
+    return out
+
+
+def _gap(kind: str, signal: str, topic: str, start: float, end: float, rows: int, period_ns: float) -> dict:
+    return {"kind": kind, "signal": signal, "topic": topic, "start": start, "end": end,
+            "duration": end - start, "rows_dropped": rows, "period": period_ns / 1e9}

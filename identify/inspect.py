@@ -1,0 +1,179 @@
+"""``identify inspect``: what is in each log, and which signals map where.
+
+Per file: size, profile, metadata (layout, experiment), every topic with schema, encoding,
+message count, rate and time span (from the summary index, fast), then the signal mapping
+(from the rig file or the embedded layout) with a check that each mapped field exists in
+the topic's first message, and what is missing. ``check=True`` also reads each log in full
+(:func:`~.logs.read_log`) and reports rows, rate and gaps, or the error.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+
+from servopneu.plant.errors import InputError
+
+from .decode import make_decoder
+from .errors import LogError, LogWarning
+from .fieldpath import list_fields
+from .logs import PathLike, as_rig_file, damage_summary, embedded_layout, embedded_rig, read_log
+from .mcap_summary import Overview, first_payload, read_overview
+from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, RigFile, SignalSpec
+
+_OPTIONAL_FALLBACK = {
+    "ps": "the rig's supply_pressure is used",
+    "y_ref": "validation replays need it",
+    "T": "the rig's temperature is used",
+}
+
+
+def _size(n: int) -> str:
+    for unit, factor in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= factor:
+            return f"{n / factor:.3g} {unit}"
+    return f"{n} B"
+
+
+def _table(rows: list[list[str]], indent: str = "  ") -> list[str]:
+    widths = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
+    return [indent + "  ".join(c.ljust(w) if k < len(r) - 1 else c for k, (c, w) in enumerate(zip(r, widths))).rstrip()
+            for r in rows]
+
+
+def _field_status(overview: Overview, spec: SignalSpec) -> str:
+    cids = [t.channel.id for t in overview.topics if t.channel.topic == spec.topic]
+    if not cids:
+        return "MISSING: topic not in the file"
+    topic = next(t for t in overview.topics if t.channel.id == cids[0])
+    if sum(t.count for t in overview.topics if t.channel.id in cids) == 0:
+        return "MISSING: the topic has no messages"
+    try:
+        payload = first_payload(overview, cids[0])
+        if payload is None:
+            return f"ok? ({topic.count} messages; field not checked: no index)"
+        message = make_decoder(topic.channel, topic.schema)(payload)
+    except InputError as exc:
+        return f"UNREADABLE: {exc}"
+    except Exception as exc:  # a decoder failing on the first message is what we report here
+        return f"UNREADABLE: first message does not decode ({exc})"
+    try:
+        value = spec.path.resolve(message)
+    except InputError as exc:
+        return f"MISSING FIELD: {exc}; fields: {', '.join(list_fields(message))}"
+    if not isinstance(value, (int, float)):
+        return f"NOT A NUMBER: {spec.field} is {type(value).__name__}; fields: {', '.join(list_fields(message))}"
+    rate = f", {topic.rate_hz:.4g} Hz" if topic.rate_hz else ""
+    return f"ok ({topic.count} messages{rate})"
+
+
+def _mapping(overview: Overview, rigfile: RigFile | None, where: str) -> tuple[dict[str, SignalSpec] | None, str, list[str]]:
+    """(signals or None, what mapped them, notes on rig and experiment)."""
+    notes = []
+    embedded = embedded_layout(overview.metadata, where)
+    if embedded is not None:
+        _, rig_dict, experiment = embedded
+        if experiment:
+            notes.append("experiment: " + ", ".join(f"{k}={v}" for k, v in experiment.items()))
+        if rigfile is None:
+            rig = embedded_rig(rig_dict, where)
+            notes.append(f"rig: embedded (stroke {rig.stroke:g} m, piston area {rig.piston_area:g} m^2, "
+                         f"supply {rig.supply_pressure:g} Pa)")
+    if rigfile is not None:
+        notes.append(f"rig: from rig file {rigfile.path} (stroke {rigfile.rig.stroke:g} m, supply "
+                     f"{rigfile.rig.supply_pressure:g} Pa)")
+    if rigfile is not None and rigfile.signals:
+        return dict(rigfile.signals), f"rig file {rigfile.path}", notes
+    if embedded is not None:
+        return embedded[0], "the embedded servopneu.log layout", notes
+    return None, "", notes
+
+
+def inspect_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: bool = False,
+                check: bool = False) -> str:
+    """The report of one log (see the module docstring)."""
+    path = Path(path)
+    where = f"log {path}"
+    rigfile = as_rig_file(rig)
+    overview = read_overview(path)
+    if overview.data is not None:
+        problem = damage_summary(overview.data, where)
+        if problem and not salvage:
+            raise LogError(f"{problem}; pass --salvage to inspect the readable part")
+    lines = [f"{where}: {_size(overview.file_size)}, profile {overview.profile or '-'!r}, library {overview.library or '-'!r}"]
+    start, end = overview.start_ns(), overview.end_ns()
+    span = f", {(end - start) / 1e9:.6g} s" if start is not None and end is not None else ""
+    how = ("read from the summary index, chunks not verified: --check reads them" if overview.source == "summary"
+           else "read by a full scan: the file has no usable summary index")
+    lines.append(f"  {overview.message_count} messages on {len(overview.topics)} topics{span} ({how})")
+    if overview.data is not None and overview.data.damage:
+        lines.append(f"  DAMAGED: {damage_summary(overview.data, where)[len(where) + 2:]}")
+    signals, source, notes = _mapping(overview, rigfile, where)
+    lines += [f"  {note}" for note in notes]
+
+    rows = [["topic", "schema", "encoding", "messages", "rate [Hz]", "span [s]"]]
+    for t in sorted(overview.topics, key=lambda t: t.channel.topic):
+        rate = f"{t.rate_hz:.4g}" if t.rate_hz else "-"
+        tspan = (f"{(t.first_ns - start) / 1e9:.3f}-{(t.last_ns - start) / 1e9:.3f}"
+                 if t.first_ns is not None and start is not None else "-")
+        schema = f"{t.schema.name} ({t.schema.encoding})" if t.schema is not None else "-"
+        rows.append([t.channel.topic, schema, t.channel.message_encoding, str(t.count), rate, tspan])
+    lines += _table(rows)
+
+    if signals is None:
+        lines.append("  signals: no mapping: the log has no servopneu.layout metadata; pass --rig RIG.toml with [signals.*]")
+        return "\n".join(lines)
+    lines.append(f"  signals (mapped by {source}):")
+    rows, missing = [], []
+    for name in SIGNAL_NAMES:
+        spec = signals.get(name)
+        if spec is None:
+            status = "required, NOT MAPPED" if name in REQUIRED_SIGNALS else \
+                f"not mapped (optional{'; ' + _OPTIONAL_FALLBACK[name] if name in _OPTIONAL_FALLBACK else ''})"
+            rows.append([name, "-", "", status])
+            if name in REQUIRED_SIGNALS:
+                missing.append(f"{name} (not mapped)")
+            continue
+        units = "".join(f" {k} = {v:g}" for k, v in (("scale", spec.scale), ("offset", spec.offset)) if v != (k == "scale"))
+        time = f" time = {spec.time}" if spec.time != "log_time" else ""
+        status = _field_status(overview, spec)
+        rows.append([name, spec.topic, f"{spec.field}{units}{time}", status])
+        if not status.startswith("ok"):
+            missing.append(f"{name} ({status.split(':')[0].lower()})")
+    lines += _table(rows, indent="    ")
+    mapped = {s.topic for s in signals.values()}
+    unused = sorted({t.channel.topic for t in overview.topics} - mapped)
+    lines.append(f"  missing: {', '.join(missing) if missing else 'nothing required'}")
+    if unused:
+        lines.append(f"  topics not mapped to a signal: {', '.join(unused)}")
+    if check:
+        lines.append("  " + _check(path, rigfile, salvage))
+    return "\n".join(lines)
+
+
+def _check(path: Path, rigfile: RigFile | None, salvage: bool) -> str:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", LogWarning)
+        try:
+            frame = read_log(path, rigfile, salvage=salvage)
+        except InputError as exc:
+            return f"check: FAILED: {exc}"
+    gaps = frame.attrs["gaps"]
+    text = (f"check: ok: {len(frame)} rows at {1 / frame.attrs['sample_period']:.4g} Hz (base {frame.attrs['base']}), "
+            f"t = 0-{frame['t'].iloc[-1]:.6g} s, {len(gaps)} gap/rate reports")
+    return text + "".join(f"\n    warning: {w.message}" for w in caught if issubclass(w.category, LogWarning))
+
+
+def inspect_logs(paths: PathLike | Sequence[PathLike], rig: RigFile | PathLike | None = None, *,
+                 salvage: bool = False, check: bool = False) -> str:
+    """The reports of several logs, separated by blank lines; raises :class:`LogError` on a
+    file that is not a readable MCAP log (or damaged, unless ``salvage``)."""
+    if isinstance(paths, (str, os.PathLike)):
+        paths = [paths]
+    rigfile = as_rig_file(rig)
+    return "\n\n".join(inspect_log(p, rigfile, salvage=salvage, check=check) for p in paths)
+
+
+__all__ = ["inspect_log", "inspect_logs"]

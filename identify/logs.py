@@ -1,0 +1,289 @@
+"""Reading rig logs (MCAP) into one SI frame per file.
+
+Signals come from a rig file's ``[signals.*]`` mapping, or, for logs the workbench wrote
+itself, from the layout embedded in the file (``servopneu.layout`` metadata, see
+:mod:`servopneu.datasets.logformat`). Each signal is decoded (fast paths for the fixed
+layouts, generic decoders otherwise), converted to SI (raw * scale + offset), checked
+(time stamps, finiteness, plausibility of the unit), and all are put on one time base
+(:mod:`.alignment`). Every problem is a :class:`LogError` naming the file, the signal and
+topic, what was expected and what was found.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from collections.abc import Collection, Sequence
+from pathlib import Path
+from typing import Any, overload
+
+import numpy as np
+import pandas as pd
+
+from servopneu.datasets import logformat
+from servopneu.plant.errors import InputError
+from servopneu.plant.rig import RigGeometry
+
+from . import checks
+from .alignment import Aligned, Stream, align, choose_base
+from .decode import ChannelDecoder
+from .errors import LogError, LogWarning
+from .mcap_fast import McapData, read_mcap
+from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, RigFile, SignalSpec, load_rig_file
+
+PathLike = str | os.PathLike[str]
+
+
+def as_rig_file(rig: RigFile | PathLike | None) -> RigFile | None:
+    """A :class:`RigFile`, loading it if given as a path."""
+    if rig is None or isinstance(rig, RigFile):
+        return rig
+    if isinstance(rig, (str, os.PathLike)):
+        return load_rig_file(rig)
+    raise InputError(f"rig: expected a RigFile or a path to a rig file, found {type(rig).__name__}")
+
+
+def damage_summary(data: McapData, where: str) -> str | None:
+    """One line on what is damaged in a file and what is still readable (None if intact)."""
+    if not data.damage:
+        return None
+    first = data.damage[0]
+    readable = data.message_count
+    more = f" (and {len(data.damage) - 1} more problems)" if len(data.damage) > 1 else ""
+    if first.kind == "truncated":
+        if data.data_end:
+            what = f"{where}: the file is damaged after byte {first.offset} ({first.detail}), in its index " \
+                   f"at the end; all {readable} messages are readable"
+        else:
+            what = f"{where}: the file is truncated: damaged after byte {first.offset} ({first.detail}); " \
+                   f"{readable} messages are readable"
+    else:
+        lost = sum(d.messages_lost or 0 for d in data.damage)
+        what = f"{where}: {first.detail}{more}; " + (f"{lost} messages lost, " if lost else "") + \
+               f"{readable} messages readable in intact chunks"
+        more = ""
+    return what + more
+
+
+def _channel_list(data: McapData) -> str:
+    items = []
+    for cid, channel in sorted(data.channels.items(), key=lambda kv: kv[1].topic):
+        schema = data.schema_of(cid)
+        count = len(data.messages[cid]) if cid in data.messages else 0
+        items.append(f"{channel.topic} ({schema.name if schema else channel.message_encoding}, {count} messages)")
+    return ", ".join(items) if items else "none"
+
+
+def embedded_layout(metadata: dict[str, dict[str, str]], where: str) -> tuple[dict[str, SignalSpec], dict | None, dict | None] | None:
+    """The workbench layout embedded in a log's metadata: (signals, rig dict, experiment), or None."""
+    if logformat.METADATA_LAYOUT not in metadata:
+        return None
+    try:
+        return _embedded_layout(metadata, where)
+    except InputError as exc:
+        raise LogError(str(exc)) from None
+
+
+def _embedded_layout(metadata: dict[str, dict[str, str]], where: str) -> tuple[dict[str, SignalSpec], dict | None, dict | None]:
+    layout = logformat.decode_metadata(metadata[logformat.METADATA_LAYOUT], f"{where}: metadata {logformat.METADATA_LAYOUT}")
+    if layout.get("format") != logformat.LAYOUT_FORMAT or not isinstance(layout.get("version"), int):
+        raise LogError(f"{where}: metadata {logformat.METADATA_LAYOUT}: expected format {logformat.LAYOUT_FORMAT!r} "
+                       f"with an integer version, found {layout}")
+    if layout["version"] > logformat.LAYOUT_VERSION:
+        raise LogError(f"{where}: layout version {layout['version']} is newer than this reader "
+                       f"(version {logformat.LAYOUT_VERSION}); update servopneu")
+    signals = {}
+    for name, pair in dict(layout.get("signals", {})).items():
+        if name not in SIGNAL_NAMES or not (isinstance(pair, list) and len(pair) == 2):
+            raise LogError(f"{where}: metadata {logformat.METADATA_LAYOUT}: bad signal entry {name!r}: {pair!r}")
+        signals[name] = SignalSpec(pair[0], pair[1])
+    rig = experiment = None
+    if logformat.METADATA_RIG in metadata:
+        rig = logformat.decode_metadata(metadata[logformat.METADATA_RIG], f"{where}: metadata {logformat.METADATA_RIG}")
+    if logformat.METADATA_EXPERIMENT in metadata:
+        experiment = logformat.decode_metadata(metadata[logformat.METADATA_EXPERIMENT],
+                                               f"{where}: metadata {logformat.METADATA_EXPERIMENT}")
+    return signals, rig, experiment
+
+
+def signal_mapping(data: McapData, rigfile: RigFile | None, where: str) -> tuple[dict[str, SignalSpec], RigGeometry, dict | None, str]:
+    """(signals, rig geometry, experiment, where the mapping came from) for one log."""
+    embedded = embedded_layout(data.metadata, where)
+    experiment = embedded[2] if embedded else None
+    if rigfile is not None and rigfile.signals:
+        return dict(rigfile.signals), rigfile.rig, experiment, f"rig file {rigfile.path}"
+    if embedded is None:
+        raise LogError(f"{where}: no signal mapping: the log has no {logformat.METADATA_LAYOUT} metadata (it was not "
+                       f"written by the workbench) and no rig file with [signals.*] was given; pass --rig RIG.toml. "
+                       f"Topics in the file: {_channel_list(data)}")
+    signals, rig_dict, _ = embedded
+    rig = rigfile.rig if rigfile is not None else embedded_rig(rig_dict, where)
+    return signals, rig, experiment, f"layout {logformat.LAYOUT_FORMAT}/{logformat.LAYOUT_VERSION}"
+
+
+def embedded_rig(rig_dict: dict | None, where: str) -> RigGeometry:
+    """The RigGeometry of ``servopneu.rig`` metadata (paper values for what it lacks)."""
+    try:
+        return RigGeometry.from_dict(rig_dict or {}, where=f"{where}: metadata {logformat.METADATA_RIG}")
+    except InputError as exc:
+        raise LogError(str(exc)) from None
+
+
+def topic_channels(data: McapData, topic: str) -> list[int]:
+    return sorted(cid for cid, ch in data.channels.items() if ch.topic == topic)
+
+
+def _stream(data: McapData, decoder: ChannelDecoder, name: str, spec: SignalSpec, where: str) -> Stream:
+    """One signal, decoded, in SI, with its time stamps [ns]; checked."""
+    label = f"{where}: {name} on {spec.topic}"
+    cids = [c for c in topic_channels(data, spec.topic)]
+    if not cids:
+        raise LogError(f"{where}: signal {name}: topic {spec.topic!r} is not in the file; "
+                       f"topics in the file: {_channel_list(data)}")
+    cids = [c for c in cids if c in data.messages and len(data.messages[c])]
+    if not cids:
+        raise LogError(f"{label}: the topic has no messages; expected a recorded signal")
+    times, values = [], []
+    for cid in cids:
+        try:
+            values.append(decoder.values(cid, spec.path))
+            times.append(decoder.stamps(cid, spec.time, spec.time_path))
+        except InputError as exc:
+            raise LogError(f"{label} ({decoder.describe(cid)}): {exc}") from None
+    t_ns = np.concatenate(times) if len(times) > 1 else times[0]
+    raw = np.concatenate(values) if len(values) > 1 else values[0]
+    if len(cids) > 1:  # several channels of one topic: one stream in time order
+        order = np.argsort(t_ns, kind="stable")
+        t_ns, raw = t_ns[order], raw[order]
+    origin = data.start_ns() or 0
+    problem = checks.check_times(t_ns, origin) or checks.check_finite(raw, t_ns, origin)
+    if problem:
+        raise LogError(f"{label}: {problem}")
+    return Stream(name, spec.topic, t_ns, spec.to_si(raw))
+
+
+def _report(aligned: Aligned, where: str) -> None:
+    by_signal: dict[str, list[dict]] = {}
+    for gap in aligned.gaps:
+        by_signal.setdefault(gap["signal"], []).append(gap)
+    for signal, gaps in by_signal.items():
+        topic = gaps[0]["topic"]
+        holes = [g for g in gaps if g["kind"] != "rate-change"]
+        rates = [g for g in gaps if g["kind"] == "rate-change"]
+        if holes:
+            longest = max(holes, key=lambda g: g["duration"])
+            rows = sum(g["rows_dropped"] for g in holes)
+            warnings.warn(LogWarning(
+                f"{where}: {signal} on {topic}: {len(holes)} gap(s) longer than 3 median periods "
+                f"({holes[0]['period'] * 1e3:.3g} ms), the longest {longest['duration']:.4g} s from t = {longest['start']:.6g} s; "
+                f"{rows} rows dropped, not interpolated"), stacklevel=4)
+        if rates:
+            r = rates[0]
+            warnings.warn(LogWarning(
+                f"{where}: {signal} on {topic}: the rate changes: period {r['local_period'] * 1e3:.3g} ms from "
+                f"t = {r['start']:.6g} s to {r['end']:.6g} s against a median of {r['period'] * 1e3:.3g} ms"
+                + (f" ({len(rates)} stretches)" if len(rates) > 1 else "")), stacklevel=4)
+
+
+def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: bool = False,
+             required: Collection[str] | None = None, fast: bool = True) -> pd.DataFrame:
+    """Read one MCAP log into a frame: column ``t`` [s] and the signals in SI on one time base.
+
+    rig : a :class:`RigFile` or its path; its ``[signals.*]`` map the topics (needed unless
+        the log was written by the workbench) and its ``[rig]`` wins over embedded metadata.
+    salvage : read the readable part of a damaged file (with a :class:`LogWarning`) instead
+        of raising :class:`LogError`.
+    required : signals that must be present (default: y, p1, p2, u).
+    fast : use the bulk decoders where the layout allows (False: generic decoders only).
+
+    ``attrs``: ``source`` (path), ``rig`` (RigGeometry dict), ``experiment`` (dict or None),
+    ``t0_ns`` (log time of t = 0 [ns]), ``sample_period`` [s], ``gaps`` (list of dicts with
+    kind, signal, topic, start/end/duration [s], rows_dropped, period [s]), ``lags`` (per
+    signal median/max age of the held value [s]), ``signals`` (mapping used), ``base``,
+    ``trimmed``, ``mapping`` (where the mapping came from), ``damage`` (salvaged problems).
+    """
+    path = Path(path)
+    where = f"log {path}"
+    rigfile = as_rig_file(rig)
+    required = tuple(REQUIRED_SIGNALS if required is None else required)
+    data = read_mcap(path)
+    problem = damage_summary(data, where)
+    if problem:
+        if data.message_count == 0:
+            raise LogError(f"{problem}; nothing to salvage")
+        if not salvage:
+            raise LogError(f"{problem}; pass salvage=True (--salvage) to use them")
+        warnings.warn(LogWarning(f"{problem}; salvaging them"), stacklevel=3)
+    if data.message_count == 0:
+        raise LogError(f"{where}: the log contains no messages (channels: {_channel_list(data)}); expected a recorded log")
+
+    specs, geometry, experiment, source = signal_mapping(data, rigfile, where)
+    missing = [s for s in required if s not in specs]
+    if missing:
+        mapped = [s for s in SIGNAL_NAMES if s in specs]
+        raise LogError(f"{where}: no {', '.join(missing)} signal: the {source} maps only {', '.join(mapped) or 'nothing'}; "
+                       f"required: {', '.join(required)}")
+    decoder = ChannelDecoder(data, fast=fast)
+    streams = {name: _stream(data, decoder, name, specs[name], where) for name in SIGNAL_NAMES if name in specs}
+    origin = data.start_ns() or 0
+    for name, stream in streams.items():
+        spec = specs[name]
+        problem = checks.check_plausible(name, stream.values, spec.scale, spec.offset, geometry, stream.t_ns, origin)
+        if problem:
+            raise LogError(f"{where}: {name} on {spec.topic}: {problem}")
+
+    base = choose_base(streams, required)
+    aligned = align(streams, base)
+    if len(aligned.t_ns) == 0:
+        raise LogError(f"{where}: the signals never overlap in time: no base time ({base} on {specs[base].topic}) "
+                       f"has a recent value of every other signal; time spans: "
+                       + ", ".join(f"{n} {(s.t_ns[0] - origin) / 1e9:.6g}-{(s.t_ns[-1] - origin) / 1e9:.6g} s" for n, s in streams.items()))
+    _report(aligned, where)
+    t0 = int(aligned.t_ns[0])
+    frame = pd.DataFrame({"t": (aligned.t_ns - t0) / 1e9, **{n: aligned.columns[n] for n in SIGNAL_NAMES if n in streams}})
+    frame.attrs.update({
+        "source": str(path),
+        "rig": geometry.to_dict(),
+        "experiment": experiment,
+        "t0_ns": t0,
+        "sample_period": streams[base].period_ns / 1e9,
+        "gaps": aligned.gaps,
+        "lags": aligned.lags,
+        "base": base,
+        "trimmed": aligned.trimmed,
+        "mapping": source,
+        "signals": {n: _spec_dict(specs[n], streams[n]) for n in streams},
+        "damage": [d.detail for d in data.damage],
+    })
+    return frame
+
+
+def _spec_dict(spec: SignalSpec, stream: Stream) -> dict[str, Any]:
+    return {"topic": spec.topic, "field": spec.field, "scale": spec.scale, "offset": spec.offset, "time": spec.time,
+            "messages": len(stream.t_ns), "period": stream.period_ns / 1e9}
+
+
+def read_log_set(paths: Sequence[PathLike], rig: RigFile | PathLike | None = None, *, salvage: bool = False,
+                 required: Collection[str] | None = None, fast: bool = True) -> list[pd.DataFrame]:
+    """:func:`read_log` for each path (the rig file is loaded once); one frame per file."""
+    if isinstance(paths, (str, os.PathLike)):
+        paths = [paths]
+    rigfile = as_rig_file(rig)
+    return [read_log(p, rigfile, salvage=salvage, required=required, fast=fast) for p in paths]
+
+
+@overload
+def read_logs(path_or_paths: PathLike, rig: RigFile | PathLike | None = ..., *, salvage: bool = ...,
+              required: Collection[str] | None = ..., fast: bool = ...) -> pd.DataFrame: ...
+@overload
+def read_logs(path_or_paths: Sequence[PathLike], rig: RigFile | PathLike | None = ..., *, salvage: bool = ...,
+              required: Collection[str] | None = ..., fast: bool = ...) -> list[pd.DataFrame]: ...
+
+
+def read_logs(path_or_paths: PathLike | Sequence[PathLike], rig: RigFile | PathLike | None = None, *,
+              salvage: bool = False, required: Collection[str] | None = None,
+              fast: bool = True) -> pd.DataFrame | list[pd.DataFrame]:
+    """One path -> one frame (:func:`read_log`); a list of paths -> a list of frames."""
+    if isinstance(path_or_paths, (str, os.PathLike)):
+        return read_log(path_or_paths, rig, salvage=salvage, required=required, fast=fast)
+    return read_log_set(path_or_paths, rig, salvage=salvage, required=required, fast=fast)

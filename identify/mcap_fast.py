@@ -1,0 +1,486 @@
+"""Bulk MCAP container reading: every message of a file as numpy columns, fast.
+
+The ``mcap`` Python reader costs ~15 us per message before any decoding; a 100 s, 1 kHz,
+six-topic log has 600k messages. Here the file is read in one go, the top-level records are
+walked (a few per chunk), each chunk is decompressed once, and the message records inside
+are located through the chunk's message indexes and checked as whole arrays (a Python walk
+only where there is no index). Damage is collected, not raised, so the caller can decide
+between an error and salvaging the readable part.
+
+Record layouts follow the MCAP specification (https://mcap.dev/spec): every record is
+``opcode u8, length u64, body``; a Message body is ``channel_id u16, sequence u32,
+log_time u64, publish_time u64, data``.
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+import zlib
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from .errors import LogError
+
+MAGIC = b"\x89MCAP0\r\n"
+
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
+OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_STATISTICS, OP_METADATA = 0x07, 0x08, 0x0B, 0x0C
+OP_METADATA_INDEX, OP_DATA_END = 0x0D, 0x0F
+OPCODE_NAMES = MappingProxyType({
+    0x01: "Header", 0x02: "Footer", 0x03: "Schema", 0x04: "Channel", 0x05: "Message", 0x06: "Chunk",
+    0x07: "MessageIndex", 0x08: "ChunkIndex", 0x09: "Attachment", 0x0A: "AttachmentIndex",
+    0x0B: "Statistics", 0x0C: "Metadata", 0x0D: "MetadataIndex", 0x0E: "SummaryOffset", 0x0F: "DataEnd",
+})
+
+_INDEX_ENTRY = np.dtype([("log_time", "<i8"), ("offset", "<i8")])
+_U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
+
+
+@dataclass(frozen=True)
+class Schema:
+    id: int
+    name: str
+    encoding: str
+    data: bytes
+
+
+@dataclass(frozen=True)
+class Channel:
+    id: int
+    schema_id: int
+    topic: str
+    message_encoding: str
+    metadata: dict[str, str]
+
+
+@dataclass(frozen=True)
+class Damage:
+    """Where and how a file is damaged: ``offset`` [byte] where the damage starts."""
+
+    kind: str  # "truncated" | "corrupt-chunk" | "bad-record"
+    offset: int
+    detail: str
+    messages_lost: int | None = None
+
+
+@dataclass
+class ChannelMessages:
+    """One channel's messages in file order: log times [ns] and payload slices of the buffer
+    (publish times: :meth:`McapData.publish_time`)."""
+
+    log_time: np.ndarray
+    start: np.ndarray
+    size: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.log_time)
+
+
+@dataclass
+class McapData:
+    """Everything readable in one MCAP file."""
+
+    path: Path
+    file_size: int
+    profile: str = ""
+    library: str = ""
+    schemas: dict[int, Schema] = field(default_factory=dict)
+    channels: dict[int, Channel] = field(default_factory=dict)
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    buffer: np.ndarray = field(default_factory=lambda: np.zeros(0, np.uint8))
+    messages: dict[int, ChannelMessages] = field(default_factory=dict)
+    damage: list[Damage] = field(default_factory=list)
+    complete: bool = False  # footer and closing magic seen
+    data_end: bool = False  # the DataEnd record was reached: every message record is present
+
+    @property
+    def message_count(self) -> int:
+        return sum(len(m) for m in self.messages.values())
+
+    def payload(self, channel_id: int, k: int) -> bytes:
+        """The raw message data of message ``k`` (file order) of a channel."""
+        m = self.messages[channel_id]
+        start = int(m.start[k])
+        return self.buffer[start:start + int(m.size[k])].tobytes()
+
+    def publish_time(self, channel_id: int) -> np.ndarray:
+        """Publish times [ns] of a channel's messages (file order)."""
+        return take(self.buffer, self.messages[channel_id].start - 8, "<i8")
+
+    def schema_of(self, channel_id: int) -> Schema | None:
+        return self.schemas.get(self.channels[channel_id].schema_id)
+
+    def start_ns(self) -> int | None:
+        """Earliest log time of any message [ns]."""
+        firsts = [int(m.log_time.min()) for m in self.messages.values() if len(m)]
+        return min(firsts) if firsts else None
+
+
+class _Corrupt(Exception):
+    """Internal: record framing broken at ``offset`` (relative to the stream walked)."""
+
+    def __init__(self, offset: int, detail: str) -> None:
+        super().__init__(detail)
+        self.offset = offset
+        self.detail = detail
+
+
+def take(buf: np.ndarray, pos: np.ndarray, dtype: Any) -> np.ndarray:
+    """Values of ``dtype`` at byte offsets ``pos`` of a uint8 buffer (unaligned gather).
+
+    A view of the buffer with a stride of one byte gives every offset its own element, so
+    one fancy index does the gather."""
+    dtype = np.dtype(dtype)
+    if len(pos) == 0 or len(buf) < dtype.itemsize:
+        return np.zeros(len(pos), dtype)
+    view = np.ndarray(buffer=buf, dtype=dtype, shape=(len(buf) - dtype.itemsize + 1,), strides=(1,))
+    return view[pos]
+
+
+def _string(body: bytes | memoryview, o: int) -> tuple[str, int]:
+    n = _U32.unpack_from(body, o)[0]
+    o += 4
+    if o + n > len(body):
+        raise struct.error("string runs past the record")
+    return bytes(body[o:o + n]).decode("utf-8", errors="replace"), o + n
+
+
+def _string_map(body: bytes | memoryview, o: int) -> tuple[dict[str, str], int]:
+    n = _U32.unpack_from(body, o)[0]
+    o += 4
+    end = o + n
+    out: dict[str, str] = {}
+    while o < end:
+        key, o = _string(body, o)
+        value, o = _string(body, o)
+        out[key] = value
+    return out, end
+
+
+def parse_schema(body: bytes | memoryview) -> Schema:
+    sid = _U16.unpack_from(body, 0)[0]
+    name, o = _string(body, 2)
+    encoding, o = _string(body, o)
+    n = _U32.unpack_from(body, o)[0]
+    return Schema(sid, name, encoding, bytes(body[o + 4:o + 4 + n]))
+
+
+def parse_channel(body: bytes | memoryview) -> Channel:
+    cid, sid = _U16.unpack_from(body, 0)[0], _U16.unpack_from(body, 2)[0]
+    topic, o = _string(body, 4)
+    encoding, o = _string(body, o)
+    meta, o = _string_map(body, o)
+    return Channel(cid, sid, topic, encoding, meta)
+
+
+def parse_metadata(body: bytes | memoryview) -> tuple[str, dict[str, str]]:
+    name, o = _string(body, 0)
+    meta, _ = _string_map(body, o)
+    return name, meta
+
+
+@dataclass(frozen=True)
+class ChunkHeader:
+    start_ns: int
+    end_ns: int
+    uncompressed_size: int
+    crc: int
+    compression: str
+    data_offset: int  # of the compressed records, within the chunk body
+    data_size: int
+
+
+def parse_chunk_header(body: bytes | memoryview) -> ChunkHeader:
+    start, end, usize = struct.unpack_from("<QQQ", body, 0)
+    crc = _U32.unpack_from(body, 24)[0]
+    compression, o = _string(body, 28)
+    size = _U64.unpack_from(body, o)[0]
+    return ChunkHeader(start, end, usize, crc, compression, o + 8, size)
+
+
+def decompress(compression: str, data: bytes | memoryview, size: int, partial: bool = False) -> bytes:
+    """Decompress chunk records; ``partial``: the data is cut short, return what decodes."""
+    if compression == "":
+        return bytes(data)
+    if compression == "zstd":
+        import zstandard
+
+        if partial:
+            return zstandard.ZstdDecompressor().decompressobj().decompress(bytes(data))
+        return zstandard.ZstdDecompressor().decompress(data, max_output_size=max(size, 1))
+    if compression == "lz4":
+        import lz4.frame
+
+        if partial:
+            return lz4.frame.LZ4FrameDecompressor().decompress(bytes(data))
+        return lz4.frame.decompress(bytes(data))
+    raise ValueError(f"unsupported chunk compression {compression!r} (supported: zstd, lz4, none)")
+
+
+class _Scan:
+    """State of one file scan (instantiated per read; nothing module-level)."""
+
+    def __init__(self, path: Path, data: bytes) -> None:
+        self.data = data
+        self.out = McapData(path=path, file_size=len(data))
+        self.segments: list[bytes] = []
+        self.chunks: list[tuple[int, memoryview, np.ndarray | None]] = []  # (file offset, body, index entries)
+        self.offsets: list[np.ndarray] = []
+        self.top_messages: list[int] = []  # file offsets of un-chunked Message records
+
+    def walk(self, raw: bytes, start: int, stop: int, partial: bool = False) -> list[int]:
+        """Record-by-record walk of a record stream; registers schemas/channels, returns the
+        offsets of Message records. ``partial``: stop quietly at a cut record."""
+        out: list[int] = []
+        pos = start
+        while pos < stop:
+            if pos + 9 > stop:
+                if partial:
+                    break
+                raise _Corrupt(pos, "a record header is cut short")
+            op = raw[pos]
+            length = _U64.unpack_from(raw, pos + 1)[0]
+            end = pos + 9 + length
+            if end > stop:
+                if partial:
+                    break
+                raise _Corrupt(pos, f"a {OPCODE_NAMES.get(op, f'opcode 0x{op:02x}')} record of {length} bytes runs past the end")
+            if op == OP_MESSAGE:
+                if length < 22:
+                    raise _Corrupt(pos, f"a Message record of {length} bytes is shorter than its 22-byte header")
+                out.append(pos)
+            elif op in (OP_SCHEMA, OP_CHANNEL):
+                try:
+                    rec = (parse_schema if op == OP_SCHEMA else parse_channel)(memoryview(raw)[pos + 9:end])
+                except (struct.error, UnicodeDecodeError) as exc:
+                    raise _Corrupt(pos, f"unreadable {OPCODE_NAMES[op]} record ({exc})") from None
+                (self.out.schemas if op == OP_SCHEMA else self.out.channels)[rec.id] = rec
+            elif op < 0x80:  # 0x80-0xff are private records a reader may skip
+                raise _Corrupt(pos, f"unexpected record opcode 0x{op:02x} inside a chunk")
+            pos = end
+        return out
+
+    def chunk_messages(self, raw: bytes, entries: np.ndarray | None) -> np.ndarray:
+        """Offsets of the Message records in a decompressed chunk, via its index if any."""
+        n = len(raw)
+        if entries is None or len(entries) == 0 or n < 31:
+            return np.asarray(self.walk(raw, 0, n), dtype=np.int64)
+        offs = entries["offset"]
+        if len(offs) > 1 and not np.all(offs[1:] > offs[:-1]):
+            offs = np.sort(offs, kind="stable")  # per-channel runs: timsort merges them
+        if offs[0] < 0 or offs[-1] + 31 > n:
+            raise _Corrupt(0, "the message index points outside the chunk")
+        arr = np.frombuffer(raw, np.uint8)
+        length = take(arr, offs + 1, "<u8")
+        ends = offs + 9 + length.astype(np.int64)
+        if np.any(arr[offs] != OP_MESSAGE) or np.any(length < 22) or ends[-1] > n:
+            raise _Corrupt(0, "the message index does not point at Message records")
+        # Every byte between indexed messages must be other records (schemas, channels):
+        # walk those holes, which also finds any message the index missed.
+        prev_end = np.concatenate(([0], ends[:-1]))
+        if np.any(prev_end > offs):
+            raise _Corrupt(0, "indexed Message records overlap")
+        extra: list[int] = []
+        for k in np.flatnonzero(prev_end < offs):
+            extra += self.walk(raw, int(prev_end[k]), int(offs[k]))
+        if ends[-1] < n:
+            extra += self.walk(raw, int(ends[-1]), n)
+        if extra:
+            offs = np.sort(np.concatenate((offs, np.asarray(extra, dtype=np.int64))))
+        return offs
+
+    def add_segment(self, raw: bytes, offs: np.ndarray) -> None:
+        if len(offs):
+            self.segments.append(raw)
+            self.offsets.append(offs)
+
+    def index_entries(self, pos: int) -> tuple[np.ndarray | None, int]:
+        """MessageIndex records following a chunk at ``pos``: their entries and where they end."""
+        data, n = self.data, len(self.data)
+        parts = []
+        while pos + 9 <= n and data[pos] == OP_MESSAGE_INDEX:
+            length = _U64.unpack_from(data, pos + 1)[0]
+            end = pos + 9 + length
+            if end > n:
+                break
+            count = _U32.unpack_from(data, pos + 11)[0]
+            if 15 + count > end - pos or count % 16:
+                break
+            parts.append(np.frombuffer(data, _INDEX_ENTRY, count // 16, pos + 15))
+            pos = end
+        return (np.concatenate(parts) if parts else None), pos
+
+
+def read_mcap(path: str | os.PathLike[str]) -> McapData:
+    """Read every message of an MCAP file, collecting damage in ``.damage``.
+
+    Raises :class:`LogError` only when the file cannot be an MCAP log at all (missing,
+    empty, wrong magic); a truncated or corrupt file returns what is readable.
+    """
+    path = Path(path)
+    data = _read_file(path)
+    scan = _Scan(path, data)
+    out = scan.out
+    n = len(data)
+    pos = 8
+    while pos < n:
+        if pos + 9 > n:
+            out.damage.append(Damage("truncated", pos, f"the file ends inside a record header at byte {n}"))
+            break
+        op = data[pos]
+        length = _U64.unpack_from(data, pos + 1)[0]
+        end = pos + 9 + length
+        if end > n:
+            name = OPCODE_NAMES.get(op, f"opcode 0x{op:02x}")
+            if op == OP_CHUNK:
+                scan.chunks.append((pos, memoryview(data)[pos + 9:n], None))
+            out.damage.append(Damage("truncated", pos, f"a {name} record of {length} bytes at byte {pos} "
+                                     f"is cut at byte {n}", None if op == OP_CHUNK else 0))
+            break
+        body = memoryview(data)[pos + 9:end]
+        try:
+            if op == OP_CHUNK:
+                entries, next_pos = scan.index_entries(end)
+                scan.chunks.append((pos, body, entries))
+                pos = next_pos
+                continue
+            if op == OP_MESSAGE:
+                scan.top_messages.append(pos)
+            elif op == OP_SCHEMA:
+                rec = parse_schema(body)
+                out.schemas[rec.id] = rec
+            elif op == OP_CHANNEL:
+                rec = parse_channel(body)
+                out.channels[rec.id] = rec
+            elif op == OP_METADATA:
+                name, meta = parse_metadata(body)
+                out.metadata[name] = meta
+            elif op == OP_HEADER:
+                out.profile, o = _string(body, 0)
+                out.library, _ = _string(body, o)
+            elif op == OP_DATA_END:
+                out.data_end = True
+            elif op == OP_FOOTER:
+                if data[end:end + 8] != MAGIC:
+                    out.damage.append(Damage("truncated", end, "the closing MCAP magic after the footer is missing"))
+                else:
+                    out.complete = True
+                break
+        except (struct.error, UnicodeDecodeError) as exc:
+            out.damage.append(Damage("bad-record", pos, f"unreadable {OPCODE_NAMES.get(op, op)} record at byte {pos} ({exc})"))
+            break
+        pos = end
+    else:
+        out.damage.append(Damage("truncated", n, f"the file ends at byte {n} without the MCAP footer"))
+    _read_chunks(scan, cut=len(scan.chunks) - 1 if out.damage and out.damage[-1].kind == "truncated"
+                 and scan.chunks and scan.chunks[-1][0] == out.damage[-1].offset else None)
+    if scan.top_messages:
+        offs = np.asarray(scan.top_messages, dtype=np.int64)
+        # un-chunked messages: their records live in the file itself
+        scan.segments.append(data)
+        scan.offsets.append(offs)
+    _assemble(scan)
+    out.damage.sort(key=lambda d: d.offset if d.offset >= 0 else 1 << 62)
+    return out
+
+
+def _read_file(path: Path) -> bytes:
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise LogError(f"log {path}: no such file") from None
+    except IsADirectoryError:
+        raise LogError(f"log {path}: is a directory, expected an MCAP file") from None
+    except OSError as exc:
+        raise LogError(f"log {path}: cannot be read ({exc.strerror})") from None
+    if not data:
+        raise LogError(f"log {path}: the file is empty (0 bytes); expected an MCAP log")
+    if data[:8] != MAGIC:
+        if len(data) < 8 and MAGIC.startswith(data):
+            raise LogError(f"log {path}: only {len(data)} bytes, cut inside the 8-byte MCAP magic")
+        raise LogError(f"log {path}: not an MCAP file: expected the MCAP magic {MAGIC!r} at byte 0, found {data[:8]!r}")
+    return data
+
+
+def _read_chunks(scan: _Scan, cut: int | None) -> None:
+    """Decompress every chunk (in threads: zstd and lz4 release the GIL), then locate its
+    messages in file order. ``cut``: index of a chunk cut short by the end of the file."""
+    heads, payloads = [], []
+    for k, (pos, body, _) in enumerate(scan.chunks):
+        try:
+            head = parse_chunk_header(body)
+        except (struct.error, UnicodeDecodeError):
+            head = None
+        heads.append(head)
+        payloads.append(None if head is None else body[head.data_offset:head.data_offset + head.data_size])
+
+    def work(k: int) -> bytes | Exception | None:
+        head = heads[k]
+        if head is None:
+            return None
+        try:
+            return decompress(head.compression, payloads[k], head.uncompressed_size, partial=k == cut)
+        except Exception as exc:  # zstd/lz4 raise their own error types on bad data
+            return exc
+
+    if len(scan.chunks) > 2 and (os.cpu_count() or 1) > 1:
+        with ThreadPoolExecutor(max_workers=min(4, os.cpu_count() or 1)) as pool:
+            results = list(pool.map(work, range(len(scan.chunks))))
+    else:
+        results = [work(k) for k in range(len(scan.chunks))]
+    for k, ((pos, body, entries), head, raw) in enumerate(zip(scan.chunks, heads, results)):
+        if k == cut:
+            if isinstance(raw, bytes):
+                scan.add_segment(raw, np.asarray(scan.walk(raw, 0, len(raw), partial=True), dtype=np.int64))
+            continue
+        lost = None if entries is None else len(entries)
+        try:
+            if head is None:
+                raise _Corrupt(0, "its header is unreadable")
+            if head.data_offset + head.data_size > len(body):
+                raise _Corrupt(0, "its compressed data runs past the record")
+            if isinstance(raw, Exception):
+                raise _Corrupt(0, f"{head.compression or 'uncompressed'} data does not decompress ({raw})")
+            if len(raw) != head.uncompressed_size:
+                raise _Corrupt(0, f"decompresses to {len(raw)} bytes, expected {head.uncompressed_size}")
+            if head.crc and zlib.crc32(raw) != head.crc:
+                raise _Corrupt(0, "its CRC does not match the data")
+            scan.add_segment(raw, scan.chunk_messages(raw, entries))
+        except _Corrupt as exc:
+            span = f" (log times {head.start_ns}-{head.end_ns} ns)" if head is not None else ""
+            scan.out.damage.append(Damage("corrupt-chunk", pos, f"chunk at byte {pos}{span} is corrupt: {exc.detail}", lost))
+
+
+def _assemble(scan: _Scan) -> None:
+    """Join the record streams and split the message headers by channel, keeping file order."""
+    out = scan.out
+    if not scan.segments:
+        return
+    bases = np.cumsum([0] + [len(s) for s in scan.segments[:-1]], dtype=np.int64)
+    buffer = np.frombuffer(b"".join(scan.segments), np.uint8)
+    offs = np.concatenate([o + b for o, b in zip(scan.offsets, bases)])
+    # Gather in file order (sequential memory access is several times faster than
+    # channel by channel), then group by channel with a stable radix sort on the u16 ids.
+    channel = take(buffer, offs + 9, "<u2")
+    known = np.isin(channel, np.fromiter(out.channels, dtype=np.uint16, count=len(out.channels)))
+    if not known.all():
+        k = int(np.argmax(~known))
+        out.damage.append(Damage("bad-record", -1, f"{int((~known).sum())} messages name channel id "
+                                 f"{int(channel[k])}, which the file never defines", int((~known).sum())))
+        offs, channel = offs[known], channel[known]
+    length = take(buffer, offs + 1, "<u8").astype(np.int64)
+    log_time = take(buffer, offs + 15, "<i8")
+    order = np.argsort(channel, kind="stable")
+    offs, channel, length, log_time = (a[order] for a in (offs, channel, length, log_time))
+    bounds = np.flatnonzero(np.diff(channel)) + 1
+    for lo, hi in zip(np.concatenate(([0], bounds)), np.concatenate((bounds, [len(offs)]))):
+        if hi > lo:
+            out.messages[int(channel[lo])] = ChannelMessages(
+                log_time=log_time[lo:hi], start=offs[lo:hi] + 31, size=length[lo:hi] - 22)
+    out.buffer = buffer

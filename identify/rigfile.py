@@ -1,0 +1,215 @@
+"""The rig file (``--rig RIG.toml``, DESIGN.md "The rig file"): rig geometry, where each
+signal lives in the rig's logs, and the controller that ran on the rig.
+
+Every problem is a :class:`RigFileError` naming the file and the key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+from servopneu.plant.errors import InputError
+from servopneu.plant.rig import RigGeometry
+
+from .errors import RigFileError
+from .fieldpath import FieldPath, FieldPathError
+
+#: signal names a rig file may map, in the column order of read logs
+SIGNAL_NAMES: tuple[str, ...] = ("y", "p1", "p2", "ps", "u", "y_ref", "T")
+#: signals every log must provide (DESIGN.md)
+REQUIRED_SIGNALS: tuple[str, ...] = ("y", "p1", "p2", "u")
+#: where a signal's time stamps come from, besides a field path to a ``{sec, nanosec}`` stamp
+TIME_SOURCES: tuple[str, ...] = ("log_time", "publish_time")
+
+_SECTIONS = ("rig", "signals", "controller")
+_SIGNAL_KEYS = ("topic", "field", "scale", "offset", "time")
+
+
+@dataclass(frozen=True)
+class SignalSpec:
+    """Where one signal lives: ``topic``, ``field`` path, and SI = raw * ``scale`` + ``offset``.
+
+    time : ``"log_time"`` (default), ``"publish_time"``, or a field path to a
+        ``{sec, nanosec}`` stamp in the message such as ``"header.stamp"``.
+    """
+
+    topic: str
+    field: str
+    scale: float = 1.0
+    offset: float = 0.0
+    time: str = "log_time"
+    path: FieldPath = dataclasses.field(init=False, repr=False, compare=False)
+    time_path: FieldPath | None = dataclasses.field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.topic, str) or not self.topic:
+            raise InputError(f"topic: expected a non-empty string, found {self.topic!r}")
+        for name in ("scale", "offset"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise InputError(f"{name}: expected a finite number, found {value!r}")
+            object.__setattr__(self, name, float(value))
+        if self.scale == 0.0:
+            raise InputError("scale: expected a non-zero number, found 0")
+        object.__setattr__(self, "path", FieldPath.parse(self.field))
+        if not isinstance(self.time, str):
+            raise InputError(f"time: expected 'log_time', 'publish_time' or a field path, found {self.time!r}")
+        object.__setattr__(self, "time_path", None if self.time in TIME_SOURCES else FieldPath.parse(self.time))
+
+    def to_si(self, raw: Any) -> Any:
+        """Raw logged values -> SI (numbers or numpy arrays)."""
+        if self.scale == 1.0 and self.offset == 0.0:
+            return raw
+        return raw * self.scale + self.offset
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """The cascade controller that ran on the rig (paper eqs 21-38), replayed by validation.
+
+    KD [N s/m], lam (TOML ``lambda``) [1/s], Kp [1/s], K [m^3/s per unit valve input],
+    kv [s/m] in m(v) = (2/pi) v atan(kv v), velocity_filter_tau [s], friction_compensation.
+    """
+
+    KD: float = 40.0
+    lam: float = 20.0
+    Kp: float = 150.0
+    K: float = 2.22e-6
+    kv: float = 1000.0
+    velocity_filter_tau: float = 0.005
+    friction_compensation: bool = True
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if f.name == "friction_compensation":
+                if not isinstance(value, bool):
+                    raise InputError(f"friction_compensation: expected true or false, found {value!r}")
+                continue
+            key = "lambda" if f.name == "lam" else f.name
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+                raise InputError(f"{key}: expected a positive finite number, found {value!r}")
+            object.__setattr__(self, f.name, float(value))
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "ControllerSettings":
+        """From the ``[controller]`` table (key ``lambda`` for ``lam``); missing keys take defaults."""
+        allowed = [("lambda" if f.name == "lam" else f.name) for f in dataclasses.fields(cls)]
+        unknown = [key for key in data if key not in allowed]
+        if unknown:
+            raise InputError(f"unknown key {unknown[0]!r}; expected any of {allowed}")
+        return cls(**{("lam" if key == "lambda" else key): value for key, value in data.items()})
+
+    def to_dict(self) -> dict[str, Any]:
+        """As the ``[controller]`` table (key ``lambda``)."""
+        return {("lambda" if key == "lam" else key): value for key, value in dataclasses.asdict(self).items()}
+
+
+@dataclass(frozen=True)
+class RigFile:
+    """A loaded rig file: ``rig`` geometry (paper values for missing keys), ``signals``
+    (signal name -> :class:`SignalSpec`; empty if the file has no ``[signals]``),
+    ``controller`` (None without ``[controller]``) and the ``path`` it came from."""
+
+    rig: RigGeometry
+    signals: dict[str, SignalSpec]
+    controller: ControllerSettings | None
+    path: Path | None = None
+
+
+def load_rig_file(path: str | os.PathLike[str]) -> RigFile:
+    """Read and validate a rig file (TOML, DESIGN.md "The rig file")."""
+    path = Path(path)
+    try:
+        text = path.read_bytes()
+    except FileNotFoundError:
+        raise RigFileError(f"rig file {path}: no such file") from None
+    except IsADirectoryError:
+        raise RigFileError(f"rig file {path}: is a directory, expected a TOML file") from None
+    except OSError as exc:
+        raise RigFileError(f"rig file {path}: cannot be read ({exc.strerror})") from None
+    try:
+        data = tomllib.loads(text.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise RigFileError(f"rig file {path}: not UTF-8 text (byte {exc.start})") from None
+    except tomllib.TOMLDecodeError as exc:
+        # tomllib's message carries "(at line L, column C)"
+        raise RigFileError(f"rig file {path}: not valid TOML: {exc}") from None
+    return parse_rig_dict(data, path)
+
+
+def parse_rig_dict(data: Mapping[str, Any], path: str | os.PathLike[str] | None = None) -> RigFile:
+    """Validate an already-parsed rig file mapping (``path`` only names it in errors)."""
+    name = f"rig file {path}" if path is not None else "rig file"
+    unknown = [key for key in data if key not in _SECTIONS]
+    if unknown:
+        raise RigFileError(f"{name}: unknown section [{unknown[0]}]; expected any of {', '.join(f'[{s}]' for s in _SECTIONS)}")
+    for section in _SECTIONS:
+        if section in data and not isinstance(data[section], dict):
+            raise RigFileError(f"{name}: {section} must be a table [{section}], found {type(data[section]).__name__}")
+
+    try:
+        rig = RigGeometry.from_dict(data.get("rig", {}), where="[rig]")
+    except InputError as exc:
+        raise RigFileError(f"{name}: {exc}") from None
+
+    signals: dict[str, SignalSpec] = {}
+    for signal, table in data.get("signals", {}).items():
+        signals[signal] = _parse_signal(name, signal, table)
+    if "signals" in data:
+        missing = [s for s in REQUIRED_SIGNALS if s not in signals]
+        if missing:
+            raise RigFileError(
+                f"{name}: [signals] has no {', '.join(f'[signals.{s}]' for s in missing)}; "
+                f"the signals {', '.join(REQUIRED_SIGNALS)} are required"
+            )
+
+    controller = None
+    if "controller" in data:
+        try:
+            controller = ControllerSettings.from_dict(data["controller"])
+        except InputError as exc:
+            raise RigFileError(f"{name}: [controller] {exc}") from None
+    return RigFile(rig=rig, signals=signals, controller=controller, path=Path(path) if path is not None else None)
+
+
+def _parse_signal(name: str, signal: str, table: Any) -> SignalSpec:
+    where = f"{name}: [signals.{signal}]"
+    if signal not in SIGNAL_NAMES:
+        raise RigFileError(f"{name}: unknown signal [signals.{signal}]; expected any of {', '.join(SIGNAL_NAMES)}")
+    if not isinstance(table, dict):
+        raise RigFileError(f"{where}: expected a table with topic and field, found {table!r}")
+    unknown = [key for key in table if key not in _SIGNAL_KEYS]
+    if unknown:
+        raise RigFileError(f"{where}: unknown key {unknown[0]!r}; expected any of {', '.join(_SIGNAL_KEYS)}")
+    for key in ("topic", "field"):
+        if key not in table:
+            raise RigFileError(f"{where}: missing key {key!r} (e.g. topic = \"/rig/valve/command\", field = \"data\")")
+        if not isinstance(table[key], str) or not table[key]:
+            raise RigFileError(f"{where} {key}: expected a non-empty string, found {table[key]!r}")
+    for key in ("scale", "offset"):
+        value = table.get(key, 1.0 if key == "scale" else 0.0)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise RigFileError(f"{where} {key}: expected a number, found {value!r}")
+        if not math.isfinite(value) or (key == "scale" and value == 0):
+            raise RigFileError(f"{where} {key}: expected a finite{' non-zero' if key == 'scale' else ''} number, found {value!r}")
+    time = table.get("time", "log_time")
+    if not isinstance(time, str):
+        raise RigFileError(f"{where} time: expected \"log_time\", \"publish_time\" or a field path such as \"header.stamp\", found {time!r}")
+    for key, text in (("field", table["field"]), ("time", time)):
+        if key == "time" and text in TIME_SOURCES:
+            continue
+        try:
+            FieldPath.parse(text)
+        except FieldPathError as exc:
+            raise RigFileError(f"{where} {key}: {exc}") from None
+    try:
+        return SignalSpec(table["topic"], table["field"], table.get("scale", 1.0), table.get("offset", 0.0), time)
+    except InputError as exc:
+        raise RigFileError(f"{where} {exc}") from None
