@@ -11,8 +11,9 @@ import numpy as np
 
 from servopneu.plant.rig import RigGeometry
 
-#: absolute pressure a pneumatic rig can show [Pa]: a little vacuum to a high supply
-PRESSURE_RANGE = (0.3e5, 25e5)
+#: plausible median of a logged absolute pressure [Pa]: chambers sit between atmosphere
+#: and supply (up to a high 25 bar); a median well below atmosphere is a unit error
+PRESSURE_RANGE = (0.8e5, 25e5)
 #: |u| above this is not a valve command [V]
 U_MAX = 15.0
 #: air temperature range [K]

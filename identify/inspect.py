@@ -161,8 +161,10 @@ def _check(path: Path, rigfile: RigFile | None, salvage: bool) -> str:
         except InputError as exc:
             return f"check: FAILED: {exc}"
     gaps = frame.attrs["gaps"]
-    text = (f"check: ok: {len(frame)} rows at {1 / frame.attrs['sample_period']:.4g} Hz (base {frame.attrs['base']}), "
-            f"t = 0-{frame['t'].iloc[-1]:.6g} s, {len(gaps)} gap/rate reports")
+    span = float(frame["t"].iloc[-1])
+    rate = f" at {(len(frame) - 1) / span:.4g} Hz" if span > 0 else ""
+    text = (f"check: ok: {len(frame)} rows{rate} (base {frame.attrs['base']}, median period "
+            f"{frame.attrs['sample_period'] * 1e3:.4g} ms), t = 0-{span:.6g} s, {len(gaps)} gap/rate reports")
     return text + "".join(f"\n    warning: {w.message}" for w in caught if issubclass(w.category, LogWarning))
 
 

@@ -162,7 +162,7 @@ def _stream(data: McapData, decoder: ChannelDecoder, name: str, spec: SignalSpec
     return Stream(name, spec.topic, t_ns, spec.to_si(raw))
 
 
-def _report(aligned: Aligned, where: str) -> None:
+def _report(aligned: Aligned, specs: dict[str, SignalSpec], where: str) -> None:
     by_signal: dict[str, list[dict]] = {}
     for gap in aligned.gaps:
         by_signal.setdefault(gap["signal"], []).append(gap)
@@ -176,13 +176,21 @@ def _report(aligned: Aligned, where: str) -> None:
             warnings.warn(LogWarning(
                 f"{where}: {signal} on {topic}: {len(holes)} gap(s) longer than 3 median periods "
                 f"({holes[0]['period'] * 1e3:.3g} ms), the longest {longest['duration']:.4g} s from t = {longest['start']:.6g} s; "
-                f"{rows} rows dropped, not interpolated"), stacklevel=4)
+                f"{rows} rows dropped, not interpolated" + _burst_hint(signal, specs[signal], len(holes))), stacklevel=4)
         if rates:
             r = rates[0]
             warnings.warn(LogWarning(
                 f"{where}: {signal} on {topic}: the rate changes: period {r['local_period'] * 1e3:.3g} ms from "
                 f"t = {r['start']:.6g} s to {r['end']:.6g} s against a median of {r['period'] * 1e3:.3g} ms"
                 + (f" ({len(rates)} stretches)" if len(rates) > 1 else "")), stacklevel=4)
+
+
+def _burst_hint(signal: str, spec: SignalSpec, gaps: int) -> str:
+    # many short "gaps" in log times usually mean batched delivery, not lost samples
+    if gaps < 20 or spec.time != "log_time":
+        return ""
+    return (f"; many gaps in log times often mean messages arrive in bursts: if they carry a header stamp, "
+            f"set time = \"header.stamp\" in [signals.{signal}]")
 
 
 def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: bool = False,
@@ -238,7 +246,7 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
         raise LogError(f"{where}: the signals never overlap in time: no base time ({base} on {specs[base].topic}) "
                        f"has a recent value of every other signal; time spans: "
                        + ", ".join(f"{n} {(s.t_ns[0] - origin) / 1e9:.6g}-{(s.t_ns[-1] - origin) / 1e9:.6g} s" for n, s in streams.items()))
-    _report(aligned, where)
+    _report(aligned, specs, where)
     t0 = int(aligned.t_ns[0])
     frame = pd.DataFrame({"t": (aligned.t_ns - t0) / 1e9, **{n: aligned.columns[n] for n in SIGNAL_NAMES if n in streams}})
     frame.attrs.update({

@@ -97,8 +97,9 @@ def write_ros2_streams(path: Path, streams: list[tuple[str, str, str, list[int],
 
 def write_json_streams(path: Path, streams: dict[str, tuple[list[int], list[dict]]], *,
                        compression: CompressionType = CompressionType.ZSTD, chunked: bool = True,
-                       indexed: bool = True, chunk_size: int = 64 * 1024) -> Path:
-    """A JSON-encoded log from explicit streams: topic -> (log times [ns], messages)."""
+                       indexed: bool = True, chunk_size: int = 64 * 1024, publish_lead_ns: int = 0) -> Path:
+    """A JSON-encoded log from explicit streams: topic -> (log times [ns], messages);
+    publish times lead log times by ``publish_lead_ns``."""
     events = sorted((t, topic, i) for topic, (times, _) in streams.items() for i, t in enumerate(times))
     with open(path, "wb") as fh:
         writer = Writer(fh, compression=compression, use_chunking=chunked, chunk_size=chunk_size,
@@ -109,7 +110,7 @@ def write_json_streams(path: Path, streams: dict[str, tuple[list[int], list[dict
             schema = writer.register_schema(topic.strip("/"), "jsonschema", b'{"type": "object"}')
             ids[topic] = writer.register_channel(topic, "json", schema)
         for t, topic, i in events:
-            writer.add_message(ids[topic], t, json.dumps(streams[topic][1][i]).encode(), t)
+            writer.add_message(ids[topic], t, json.dumps(streams[topic][1][i]).encode(), t - publish_lead_ns)
         writer.finish()
     return path
 

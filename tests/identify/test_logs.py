@@ -250,3 +250,27 @@ def test_no_warnings_for_a_clean_log(ros2_log):
 def test_metadata_is_json(workbench_log):
     data = read_mcap(workbench_log)
     assert json.loads(data.metadata["servopneu.layout"]["version"]) == 1
+
+
+def test_publish_time_as_time_source(tmp_path, frame):
+    log = write_json_streams(tmp_path / "p.mcap", frame_streams(frame), publish_lead_ns=250_000)
+    overrides = {n: 'time = "publish_time"' for n in SIGNALS}
+    df = read_logs(log, rig_toml(tmp_path, json_rig_text(**overrides)))
+    assert df.attrs["t0_ns"] == DEFAULT_START_NS - 250_000 and df.attrs["signals"]["u"]["time"] == "publish_time"
+    np.testing.assert_array_equal(df["p1"].to_numpy(), frame["p1"].to_numpy())
+
+
+def test_bursty_delivery_hint_and_header_stamps(tmp_path, frame):
+    """p1 arrives in bursts of 10 every 10 ms: in log time that is gaps; its stamps are regular."""
+    streams = frame_streams(frame)
+    ns = np.round(frame["t"].to_numpy() * 1e9).astype(np.int64) + DEFAULT_START_NS
+    arrival = (ns // 10_000_000 + 1) * 10_000_000 + (np.arange(len(ns)) % 10) * 1000
+    streams["/x/p1"] = (arrival.tolist(), [{"v": v, "stamp": {"sec": int(t // 10**9), "nsec": int(t % 10**9)}}
+                                            for v, t in zip(frame["p1"], ns)])
+    log = write_json_streams(tmp_path / "b.mcap", streams)
+    with pytest.warns(LogWarning, match=r'p1 on /x/p1: \d+ gap.*arrive in bursts.*set time = "header.stamp" in \[signals.p1\]'):
+        read_logs(log, rig_toml(tmp_path, json_rig_text()))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        df = read_logs(log, rig_toml(tmp_path, json_rig_text(p1='time = "stamp"')))
+    np.testing.assert_array_equal(df["p1"].to_numpy(), frame["p1"].to_numpy())

@@ -9,7 +9,7 @@ import pytest
 from mcap.writer import Writer
 
 from servopneu.datasets.logformat import DEFAULT_START_NS, MSGDEFS, ros2_rig_toml, write_log, write_ros2_log
-from servopneu.identify import LogError, LogWarning, RigFileError, read_logs
+from servopneu.identify import LogError, LogWarning, RigFileError, checks, read_logs
 from servopneu.identify.mcap_summary import read_overview
 from servopneu.plant.errors import InputError
 
@@ -166,11 +166,18 @@ def test_implausible_units(tmp_path, frame, units, expected):
     log = write_ros2_log(tmp_path / "units.mcap", frame, units=units)
     message = error_of(log, rig_toml(tmp_path, ros2_rig_toml(SIGNALS)))
     assert expected in message
-    hints = {"p1": "is not a plausible absolute pressure (expected 30000 to 2.5e+06 Pa); is it in bar? set scale = 1e5",
+    hints = {"p1": "is not a plausible absolute pressure (expected 80000 to 2.5e+06 Pa); is it in bar? set scale = 1e5",
              "y": "lie outside the stroke [-0.05, 1.05] m (L = 1 m from the rig); is it in mm? set scale = 1e-3",
              "u": "expected at most 15 V relative to the valve null; is it in mV? set scale = 1e-3",
              "ps": "is it in kPa? set scale = 1e3"}
     assert hints[next(iter(units))] in message
+
+
+@pytest.mark.parametrize("median, hint", [(6.0, "is it in bar? set scale = 1e5"), (0.6, "is it in MPa? set scale = 1e6"),
+                                          (600.0, "is it in kPa? set scale = 1e3"), (50.0, "is it in psi? set scale = 6894.76")])
+def test_pressure_unit_hints(median, hint, rig):
+    values = np.full(10, median)
+    assert hint in checks.check_plausible("p1", values, 1.0, 0.0, rig, np.arange(10), 0)
 
 
 def test_gauge_pressure_hint(tmp_path, frame):
