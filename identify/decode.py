@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from operator import itemgetter
+from types import MappingProxyType
 from typing import Any, Callable
 
 import numpy as np
@@ -111,13 +113,13 @@ def _fast_joint_state(buf: np.ndarray, start: np.ndarray, size: np.ndarray, path
     return None
 
 
-_FAST_CDR: dict[str, Callable[..., np.ndarray | None]] = {
+_FAST_CDR: Mapping[str, Callable[..., np.ndarray | None]] = MappingProxyType({
     "std_msgs/Float64": lambda buf, s, n, p: _fast_float(buf, s, n, p, "<f8"),
     "std_msgs/Float32": lambda buf, s, n, p: _fast_float(buf, s, n, p, "<f4"),
     "sensor_msgs/FluidPressure": _fast_header_scalar("fluid_pressure"),
     "sensor_msgs/Temperature": _fast_header_scalar("temperature"),
     "sensor_msgs/JointState": _fast_joint_state,
-}
+})
 
 
 def _extract(objects: list[Any], path: FieldPath) -> list[Any]:

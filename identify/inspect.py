@@ -13,6 +13,7 @@ import os
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
+from types import MappingProxyType
 
 from servopneu.plant.errors import InputError
 
@@ -23,11 +24,11 @@ from .logs import PathLike, as_rig_file, damage_summary, embedded_layout, embedd
 from .mcap_summary import Overview, first_payload, read_overview
 from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, RigFile, SignalSpec
 
-_OPTIONAL_FALLBACK = {
+_OPTIONAL_FALLBACK = MappingProxyType({
     "ps": "the rig's supply_pressure is used",
     "y_ref": "validation replays need it",
     "T": "the rig's temperature is used",
-}
+})
 
 
 def _size(n: int) -> str:

@@ -6,7 +6,8 @@ itself, from the layout embedded in the file (``servopneu.layout`` metadata, see
 layouts, generic decoders otherwise), converted to SI (raw * scale + offset), checked
 (time stamps, finiteness, plausibility of the unit), and all are put on one time base
 (:mod:`.alignment`). Every problem is a :class:`LogError` naming the file, the signal and
-topic, what was expected and what was found.
+topic, what was expected and what was found; times in those messages are [s] after the
+file's first message.
 """
 
 from __future__ import annotations
@@ -130,13 +131,14 @@ def embedded_rig(rig_dict: dict | None, where: str) -> RigGeometry:
 
 
 def topic_channels(data: McapData, topic: str) -> list[int]:
+    """Ids of the channels carrying ``topic``."""
     return sorted(cid for cid, ch in data.channels.items() if ch.topic == topic)
 
 
 def _stream(data: McapData, decoder: ChannelDecoder, name: str, spec: SignalSpec, where: str) -> Stream:
     """One signal, decoded, in SI, with its time stamps [ns]; checked."""
     label = f"{where}: {name} on {spec.topic}"
-    cids = [c for c in topic_channels(data, spec.topic)]
+    cids = topic_channels(data, spec.topic)
     if not cids:
         raise LogError(f"{where}: signal {name}: topic {spec.topic!r} is not in the file; "
                        f"topics in the file: {_channel_list(data)}")
