@@ -74,7 +74,11 @@ class ControllerSettings:
     """The cascade controller that ran on the rig (paper eqs 21-38), replayed by validation.
 
     KD [N s/m], lam (TOML ``lambda``) [1/s], Kp [1/s], K [m^3/s per unit valve input],
-    kv [s/m] in m(v) = (2/pi) v atan(kv v), velocity_filter_tau [s], friction_compensation.
+    kv [s/m] in m(v) = (2/pi) v atan(kv v): positive. velocity_filter_tau [s]: first-order
+    low-pass on the backward difference of y, >= 0 (0 = raw difference).
+    friction_compensation: bool. inverse_blend [Pa/s]: >= 0, the band around u_hat = 0 where
+    the valve inverse blends to 0 V (None: not given, the controller's default applies).
+    Field names match ``CascadeController.from_settings``.
     """
 
     KD: float = 40.0
@@ -84,17 +88,22 @@ class ControllerSettings:
     kv: float = 1000.0
     velocity_filter_tau: float = 0.005
     friction_compensation: bool = True
+    inverse_blend: float | None = None
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
+            key = "lambda" if f.name == "lam" else f.name
             if f.name == "friction_compensation":
                 if not isinstance(value, bool):
                     raise InputError(f"friction_compensation: expected true or false, found {value!r}")
                 continue
-            key = "lambda" if f.name == "lam" else f.name
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-                raise InputError(f"{key}: expected a positive finite number, found {value!r}")
+            if f.name == "inverse_blend" and value is None:
+                continue
+            may_be_zero = f.name in ("velocity_filter_tau", "inverse_blend")
+            if (isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
+                    or value < 0 or (value == 0 and not may_be_zero)):
+                raise InputError(f"{key}: expected a {'non-negative' if may_be_zero else 'positive'} finite number, found {value!r}")
             object.__setattr__(self, f.name, float(value))
 
     @classmethod
@@ -107,8 +116,11 @@ class ControllerSettings:
         return cls(**{("lam" if key == "lambda" else key): value for key, value in data.items()})
 
     def to_dict(self) -> dict[str, Any]:
-        """As the ``[controller]`` table (key ``lambda``)."""
-        return {("lambda" if key == "lam" else key): value for key, value in dataclasses.asdict(self).items()}
+        """As the ``[controller]`` table (key ``lambda``; ``inverse_blend`` only if given)."""
+        out = {("lambda" if key == "lam" else key): value for key, value in dataclasses.asdict(self).items()}
+        if out["inverse_blend"] is None:
+            del out["inverse_blend"]
+        return out
 
 
 @dataclass(frozen=True)

@@ -105,6 +105,14 @@ def test_empty_file_gives_paper_rig_and_no_mapping(tmp_path):
     assert rf.controller is None
 
 
+def test_controller_settings_match_the_cascade_controller(tmp_path):
+    rf = load(tmp_path, "[controller]\nvelocity_filter_tau = 0\ninverse_blend = 0\n")
+    assert rf.controller.velocity_filter_tau == 0.0 and rf.controller.inverse_blend == 0.0
+    assert rf.controller.to_dict()["inverse_blend"] == 0.0
+    assert "inverse_blend" not in ControllerSettings().to_dict()
+    assert ControllerSettings.from_dict(ControllerSettings(KD=12.0).to_dict()) == ControllerSettings(KD=12.0)
+
+
 def test_partial_rig_and_controller_fall_back_to_defaults(tmp_path):
     rf = load(tmp_path, "[rig]\nstroke = 0.5\n[controller]\nKD = 55\nfriction_compensation = false\n")
     assert rf.rig.stroke == 0.5 and rf.rig.piston_area == RigGeometry.paper().piston_area
@@ -133,6 +141,8 @@ def test_partial_rig_and_controller_fall_back_to_defaults(tmp_path):
         ("[signals.y]\ntopic = '/y'\nfield = 'data'\n", ["[signals] has no [signals.p1], [signals.p2], [signals.u]", "required"]),
         ("[signals]\ny = '/y'\n", ["[signals.y]", "expected a table"]),
         ("[controller]\nlambda = 0\n", ["[controller] lambda", "positive"]),
+        ("[controller]\nvelocity_filter_tau = -0.1\n", ["[controller] velocity_filter_tau", "non-negative"]),
+        ("[controller]\ninverse_blend = -1\n", ["[controller] inverse_blend", "non-negative"]),
         ("[controller]\nKD = 40\nKi = 3\n", ["[controller]", "unknown key 'Ki'", "lambda"]),
         ("[controller]\nfriction_compensation = 1\n", ["[controller] friction_compensation", "true or false"]),
         ("rig = 3\n", ["rig must be a table"]),
