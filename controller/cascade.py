@@ -94,10 +94,10 @@ class CascadeController:
     @classmethod
     def from_settings(cls, bundle: Bundle, settings: Any) -> "CascadeController":
         """From a mapping or an object with KD, lam (or lambda), Kp, K, kv, velocity_filter_tau,
-        friction_compensation (a rig file's [controller] section)."""
+        friction_compensation, inverse_blend (a rig file's [controller] section)."""
         get = settings.get if isinstance(settings, Mapping) else (lambda k, d=None: getattr(settings, k, d))
         kwargs = {}
-        for name in ("KD", "Kp", "K", "kv", "velocity_filter_tau", "friction_compensation"):
+        for name in ("KD", "Kp", "K", "kv", "velocity_filter_tau", "friction_compensation", "inverse_blend"):
             value = get(name, None)
             if value is not None:
                 kwargs[name] = value
@@ -109,13 +109,19 @@ class CascadeController:
         return cls(bundle, **kwargs)
 
     def stability(self, v_max: float) -> StabilityReport:
-        """Evaluate eqs 46-48 with m_bar = m(v_max), g bounded by Fs (paper, Stability Analysis)."""
+        """Evaluate eqs 46-48 with m_bar = m(v_max) (paper, Stability Analysis).
+
+        The paper bounds g(v) by Fs when deriving (47)-(48) from Gershgorin's condition (ii);
+        (ii) has to hold for every g in [Fc, Fs], so its worst case g = Fc is used here — the
+        paper's Fs version is not conservative.
+        """
         fr = self.bundle.friction
         m_bar = float(smoothing_m(abs(v_max), self.kv))
         s0s1 = fr.sigma0 * fr.sigma1
+        g_low = min(fr.Fc, fr.Fs)
         c46 = self.K < (2.0 / fr.sigma1 if fr.sigma1 > 0 else math.inf)
-        c48 = self.K < 0.5 * m_bar / fr.Fs
-        kd_req = s0s1 * (0.5 * m_bar / fr.Fs - self.K)
+        c48 = self.K < 0.5 * m_bar / g_low
+        kd_req = s0s1 * (0.5 * m_bar / g_low - self.K)
         c47 = self.KD > kd_req
         # the largest |v| at which (ii) holds, with g at its lower bound Fc
         m_ok = 2.0 * fr.Fc * (self.KD + s0s1 * self.K) / s0s1 if s0s1 > 0 else math.inf
@@ -148,7 +154,8 @@ class CascadeController:
     def settings(self) -> dict[str, Any]:
         """The [controller] section of a rig file describing this controller."""
         return {"KD": self.KD, "lambda": self.lam, "Kp": self.Kp, "K": self.K, "kv": self.kv,
-                "velocity_filter_tau": self.velocity_filter_tau, "friction_compensation": self.friction_compensation}
+                "velocity_filter_tau": self.velocity_filter_tau, "friction_compensation": self.friction_compensation,
+                "inverse_blend": self.inverse_blend}
 
 
 def _inverse_m(m: float, kv: float) -> float:

@@ -190,13 +190,13 @@ def test_closed_loop_needs_a_controller(bundle):
 
 def test_paper_gains_on_the_polynomial_warn_about_eq47(bundle):
     """With the paper's gains the polynomial's peak speed 0.984 m/s breaks (47): KD = 40 is far below
-    sigma0 sigma1 (m_bar/(2 Fs) - K); the StabilityWarning names (47), the required KD and the speed."""
+    sigma0 sigma1 (m_bar/(2 Fc) - K); the StabilityWarning names (47), the required KD and the speed."""
     with pytest.warns(StabilityWarning, match=r"\(47\)") as record:
         closed_loop(bundle, CascadeController(bundle), "paper-polynomial", 1.5)
     msg = str(record[0].message)
     assert "(46)" not in msg and "(48)" not in msg, msg
     assert "0.984 m/s" in msg, msg
-    assert re.search(r"KD > 53\d\d N s/m", msg), msg
+    assert re.search(r"KD > 62\d\d N s/m", msg), msg
 
 
 def test_no_warning_without_compensation(bundle, recwarn):
@@ -207,20 +207,21 @@ def test_no_warning_without_compensation(bundle, recwarn):
 
 def test_stability_report_at_polynomial_peak_speed(bundle):
     """CascadeController.stability(v_max) at v = 0.9 * 35/32 = 0.984 m/s against an independent
-    evaluation of eqs 46-48 with m_bar = m(v_max) and g bounded by Fs (paper, Stability Analysis)."""
+    evaluation of eqs 46-48 with m_bar = m(v_max) and g at its worst case Fc (paper, Stability Analysis:
+    condition (ii) must hold for every g in [Fc, Fs]; the paper's bound by Fs is not conservative)."""
     c = CascadeController(bundle)
     fr = bundle.friction
     v = 0.9 * 35 / 32
     m_bar = m_smooth(v, 1000.0)
-    kd_req = fr.sigma0 * fr.sigma1 * (m_bar / (2 * fr.Fs) - 2.22e-6)
+    kd_req = fr.sigma0 * fr.sigma1 * (m_bar / (2 * fr.Fc) - 2.22e-6)
     rep = c.stability(v)
     assert rep.v_max == pytest.approx(v, rel=1e-12)
     assert rep.m_bar == pytest.approx(m_bar, rel=1e-12)
     assert rep.KD_required == pytest.approx(kd_req, rel=1e-12)
-    assert 5300 < rep.KD_required < 5400  # sigma0 sigma1 = 4.19e5 N^2 s/m^2 times ~0.0127 m/s/N
+    assert 6200 < rep.KD_required < 6300  # sigma0 sigma1 = 4.19e5 N^2 s/m^2 times ~0.0149 m/s/N
     assert rep.condition_46          # K = 2.22e-6 < 2/sigma1 = 0.0215
-    assert rep.condition_48          # K < m_bar/(2 Fs) = 0.0127
-    assert not rep.condition_47      # KD = 40 << 5353
+    assert rep.condition_48          # K < m_bar/(2 Fc) = 0.0149
+    assert not rep.condition_47      # KD = 40 << 6255
     assert not rep.ok
 
 
@@ -239,35 +240,27 @@ def test_stability_guaranteed_speed(bundle):
 
 def test_stability_conditions_hold_at_low_speed_and_with_large_KD(bundle):
     """At 1 mm/s the paper's gains satisfy (47); KD above the requirement at 0.984 m/s satisfies it there.
-    (48) fails for a K above m_bar/(2 Fs) at low speed."""
+    (48) fails for a K above m_bar/(2 Fc) at low speed."""
     v = 0.984
     kd_req = CascadeController(bundle).stability(v).KD_required
     assert CascadeController(bundle).stability(1e-3).condition_47
     assert CascadeController(bundle, KD=kd_req * 1.01).stability(v).ok
     assert not CascadeController(bundle, KD=kd_req * 0.99).stability(v).condition_47
-    low = CascadeController(bundle, K=1e-3).stability(1e-3)   # m(1 mm/s)/(2 Fs) = 5.2e-6
+    low = CascadeController(bundle, K=1e-3).stability(1e-3)   # m(1 mm/s)/(2 Fc) = 6.1e-6
     assert not low.condition_48
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG (controller/cascade.py, CascadeController.stability): KD_required/condition_47 bound g(v) by Fs, "
-    "as the paper's eq. 47 does, but condition (ii) needs KD + s0 s1 K > s0 s1 m/(2 g) for every g in "
-    "[Fc, Fs], i.e. the worst case g = Fc (which v_guaranteed uses). Between 7.06 and 7.6 mm/s the report "
-    "says condition_47 holds while v_max > v_guaranteed."))
 def test_stability_report_is_self_consistent(bundle):
     """condition_47 must hold exactly for the speeds the report itself guarantees (v <= v_guaranteed)."""
     c = CascadeController(bundle)
     v_ok = c.stability(0.0).v_guaranteed
     for v in np.linspace(0.5 * v_ok, 2.0 * v_ok, 61):
+        if abs(v - v_ok) < 1e-9 * v_ok:
+            continue  # on the boundary KD equals the requirement and the strict inequality is undecided
         rep = c.stability(float(v))
         assert rep.condition_47 == (v <= v_ok), (v, rep)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG (controller/cascade.py, CascadeController.settings / from_settings): inverse_blend is neither "
-    "written by settings() nor read by from_settings(), so a controller with a non-default blend band "
-    "(e.g. the exact inverse of eq. 38, inverse_blend = 0) does not survive the rig file's [controller] "
-    "section, and validation would replay a different controller. Fix: add 'inverse_blend' to both."))
 def test_settings_round_trip_keeps_the_inverse_blend(bundle):
     c = CascadeController(bundle, inverse_blend=0.0)
     assert CascadeController.from_settings(bundle, c.settings()) == c
