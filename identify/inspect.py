@@ -78,11 +78,11 @@ def _mapping(overview: Overview, rigfile: RigFile | None, where: str) -> tuple[d
         _, rig_dict, experiment = embedded
         if experiment:
             notes.append("experiment: " + ", ".join(f"{k}={v}" for k, v in experiment.items()))
-        if rigfile is None:
+        if rigfile is None or "rig" not in rigfile.sections:
             rig = embedded_rig(rig_dict, where)
             notes.append(f"rig: embedded (stroke {rig.stroke:g} m, piston area {rig.piston_area:g} m^2, "
                          f"supply {rig.supply_pressure:g} Pa)")
-    if rigfile is not None:
+    if rigfile is not None and ("rig" in rigfile.sections or embedded is None):
         notes.append(f"rig: from rig file {rigfile.path} (stroke {rigfile.rig.stroke:g} m, supply "
                      f"{rigfile.rig.supply_pressure:g} Pa)")
     if rigfile is not None and rigfile.signals:

@@ -118,7 +118,9 @@ def signal_mapping(data: McapData, rigfile: RigFile | None, where: str) -> tuple
                        f"written by the workbench) and no rig file with [signals.*] was given; pass --rig RIG.toml. "
                        f"Topics in the file: {_channel_list(data)}")
     signals, rig_dict, _ = embedded
-    rig = rigfile.rig if rigfile is not None else embedded_rig(rig_dict, where)
+    # the rig file's geometry only if it has a [rig] section: one with just [controller]
+    # must not replace a workbench log's own rig with the paper's
+    rig = rigfile.rig if rigfile is not None and "rig" in rigfile.sections else embedded_rig(rig_dict, where)
     return signals, rig, experiment, f"layout {logformat.LAYOUT_FORMAT}/{logformat.LAYOUT_VERSION}"
 
 

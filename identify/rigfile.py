@@ -127,12 +127,14 @@ class ControllerSettings:
 class RigFile:
     """A loaded rig file: ``rig`` geometry (paper values for missing keys), ``signals``
     (signal name -> :class:`SignalSpec`; empty if the file has no ``[signals]``),
-    ``controller`` (None without ``[controller]``) and the ``path`` it came from."""
+    ``controller`` (None without ``[controller]``), the ``path`` it came from, and the
+    ``sections`` it has (a log's embedded rig is kept unless the file has ``[rig]``)."""
 
     rig: RigGeometry
     signals: dict[str, SignalSpec]
     controller: ControllerSettings | None
     path: Path | None = None
+    sections: frozenset[str] = frozenset()
 
 
 def load_rig_file(path: str | os.PathLike[str]) -> RigFile:
@@ -188,7 +190,8 @@ def parse_rig_dict(data: Mapping[str, Any], path: str | os.PathLike[str] | None 
             controller = ControllerSettings.from_dict(data["controller"])
         except InputError as exc:
             raise RigFileError(f"{name}: [controller] {exc}") from None
-    return RigFile(rig=rig, signals=signals, controller=controller, path=Path(path) if path is not None else None)
+    return RigFile(rig=rig, signals=signals, controller=controller, path=Path(path) if path is not None else None,
+                   sections=frozenset(data))
 
 
 def _parse_signal(name: str, signal: str, table: Any) -> SignalSpec:

@@ -234,10 +234,12 @@ def test_several_logs(ros2_log, workbench_log):
     assert one.attrs["mapping"] == f"rig file {rig_file}"
 
 
-def test_rig_file_rig_wins_over_embedded(tmp_path, workbench_log):
-    rig_file = rig_toml(tmp_path, "[rig]\nstroke = 0.8\n")
-    df = read_logs(workbench_log, rig_file)
+def test_rig_file_rig_wins_over_embedded(tmp_path, workbench_log, rig):
+    df = read_logs(workbench_log, rig_toml(tmp_path, "[rig]\nstroke = 0.8\n"))
     assert df.attrs["rig"]["stroke"] == 0.8 and df.attrs["mapping"].startswith("layout")
+    # a rig file without [rig] (say, only [controller]) keeps the log's own rig
+    df = read_logs(workbench_log, rig_toml(tmp_path, "[controller]\nKD = 30.0\n", "ctl.toml"))
+    assert df.attrs["rig"] == rig.to_dict()
 
 
 def test_no_warnings_for_a_clean_log(ros2_log):
