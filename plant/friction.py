@@ -15,7 +15,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .errors import BundleError, StabilityWarning
-from .parameters import Parameter
+from .parameters import Parameter, check_keys, fit_section
 
 
 def stribeck(v, Fc, Fs, vs):
@@ -171,6 +171,7 @@ class LuGre:
     def from_dict(cls, data: Mapping[str, Any], where: str = "friction") -> "LuGre":
         if not isinstance(data, Mapping):
             raise BundleError(f"{where}: expected an object, found {type(data).__name__}")
+        check_keys(data, ("model", "parameters", "fit"), where)
         model = data.get("model")
         if model != "lugre":
             raise BundleError(f"{where}.model: expected 'lugre', found {model!r}")
@@ -192,6 +193,5 @@ class LuGre:
             values[name] = p.value
             if p.stderr is not None:
                 stderr[name] = p.stderr
-        fit = data.get("fit", {})
-        return cls(**values, stderr=stderr, fit=dict(fit) if isinstance(fit, Mapping) else {})
+        return cls(**values, stderr=stderr, fit=fit_section(data, where))
 

@@ -78,12 +78,23 @@ class Parameter:
             raise ParameterError(f"{name}: expected an object with 'value', found {data!r}")
         if "value" not in data:
             raise ParameterError(f"{name}: missing key 'value'")
+        check_keys(data, ("value", "stderr", "unit"), name)
         found_unit = data.get("unit", unit)
         if found_unit != unit:
             raise ParameterError(f"{name}.unit: expected {unit!r}, found {found_unit!r}")
         return cls(name=name, value=data["value"], unit=unit, stderr=data.get("stderr"), **kwargs)
 
 
-def require_finite_positive(name: str, value: Any, unit: str) -> float:
-    """Return ``value`` as float if it is a finite positive number, else raise naming ``name``."""
-    return Parameter(name, value, unit, strictly_positive=True).value
+def check_keys(data: Mapping[str, Any], allowed: Any, where: str) -> None:
+    """Reject keys of ``data`` outside ``allowed``, naming the first one and what is allowed."""
+    unknown = sorted(set(data) - set(allowed))
+    if unknown:
+        raise ParameterError(f"{where}: unknown key {unknown[0]!r}; expected only {sorted(allowed)}")
+
+
+def fit_section(data: Mapping[str, Any], where: str) -> dict[str, Any]:
+    """The optional ``fit`` object of a bundle section (fit quality, settings), as a dict."""
+    fit = data.get("fit", {})
+    if not isinstance(fit, Mapping):
+        raise ParameterError(f"{where}.fit: expected an object, found {type(fit).__name__}")
+    return dict(fit)

@@ -19,7 +19,7 @@ from .friction import LuGre
 if TYPE_CHECKING:
     from .bundle import Bundle
 
-#: Default internal step of the full plant [s]; see tests/plant/test_convergence.py.
+#: Default internal step of the full plant [s]; see the step-halving test in tests/plant/test_simulate.py.
 DEFAULT_MAX_STEP = 5e-4
 
 PLANT_COLUMNS = ("t", "y", "v", "p1", "p2", "z", "u")
@@ -31,6 +31,23 @@ def _positive(name: str, value: Any, unit: str) -> float:
             or value <= 0:
         raise InputError(f"{name}: expected a positive finite number [{unit}], found {value!r}")
     return float(value)
+
+
+def _finite(name: str, value: Any, unit: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(value):
+        raise InputError(f"{name}: expected a finite number [{unit}], found {value!r}")
+    return float(value)
+
+
+def _pressure_pair(p0: Any) -> tuple[float, float]:
+    try:
+        n = len(p0)
+    except TypeError:
+        n = -1
+    if n != 2:
+        raise InputError(f"p0: expected a pair (p1, p2) [Pa absolute], found {p0!r}")
+    return _positive("p0[0]", p0[0], "Pa"), _positive("p0[1]", p0[1], "Pa")
 
 
 def substeps_for(dt: float, max_step: float) -> int:
@@ -85,17 +102,15 @@ def simulate(
     n = u_arr.size
     f_ext = _signal("external_force", external_force, n, "N")
     rig = bundle.rig
-    if y0 is None:
-        y0 = rig.stroke / 2
+    y0 = rig.stroke / 2 if y0 is None else _finite("y0", y0, "m")
     if not (0.0 <= y0 <= rig.stroke):
         raise InputError(f"y0: expected a position in [0, {rig.stroke:g}] m, found {y0!r}")
     if p0 is None:
         p_mid = 0.5 * (rig.supply_pressure + rig.atmospheric_pressure)
         p0 = (p_mid, p_mid)
-    p10 = _positive("p0[0]", p0[0], "Pa")
-    p20 = _positive("p0[1]", p0[1], "Pa")
-    if clamp:
-        v0 = 0.0
+    p10, p20 = _pressure_pair(p0)
+    v0 = 0.0 if clamp else _finite("v0", v0, "m/s")
+    z0 = _finite("z0", z0, "m")
     k = bundle.valve.kernel
     samples, final = _kernels.simulate_kernel(
         u_arr, f_ext, dt, substeps_for(dt, max_step), float(y0), float(v0), p10, p20, float(z0), bool(clamp),
@@ -161,6 +176,7 @@ def simulate_mechanics(
         raise InputError(f"friction: expected a servopneu.plant.LuGre, found {type(friction).__name__}")
     mass = _positive("mass", mass, "kg")
     t_end = _positive("t_end", t_end, "s")
+    y0, v0, z0 = _finite("y0", y0, "m"), _finite("v0", v0, "m/s"), _finite("z0", z0, "m")
     dt = _positive("dt", dt, "s")
     n = int(round(t_end / dt)) + 1
     h = default_mechanics_step(friction, mass, dt) if max_step is None else _positive("max_step", max_step, "s")
@@ -169,6 +185,10 @@ def simulate_mechanics(
     if callable(force):
         if _is_numba_function(force):
             out = _kernels.mechanics_callable_kernel(force, n, dt, nsub, float(y0), float(v0), float(z0), mass, fr)
+            bad = ~np.isfinite(out).all(axis=1)
+            if bad.any():
+                raise InputError(f"force: the compiled callable drove the state non-finite by t = "
+                                 f"{int(np.argmax(bad)) * dt:g} s (did it return NaN or inf?)")
         else:
             out = _python_force_loop(force, n, dt, nsub, float(y0), float(v0), float(z0), mass, fr)
     else:

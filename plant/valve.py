@@ -18,7 +18,7 @@ import numpy as np
 
 from . import valve_flow as vf
 from .errors import BundleError
-from .parameters import Parameter
+from .parameters import Parameter, check_keys, fit_section
 from .rig import P_ATM, PAPER_SUPPLY_PRESSURE, RHO0
 
 #: Measured nominal flow of the paper's MPYE-5-1/8 [m^3/s (ANR)] (paper, "The Pneumatic Positioning System").
@@ -103,6 +103,9 @@ class Opening:
     def from_dict(cls, data: Mapping[str, Any], where: str = "valve.opening") -> "Opening":
         if not isinstance(data, Mapping):
             raise BundleError(f"{where}: expected an object with u, chamber_1, chamber_2, found {data!r}")
+        check_keys(data, ("unit", "u", "chamber_1", "chamber_2"), where)
+        if data.get("unit", "V") != "V":
+            raise BundleError(f"{where}.unit: expected 'V', found {data.get('unit')!r}")
         for key in ("u", "chamber_1", "chamber_2"):
             if key not in data:
                 raise BundleError(f"{where}.{key}: missing")
@@ -194,6 +197,7 @@ def _conditions(data: Mapping[str, Any], where: str) -> dict[str, float]:
     cond = data.get("conditions")
     if not isinstance(cond, Mapping):
         raise BundleError(f"{where}.conditions: missing (supply_pressure, atmospheric_pressure, supply_temperature)")
+    check_keys(cond, ("supply_pressure", "atmospheric_pressure", "supply_temperature"), f"{where}.conditions")
     out = {}
     for key in ("supply_pressure", "atmospheric_pressure", "supply_temperature"):
         if key not in cond:
@@ -293,9 +297,13 @@ class PerondiGuenther(ValveModel):
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], where: str = "valve") -> "PerondiGuenther":
+        check_keys(data, ("model", "command_range", "conditions", "opening", "pressure_branches", "fit"), where)
         pb = data.get("pressure_branches")
         if not isinstance(pb, Mapping):
             raise BundleError(f"{where}.pressure_branches: missing (expected {list(PATHS)})")
+        check_keys(pb, ("unit", "variable", *PATHS), f"{where}.pressure_branches")
+        if pb.get("unit", "kg/s") != "kg/s":
+            raise BundleError(f"{where}.pressure_branches.unit: expected 'kg/s', found {pb.get('unit')!r}")
         for name in PATHS:
             if name not in pb:
                 raise BundleError(f"{where}.pressure_branches.{name}: missing")
@@ -304,7 +312,7 @@ class PerondiGuenther(ValveModel):
             **_conditions(data, where),
             command_range=_command_range(data, where),
             branches=tuple(tuple(pb[name]) if isinstance(pb[name], Sequence) else pb[name] for name in PATHS),
-            fit=dict(data.get("fit", {})),
+            fit=fit_section(data, where),
         )
 
 
@@ -338,6 +346,8 @@ class ISO6358Valve(ValveModel):
         for name in PATHS:
             entry = self.paths[name]
             clean[name] = {}
+            if isinstance(entry, Mapping):
+                check_keys(entry, ("C", "b", "m"), f"valve.paths.{name}")
             for key, unit, lo, hi in (("C", "m^3/(s Pa)", 0.0, math.inf), ("b", "1", 0.0, 0.999), ("m", "1", 0.0, 5.0)):
                 value = entry.get(key) if isinstance(entry, Mapping) else None
                 if value is None:
@@ -384,6 +394,7 @@ class ISO6358Valve(ValveModel):
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], where: str = "valve") -> "ISO6358Valve":
+        check_keys(data, ("model", "command_range", "conditions", "opening", "paths", "fit"), where)
         paths = data.get("paths")
         if not isinstance(paths, Mapping):
             raise BundleError(f"{where}.paths: missing (expected {list(PATHS)})")
@@ -392,7 +403,7 @@ class ISO6358Valve(ValveModel):
             **_conditions(data, where),
             command_range=_command_range(data, where),
             paths=paths,
-            fit=dict(data.get("fit", {})),
+            fit=fit_section(data, where),
         )
 
 
