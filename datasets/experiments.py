@@ -1,0 +1,437 @@
+"""The experiments a lab runs on a rig, simulated on a :class:`~servopneu.datasets.rigs.SyntheticRig`.
+
+Each experiment returns a list of :class:`Run`: one log's worth of recorded signals (``frame``:
+t [s], y [m], p1, p2, ps [Pa absolute], u [V], and y_ref [m] where a controller tracked a
+reference), the ``experiment`` record written into the log (kind, parameters, and the truth
+needed to check identification later), and the true signals before the sensors (``truth``).
+
+- :func:`valve_steps` — piston clamped (y' = 0, known chamber volumes), voltage steps on both
+  sides of the null, each after a reset step of the opposite sign, so that every step sweeps
+  chamber 1 from about atmosphere to supply and chamber 2 from supply to atmosphere (u > 0),
+  or the reverse (u < 0): the data for q_m = V/(r R T) dp/dt (NOTES.md, paper eq. 2 with y' = 0).
+- :func:`motion_runs` — the lab's cascade controller (nominal parameters, friction compensation
+  off) tracking constant-velocity ramps out and back across the stroke, one log per speed:
+  the friction-velocity map F_ss(v) = g(v) sign v + sigma2 v (NOTES.md, eqs 7-9 at steady state).
+- :func:`presliding_runs` — slow sub-millimetre sines: bristle deflection well below Fs/sigma0,
+  data for sigma0 and sigma1.
+- :func:`tracking_runs` — the paper's polynomial (eqs 55-56) and sine references, with and
+  without friction compensation, with the controller settings for validation to replay.
+
+Every run is seeded (:class:`numpy.random.SeedSequence` children of ``seed``, one per run).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any, Sequence
+
+import numpy as np
+import pandas as pd
+
+from servopneu.controller import CascadeController, Reference, closed_loop
+from servopneu.controller.references import make_reference, smooth_step
+from servopneu.plant import simulate
+from servopneu.plant.errors import InputError
+
+from .rigs import SyntheticRig, get_rig
+
+#: sample period of every log [s] (a 1 kHz recorder)
+SAMPLE_PERIOD = 1e-3
+#: 12 speeds log-spaced from 2 mm/s to 0.5 m/s [m/s]
+DEFAULT_SPEEDS: tuple[float, ...] = tuple(float(v) for v in np.round(np.geomspace(0.002, 0.5, 12), 6))
+DEFAULT_VALVE_AMPLITUDES: tuple[float, ...] = (0.4, 0.7, 1.2, 2.0, 3.2, 5.0)
+TRUTH_COLUMNS = ("t", "y", "v", "p1", "p2", "z", "u")
+
+
+@dataclass(frozen=True, eq=False)
+class Run:
+    """One recorded run.
+
+    name : file stem of its log; frame : the logged signals (t [s], y [m], p1, p2, ps [Pa],
+    u [V], y_ref [m] where present); experiment : the record stored in the log
+    (``servopneu.experiment``); truth : true signals before the sensors (t, y, v, p1, p2, z, u,
+    and for closed-loop runs friction [N], y_ref, v_ref, F_hat).
+    """
+
+    name: str
+    frame: pd.DataFrame
+    experiment: dict[str, Any]
+    truth: pd.DataFrame
+
+    @property
+    def duration(self) -> float:
+        """Logged duration [s]."""
+        return float(self.frame["t"].iloc[-1] + SAMPLE_PERIOD) if len(self.frame) else 0.0
+
+
+def run_seeds(seed: int, n: int) -> list[np.random.SeedSequence]:
+    """n independent child seed sequences of ``seed`` (one per run, stable in n's prefix)."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"seed: expected a non-negative integer, found {seed!r}")
+    return np.random.SeedSequence(int(seed)).spawn(n)
+
+
+def _int_seed(seq: np.random.SeedSequence) -> int:
+    return int(seq.generate_state(1)[0])
+
+
+def _record(rig: SyntheticRig, kind: str, seed: int, run_index: int, **parameters: Any) -> dict[str, Any]:
+    """The experiment record common to all kinds."""
+    described = rig.to_dict()
+    return {"kind": kind, "rig": rig.name, "rig_description": rig.description, "seed": int(seed),
+            "run_index": run_index, "sample_period": SAMPLE_PERIOD, **parameters,
+            "sensors": described["sensors"], "truth": described["truth"]}
+
+
+def _positive(name: str, value: Any, unit: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise InputError(f"{name}: expected a positive finite number [{unit}], found {value!r}")
+    return float(value)
+
+
+# --- references ---------------------------------------------------------------------------------
+
+def _smooth_step_integral(x: np.ndarray) -> np.ndarray:
+    """S(x) = int_0^x s, s the 7th-order smooth step 35x^4 - 84x^5 + 70x^6 - 20x^7: S(1) = 1/2."""
+    x = np.clip(x, 0.0, 1.0)
+    return x**5 * (7.0 + x * (-14.0 + x * (10.0 - 2.5 * x)))
+
+
+@dataclass(frozen=True)
+class RampReference(Reference):
+    """Constant-velocity moves between waypoints [m] at ``speed`` [m/s], with smooth acceleration.
+
+    The velocity of each move rises as speed * s(tau), s the 7th-order smooth step of eq. 55
+    (C3: velocity, acceleration and jerk continuous, so y_d has three continuous derivatives),
+    over ``accel_time`` [s], cruises, and falls the same way; then holds ``hold`` [s]. The first
+    move starts after ``lead`` [s] at rest. Each move needs a distance >= speed * accel_time.
+    """
+
+    waypoints: tuple[float, ...]
+    speed: float
+    accel_time: float
+    hold: float = 1.0
+    lead: float = 0.5
+
+    name = "ramp"
+
+    def __post_init__(self) -> None:
+        if len(self.waypoints) < 2:
+            raise InputError(f"ramp reference: expected at least 2 waypoints [m], found {self.waypoints!r}")
+        object.__setattr__(self, "waypoints", tuple(float(w) for w in self.waypoints))
+        _positive("ramp reference speed", self.speed, "m/s")
+        _positive("ramp reference accel_time", self.accel_time, "s")
+        for a, b in zip(self.waypoints, self.waypoints[1:]):
+            if abs(b - a) < self.speed * self.accel_time * (1 - 1e-12):
+                raise InputError(f"ramp reference: the move {a:g} m -> {b:g} m is shorter than speed * accel_time "
+                                 f"= {self.speed * self.accel_time:g} m")
+
+    def segments(self) -> list[dict[str, float]]:
+        """Per move: direction (+1/-1), speed [m/s], y_from, y_to [m], t_start, t_cruise_start,
+        t_cruise_end, t_end [s] (the constant-velocity part is [t_cruise_start, t_cruise_end])."""
+        out, t = [], self.lead
+        V, Ta = self.speed, self.accel_time
+        for a, b in zip(self.waypoints, self.waypoints[1:]):
+            cruise = abs(b - a) / V - Ta
+            out.append({"direction": 1.0 if b > a else -1.0, "speed": V, "y_from": a, "y_to": b, "t_start": t,
+                        "t_cruise_start": t + Ta, "t_cruise_end": t + Ta + cruise, "t_end": t + 2 * Ta + cruise})
+            t += 2 * Ta + cruise + self.hold
+        return out
+
+    @property
+    def duration(self) -> float:
+        """Time to the end of the last hold [s]."""
+        return self.segments()[-1]["t_end"] + self.hold
+
+    def evaluate(self, t: Any) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        out = np.zeros((4, t.size))
+        out[0] = self.waypoints[0]
+        V, Ta = self.speed, self.accel_time
+        for seg in self.segments():
+            d = seg["direction"]
+            cruise = seg["t_cruise_end"] - seg["t_cruise_start"]
+            tau = t - seg["t_start"]
+            after = tau >= 0
+            x = np.where(after, abs(seg["y_to"] - seg["y_from"]), 0.0)
+            vel, acc, jerk = (np.zeros(t.size) for _ in range(3))
+            up = (tau >= 0) & (tau < Ta)
+            s = smooth_step(tau[up] / Ta)
+            x[up] = V * Ta * _smooth_step_integral(tau[up] / Ta)
+            vel[up], acc[up], jerk[up] = V * s[0], V * s[1] / Ta, V * s[2] / Ta**2
+            flat = (tau >= Ta) & (tau < Ta + cruise)
+            x[flat] = V * Ta / 2 + V * (tau[flat] - Ta)
+            vel[flat] = V
+            down = (tau >= Ta + cruise) & (tau < 2 * Ta + cruise)
+            sig = (tau[down] - Ta - cruise) / Ta
+            s = smooth_step(sig)
+            x[down] = V * Ta / 2 + V * cruise + V * Ta * (sig - _smooth_step_integral(sig))
+            vel[down], acc[down], jerk[down] = V * (1 - s[0]), -V * s[1] / Ta, -V * s[2] / Ta**2
+            active = after & (tau < 2 * Ta + cruise)
+            out[0] = np.where(after, seg["y_from"] + d * x, out[0])
+            out[1:] += d * np.array([vel, acc, jerk]) * active
+        return out
+
+
+@dataclass(frozen=True)
+class SlowSine(Reference):
+    """y_d = centre - amplitude cos(2 pi f (t - lead)) for t >= lead, centre - amplitude before:
+    a sine of ``amplitude`` [m] at ``frequency`` [Hz] about ``centre`` [m] that starts at rest at
+    its lower turning point (the acceleration steps by amplitude (2 pi f)^2 at t = lead)."""
+
+    centre: float
+    amplitude: float
+    frequency: float
+    lead: float = 1.0
+
+    name = "slow-sine"
+
+    def evaluate(self, t: Any) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        w = 2 * math.pi * self.frequency
+        ph = w * np.maximum(t - self.lead, 0.0)
+        on = (t >= self.lead).astype(float)
+        a = self.amplitude
+        return np.array([self.centre - a * np.cos(ph), on * a * w * np.sin(ph), on * a * w**2 * np.cos(ph),
+                         -on * a * w**3 * np.sin(ph)])
+
+
+# --- valve steps ----------------------------------------------------------------------------------
+
+def _hold_until_settled(truth: Any, u: float, y_clamp: float, state: tuple[float, float],
+                        targets: tuple[float, float], tol: float, margin: float, min_hold: float,
+                        max_hold: float) -> tuple[pd.DataFrame, tuple[float, float], int | None]:
+    """Hold command u [V] on the clamped piston from chamber pressures ``state`` [Pa] until both are
+    within tol (relative) of ``targets`` [Pa], then ``margin`` [s] more (at least ``min_hold``, at
+    most ``max_hold`` [s]). Returns the held samples, the pressures after them, and the sample
+    index at which they settled (None if they did not within max_hold)."""
+    dt = SAMPLE_PERIOD
+    n_max = int(round(max_hold / dt))
+    frame = simulate(truth, np.full(n_max + 1, u), dt, y0=y_clamp, p0=state, clamp=True)
+    p1, p2 = frame["p1"].to_numpy(), frame["p2"].to_numpy()
+    ok = (np.abs(p1 - targets[0]) <= tol * targets[0]) & (np.abs(p2 - targets[1]) <= tol * targets[1])
+    k_settle = int(np.argmax(ok)) if ok.any() else None  # pressures are monotone under a held command
+    n_hold = n_max if k_settle is None else \
+        min(n_max, max(int(round(min_hold / dt)), k_settle + int(round(margin / dt))))
+    return frame.iloc[:n_hold], (float(p1[n_hold]), float(p2[n_hold])), k_settle
+
+
+def valve_steps(
+    rig: SyntheticRig | str,
+    clamp_positions: Sequence[float] = (0.25, 0.75),
+    amplitudes: Sequence[float] = DEFAULT_VALVE_AMPLITUDES,
+    seed: int = 0,
+    *,
+    reset_amplitude: float = 5.0,
+    settle_tolerance: float = 0.005,
+    margin: float = 0.2,
+    min_hold: float = 0.3,
+    max_hold: float = 15.0,
+    lead: float = 0.2,
+) -> list[Run]:
+    """Blocked-piston valve steps, one log per clamp position [m] (kind ``"valve-step"``).
+
+    For each amplitude [V] (all beyond the 0.2 V dead zone), ascending, and each sign: a reset
+    step to -sign * reset_amplitude [V], then the step to sign * amplitude. Each is held, as an
+    automated test bench does, until both chamber pressures are within ``settle_tolerance``
+    (relative) of where that command drives them (supply for the charging chamber, atmosphere
+    for the discharging one), then ``margin`` [s] more; at least ``min_hold`` [s], at most
+    ``max_hold`` [s] (a step that does not settle is recorded with ``t_settled = None``). The
+    log starts with ``lead`` [s] at u = 0 with both chambers at the mean of supply and atmosphere.
+    ``experiment["steps"]`` lists every command: u [V], role ("reset"/"step"), t_start, t_end,
+    t_settled [s] and the end pressures p1_target, p2_target [Pa].
+    """
+    rig = get_rig(rig)
+    truth = rig.truth
+    geo = truth.rig
+    ps, pa = geo.supply_pressure, geo.atmospheric_pressure
+    amps = [float(a) for a in amplitudes]
+    op = truth.valve.opening
+    dead = max([abs(u) for u, a1, a2 in zip(op.u, op.chamber_1, op.chamber_2) if a1 == 0.0 and a2 == 0.0] or [0.0])
+    for a in amps + [reset_amplitude]:
+        if not (dead < a <= max(abs(v) for v in truth.valve.command_range)):
+            raise InputError(f"valve step amplitude: expected a value in ({dead:g}, "
+                             f"{max(abs(v) for v in truth.valve.command_range):g}] V, found {a!r}")
+    dt = SAMPLE_PERIOD
+    seeds = run_seeds(seed, len(clamp_positions))
+    runs = []
+    for index, (y_clamp, seq) in enumerate(zip(clamp_positions, seeds)):
+        y_clamp = float(y_clamp)
+        if not 0.0 < y_clamp < geo.stroke:
+            raise InputError(f"clamp position: expected a position inside (0, {geo.stroke:g}) m, found {y_clamp!r}")
+        p_mid = 0.5 * (ps + pa)
+        state = (p_mid, p_mid)
+        pieces = [simulate(truth, np.zeros(int(round(lead / dt))), dt, y0=y_clamp, p0=state, clamp=True)]
+        commands: list[tuple[float, str]] = []
+        for a in sorted(amps):
+            for sign in (1.0, -1.0):
+                commands += [(-sign * reset_amplitude, "reset"), (sign * a, "step")]
+        steps = []
+        t_now = lead
+        for u, role in commands:
+            targets = (ps, pa) if u > 0 else (pa, ps)
+            piece, state, k_settle = _hold_until_settled(truth, u, y_clamp, state, targets, settle_tolerance,
+                                                         margin, min_hold, max_hold)
+            pieces.append(piece)
+            t_end = t_now + len(piece) * dt
+            steps.append({"u": u, "role": role, "t_start": round(t_now, 9), "t_end": round(t_end, 9),
+                          "t_settled": None if k_settle is None else round(t_now + k_settle * dt, 9),
+                          "p1_target": targets[0], "p2_target": targets[1]})
+            t_now = t_end
+        true = pd.concat([p[list(TRUTH_COLUMNS)] for p in pieces], ignore_index=True)
+        true["t"] = np.arange(len(true)) * dt
+        logged = rig.apply(true[["t", "y", "p1", "p2", "u"]], np.random.default_rng(seq))
+        experiment = _record(rig, "valve-step", seed, index, clamp_position=y_clamp, amplitudes=sorted(amps),
+                             reset_amplitude=float(reset_amplitude), settle_tolerance=float(settle_tolerance),
+                             chamber_volumes=list(geo.volumes(y_clamp)), steps=steps)
+        runs.append(Run(f"valve-clamp-{y_clamp * 1e3:03.0f}mm", logged[["t", "y", "p1", "p2", "ps", "u"]],
+                        experiment, true))
+    return runs
+
+
+# --- closed-loop experiments ----------------------------------------------------------------------
+
+def _finite(record: dict[str, Any]) -> dict[str, Any]:
+    """Non-finite floats -> None (the log's JSON metadata refuses NaN and infinity)."""
+    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in record.items()}
+
+
+def _closed_loop_run(rig: SyntheticRig, name: str, kind: str, reference: Reference, t_end: float,
+                     compensation: bool, seed: int, index: int, seq: np.random.SeedSequence,
+                     y0: float | None = None, **parameters: Any) -> Run:
+    """The lab's cascade controller (on ``rig.controller_bundle``) tracking ``reference`` on the truth."""
+    controller = CascadeController(rig.controller_bundle, friction_compensation=compensation)
+    cl_seed, log_seed = seq.spawn(2)
+    result = closed_loop(rig.truth, controller, reference, t_end, SAMPLE_PERIOD, rig.sensors.closed_loop_noise(),
+                         _int_seed(cl_seed), y0=y0, check_stability=False)
+    logged = rig.sensors.log_closed_loop(result, rig.truth.rig.supply_pressure, np.random.default_rng(log_seed))
+    v_max = float(np.max(np.abs(result["v_ref"].to_numpy())))
+    model = rig.controller_bundle.to_dict()
+    model.pop("provenance", None)
+    experiment = _record(rig, kind, seed, index, reference=reference.name, duration=float(t_end), **parameters,
+                         controller=controller.settings(), controller_model=model,
+                         stability=_finite(asdict(controller.stability(v_max))))
+    truth = result[["t", "y", "v", "p1", "p2", "z", "u", "friction", "y_ref", "v_ref", "F_hat"]].copy()
+    return Run(name, logged, experiment, truth)
+
+
+def motion_runs(
+    rig: SyntheticRig | str,
+    speeds: Sequence[float] = DEFAULT_SPEEDS,
+    seed: int = 0,
+    *,
+    span: tuple[float, float] = (0.1, 0.9),
+    cruise_time: float = 10.0,
+    lag_distance: float = 0.2,
+    max_accel: float = 2.0,
+    min_accel_time: float = 0.2,
+    hold: float = 1.0,
+    lead: float = 0.5,
+) -> list[Run]:
+    """Constant-velocity runs for the friction-velocity map, one log per speed [m/s] (kind ``"motion"``).
+
+    A lab scripts one recorded run per speed: out and back across the stroke under the cascade
+    controller (``rig.controller_bundle``, friction compensation off: friction is not yet
+    identified), on a :class:`RampReference`; both directions in one log share the history a
+    reversal gives. The move is centred in ``span`` [m]. Acceleration time:
+    max(min_accel_time, 2.1875 v / max_accel) [s] (2.1875 = peak of ds/dtau, so the reference
+    acceleration stays below max_accel [m/s^2]).
+
+    Without compensation the loop is a spring of KD lambda = 800 N/m (eqs 26-27): the piston
+    lags the reference by about F_ss(v) / (KD lambda) (4.6 cm at low speed, 10 cm at 0.5 m/s on
+    the paper's rig), and after a reversal must first unwind twice that. So each move is ``lag_distance`` [m] longer than
+    ``cruise_time`` [s] at speed needs (capped by the span): the whole span at high speed, a few
+    centimetres plus the lag at low speed (a 2 mm/s run is 220 s, not 800 s).
+    ``experiment["segments"]`` gives each move's direction, nominal speed and times: the
+    reference's constant-velocity part is [t_cruise_start, t_cruise_end], and the lab's
+    measuring window [t_measure_start, t_cruise_end] skips the catch-up (lag_distance / v, at
+    most half the cruise). The friction there still carries whatever the piston does
+    (stick-slip where the rig has it; the bristle transient of NOTES.md): identification should
+    check for steady velocity itself.
+    """
+    rig = get_rig(rig)
+    lo, hi = (float(s) for s in span)
+    if not 0.0 <= lo < hi <= rig.truth.rig.stroke:
+        raise InputError(f"span: expected 0 <= low < high <= {rig.truth.rig.stroke:g} m, found {span!r}")
+    speeds = [_positive("speed", v, "m/s") for v in speeds]
+    runs = []
+    for index, (v, seq) in enumerate(zip(speeds, run_seeds(seed, len(speeds)))):
+        ta = max(min_accel_time, 2.1875 * v / max_accel)
+        travel = min(hi - lo, v * (cruise_time + ta) + lag_distance)
+        if travel < v * ta:
+            raise InputError(f"speed {v:g} m/s: the span {lo:g}-{hi:g} m is too short to accelerate and brake")
+        mid = 0.5 * (lo + hi)
+        a, b = mid - travel / 2, mid + travel / 2
+        ref = RampReference((a, b, a), v, ta, hold=hold, lead=lead)
+        segments = ref.segments()
+        for seg in segments:  # the lab's measuring window: after the piston has caught up (lag_distance)
+            cruise = seg["t_cruise_end"] - seg["t_cruise_start"]
+            seg["t_measure_start"] = seg["t_cruise_start"] + min(lag_distance / v, max(cruise - cruise_time, cruise / 2))
+        runs.append(_closed_loop_run(
+            rig, f"motion-{v * 1e3:07.2f}mm_s".replace(".", "p"), "motion", ref, ref.duration, False, seed, index, seq,
+            y0=a, speed=v, speeds=speeds, accel_time=ta, travel=travel, waypoints=[a, b, a], segments=segments))
+    return runs
+
+
+def presliding_runs(
+    rig: SyntheticRig | str,
+    amplitudes: Sequence[float] = (1e-3, 1e-2, 3e-2),
+    frequencies: Sequence[float] = (0.1, 0.25, 0.5),
+    seed: int = 0,
+    *,
+    centre: float = 0.5,
+    cycles: float = 2.0,
+    lead: float = 1.0,
+) -> list[Run]:
+    """Slow small sines of ``amplitudes`` [m] at ``frequencies`` [Hz] about ``centre`` [m], one log per
+    pair (kind ``"presliding"``): the data for sigma0 (stiffness) and sigma1 (damping).
+
+    The cascade controller (compensation off) tracks a :class:`SlowSine` for ``cycles`` periods
+    after ``lead`` [s] at rest. Without an integrator the loop is a spring of stiffness
+    KD lambda = 800 N/m (eqs 26-27 at rest: g_d = -KD (e' + lambda e)) in series with the
+    bristles, so the friction swings by about KD lambda sigma0 / (KD lambda + sigma0) times the
+    amplitude: 1, 10, 30 mm give about 3 %, 30 %, 80 % of Fs on the paper's rig. The friction
+    stays below Fs: the piston moves in presliding (well below Fs/sigma0 = 8.6 mm on the paper's
+    rig, 0.5 mm on the sticky one). Sub-millimetre amplitudes leave the friction below the
+    pressure sensors' resolution (A * 300 Pa = 0.13 N). The true friction is in ``Run.truth``.
+    """
+    rig = get_rig(rig)
+    pairs = [(_positive("amplitude", a, "m"), _positive("frequency", f, "Hz")) for a in amplitudes for f in frequencies]
+    runs = []
+    for index, ((amp, freq), seq) in enumerate(zip(pairs, run_seeds(seed, len(pairs)))):
+        ref = SlowSine(centre, amp, freq, lead)
+        t_end = lead + cycles / freq
+        runs.append(_closed_loop_run(
+            rig, f"presliding-{amp * 1e6:04.0f}um-{freq * 1e3:04.0f}mHz", "presliding", ref, t_end, False, seed, index,
+            seq, y0=centre - amp, amplitude=amp, frequency=freq, centre=centre, cycles=cycles, lead=lead))
+    return runs
+
+
+def tracking_runs(
+    rig: SyntheticRig | str,
+    references: Sequence[str] = ("paper-polynomial", "paper-sine"),
+    compensation: Sequence[bool] = (False, True),
+    seed: int = 0,
+    *,
+    duration: float = 16.0,
+) -> list[Run]:
+    """The paper's closed-loop tracking runs (kind ``"tracking"``), one log per reference and setting.
+
+    references : "paper-polynomial" (eqs 55-56, normalised to 0.05 -> 0.95 m) and/or "paper-sine"
+    (0.45 m at 2 rad/s about mid-stroke); compensation : friction compensation off/on;
+    duration [s]. ``experiment["controller"]`` holds ``controller.settings()`` (KD, lambda, Kp,
+    K, kv, velocity_filter_tau, friction_compensation) and ``controller_model`` the bundle the
+    controller ran on, so that validation can replay the run; ``stability`` the paper's
+    conditions 46-48 at the reference's peak speed (the paper's gains do not satisfy them all:
+    that is recorded, not warned).
+    """
+    rig = get_rig(rig)
+    duration = _positive("duration", duration, "s")
+    combos = [(r, bool(c)) for r in references for c in compensation]
+    runs = []
+    for index, ((name, comp), seq) in enumerate(zip(combos, run_seeds(seed, len(combos)))):
+        ref = make_reference(name, rig.truth.rig.stroke)
+        runs.append(_closed_loop_run(rig, f"tracking-{ref.name}-{'comp' if comp else 'nocomp'}", "tracking", ref,
+                                     duration, comp, seed, index, seq))
+    return runs
