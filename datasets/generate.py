@@ -30,7 +30,8 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from servopneu.plant.bundle import atomic_write_text, software_version
+from servopneu.plant.bundle import software_version
+from servopneu.plant.files import atomic_write_text
 from servopneu.plant.errors import InputError
 
 from . import logformat

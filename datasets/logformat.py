@@ -36,7 +36,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
@@ -48,6 +47,7 @@ from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
 from servopneu.plant.errors import InputError
+from servopneu.plant.files import atomic_write
 from servopneu.plant.rig import RigGeometry
 
 LAYOUT_FORMAT = "servopneu.log"
@@ -198,22 +198,7 @@ def _times_ns(t: np.ndarray, start_ns: int, where: str) -> np.ndarray:
 
 def _atomic_write(path: Path, write: Callable[[Any], None]) -> Path:
     """Run ``write(binary file)`` on a temporary file next to ``path``, then rename it into place."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return path
+    return atomic_write(path, write, binary=True)
 
 
 def write_log(

@@ -63,8 +63,22 @@ def _run_inspect(args: argparse.Namespace) -> int:
     return 0
 
 
+def _configure_simulate(parser: argparse.ArgumentParser) -> None:
+    from .simulate_cmd import configure
+
+    configure(parser)
+
+
+def _run_simulate(args: argparse.Namespace) -> int:
+    from .simulate_cmd import run
+
+    return run(args)
+
+
 SUBCOMMANDS: Mapping[str, Subcommand] = MappingProxyType({
     "inspect": Subcommand("what is in the logs, and which signals map", _configure_inspect, _run_inspect),
+    "simulate": Subcommand("write a synthetic data set (known truth) and summarise its runs",
+                           _configure_simulate, _run_simulate),
 })
 
 

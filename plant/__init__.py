@@ -6,7 +6,8 @@ dynamics (eqs 4-6) in the simulator (:func:`simulate`, :func:`simulate_mechanics
 and the parameter :class:`Bundle`.
 """
 
-from .bundle import FORMAT, Bundle, atomic_write_text
+from .bundle import FORMAT, Bundle
+from .files import atomic_write, atomic_write_text
 from .chambers import pressure_rates
 from .errors import BundleError, InputError, ParameterError, ServopneuError, StabilityWarning
 from .friction import (
@@ -24,7 +25,7 @@ from .simulate import DEFAULT_MAX_STEP, simulate, simulate_mechanics
 from .valve import ISO6358Valve, Opening, PerondiGuenther, ValveModel, sonic_conductance_from_nominal_flow
 
 __all__ = [
-    "FORMAT", "Bundle", "atomic_write_text", "pressure_rates",
+    "FORMAT", "Bundle", "atomic_write", "atomic_write_text", "pressure_rates",
     "BundleError", "InputError", "ParameterError", "ServopneuError", "StabilityWarning",
     "LuGre", "bristle_rate", "bristle_update", "constant_velocity_transient", "friction_force",
     "steady_state_friction", "stribeck", "Bounds", "Parameter", "P_ATM", "RHO0", "T0", "RigGeometry",

@@ -125,7 +125,7 @@ def test_a_bug_is_exit_1_with_traceback(capsys, monkeypatch, workbench_log):
 
 def test_subcommand_table_is_extensible():
     parser = cli.build_parser()
-    assert set(cli.SUBCOMMANDS) == {"inspect"}
+    assert {"inspect", "simulate"} <= set(cli.SUBCOMMANDS)
     assert parser.parse_args(["inspect", "a.mcap", "--salvage"]).salvage is True
 
 

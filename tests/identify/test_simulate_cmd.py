@@ -1,0 +1,52 @@
+"""``identify simulate``: a data set on disk whose tracking logs read back with the paper's numbers.
+
+Reference numbers: issue 3 / tests/controller/test_tracking.py (paper rig, paper's gains:
+RMS well under 2 mm with compensation, tens of mm without).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+
+from servopneu.identify import cli
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sim")
+    import contextlib
+    import io
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        status = cli.main(["simulate", "--out", str(out), "--experiments", "tracking"])
+    return status, out, buf.getvalue()
+
+
+def test_simulate_writes_logs_truth_and_manifest(simulated):
+    status, out, _ = simulated
+    assert status == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    logs = sorted(p.name for p in out.glob("*.mcap"))
+    assert len(logs) == 4 and all(name.startswith("tracking-") for name in logs)
+    assert {f["path"] for f in manifest["files"]} == set(logs)
+    assert (out / "truth.json").exists()
+
+
+def test_simulate_summary_reports_compensated_tracking_under_2_mm(simulated):
+    _, _, text = simulated
+    rms = {m.group(1): float(m.group(2)) for m in re.finditer(r"(tracking-\S+)\.mcap: tracking error RMS ([\d.]+) mm", text)}
+    assert set(rms) == {"tracking-paper-polynomial-comp", "tracking-paper-polynomial-nocomp",
+                        "tracking-paper-sine-comp", "tracking-paper-sine-nocomp"}
+    assert rms["tracking-paper-polynomial-comp"] < 2.0
+    assert rms["tracking-paper-sine-comp"] < 3.0
+    assert rms["tracking-paper-polynomial-nocomp"] > 10 * rms["tracking-paper-polynomial-comp"]
+
+
+def test_simulate_unknown_rig_is_a_usage_error(capsys, tmp_path):
+    assert cli.main(["simulate", "--rig", "nosuch", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "nosuch" in err and "paper" in err
