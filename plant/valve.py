@@ -155,6 +155,19 @@ class ValveModel:
     def _kernel_arrays(self) -> ValveKernel:
         raise TypeError(f"{type(self).__name__} does not define its kernel arrays")
 
+    def _kernel_with(self, kind: int, coef: np.ndarray) -> ValveKernel:
+        """The kernel arrays shared by all models (opening, conditions, range) around a model's coefficients."""
+        return ValveKernel(
+            kind,
+            np.array(self.opening.u),
+            np.array([self.opening.chamber_1, self.opening.chamber_2]),
+            coef,
+            np.array([self.supply_pressure, self.atmospheric_pressure, self.supply_temperature,
+                      1.0 / (self.supply_pressure - self.atmospheric_pressure)]),
+            self.command_range[0],
+            self.command_range[1],
+        )
+
     def mass_flow(self, chamber: int, p: Any, u: Any) -> np.ndarray:
         """Net mass flow into chamber 1 or 2 [kg/s] for pressure p [Pa absolute] and command u [V].
 
@@ -249,16 +262,7 @@ class PerondiGuenther(ValveModel):
         coef = np.zeros((4, order))
         for i, c in enumerate(self.branches):
             coef[i, : len(c)] = c
-        return ValveKernel(
-            vf.PERONDI_GUENTHER,
-            np.array(self.opening.u),
-            np.array([self.opening.chamber_1, self.opening.chamber_2]),
-            coef,
-            np.array([self.supply_pressure, self.atmospheric_pressure, self.supply_temperature,
-                      1.0 / (self.supply_pressure - self.atmospheric_pressure)]),
-            self.command_range[0],
-            self.command_range[1],
-        )
+        return self._kernel_with(vf.PERONDI_GUENTHER, coef)
 
     @classmethod
     def from_iso6358(cls, iso: "ISO6358Valve", order: int = 4, samples: int = 400) -> "PerondiGuenther":
@@ -371,16 +375,7 @@ class ISO6358Valve(ValveModel):
 
     def _kernel_arrays(self) -> ValveKernel:
         coef = np.array([[self.paths[n][k].value for k in ("C", "b", "m")] for n in PATHS])
-        return ValveKernel(
-            vf.ISO6358,
-            np.array(self.opening.u),
-            np.array([self.opening.chamber_1, self.opening.chamber_2]),
-            coef,
-            np.array([self.supply_pressure, self.atmospheric_pressure, self.supply_temperature,
-                      1.0 / (self.supply_pressure - self.atmospheric_pressure)]),
-            self.command_range[0],
-            self.command_range[1],
-        )
+        return self._kernel_with(vf.ISO6358, coef)
 
     def choked_flow(self, path: str = PATHS[0]) -> float:
         """Choked mass flow at full opening from supply [kg/s]."""
