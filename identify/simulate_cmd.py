@@ -9,6 +9,7 @@ log path: simulate -> write MCAP -> read -> metrics.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 from pathlib import Path
 
@@ -31,6 +32,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
 
 
+def _experiment_beside(path: Path) -> dict:
+    """A ROS 2 data set keeps each run's experiment description in ``<run>.experiment.json``."""
+    beside = path.with_suffix(".experiment.json")
+    try:
+        return json.loads(beside.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+
+
 def tracking_summary(paths: list[Path], rig_files: list[Path | None]) -> list[str]:
     """One line per tracking log: RMS and max of y - y_ref over the log's second half [mm]."""
     lines = []
@@ -42,7 +52,8 @@ def tracking_summary(paths: list[Path], rig_files: list[Path | None]) -> list[st
         err = frame["y"].to_numpy() - frame["y_ref"].to_numpy()
         late = t >= t[0] + 0.5 * (t[-1] - t[0])
         rms = math.sqrt(float(np.mean(err[late] ** 2)))
-        comp = frame.attrs.get("experiment", {}).get("controller", {}).get("friction_compensation")
+        experiment = frame.attrs.get("experiment") or _experiment_beside(path)
+        comp = (experiment.get("controller") or {}).get("friction_compensation")
         label = "" if comp is None else (" with friction compensation" if comp else " without compensation")
         lines.append(f"  {path.name}: tracking error RMS {1e3 * rms:.2f} mm, max {1e3 * np.max(np.abs(err[late])):.2f} mm "
                      f"(second half, logged y){label}")

@@ -50,3 +50,13 @@ def test_simulate_unknown_rig_is_a_usage_error(capsys, tmp_path):
     assert cli.main(["simulate", "--rig", "nosuch", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "nosuch" in err and "paper" in err
+
+
+def test_simulate_ros2_format_reads_back_through_rig_files(tmp_path, capsys):
+    """ROS 2 data sets carry a rig file per log; the summary reads them through it."""
+    assert cli.main(["simulate", "--out", str(tmp_path), "--experiments", "tracking", "--format", "ros2"]) == 0
+    text = capsys.readouterr().out
+    assert len(list(tmp_path.glob("*.rig.toml"))) == 4
+    line = next(l for l in text.splitlines() if "tracking-paper-polynomial-comp.mcap: tracking error" in l)
+    assert "with friction compensation" in line
+    assert float(re.search(r"RMS ([\d.]+) mm", line).group(1)) < 2.0
