@@ -161,5 +161,5 @@ def closed_loop_kernel(ref, noise, q_y, q_p, dt, nsub, x0, ctrl, fr_n, nkind, nk
         out[k, 15] = p_delta_d
         if ctrl[6] > 0.5:
             z_hat = observer_update(z_hat, m * fr_n[0] / g, v_hat - fr_n[0] * ctrl[3] * s, dt)
-        y, v, p1, p2, z = plant_tick(y, v, p1, p2, z, u, nsub, h, 0.0, False, rig, fr, kind, knots, opening, coef, cond)
+        y, v, p1, p2, z = plant_tick(y, v, p1, p2, z, u, nsub, dt, 0.0, False, rig, fr, kind, knots, opening, coef, cond)
     return out

@@ -90,9 +90,52 @@ def friction_now(z, v, fr):
     return fr[0] * z + fr[1] * bristle_rate_nb(z, v, fr[0], g) + fr[2] * v
 
 
+#: adaptive substeps: at most this relative pressure change [-] and this h |dp_dot/dp| [-] per substep
+_MAX_REL_DP = 0.05
+_MAX_STIFF = 0.3
+#: adaptive substeps: at most this many times the requested number in one tick
+_MAX_REFINE = 128
+
+
 @jit
-def plant_tick(y, v, p1, p2, z, u, nsub, h, f_ext, clamp, rig, fr, kind, knots, opening, coef, cond):
-    """nsub substeps of h [s] of the whole plant (eqs 4-8) under command u [V] held; returns (y, v, p1, p2, z).
+def tick_substeps(y, v, p1, p2, nsub, dt, a1, a2, path1, path2, rig, kind, coef, cond):
+    """Substeps for one tick: at least nsub, more where a chamber is stiff or filling fast.
+
+    A chamber with a small volume (near an end stop) fills within a millisecond; the step is
+    refined so that each substep changes a pressure by at most 5 % and h |dp_dot/dp| <= 0.3,
+    which keeps such events accurate, not only stable.
+    """
+    A = rig[0]
+    r = rig[6]
+    rRT = r * rig[7] * rig[5]
+    need = 0.0
+    for chamber in range(2):
+        if chamber == 0:
+            inv_V = 1.0 / (A * y + rig[2])
+            p = p1
+            a = a1
+            path = path1
+            dV = A * v
+        else:
+            inv_V = 1.0 / (A * (rig[1] - y) + rig[3])
+            p = p2
+            a = a2
+            path = path2
+            dV = -A * v
+        q, dq = path_flow_slope(kind, path, p, coef, cond)
+        f = (-r * p * dV + rRT * a * q) * inv_V
+        jac = abs((-r * dV + rRT * a * dq) * inv_V)
+        need = max(need, dt * abs(f) / (_MAX_REL_DP * p), dt * jac / _MAX_STIFF)
+    n = nsub
+    if need > nsub:
+        n = min(int(math.ceil(need)), _MAX_REFINE * nsub)
+    return n
+
+
+@jit
+def plant_tick(y, v, p1, p2, z, u, nsub, dt, f_ext, clamp, rig, fr, kind, knots, opening, coef, cond):
+    """One sample period dt [s] of the whole plant (eqs 4-8) under command u [V] held, in at least
+    nsub substeps (more where :func:`tick_substeps` asks); returns (y, v, p1, p2, z).
 
     The openings and valve paths depend on u only, so they are evaluated once per tick.
     """
@@ -104,9 +147,11 @@ def plant_tick(y, v, p1, p2, z, u, nsub, h, f_ext, clamp, rig, fr, kind, knots, 
     a2 = interp_row(u, knots, opening, 1)
     path1 = chamber_path(1, u)
     path2 = chamber_path(2, u)
+    n = tick_substeps(y, v, p1, p2, nsub, dt, a1, a2, path1, path2, rig, kind, coef, cond)
+    h = dt / n
     inv_g = 1.0 / stribeck_nb(v, fr[3], fr[4], fr[5])
     inv_den = 1.0 / (rig[4] + h * (fr[1] + fr[2]))
-    for _ in range(nsub):
+    for _ in range(n):
         if not clamp:
             y, v, z, inv_g = piston_update_g(y, v, z, inv_g, A * (p1 - p2) - f_ext, h, inv_den, rig[4], fr, 0.0, L)
         V1 = A * y + rig[2]
@@ -132,7 +177,7 @@ def simulate_kernel(u_cmd, f_ext, dt, nsub, y0, v0, p10, p20, z0, clamp, rig, fr
         out[k, 2] = p1
         out[k, 3] = p2
         out[k, 4] = z
-        y, v, p1, p2, z = plant_tick(y, v, p1, p2, z, u_cmd[k], nsub, h, f_ext[k], clamp, rig, fr,
+        y, v, p1, p2, z = plant_tick(y, v, p1, p2, z, u_cmd[k], nsub, dt, f_ext[k], clamp, rig, fr,
                                      kind, knots, opening, coef, cond)
     final = np.array([y, v, p1, p2, z])
     return out, final
