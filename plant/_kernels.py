@@ -1,6 +1,8 @@
 """Compiled hot loops of the plant: one integration substep and the sampled runs.
 
-Integrator (per substep h, first order, stable where the model is stiff):
+Integrator (per substep h, first order, stable where the model is stiff; each sample period is
+cut into at least the requested number of substeps, more where a chamber is stiff or filling fast,
+see :func:`tick_substeps`):
   1. piston (eq. 6 with LuGre eq. 7): the damping sigma1 + sigma2 is implicit in v;
   2. end stops: the piston is clamped to [0, L] and its velocity into the stop zeroed;
   3. bristle state (eq. 8): exact exponential update at the new velocity (NOTES.md);
