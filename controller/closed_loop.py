@@ -18,7 +18,7 @@ import pandas as pd
 from servopneu.plant import Bundle
 from servopneu.plant.errors import InputError
 from servopneu.plant.friction import bristle_rate, friction_force
-from servopneu.plant.simulate import DEFAULT_MAX_STEP, substeps_for
+from servopneu.plant.simulate import DEFAULT_MAX_STEP, check_finite, check_pressure_pair, substeps_for
 
 from . import _kernel
 from .cascade import CascadeController
@@ -82,22 +82,24 @@ def closed_loop(
     if not isinstance(controller, CascadeController):
         raise InputError(f"controller: expected a CascadeController, found {type(controller).__name__}")
     for name, value in (("t_end", t_end), ("dt", dt), ("max_step", max_step)):
-        if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
             raise InputError(f"{name}: expected a positive number of seconds, found {value!r}")
     n = int(round(t_end / dt))
+    if n < 1:
+        raise InputError(f"t_end: expected at least one control period dt = {dt:g} s, found {t_end!r}")
     t = np.arange(n) * dt
     ref = make_reference(reference, bundle.rig.stroke)
     ref_samples = np.ascontiguousarray(sample_reference(ref, t, bundle.rig.stroke))
     if check_stability:
         controller.warn_stability(float(np.max(np.abs(ref_samples[1]))))
     rig = bundle.rig
-    if y0 is None:
-        y0 = float(ref_samples[0, 0])
+    y0 = float(ref_samples[0, 0]) if y0 is None else check_finite("y0", y0, "m")
     if not 0.0 <= y0 <= rig.stroke:
         raise InputError(f"y0: expected a position in [0, {rig.stroke:g}] m, found {y0!r}")
     if p0 is None:
         p_mid = 0.5 * (rig.supply_pressure + rig.atmospheric_pressure)
         p0 = (p_mid, p_mid)
+    p0 = check_pressure_pair(p0)
     noise = noise or SensorNoise()
     rng = np.random.default_rng(seed)
     noise_samples = np.zeros((3, n))

@@ -355,6 +355,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InputError as exc:
         sys.stderr.write(f"error: {exc}\n")
         return 2
+    except OSError as exc:  # an output path that cannot be created or written
+        where = f"{exc.filename}: " if exc.filename else ""
+        sys.stderr.write(f"error: {where}{exc.strerror or exc}\n")
+        return 2
     print(f"{manifest.directory}: {len(manifest.files)} logs, {manifest.total_duration:.1f} s of data, "
           f"{manifest.total_bytes / 1e6:.1f} MB, rig {manifest.rig}, seed {manifest.seed}, "
           f"written in {manifest.elapsed:.1f} s")

@@ -59,7 +59,13 @@ def _configure_inspect(parser: argparse.ArgumentParser) -> None:
 def _run_inspect(args: argparse.Namespace) -> int:
     from .inspect import inspect_logs
 
-    print(inspect_logs(args.logs, args.rig, salvage=args.salvage, check=args.check))
+    report = inspect_logs(args.logs, args.rig, salvage=args.salvage, check=args.check)
+    print(report)
+    if report.problems:
+        # the report is on stdout; the exit status lets scripts stop on an unusable log
+        print(f"{PROG}: error: {report.problems[0]}"
+              + (f" (and {len(report.problems) - 1} more)" if len(report.problems) > 1 else ""), file=sys.stderr)
+        return 2
     return 0
 
 
@@ -101,6 +107,13 @@ def _print_warning(message: warnings.WarningMessage) -> None:
               end="", file=sys.stderr)
 
 
+def _one_line(exc: BaseException) -> str:
+    if isinstance(exc, OSError) and not isinstance(exc, InputError):
+        where = f"{exc.filename}: " if exc.filename else ""
+        return f"{where}{exc.strerror or exc}"
+    return str(exc).replace("\n", " ")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``identify`` with ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
     with warnings.catch_warnings(record=True) as caught:
@@ -111,11 +124,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             except SystemExit as exc:  # --help and friends
                 return int(exc.code or 0) if not isinstance(exc.code, str) else 2
             return int(args.run(args))
-        except InputError as exc:
+        except (InputError, OSError) as exc:
+            # OSError: a path the user gave that cannot be read or written (bad input, not a bug)
             for message in caught:
                 _print_warning(message)
             caught.clear()
-            print(f"{PROG}: error: {exc}", file=sys.stderr)
+            print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
             return 2
         except Exception:
             traceback.print_exc()

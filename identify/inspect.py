@@ -92,8 +92,21 @@ def _mapping(overview: Overview, rigfile: RigFile | None, where: str) -> tuple[d
     return None, "", notes
 
 
+class Report(str):
+    """An inspection report: the text, plus ``problems`` — what stops the log from being used
+    (required signals that do not map, a failed ``--check``); the command exits 2 if any."""
+
+    problems: tuple[str, ...] = ()
+
+    @classmethod
+    def of(cls, lines: list[str], problems: list[str]) -> "Report":
+        report = cls("\n".join(lines))
+        report.problems = tuple(problems)
+        return report
+
+
 def inspect_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: bool = False,
-                check: bool = False) -> str:
+                check: bool = False) -> Report:
     """The report of one log (see the module docstring)."""
     path = Path(path)
     where = f"log {path}"
@@ -125,7 +138,7 @@ def inspect_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvag
 
     if signals is None:
         lines.append("  signals: no mapping: the log has no servopneu.layout metadata; pass --rig RIG.toml with [signals.*]")
-        return "\n".join(lines)
+        return Report.of(lines, [])  # listing the topics to write a rig file from is what inspect is for
     lines.append(f"  signals (mapped by {source}):")
     rows, missing = [], []
     for name in SIGNAL_NAMES:
@@ -149,9 +162,13 @@ def inspect_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvag
     lines.append(f"  missing: {', '.join(missing) if missing else 'nothing required'}")
     if unused:
         lines.append(f"  topics not mapped to a signal: {', '.join(unused)}")
+    problems = [f"{where}: required signals not readable: {', '.join(missing)}"] if missing else []
     if check:
-        lines.append("  " + _check(path, rigfile, salvage))
-    return "\n".join(lines)
+        result = _check(path, rigfile, salvage)
+        lines.append("  " + result)
+        if result.startswith("check: FAILED"):
+            problems.append(f"{where}: {result}")
+    return Report.of(lines, problems)
 
 
 def _check(path: Path, rigfile: RigFile | None, salvage: bool) -> str:
@@ -170,13 +187,14 @@ def _check(path: Path, rigfile: RigFile | None, salvage: bool) -> str:
 
 
 def inspect_logs(paths: PathLike | Sequence[PathLike], rig: RigFile | PathLike | None = None, *,
-                 salvage: bool = False, check: bool = False) -> str:
+                 salvage: bool = False, check: bool = False) -> Report:
     """The reports of several logs, separated by blank lines; raises :class:`LogError` on a
     file that is not a readable MCAP log (or damaged, unless ``salvage``)."""
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
     rigfile = as_rig_file(rig)
-    return "\n\n".join(inspect_log(p, rigfile, salvage=salvage, check=check) for p in paths)
+    reports = [inspect_log(p, rigfile, salvage=salvage, check=check) for p in paths]
+    return Report.of(["\n\n".join(reports)], [p for r in reports for p in r.problems])
 
 
-__all__ = ["inspect_log", "inspect_logs"]
+__all__ = ["Report", "inspect_log", "inspect_logs"]

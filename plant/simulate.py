@@ -33,14 +33,14 @@ def _positive(name: str, value: Any, unit: str) -> float:
     return float(value)
 
 
-def _finite(name: str, value: Any, unit: str) -> float:
+def check_finite(name: str, value: Any, unit: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
             or not math.isfinite(value):
         raise InputError(f"{name}: expected a finite number [{unit}], found {value!r}")
     return float(value)
 
 
-def _pressure_pair(p0: Any) -> tuple[float, float]:
+def check_pressure_pair(p0: Any) -> tuple[float, float]:
     try:
         n = len(p0)
     except TypeError:
@@ -102,15 +102,15 @@ def simulate(
     n = u_arr.size
     f_ext = _signal("external_force", external_force, n, "N")
     rig = bundle.rig
-    y0 = rig.stroke / 2 if y0 is None else _finite("y0", y0, "m")
+    y0 = rig.stroke / 2 if y0 is None else check_finite("y0", y0, "m")
     if not (0.0 <= y0 <= rig.stroke):
         raise InputError(f"y0: expected a position in [0, {rig.stroke:g}] m, found {y0!r}")
     if p0 is None:
         p_mid = 0.5 * (rig.supply_pressure + rig.atmospheric_pressure)
         p0 = (p_mid, p_mid)
-    p10, p20 = _pressure_pair(p0)
-    v0 = 0.0 if clamp else _finite("v0", v0, "m/s")
-    z0 = _finite("z0", z0, "m")
+    p10, p20 = check_pressure_pair(p0)
+    v0 = 0.0 if clamp else check_finite("v0", v0, "m/s")
+    z0 = check_finite("z0", z0, "m")
     k = bundle.valve.kernel
     samples, final = _kernels.simulate_kernel(
         u_arr, f_ext, dt, substeps_for(dt, max_step), float(y0), float(v0), p10, p20, float(z0), bool(clamp),
@@ -176,7 +176,7 @@ def simulate_mechanics(
         raise InputError(f"friction: expected a servopneu.plant.LuGre, found {type(friction).__name__}")
     mass = _positive("mass", mass, "kg")
     t_end = _positive("t_end", t_end, "s")
-    y0, v0, z0 = _finite("y0", y0, "m"), _finite("v0", v0, "m/s"), _finite("z0", z0, "m")
+    y0, v0, z0 = check_finite("y0", y0, "m"), check_finite("v0", v0, "m/s"), check_finite("z0", z0, "m")
     dt = _positive("dt", dt, "s")
     n = int(round(t_end / dt)) + 1
     h = default_mechanics_step(friction, mass, dt) if max_step is None else _positive("max_step", max_step, "s")

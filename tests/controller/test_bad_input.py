@@ -264,3 +264,18 @@ def test_stability_report_is_self_consistent(bundle):
 def test_settings_round_trip_keeps_the_inverse_blend(bundle):
     c = CascadeController(bundle, inverse_blend=0.0)
     assert CascadeController.from_settings(bundle, c.settings()) == c
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"p0": (float("nan"), 2e5)}, r"p0\[0\]"),
+    ({"p0": (-1.0, 2e5)}, r"p0\[0\]"),
+    ({"p0": (1e5,)}, r"p0: expected a pair"),
+    ({"t_end": 1e-4}, r"t_end: expected at least one control period"),
+    ({"dt": True}, r"dt: expected a positive number"),
+    ({"y0": float("nan")}, r"y0"),
+])
+def test_closed_loop_rejects_bad_initial_state_and_timing(bundle, kwargs, match):
+    """Bad initial pressures, a run shorter than one tick, or a boolean dt: one InputError naming it."""
+    args = {"t_end": 1.0} | kwargs
+    with pytest.raises(InputError, match=match):
+        closed_loop(bundle, CascadeController(bundle), "paper-polynomial", check_stability=False, **args)

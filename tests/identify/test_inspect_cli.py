@@ -47,8 +47,9 @@ def test_inspect_workbench_log_without_rig(capsys, workbench_log):
 def test_inspect_reports_what_is_missing(capsys, tmp_path, ros2_log):
     log, _ = ros2_log
     text = ros2_rig_toml(SIGNALS, topics={"p2": "/rig/p2"}).replace('field = "data"', 'field = "value"', 1)
-    status, out, _ = run(capsys, "inspect", log, "--rig", rig_toml(tmp_path, text))
-    assert status == 0
+    status, out, err = run(capsys, "inspect", log, "--rig", rig_toml(tmp_path, text))
+    assert status == 2  # the report is printed, and scripts can stop on an unusable log
+    assert err.count("\n") == 1 and "required signals not readable: p2 (missing), u (missing field)" in err
     p2 = next(l for l in out.splitlines() if l.strip().startswith("p2 "))
     assert "MISSING: topic not in the file" in p2
     u = next(l for l in out.splitlines() if l.strip().startswith("u "))
@@ -60,6 +61,17 @@ def test_inspect_reports_what_is_missing(capsys, tmp_path, ros2_log):
 def test_inspect_without_any_mapping(capsys, ros2_log):
     status, out, _ = run(capsys, "inspect", ros2_log[0])
     assert status == 0 and "signals: no mapping" in out and "--rig RIG.toml" in out
+
+
+def test_inspect_check_failure_exits_2(capsys, tmp_path, frame):
+    """A log whose full read fails (--check) gives the report and exit status 2."""
+    log = write_json_streams(tmp_path / "ok.mcap", frame_streams(frame))
+    data = bytearray(log.read_bytes())
+    data[len(data) // 2: len(data) // 2 + 64] = bytes(64)   # damage the middle of the data
+    log.write_bytes(bytes(data))
+    status, out, err = run(capsys, "inspect", log, "--rig", rig_toml(tmp_path, json_rig_text()), "--check")
+    assert status == 2, (out, err)
+    assert err.count("\n") == 1 and ("check: FAILED" in err or "damaged" in err), err
 
 
 def test_inspect_check_reads_in_full(capsys, tmp_path, frame):

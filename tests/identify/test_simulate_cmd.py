@@ -60,3 +60,12 @@ def test_simulate_ros2_format_reads_back_through_rig_files(tmp_path, capsys):
     line = next(l for l in text.splitlines() if "tracking-paper-polynomial-comp.mcap: tracking error" in l)
     assert "with friction compensation" in line
     assert float(re.search(r"RMS ([\d.]+) mm", line).group(1)) < 2.0
+
+
+def test_simulate_output_path_that_is_a_file_is_bad_input(capsys, tmp_path):
+    """An --out that cannot be a directory is bad input: one line, exit 2, no traceback."""
+    blocker = tmp_path / "afile"
+    blocker.write_text("x")
+    assert cli.main(["simulate", "--out", str(blocker / "sub"), "--experiments", "tracking"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "afile" in err and "Traceback" not in err
