@@ -62,6 +62,14 @@ class Bundle:
             raise BundleError(f"valve: expected a valve model, found {type(self.valve).__name__}")
         if not isinstance(self.friction, LuGre):
             raise BundleError(f"friction: expected a LuGre, found {type(self.friction).__name__}")
+        # the simulator takes supply, atmosphere and supply temperature from the valve section;
+        # two different values in one bundle would silently disagree
+        for rig_key, valve_key in (("supply_pressure", "supply_pressure"), ("atmospheric_pressure", "atmospheric_pressure"),
+                                   ("temperature", "supply_temperature")):
+            a, b = getattr(self.rig, rig_key), getattr(self.valve, valve_key)
+            if abs(a - b) > 1e-9 * max(abs(a), abs(b)):
+                raise BundleError(f"valve.conditions.{valve_key}: expected the rig's {rig_key} ({a:g}), found {b:g}; "
+                                  "the valve map must describe the rig's supply")
 
     @classmethod
     def paper(cls) -> "Bundle":
@@ -122,7 +130,7 @@ class Bundle:
             )
         except BundleError as exc:
             raise BundleError(f"{source}: {_strip_bundle_prefix(str(exc))}") from None
-        except (ValueError, TypeError) as exc:
+        except (ValueError, TypeError, OverflowError) as exc:
             raise BundleError(f"{source}: {exc}") from None
 
     @classmethod

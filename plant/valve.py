@@ -57,8 +57,8 @@ def _finite_list(name: str, values: Any) -> tuple[float, ...]:
 class Opening:
     """Normalised opening a_i(u) [-] of each chamber's path, piecewise linear in u [V].
 
-    u : strictly ascending knots [V]; chamber_1, chamber_2 : opening at the knots, >= 0,
-    zero at the null (u = 0), non-increasing in |u| nowhere (monotone away from the null).
+    u : strictly ascending knots [V]; chamber_1, chamber_2 : opening at the knots in [0, 1],
+    zero at the null (u = 0), non-decreasing in |u| (monotone away from the null).
     Flat beyond the outer knots (saturation).
     """
 
@@ -76,8 +76,8 @@ class Opening:
                 raise BundleError(
                     f"valve.opening.{name}: expected {u.size} values (one per knot), found {a.size}"
                 )
-            if np.any(a < 0):
-                raise BundleError(f"valve.opening.{name}: expected values >= 0, found {list(a)}")
+            if np.any(a < 0) or np.any(a > 1):
+                raise BundleError(f"valve.opening.{name}: expected normalised openings in [0, 1], found {list(a)}")
             if np.interp(0.0, u, a) != 0.0:
                 raise BundleError(f"valve.opening.{name}: expected a closed valve (0) at u = 0 V")
             pos, neg = a[u >= 0], a[u <= 0]
@@ -265,19 +265,30 @@ class PerondiGuenther(ValveModel):
         return self._kernel_with(vf.PERONDI_GUENTHER, coef)
 
     @classmethod
-    def from_iso6358(cls, iso: "ISO6358Valve", order: int = 4, samples: int = 400) -> "PerondiGuenther":
+    def from_iso6358(cls, iso: "ISO6358Valve", order: int = 4, samples: int = 400,
+                     anchor_pressure: float | None = None) -> "PerondiGuenther":
         """Least-squares Perondi-Guenther branches (P of degree ``order``) matching an ISO 6358 valve
-        at full opening over [p_atm, ps]; same opening, conditions and command range."""
+        at full opening over [p_atm, ps]; same opening, conditions and command range.
+
+        anchor_pressure [Pa] : a chamber pressure at which the charging branches must reproduce the
+        ISO flow (weighted 1000x), e.g. the nominal-flow point ps - 1 bar, so that the map keeps the
+        valve's rated nominal flow.
+        """
         ps, pa = iso.supply_pressure, iso.atmospheric_pressure
         x = np.linspace(0.0, 1.0, samples)
-        p = pa + x * (ps - pa)
         k = iso.kernel
         branches = []
         for path, name in enumerate(PATHS):
+            charging = name.startswith("supply")
+            xs, weights = x, np.ones_like(x)
+            if charging and anchor_pressure is not None:
+                xs = np.append(x, (anchor_pressure - pa) / (ps - pa))
+                weights = np.append(weights, 1000.0)
+            p = pa + xs * (ps - pa)
             q = np.array([abs(vf.path_flow(k.kind, path, pi, k.coef, k.cond)) for pi in p])
-            factor = (1 - x) if name.startswith("supply") else x
-            design = factor[:, None] * x[:, None] ** np.arange(order + 1)
-            coefs, *_ = np.linalg.lstsq(design, q, rcond=None)
+            factor = (1 - xs) if charging else xs
+            design = factor[:, None] * xs[:, None] ** np.arange(order + 1)
+            coefs, *_ = np.linalg.lstsq(design * weights[:, None], q * weights, rcond=None)
             branches.append(tuple(coefs))
         return cls(iso.opening, ps, pa, iso.supply_temperature, iso.command_range, branches=tuple(branches))
 
@@ -285,9 +296,12 @@ class PerondiGuenther(ValveModel):
     def paper(cls) -> "PerondiGuenther":
         """A map consistent with the paper's valve: 420 L/min nominal flow, 4 % dead zone, 7 bar supply.
 
-        The pressure branches are least-squares quartics fitted to ``ISO6358Valve.paper()``.
+        The pressure branches are least-squares fits (P of degree 5) to ``ISO6358Valve.paper()``, held
+        to its flow at the nominal-flow point (7 bar abs supply, 6 bar abs chamber), so the map
+        passes 420 L/min there.
         """
-        return cls.from_iso6358(ISO6358Valve.paper())
+        iso = ISO6358Valve.paper()
+        return cls.from_iso6358(iso, order=5, anchor_pressure=iso.supply_pressure - 1.0e5)
 
     def to_dict(self) -> dict[str, Any]:
         d = self._common_dict()

@@ -315,3 +315,27 @@ def test_save_keeps_ordinary_file_permissions(tmp_path):
     os.umask(umask)
     fresh = PAPER.save(tmp_path / "new.json")
     assert fresh.stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+def test_rig_and_valve_supply_must_agree(tmp_path):
+    """The simulator takes supply and atmosphere from the valve section; a bundle whose rig says
+    otherwise is rejected, naming both keys."""
+    data = Bundle.paper().to_dict()
+    data["valve"]["conditions"]["supply_pressure"] = 9.0e5
+    path = tmp_path / "b.json"
+    path.write_text(json.dumps(data))
+    with pytest.raises(BundleError, match=r"valve\.conditions\.supply_pressure: expected the rig's supply_pressure"):
+        Bundle.load(path)
+
+
+def test_opening_above_one_and_overflowing_numbers_are_rejected(tmp_path):
+    data = Bundle.paper().to_dict()
+    data["valve"]["opening"]["chamber_1"] = [7.0, 0.0, 0.0, 7.0]
+    path = tmp_path / "b.json"
+    path.write_text(json.dumps(data))
+    with pytest.raises(BundleError, match=r"valve\.opening\.chamber_1: expected normalised openings in \[0, 1\]"):
+        Bundle.load(path)
+    text = json.dumps(Bundle.paper().to_dict()).replace('"moving_mass": 2.9', '"moving_mass": 1' + "0" * 400)
+    path.write_text(text)
+    with pytest.raises(BundleError):
+        Bundle.load(path)

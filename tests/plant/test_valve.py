@@ -153,12 +153,13 @@ def test_iso_nominal_flow_is_the_papers_q_n():
 
 
 def test_perondi_guenther_paper_map_close_to_iso_at_full_opening():
-    """PG.paper() is a least-squares quartic fit to ISO.paper() (valve.py docstring).
+    """PG.paper() is a least-squares fit (P of degree 5) to ISO.paper(), held to the nominal-flow
+    point (valve.py docstring).
 
     Over [p_atm, ps], 401 points, both chambers and directions: RMS deviation < 3 % of the choked
-    flow (measured 2.3 % charging, 0.85 % discharging); max deviation < 4 % for x <= 0.9
-    (measured 3.1 % / 3.5 %), x = (p - p_atm)/(ps - p_atm). Near supply the polynomial (1 - x) P(x)
-    cannot follow ISO's square-root approach to zero flow: up to 9.4 % at x = 0.98 (not asserted
+    flow (measured 1.9 % charging, 0.64 % discharging); max deviation < 4 % for x <= 0.9
+    (measured 2.8 % / 3.0 %), x = (p - p_atm)/(ps - p_atm). Near supply the polynomial (1 - x) P(x)
+    cannot follow ISO's square-root approach to zero flow: up to 8.3 % near x = 0.98 (not asserted
     beyond a 10 % bound).
     """
     q_choked = ISO.choked_flow()
@@ -170,6 +171,15 @@ def test_perondi_guenther_paper_map_close_to_iso_at_full_opening():
             assert np.sqrt(np.mean(d**2)) < 0.03, (chamber, u)
             assert np.max(np.abs(d[x <= 0.9])) < 0.04, (chamber, u)
             assert np.max(np.abs(d)) < 0.10, (chamber, u)
+
+
+def test_perondi_guenther_paper_map_passes_the_nominal_flow():
+    """The paper's measured Q_N = 7.10e-3 m^3/s (ANR) at the rating point — 7 bar abs supply into a
+    chamber at 6 bar abs, full opening — is reproduced by the PG map within 1 % (paper, "The
+    Pneumatic Positioning System"; FESTO rating conditions)."""
+    q = PG.mass_flow(1, 6.0e5, 5.0) / RHO0
+    assert q == pytest.approx(7.10e-3, rel=0.01)
+    assert PG.mass_flow(2, 6.0e5, -5.0) / RHO0 == pytest.approx(7.10e-3, rel=0.01)
 
 
 # ---------------------------------------------------------------------------------------------
