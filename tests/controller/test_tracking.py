@@ -174,7 +174,7 @@ def test_observer_tracks_the_true_friction(runs):
 
 def test_paper_gains_emit_stability_warning_for_eq47(bundle):
     """The paper's gains break the sufficient condition (47) at the polynomial's 0.984 m/s (KD would have
-    to exceed ~5.4e3 N s/m): closed_loop warns, naming (47), and tracks well anyway."""
+    to exceed ~6.3e3 N s/m with g = Fc): closed_loop warns, naming (47), and tracks well anyway."""
     with pytest.warns(StabilityWarning, match=r"\(47\)"):
         f = closed_loop(bundle, CascadeController(bundle), "paper-polynomial", 2.5)
     assert np.max(np.abs(tracking_error(f))) < 5e-3
