@@ -121,7 +121,6 @@ def closed_loop_kernel(ref, noise, q_y, q_p, dt, nsub, x0, ctrl, fr_n, nkind, nk
     n = ref.shape[1]
     out = np.empty((n, 17))
     y, v, p1, p2, z = x0[0], x0[1], x0[2], x0[3], x0[4]
-    h = dt / nsub
     tau = ctrl[5]
     alpha = dt / (tau + dt)
     v_hat = 0.0

@@ -172,7 +172,6 @@ def simulate_kernel(u_cmd, f_ext, dt, nsub, y0, v0, p10, p20, z0, clamp, rig, fr
     n = u_cmd.shape[0]
     out = np.empty((n, 5))
     y, v, p1, p2, z = y0, v0, p10, p20, z0
-    h = dt / nsub
     for k in range(n):
         out[k, 0] = y
         out[k, 1] = v

@@ -14,7 +14,6 @@ from mcap_ros2.writer import Writer as Ros2Writer
 
 from servopneu.datasets.logformat import (
     DEFAULT_START_NS,
-    MSGDEFS,
     example_frame,
     ros2_rig_toml,
     write_log,
