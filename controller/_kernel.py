@@ -3,7 +3,8 @@
 Controller array ``ctrl`` layout:
   0 KD [N s/m], 1 lambda [1/s], 2 Kp [1/s], 3 K [observer gain], 4 kv [s/m],
   5 velocity filter tau [s], 6 friction compensation (1.0 / 0.0), 7 M [kg], 8 A [m^2],
-  9 L [m], 10 V10 [m^3], 11 V20 [m^3], 12 r [-], 13 r R T [J/kg], 14 inverse blend band [Pa/s]
+  9 L [m], 10 V10 [m^3], 11 V20 [m^3], 12 r [-], 13 r R T [J/kg], 14 inverse blend band [Pa/s],
+  15 complementary velocity filter crossover [s] (0 = filtered backward difference)
 Nominal friction ``fr_n`` = [sigma0, sigma1, sigma2, Fc, Fs, vs] (the controller's model).
 """
 
@@ -104,7 +105,7 @@ def cascade_law(y, p1, p2, v_hat, z_hat, yd, vd, ad, jd, ctrl, fr_n, kind, knots
         u = edge * abs(u_hat) / blend
     else:
         u = valve_inverse_scalar(p1, p2, V1, V2, u_hat, rRT, u_min, u_max, kind, knots, opening, coef, cond)  # eq. 38
-    return u, F_hat, p_delta_d, s, m, g
+    return u, F_hat, p_delta_d, s, m, g, acc
 
 
 @jit
@@ -123,6 +124,9 @@ def closed_loop_kernel(ref, noise, q_y, q_p, dt, nsub, x0, ctrl, fr_n, nkind, nk
     y, v, p1, p2, z = x0[0], x0[1], x0[2], x0[3], x0[4]
     tau = ctrl[5]
     alpha = dt / (tau + dt)
+    tau_c = ctrl[15]
+    beta = tau_c / (tau_c + dt)
+    acc = 0.0
     v_hat = 0.0
     z_hat = 0.0
     y_prev = 0.0
@@ -137,9 +141,13 @@ def closed_loop_kernel(ref, noise, q_y, q_p, dt, nsub, x0, ctrl, fr_n, nkind, nk
             p2m = q_p * math.floor(p2m / q_p + 0.5)
         if k == 0:
             y_prev = ym
-        v_hat += alpha * ((ym - y_prev) / dt - v_hat)          # filtered backward difference
+        if tau_c > 0.0:
+            # complementary filter: integrated model acceleration at high, differenced position at low frequency
+            v_hat = beta * (v_hat + dt * acc) + (1.0 - beta) * (ym - y_prev) / dt
+        else:
+            v_hat += alpha * ((ym - y_prev) / dt - v_hat)          # filtered backward difference
         y_prev = ym
-        u, F_hat, p_delta_d, s, m, g = cascade_law(
+        u, F_hat, p_delta_d, s, m, g, acc = cascade_law(
             ym, p1m, p2m, v_hat, z_hat, ref[0, k], ref[1, k], ref[2, k], ref[3, k], ctrl, fr_n,
             nkind, nknots, nopening, ncoef, ncond, u_min, u_max)
         out[k, 0] = k * dt

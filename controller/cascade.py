@@ -56,7 +56,13 @@ class CascadeController:
     jumping across the valve's dead zone (0 = the exact inverse of eq. 38 everywhere). The default,
     about 3 % of u_hat at full opening mid-stroke, corresponds to a pressure error of
     inverse_blend / Kp = 3.3 kPa, i.e. 1.4 N on the paper's piston; with SensorNoise.typical() it
-    cuts dead-zone crossings while holding from ~1000 to ~20 in 2 s.
+    cuts dead-zone crossings while holding from ~1000 to ~20 in 2 s;
+    complementary_tau [s] : 0 (default) = the paper's velocity estimate, a filtered backward
+    difference of y. > 0 = a complementary filter with that crossover: the model's acceleration
+    (A p_Delta - F_hat)/M integrated at high frequency, the differenced position at low frequency.
+    With a calibrated bundle and sensor noise it cuts the velocity noise ~8x and the tracking
+    error ~7x; with a wrong model it biases the velocity by complementary_tau times the
+    acceleration error, so use it once the bundle is calibrated.
     """
 
     bundle: Bundle
@@ -68,6 +74,7 @@ class CascadeController:
     velocity_filter_tau: float = 0.005
     friction_compensation: bool = True
     inverse_blend: float = 5.0e5
+    complementary_tau: float = 0.0
     extra: Mapping[str, Any] = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
@@ -78,7 +85,7 @@ class CascadeController:
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
                 raise ParameterError(f"controller gain {name}: expected a positive finite number [{unit}], found {value!r}")
             object.__setattr__(self, name, float(value))
-        for name, unit in (("velocity_filter_tau", "s"), ("inverse_blend", "Pa/s")):
+        for name, unit in (("velocity_filter_tau", "s"), ("inverse_blend", "Pa/s"), ("complementary_tau", "s")):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
                 raise ParameterError(f"{name}: expected a non-negative number [{unit}], found {value!r}")
@@ -94,10 +101,11 @@ class CascadeController:
     @classmethod
     def from_settings(cls, bundle: Bundle, settings: Any) -> "CascadeController":
         """From a mapping or an object with KD, lam (or lambda), Kp, K, kv, velocity_filter_tau,
-        friction_compensation, inverse_blend (a rig file's [controller] section)."""
+        friction_compensation, inverse_blend, complementary_tau (a rig file's [controller] section)."""
         get = settings.get if isinstance(settings, Mapping) else (lambda k, d=None: getattr(settings, k, d))
         kwargs = {}
-        for name in ("KD", "Kp", "K", "kv", "velocity_filter_tau", "friction_compensation", "inverse_blend"):
+        for name in ("KD", "Kp", "K", "kv", "velocity_filter_tau", "friction_compensation", "inverse_blend",
+                     "complementary_tau"):
             value = get(name, None)
             if value is not None:
                 kwargs[name] = value
@@ -148,14 +156,14 @@ class CascadeController:
             self.KD, self.lam, self.Kp, self.K, self.kv, self.velocity_filter_tau,
             1.0 if self.friction_compensation else 0.0, r.moving_mass, r.piston_area, r.stroke,
             r.dead_volume_1, r.dead_volume_2, r.heat_capacity_ratio,
-            r.heat_capacity_ratio * r.gas_constant * r.temperature, self.inverse_blend,
+            r.heat_capacity_ratio * r.gas_constant * r.temperature, self.inverse_blend, self.complementary_tau,
         ])
 
     def settings(self) -> dict[str, Any]:
         """The [controller] section of a rig file describing this controller."""
         return {"KD": self.KD, "lambda": self.lam, "Kp": self.Kp, "K": self.K, "kv": self.kv,
                 "velocity_filter_tau": self.velocity_filter_tau, "friction_compensation": self.friction_compensation,
-                "inverse_blend": self.inverse_blend}
+                "inverse_blend": self.inverse_blend, "complementary_tau": self.complementary_tau}
 
 
 def _inverse_m(m: float, kv: float) -> float:

@@ -69,6 +69,10 @@ class SignalSpec:
         return raw * self.scale + self.offset
 
 
+#: [controller] keys that may be absent (the controller's default then applies)
+_OPTIONAL = ("inverse_blend", "complementary_tau")
+
+
 @dataclass(frozen=True)
 class ControllerSettings:
     """The cascade controller that ran on the rig (paper eqs 21-38), replayed by validation.
@@ -77,7 +81,9 @@ class ControllerSettings:
     kv [s/m] in m(v) = (2/pi) v atan(kv v): positive. velocity_filter_tau [s]: first-order
     low-pass on the backward difference of y, >= 0 (0 = raw difference).
     friction_compensation: bool. inverse_blend [Pa/s]: >= 0, the band around u_hat = 0 where
-    the valve inverse blends to 0 V (None: not given, the controller's default applies).
+    the valve inverse blends to 0 V; complementary_tau [s]: >= 0, crossover of the complementary
+    velocity estimator (0 = the paper's filtered difference). None: not given, the controller's
+    default applies.
     Field names match ``CascadeController.from_settings``.
     """
 
@@ -89,6 +95,7 @@ class ControllerSettings:
     velocity_filter_tau: float = 0.005
     friction_compensation: bool = True
     inverse_blend: float | None = None
+    complementary_tau: float | None = None
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -98,9 +105,9 @@ class ControllerSettings:
                 if not isinstance(value, bool):
                     raise InputError(f"friction_compensation: expected true or false, found {value!r}")
                 continue
-            if f.name == "inverse_blend" and value is None:
+            if f.name in _OPTIONAL and value is None:
                 continue
-            may_be_zero = f.name in ("velocity_filter_tau", "inverse_blend")
+            may_be_zero = f.name in ("velocity_filter_tau", *_OPTIONAL)
             if (isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
                     or value < 0 or (value == 0 and not may_be_zero)):
                 raise InputError(f"{key}: expected a {'non-negative' if may_be_zero else 'positive'} finite number, found {value!r}")
@@ -116,11 +123,9 @@ class ControllerSettings:
         return cls(**{("lam" if key == "lambda" else key): value for key, value in data.items()})
 
     def to_dict(self) -> dict[str, Any]:
-        """As the ``[controller]`` table (key ``lambda``; ``inverse_blend`` only if given)."""
+        """As the ``[controller]`` table (key ``lambda``; the optional keys only if given)."""
         out = {("lambda" if key == "lam" else key): value for key, value in dataclasses.asdict(self).items()}
-        if out["inverse_blend"] is None:
-            del out["inverse_blend"]
-        return out
+        return {key: value for key, value in out.items() if not (key in _OPTIONAL and value is None)}
 
 
 @dataclass(frozen=True)

@@ -75,7 +75,7 @@ def scipy_closed_loop(bundle: Bundle, controller: CascadeController, t_end: floa
         ys[i] = x[0]
         v_hat += alpha * ((x[0] - y_prev) / dt - v_hat)
         y_prev = x[0]
-        u, _, _, s, m, g = ck.cascade_law(x[0], x[2], x[3], v_hat, z_hat, ref[0, i], ref[1, i], ref[2, i], ref[3, i],
+        u, _, _, s, m, g, _ = ck.cascade_law(x[0], x[2], x[3], v_hat, z_hat, ref[0, i], ref[1, i], ref[2, i], ref[3, i],
                                           ctrl, fr_n, k.kind, k.knots, k.opening, k.coef, k.cond, k.u_min, k.u_max)
         z_hat = ck.observer_update(z_hat, m * fr_n[0] / g, v_hat - fr_n[0] * ctrl[3] * s, dt)
         sol = solve_ivp(rhs, (0.0, dt), x, method="RK45", args=(u,), rtol=1e-6,

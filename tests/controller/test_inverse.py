@@ -285,7 +285,7 @@ def test_zero_error_at_rest_commands_zero(bundle):
     c = CascadeController(bundle, inverse_blend=0.0)
     x = {k: np.array([0.0]) for k in ("v", "zh", "vd", "ad", "jd")}
     x.update(y=np.array([0.4]), yd=np.array([0.4]), p1=np.array([4e5]), p2=np.array([4e5]))
-    u, F_hat, p_delta_d, s, m, g = kernel_law(c, x, 0)
+    u, F_hat, p_delta_d, s, m, g, _ = kernel_law(c, x, 0)
     assert (u, F_hat, p_delta_d, s) == (0.0, 0.0, 0.0, 0.0)
     assert m == 0.0 and g == pytest.approx(bundle.friction.Fs)
     assert math.isclose(reference_law(x, c)["u_hat"][0], 0.0, abs_tol=1e-12)
