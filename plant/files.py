@@ -18,7 +18,7 @@ def _target_mode(path: Path) -> int:
         return 0o666 & ~umask
 
 
-def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[Any]], None], *, binary: bool = True) -> Path:
+def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[Any]], Any], *, binary: bool = True) -> Path:
     """Run ``write(file)`` on a temporary file next to ``path``, fsync it, then rename it into place.
 
     The permissions of an existing file are kept (``mkstemp`` alone would leave 0600).
@@ -28,7 +28,7 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[Any]], None],
     mode = _target_mode(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        with os.fdopen(fd, "wb" if binary else "w", **({} if binary else {"encoding": "utf-8"})) as fh:
+        with (os.fdopen(fd, "wb") if binary else os.fdopen(fd, "w", encoding="utf-8")) as fh:
             write(fh)
             fh.flush()
             os.fsync(fh.fileno())

@@ -155,6 +155,15 @@ class ValveModel:
     def _kernel_arrays(self) -> ValveKernel:
         raise TypeError(f"{type(self).__name__} does not define its kernel arrays")
 
+    def to_dict(self) -> dict[str, Any]:
+        """The bundle's ``valve`` section."""
+        raise TypeError(f"{type(self).__name__} does not define its bundle section")
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], where: str = "valve") -> "ValveModel":
+        """Read the bundle's ``valve`` section of this model."""
+        raise TypeError(f"{cls.__name__} does not define how to read its bundle section")
+
     def _kernel_with(self, kind: int, coef: np.ndarray) -> ValveKernel:
         """The kernel arrays shared by all models (opening, conditions, range) around a model's coefficients."""
         return ValveKernel(
