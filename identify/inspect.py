@@ -1,7 +1,8 @@
 """``identify inspect``: what is in each log, and which signals map where.
 
 Per file: size, profile, metadata (layout, experiment), every topic with schema, encoding,
-message count, rate and time span (from the summary index, fast), then the signal mapping
+message count, rate and time span (from the summary index, fast, once it passes cheap
+consistency checks against itself: else from a full scan, saying why), then the signal mapping
 (from the rig file or the embedded layout) with a check that each mapped field exists in
 the topic's first message, and what is missing. ``check=True`` also reads each log in full
 (:func:`~.logs.read_log`) and reports rows, rate and gaps, or the error.
@@ -21,7 +22,8 @@ from .decode import make_decoder
 from .errors import LogError, LogWarning
 from .fieldpath import list_fields
 from .logs import PathLike, as_rig_file, damage_summary, embedded_layout, embedded_rig, read_log
-from .mcap_summary import Overview, first_payload, read_overview
+from .mcap_fast import check_summary, read_mcap
+from .mcap_summary import Overview, first_payload, overview_of, read_overview
 from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, RigFile, SignalSpec
 
 _OPTIONAL_FALLBACK = MappingProxyType({
@@ -105,13 +107,32 @@ class Report(str):
         return report
 
 
+def _overview(path: Path) -> tuple[Overview, str]:
+    """The file's overview, and why its summary index was not used ("" if it was, or if
+    there is none): a summary that contradicts itself is not reported from, the file is
+    scanned instead."""
+    found, bounds = check_summary(path)
+    if not found:
+        overview = read_overview(path)
+        if overview.source != "summary" or bounds is None:
+            return overview, ""
+        lo, hi = bounds
+        found = [f"{t.channel.topic}: message index log times {t.first_ns}-{t.last_ns} ns outside the chunks' "
+                 f"{lo}-{hi} ns" for t in overview.topics
+                 if t.first_ns is not None and t.last_ns is not None and (t.first_ns < lo or t.last_ns > hi)]
+        if not found:
+            return overview, ""
+    more = f" (and {len(found) - 2} more)" if len(found) > 2 else ""
+    return overview_of(read_mcap(path)), "; ".join(found[:2]) + more
+
+
 def inspect_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: bool = False,
                 check: bool = False) -> Report:
     """The report of one log (see the module docstring)."""
     path = Path(path)
     where = f"log {path}"
     rigfile = as_rig_file(rig)
-    overview = read_overview(path)
+    overview, inconsistent = _overview(path)
     if overview.data is not None:
         problem = damage_summary(overview.data, where)
         if problem and not salvage:
@@ -120,6 +141,7 @@ def inspect_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvag
     start, end = overview.start_ns(), overview.end_ns()
     span = f", {(end - start) / 1e9:.6g} s" if start is not None and end is not None else ""
     how = ("read from the summary index, chunks not verified: --check reads them" if overview.source == "summary"
+           else f"summary index inconsistent: {inconsistent}; read by a full scan" if inconsistent
            else "read by a full scan: the file has no usable summary index")
     lines.append(f"  {overview.message_count} messages on {len(overview.topics)} topics{span} ({how})")
     if overview.data is not None and overview.data.damage:

@@ -67,7 +67,13 @@ def test_inspect_check_failure_exits_2(capsys, tmp_path, frame):
     """A log whose full read fails (--check) gives the report and exit status 2."""
     log = write_json_streams(tmp_path / "ok.mcap", frame_streams(frame))
     data = bytearray(log.read_bytes())
-    data[len(data) // 2: len(data) // 2 + 64] = bytes(64)   # damage the middle of the data
+    # damage the middle of a chunk (damage to a message index alone is walked around: the
+    # chunk's CRC shows its records intact)
+    pos, middle = 8, len(data) // 2
+    while not (data[pos] == 0x06 and pos + 9 + int.from_bytes(data[pos + 1:pos + 9], "little") > middle):
+        pos += 9 + int.from_bytes(data[pos + 1:pos + 9], "little")
+    at = pos + 9 + int.from_bytes(data[pos + 1:pos + 9], "little") // 2
+    data[at:at + 64] = bytes(64)
     log.write_bytes(bytes(data))
     status, out, err = run(capsys, "inspect", log, "--rig", rig_toml(tmp_path, json_rig_text()), "--check")
     assert status == 2, (out, err)
