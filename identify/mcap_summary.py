@@ -97,7 +97,7 @@ def read_overview(path: str | os.PathLike[str]) -> Overview:
     path = Path(path)
     try:
         return _from_summary(path)
-    except (_NoSummary, struct.error, UnicodeDecodeError, OSError, ValueError, IndexError):
+    except (_NoSummary, struct.error, UnicodeDecodeError, OSError, ValueError, IndexError, OverflowError, MemoryError):
         return overview_of(read_mcap(path))
 
 
