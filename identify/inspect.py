@@ -22,7 +22,8 @@ from .decode import make_decoder
 from .errors import LogError, LogWarning
 from .fieldpath import list_fields
 from .logs import PathLike, as_rig_file, damage_summary, embedded_layout, embedded_rig, read_log
-from .mcap_fast import check_summary, read_mcap
+from .mcap_check import check_summary
+from .mcap_fast import read_mcap
 from .mcap_summary import Overview, first_payload, overview_of, read_overview
 from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, RigFile, SignalSpec
 

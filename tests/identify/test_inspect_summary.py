@@ -12,7 +12,7 @@ import pytest
 from servopneu.identify import cli
 from servopneu.identify import inspect as inspect_module
 from servopneu.identify.inspect import inspect_log
-from servopneu.identify.mcap_fast import check_summary
+from servopneu.identify.mcap_check import check_summary
 
 from conftest import frame_streams, json_rig_text, rig_toml, write_json_streams
 
