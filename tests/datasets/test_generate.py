@@ -164,11 +164,8 @@ def test_command_line_errors_are_one_line_and_exit_2(argv, message, capsys, tmp_
 
 
 def test_a_generated_log_reads_back(tmp_path):
-    """Round trip through the identify log reader (skipped only while it cannot be imported)."""
-    try:
-        from servopneu.identify import read_logs
-    except ImportError:
-        pytest.skip("servopneu.identify.read_logs is not importable yet")
+    """Round trip through the identify log reader."""
+    from servopneu.identify import read_logs
     (run,) = tracking_runs("paper", references=("paper-sine",), compensation=(True,), duration=2.0, seed=1)
     path = gen._write_run(run, tmp_path, "workbench", 0, get_rig("paper").truth.rig)
     frame = read_logs(tmp_path / path.path)
@@ -182,11 +179,8 @@ def test_a_generated_log_reads_back(tmp_path):
 
 
 def test_a_ros2_log_reads_back_with_its_rig_file(tmp_path):
-    """The ROS 2 variant through the identify reader and the written rig file (skipped only on ImportError)."""
-    try:
-        from servopneu.identify import read_logs
-    except ImportError:
-        pytest.skip("servopneu.identify.read_logs is not importable yet")
+    """The ROS 2 variant through the identify reader and the written rig file."""
+    from servopneu.identify import read_logs
     m = generate("paper", tmp_path, experiments=("presliding",), fmt="ros2", quick=True)
     (f,) = m.files
     frame = read_logs(tmp_path / f.path, tmp_path / f.rig_file)
