@@ -28,6 +28,7 @@ SECTIONS = ("format", "rig", "valve", "friction", "provenance")
 
 
 def software_version() -> str:
+    """"servopneu X.Y.Z", for the bundle's provenance."""
     try:
         from servopneu import __version__
     except ImportError:  # pragma: no cover

@@ -34,6 +34,7 @@ def _positive(name: str, value: Any, unit: str) -> float:
 
 
 def check_finite(name: str, value: Any, unit: str) -> float:
+    """``value`` as float if it is a finite real number [unit], else an InputError naming ``name``."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
             or not math.isfinite(value):
         raise InputError(f"{name}: expected a finite number [{unit}], found {value!r}")
@@ -41,6 +42,7 @@ def check_finite(name: str, value: Any, unit: str) -> float:
 
 
 def check_pressure_pair(p0: Any) -> tuple[float, float]:
+    """Initial chamber pressures (p1, p2) [Pa absolute], both positive and finite, else an InputError."""
     try:
         n = len(p0)
     except TypeError:
