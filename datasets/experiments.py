@@ -23,6 +23,7 @@ Every run is seeded (:class:`numpy.random.SeedSequence` children of ``seed``, on
 from __future__ import annotations
 
 import math
+import zlib
 from dataclasses import asdict, dataclass
 from typing import Any, Sequence
 
@@ -41,6 +42,8 @@ SAMPLE_PERIOD = 1e-3
 #: 12 speeds log-spaced from 2 mm/s to 0.5 m/s [m/s]
 DEFAULT_SPEEDS: tuple[float, ...] = tuple(float(v) for v in np.round(np.geomspace(0.002, 0.5, 12), 6))
 DEFAULT_VALVE_AMPLITUDES: tuple[float, ...] = (0.4, 0.7, 1.2, 2.0, 3.2, 5.0)
+#: catch-up distance after a reversal in units of the nominal lag F_ss(v)/(KD lambda) (motion runs)
+_CATCH_UP_FACTOR = 3.0
 TRUTH_COLUMNS = ("t", "y", "v", "p1", "p2", "z", "u")
 
 
@@ -65,11 +68,13 @@ class Run:
         return float(self.frame["t"].iloc[-1] + SAMPLE_PERIOD) if len(self.frame) else 0.0
 
 
-def run_seeds(seed: int, n: int) -> list[np.random.SeedSequence]:
-    """n independent child seed sequences of ``seed`` (one per run, stable in n's prefix)."""
+def run_seeds(seed: int, n: int, kind: str) -> list[np.random.SeedSequence]:
+    """n independent child seed sequences of ``seed`` for experiments of ``kind`` (one per run,
+    stable in n's prefix); the kind is mixed in so that different experiments called with the
+    same seed do not share their sensor noise."""
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed: expected a non-negative integer, found {seed!r}")
-    return np.random.SeedSequence(int(seed)).spawn(n)
+    return np.random.SeedSequence([int(seed), zlib.crc32(kind.encode())]).spawn(n)
 
 
 def _int_seed(seq: np.random.SeedSequence) -> int:
@@ -77,11 +82,12 @@ def _int_seed(seq: np.random.SeedSequence) -> int:
 
 
 def _record(rig: SyntheticRig, kind: str, seed: int, run_index: int, **parameters: Any) -> dict[str, Any]:
-    """The experiment record common to all kinds."""
+    """The experiment record common to all kinds. The truth is not in it: it stays beside the data
+    set (``truth.json``) and in ``Run.truth``, so that code reading a log cannot recover it."""
     described = rig.to_dict()
-    return {"kind": kind, "rig": rig.name, "rig_description": rig.description, "seed": int(seed),
+    return {"kind": kind, "rig": rig.name, "seed": int(seed),
             "run_index": run_index, "sample_period": SAMPLE_PERIOD, **parameters,
-            "sensors": described["sensors"], "truth": described["truth"]}
+            "sensors": described["sensors"]}
 
 
 def _positive(name: str, value: Any, unit: str) -> float:
@@ -254,7 +260,7 @@ def valve_steps(
             raise InputError(f"valve step amplitude: expected a value in ({dead:g}, "
                              f"{max(abs(v) for v in truth.valve.command_range):g}] V, found {a!r}")
     dt = SAMPLE_PERIOD
-    seeds = run_seeds(seed, len(clamp_positions))
+    seeds = run_seeds(seed, len(clamp_positions), "valve-step")
     runs = []
     for index, (y_clamp, seq) in enumerate(zip(clamp_positions, seeds)):
         y_clamp = float(y_clamp)
@@ -323,7 +329,7 @@ def motion_runs(
     *,
     span: tuple[float, float] = (0.1, 0.9),
     cruise_time: float = 10.0,
-    lag_distance: float = 0.2,
+    lag_distance: float = 0.05,
     max_accel: float = 2.0,
     min_accel_time: float = 0.2,
     hold: float = 1.0,
@@ -340,14 +346,15 @@ def motion_runs(
 
     Without compensation the loop is a spring of KD lambda = 800 N/m (eqs 26-27): the piston
     lags the reference by about F_ss(v) / (KD lambda) (4.6 cm at low speed, 10 cm at 0.5 m/s on
-    the paper's rig), and after a reversal must first unwind twice that. So each move is ``lag_distance`` [m] longer than
-    ``cruise_time`` [s] at speed needs (capped by the span): the whole span at high speed, a few
-    centimetres plus the lag at low speed (a 2 mm/s run is 220 s, not 800 s).
-    ``experiment["segments"]`` gives each move's direction, nominal speed and times: the
-    reference's constant-velocity part is [t_cruise_start, t_cruise_end], and the lab's
-    measuring window [t_measure_start, t_cruise_end] skips the catch-up (lag_distance / v, at
-    most half the cruise). The friction there still carries whatever the piston does
-    (stick-slip where the rig has it; the bristle transient of NOTES.md): identification should
+    the paper's rig), and after a reversal must first unwind about twice that. The lab plans
+    with its nominal model: each move is longer than ``cruise_time`` [s] at speed needs by the
+    catch-up distance 3 F_ss,nominal(v) / (KD lambda) + ``lag_distance`` [m] (a margin),
+    capped by the span. ``experiment["segments"]`` gives each move's direction, nominal speed
+    and times: the reference's constant-velocity part is [t_cruise_start, t_cruise_end], and
+    the lab's measuring window [t_measure_start, t_cruise_end] starts after the catch-up (at
+    most 90 % into the cruise). On the paper's rig the true velocity there is within 1.5 % of
+    nominal on average (tests/datasets/test_experiments.py). The friction still carries
+    whatever the piston does (stick-slip where the rig has it): identification should
     check for steady velocity itself.
     """
     rig = get_rig(rig)
@@ -356,18 +363,22 @@ def motion_runs(
         raise InputError(f"span: expected 0 <= low < high <= {rig.truth.rig.stroke:g} m, found {span!r}")
     speeds = [_positive("speed", v, "m/s") for v in speeds]
     runs = []
-    for index, (v, seq) in enumerate(zip(speeds, run_seeds(seed, len(speeds)))):
+    stiffness = CascadeController(rig.controller_bundle).KD * CascadeController(rig.controller_bundle).lam
+    for index, (v, seq) in enumerate(zip(speeds, run_seeds(seed, len(speeds), "motion"))):
         ta = max(min_accel_time, 2.1875 * v / max_accel)
-        travel = min(hi - lo, v * (cruise_time + ta) + lag_distance)
+        # what the lab plans from its nominal model: after a reversal the uncompensated loop unwinds
+        # about twice the lag F_ss(v)/(KD lambda), a bit more with the nominal-acceleration feed-forward
+        catch_up = _CATCH_UP_FACTOR * float(rig.controller_bundle.friction.steady_state(v)) / stiffness + lag_distance
+        travel = min(hi - lo, v * (cruise_time + ta) + catch_up)
         if travel < v * ta:
             raise InputError(f"speed {v:g} m/s: the span {lo:g}-{hi:g} m is too short to accelerate and brake")
         mid = 0.5 * (lo + hi)
         a, b = mid - travel / 2, mid + travel / 2
         ref = RampReference((a, b, a), v, ta, hold=hold, lead=lead)
         segments = ref.segments()
-        for seg in segments:  # the lab's measuring window: after the piston has caught up (lag_distance)
+        for seg in segments:  # the lab's measuring window: after the piston has caught up
             cruise = seg["t_cruise_end"] - seg["t_cruise_start"]
-            seg["t_measure_start"] = seg["t_cruise_start"] + min(lag_distance / v, max(cruise - cruise_time, cruise / 2))
+            seg["t_measure_start"] = seg["t_cruise_start"] + min(catch_up / v, 0.9 * cruise)
         runs.append(_closed_loop_run(
             rig, f"motion-{v * 1e3:07.2f}mm_s".replace(".", "p"), "motion", ref, ref.duration, False, seed, index, seq,
             y0=a, speed=v, speeds=speeds, accel_time=ta, travel=travel, waypoints=[a, b, a], segments=segments))
@@ -388,18 +399,19 @@ def presliding_runs(
     pair (kind ``"presliding"``): the data for sigma0 (stiffness) and sigma1 (damping).
 
     The cascade controller (compensation off) tracks a :class:`SlowSine` for ``cycles`` periods
-    after ``lead`` [s] at rest. Without an integrator the loop is a spring of stiffness
-    KD lambda = 800 N/m (eqs 26-27 at rest: g_d = -KD (e' + lambda e)) in series with the
-    bristles, so the friction swings by about KD lambda sigma0 / (KD lambda + sigma0) times the
-    amplitude: 1, 10, 30 mm give about 3 %, 30 %, 80 % of Fs on the paper's rig. The friction
-    stays below Fs: the piston moves in presliding (well below Fs/sigma0 = 8.6 mm on the paper's
-    rig, 0.5 mm on the sticky one). Sub-millimetre amplitudes leave the friction below the
+    after ``lead`` [s] at rest. Without an integrator the loop is a spring (KD lambda = 800 N/m,
+    eqs 26-27 at rest, softened to about 650 N/m by the nominal-acceleration feed-forward) in
+    series with the bristles. On the paper's rig 1, 10, 30 mm give friction peaks of about 3 %,
+    29 %, 79 % of Fs: no break-away, but at 30 mm the bristles deflect to ~0.8 Fs/sigma0 and the
+    motion is mostly plastic, not elastic. On the sticky rig (sigma0 = 1e5 N/m) a 1 mm run moves
+    the piston only tens of micrometres (1-3 ADC steps), too little for sigma0. Sub-millimetre
+    amplitudes leave the friction below the
     pressure sensors' resolution (A * 300 Pa = 0.13 N). The true friction is in ``Run.truth``.
     """
     rig = get_rig(rig)
     pairs = [(_positive("amplitude", a, "m"), _positive("frequency", f, "Hz")) for a in amplitudes for f in frequencies]
     runs = []
-    for index, ((amp, freq), seq) in enumerate(zip(pairs, run_seeds(seed, len(pairs)))):
+    for index, ((amp, freq), seq) in enumerate(zip(pairs, run_seeds(seed, len(pairs), "presliding"))):
         ref = SlowSine(centre, amp, freq, lead)
         t_end = lead + cycles / freq
         runs.append(_closed_loop_run(
@@ -430,7 +442,7 @@ def tracking_runs(
     duration = _positive("duration", duration, "s")
     combos = [(r, bool(c)) for r in references for c in compensation]
     runs = []
-    for index, ((name, comp), seq) in enumerate(zip(combos, run_seeds(seed, len(combos)))):
+    for index, ((name, comp), seq) in enumerate(zip(combos, run_seeds(seed, len(combos), "tracking"))):
         ref = make_reference(name, rig.truth.rig.stroke)
         runs.append(_closed_loop_run(rig, f"tracking-{ref.name}-{'comp' if comp else 'nocomp'}", "tracking", ref,
                                      duration, comp, seed, index, seq))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -220,9 +222,41 @@ def test_tracking_runs_carry_the_controller_settings():
     assert rms[1] < 0.1 * rms[0]
 
 
-def test_experiment_records_carry_the_truth():
+def test_experiment_records_name_the_rig_but_keep_the_truth_out():
+    """The truth stays beside the data set (truth.json), never in the log's metadata, so that an
+    identification reading the log cannot recover it from there."""
     (run,) = presliding_runs("sticky", amplitudes=(1e-2,), frequencies=(0.5,), cycles=1.0, seed=0)
-    truth = run.experiment["truth"]
-    assert truth["friction"]["parameters"]["vs"]["value"] == 0.01
-    assert truth["rig"]["moving_mass"] == 4.4
+    assert "truth" not in run.experiment and "rig_description" not in run.experiment
+    # what the log does carry about friction is the controller's nominal model, not the truth
+    truth = get_rig("sticky").truth.friction
+    nominal = run.experiment["controller_model"]["friction"]["parameters"]
+    assert nominal["vs"]["value"] != truth.vs and nominal["sigma0"]["value"] != truth.sigma0
+    assert "100000.0" not in json.dumps(run.experiment)  # the true sigma0 appears nowhere
     assert run.experiment["rig"] == "sticky" and run.experiment["sensors"]["pressure_offset_std"] == 1000.0
+
+
+def test_different_experiments_with_the_same_seed_do_not_share_noise():
+    """Each experiment kind mixes its name into the seed: position noise of a presliding and a
+    tracking run called with seed 0 is uncorrelated (|r| < 0.1; it was 0.955 when shared)."""
+    (pre,) = presliding_runs("paper", amplitudes=(1e-2,), frequencies=(0.5,), cycles=1.0, seed=0)
+    trk = tracking_runs("paper", references=("paper-sine",), compensation=(True,), duration=4.0, seed=0)[0]
+    n = min(len(pre.frame), len(trk.frame))
+    a = (pre.frame["y"] - pre.truth["y"]).to_numpy()[:n]
+    b = (trk.frame["y"] - trk.truth["y"]).to_numpy()[:n]
+    assert abs(np.corrcoef(a, b)[0, 1]) < 0.1
+
+
+def test_motion_measuring_windows_are_at_constant_velocity():
+    """On the paper's rig the true velocity inside each segment's measuring window
+    [t_measure_start, t_cruise_end] is within 3 % of nominal on average and never below 90 %
+    (quick settings; measured: mean 0.986-1.001, min >= 0.94). Before the catch-up was planned
+    from the nominal friction, a 15 mm/s return window ran at 18-29 % of nominal."""
+    for run in motion_runs("paper", seed=0, speeds=(0.015, 0.05, 0.15, 0.4), cruise_time=2.0, lag_distance=0.03,
+                           hold=0.5, lead=0.3):
+        t, v = run.truth["t"].to_numpy(), run.truth["v"].to_numpy()
+        for seg in run.experiment["segments"]:
+            window = (t >= seg["t_measure_start"]) & (t <= seg["t_cruise_end"])
+            ratio = v[window] / (seg["direction"] * seg["speed"])
+            assert window.sum() > 300
+            assert abs(ratio.mean() - 1.0) < 0.03, (run.name, seg)
+            assert ratio.min() > 0.9, (run.name, seg)
