@@ -66,13 +66,16 @@ def closed_loop(
     p0: tuple[float, float] | None = None,
     max_step: float = DEFAULT_MAX_STEP,
     check_stability: bool = True,
+    sensor_offsets: Any = None,
 ) -> pd.DataFrame:
     """Run ``controller`` on the plant ``bundle`` tracking ``reference`` for t_end [s].
 
     reference : "paper-polynomial", "paper-sine", a Reference or a callable t -> (y_d, dy_d, ddy_d, dddy_d);
     dt : control period [s]; noise : sensor model (None = perfect sensors); seed : noise RNG seed;
     y0 : initial position [m] (default y_d(0)); p0 : initial (p1, p2) [Pa] (default both at the
-    mean of supply and atmosphere); max_step : plant internal step [s].
+    mean of supply and atmosphere); max_step : plant internal step [s]; sensor_offsets : optional
+    (3, N) slow offsets added to the readings of y [m], p1, p2 [Pa] before quantisation (sensor
+    drift the controller sees, as on a real rig).
 
     Returns a DataFrame: t, y_ref, v_ref, y, v, p1, p2, u, z, z_hat, F_hat, v_hat, y_meas,
     p1_meas, p2_meas, p_delta_d, friction (row k: the state at t_k and the command computed from it).
@@ -107,6 +110,12 @@ def closed_loop(
         noise_samples[0] = rng.normal(0.0, noise.position_std, n)
     if noise.pressure_std > 0:
         noise_samples[1:] = rng.normal(0.0, noise.pressure_std, (2, n))
+    if sensor_offsets is not None:
+        offsets = np.asarray(sensor_offsets, dtype=float)
+        if offsets.shape != (3, n) or not np.all(np.isfinite(offsets)):
+            raise InputError(f"sensor_offsets: expected finite offsets of shape (3, {n}) for y, p1, p2, "
+                             f"found shape {offsets.shape}")
+        noise_samples += offsets
     nv = controller.bundle.valve.kernel
     pv = bundle.valve.kernel
     x0 = np.array([y0, 0.0, float(p0[0]), float(p0[1]), 0.0])

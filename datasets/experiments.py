@@ -309,9 +309,12 @@ def _closed_loop_run(rig: SyntheticRig, name: str, kind: str, reference: Referen
     """The lab's cascade controller (on ``rig.controller_bundle``) tracking ``reference`` on the truth."""
     controller = CascadeController(rig.controller_bundle, friction_compensation=compensation)
     cl_seed, log_seed = seq.spawn(2)
+    log_rng = np.random.default_rng(log_seed)
+    n = int(round(t_end / SAMPLE_PERIOD))
+    offsets, supply_offset = rig.sensors.closed_loop_offsets(np.arange(n) * SAMPLE_PERIOD, log_rng)
     result = closed_loop(rig.truth, controller, reference, t_end, SAMPLE_PERIOD, rig.sensors.closed_loop_noise(),
-                         _int_seed(cl_seed), y0=y0, check_stability=False)
-    logged = rig.sensors.log_closed_loop(result, rig.truth.rig.supply_pressure, np.random.default_rng(log_seed))
+                         _int_seed(cl_seed), y0=y0, check_stability=False, sensor_offsets=offsets)
+    logged = rig.sensors.log_closed_loop(result, rig.truth.rig.supply_pressure, log_rng, supply_offset)
     v_max = float(np.max(np.abs(result["v_ref"].to_numpy())))
     model = rig.controller_bundle.to_dict()
     model.pop("provenance", None)

@@ -116,8 +116,8 @@ class SensorModel:
     def closed_loop_noise(self) -> SensorNoise:
         """The same sensors as the closed loop's :class:`SensorNoise` (what the controller reads).
 
-        The slow offset has no counterpart there: :meth:`log_closed_loop` adds it to logged
-        closed-loop pressures afterwards (the controller then saw offset-free readings).
+        The slow offset goes in through ``closed_loop(..., sensor_offsets=...)`` (see
+        :meth:`closed_loop_offsets`), so the controller reads the drifting sensors as on a real rig.
         """
         return SensorNoise(position_std=self.position_std, pressure_std=self.pressure_std,
                            position_lsb=self.position_lsb, pressure_lsb=self.pressure_lsb)
@@ -164,25 +164,30 @@ class SensorModel:
             out["ps"] = quantise(noisy, self.pressure_lsb, self.pressure_full_scale)
         return out
 
-    def log_closed_loop(self, result: pd.DataFrame, supply_pressure: float, rng: np.random.Generator) -> pd.DataFrame:
+    def closed_loop_offsets(self, t: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """Slow sensor offsets of a closed-loop run: ((3, N) for y, p1, p2 — what
+        ``closed_loop(sensor_offsets=...)`` takes — and (N,) for the logged ps) [m, Pa]."""
+        offsets = self.pressure_offsets(np.asarray(t, dtype=float), rng)
+        return np.vstack([np.zeros(offsets.shape[1]), offsets[0], offsets[1]]), offsets[2]
+
+    def log_closed_loop(self, result: pd.DataFrame, supply_pressure: float, rng: np.random.Generator,
+                        supply_offset: np.ndarray | None = None) -> pd.DataFrame:
         """The logged frame of a closed-loop run: what the controller read, as a recorder logs it.
 
-        result : :func:`servopneu.controller.closed_loop` output run with :meth:`closed_loop_noise`;
-        its ``y_meas``, ``p1_meas``, ``p2_meas`` are the readings the controller used, so they are
-        logged as they are (plus the slow offset where there is one, re-quantised); supply_pressure
-        : true ps [Pa]; rng : the run's generator (supply noise, then offsets).
+        result : :func:`servopneu.controller.closed_loop` output run with :meth:`closed_loop_noise`
+        (and :meth:`closed_loop_offsets`); its ``y_meas``, ``p1_meas``, ``p2_meas`` are the readings
+        the controller used, so they are logged as they are; supply_pressure : true ps [Pa];
+        rng : the run's generator (supply noise); supply_offset : the ps sensor's slow offset [Pa].
         Returns columns t, y, p1, p2, ps, u, y_ref.
         """
         t = result["t"].to_numpy(dtype=float)
         n = t.size
         supply_noise = rng.normal(0.0, 1.0, n) * self.supply_std
-        offsets = self.pressure_offsets(t, rng)
+        offset = np.zeros(n) if supply_offset is None else np.asarray(supply_offset, dtype=float)
         columns = {"t": t, "y": result["y_meas"].to_numpy(dtype=float)}
-        for i, name in enumerate(("p1", "p2")):
-            p = result[f"{name}_meas"].to_numpy(dtype=float)
-            columns[name] = quantise(p + offsets[i], self.pressure_lsb, self.pressure_full_scale) \
-                if self.pressure_offset_std > 0 else p
-        columns["ps"] = quantise(supply_pressure + supply_noise + offsets[2], self.pressure_lsb,
+        for name in ("p1", "p2"):
+            columns[name] = result[f"{name}_meas"].to_numpy(dtype=float)
+        columns["ps"] = quantise(supply_pressure + supply_noise + offset, self.pressure_lsb,
                                  self.pressure_full_scale)
         columns["u"] = result["u"].to_numpy(dtype=float)
         columns["y_ref"] = result["y_ref"].to_numpy(dtype=float)
