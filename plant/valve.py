@@ -10,7 +10,7 @@ and saturation of the spool. The compiled model functions are in ``valve_flow``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import Any, Mapping, NamedTuple, Sequence
 
@@ -299,7 +299,16 @@ class PerondiGuenther(ValveModel):
             design = factor[:, None] * xs[:, None] ** np.arange(order + 1)
             coefs, *_ = np.linalg.lstsq(design * weights[:, None], q * weights, rcond=None)
             branches.append(tuple(coefs))
-        return cls(iso.opening, ps, pa, iso.supply_temperature, iso.command_range, branches=tuple(branches))
+        fitted = cls(iso.opening, ps, pa, iso.supply_temperature, iso.command_range, branches=tuple(branches))
+        grid = pa + x * (ps - pa)
+        q_choked = max(abs(vf.path_flow(k.kind, path, pa, k.coef, k.cond)) for path in range(4))
+        rms = {}
+        for chamber, u in ((1, 5.0), (1, -5.0), (2, 5.0), (2, -5.0)):
+            d = fitted.mass_flow(chamber, grid, u) - iso.mass_flow(chamber, grid, u)
+            rms[f"chamber_{chamber}_{'positive' if u > 0 else 'negative'}_u"] = float(np.sqrt(np.mean(d**2)) / q_choked)
+        fit = {"method": f"least squares to an ISO 6358 valve at full opening, P of degree {order}",
+               "anchor_pressure": anchor_pressure, "rms_deviation_fraction_of_choked_flow": rms}
+        return replace(fitted, fit=fit)
 
     @classmethod
     def paper(cls) -> "PerondiGuenther":
