@@ -80,7 +80,7 @@ def _mapping(overview: Overview, rigfile: RigFile | None, where: str) -> tuple[d
     if embedded is not None:
         _, rig_dict, experiment = embedded
         if experiment:
-            notes.append("experiment: " + ", ".join(f"{k}={v}" for k, v in experiment.items()))
+            notes.append("experiment: " + _experiment_summary(experiment))
         if rigfile is None or "rig" not in rigfile.sections:
             rig = embedded_rig(rig_dict, where)
             notes.append(f"rig: embedded (stroke {rig.stroke:g} m, piston area {rig.piston_area:g} m^2, "
@@ -93,6 +93,20 @@ def _mapping(overview: Overview, rigfile: RigFile | None, where: str) -> tuple[d
     if embedded is not None:
         return embedded[0], "the embedded servopneu.log layout", notes
     return None, "", notes
+
+
+def _experiment_summary(experiment: dict) -> str:
+    """One readable line: the scalar fields, and lists or tables only by their size (the full
+    record is in ``read_logs(...).attrs["experiment"]``)."""
+    parts = []
+    for key, value in experiment.items():
+        if isinstance(value, dict):
+            parts.append(f"{key}: {{{len(value)} keys}}")
+        elif isinstance(value, list) and (len(value) > 4 or any(isinstance(v, (dict, list)) for v in value)):
+            parts.append(f"{key}: [{len(value)} entries]")
+        else:
+            parts.append(f"{key}={value}")
+    return ", ".join(parts)
 
 
 class Report(str):
