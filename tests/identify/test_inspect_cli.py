@@ -154,3 +154,12 @@ def test_python_dash_m_exit_status_2_without_traceback(tmp_path):
     assert result.returncode == 2
     assert result.stdout == ""
     assert result.stderr == f"identify: error: log {missing}: no such file\n"
+
+
+def test_experiment_summary_is_one_readable_line():
+    """Scalars are shown, tables and long lists only by their size."""
+    from servopneu.identify.inspect import _experiment_summary
+
+    text = _experiment_summary({"kind": "valve-step", "clamp_position": 0.25, "amplitudes": [0.7, 5.0],
+                                "steps": [{"u": 1.0}] * 12, "sensors": {"a": 1, "b": 2}})
+    assert text == "kind=valve-step, clamp_position=0.25, amplitudes=[0.7, 5.0], steps: [12 entries], sensors: {2 keys}"
