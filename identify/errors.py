@@ -6,6 +6,8 @@ command prints the one-line message and exits with status 2).
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from servopneu.plant.errors import InputError
 
 
@@ -21,3 +23,16 @@ class RigFileError(InputError):
 class LogWarning(UserWarning):
     """Something in a log the reader worked around and the user should know: gaps, rate
     changes, rows dropped, a damaged file read with ``salvage=True``."""
+
+
+def read_input_file(path: Path, what: str, expected: str, error: type[InputError]) -> bytes:
+    """The bytes of a file the user named, or ``error`` saying "<what> <path>: ..." (no such file,
+    a directory instead of ``expected``, unreadable)."""
+    try:
+        return path.read_bytes()
+    except FileNotFoundError:
+        raise error(f"{what} {path}: no such file") from None
+    except IsADirectoryError:
+        raise error(f"{what} {path}: is a directory, expected {expected}") from None
+    except OSError as exc:
+        raise error(f"{what} {path}: cannot be read ({exc.strerror})") from None

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import LogError
+from .errors import LogError, read_input_file
 
 MAGIC = b"\x89MCAP0\r\n"
 
@@ -404,14 +404,7 @@ def read_mcap(path: str | os.PathLike[str]) -> McapData:
 
 
 def _read_file(path: Path) -> bytes:
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise LogError(f"log {path}: no such file") from None
-    except IsADirectoryError:
-        raise LogError(f"log {path}: is a directory, expected an MCAP file") from None
-    except OSError as exc:
-        raise LogError(f"log {path}: cannot be read ({exc.strerror})") from None
+    data = read_input_file(path, "log", "an MCAP file", LogError)
     if not data:
         raise LogError(f"log {path}: the file is empty (0 bytes); expected an MCAP log")
     if data[:8] != MAGIC:

@@ -17,7 +17,7 @@ from typing import Any, Mapping
 from servopneu.plant.errors import InputError
 from servopneu.plant.rig import RigGeometry
 
-from .errors import RigFileError
+from .errors import RigFileError, read_input_file
 from .fieldpath import FieldPath, FieldPathError
 
 #: signal names a rig file may map, in the column order of read logs
@@ -145,14 +145,7 @@ class RigFile:
 def load_rig_file(path: str | os.PathLike[str]) -> RigFile:
     """Read and validate a rig file (TOML, DESIGN.md "The rig file")."""
     path = Path(path)
-    try:
-        text = path.read_bytes()
-    except FileNotFoundError:
-        raise RigFileError(f"rig file {path}: no such file") from None
-    except IsADirectoryError:
-        raise RigFileError(f"rig file {path}: is a directory, expected a TOML file") from None
-    except OSError as exc:
-        raise RigFileError(f"rig file {path}: cannot be read ({exc.strerror})") from None
+    text = read_input_file(path, "rig file", "a TOML file", RigFileError)
     try:
         data = tomllib.loads(text.decode("utf-8"))
     except UnicodeDecodeError as exc:
