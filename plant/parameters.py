@@ -6,11 +6,14 @@ is an error, not a swap).
 
 from __future__ import annotations
 
+import difflib
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, Iterable, Mapping
 
-from .errors import ParameterError
+import numpy as np
+
+from .errors import InputError, ParameterError
 
 
 @dataclass(frozen=True)
@@ -85,11 +88,89 @@ class Parameter:
         return cls(name=name, value=data["value"], unit=unit, stderr=data.get("stderr"), **kwargs)
 
 
-def check_keys(data: Mapping[str, Any], allowed: Any, where: str) -> None:
-    """Reject keys of ``data`` outside ``allowed``, naming the first one and what is allowed."""
-    unknown = sorted(set(data) - set(allowed))
+def closest_key(key: str, valid: Iterable[str]) -> str | None:
+    """The valid key most like ``key`` (case-insensitive), or None when none is close.
+
+    Parameters
+    ----------
+    key : the unknown key as found
+    valid : the keys that are allowed
+
+    Returns
+    -------
+    The closest valid key (``difflib`` ratio >= 0.6), or None.
+    """
+    valid = list(valid)
+    by_lower = {v.lower(): v for v in valid}
+    match = difflib.get_close_matches(str(key).lower(), list(by_lower), n=1, cutoff=0.6)
+    return by_lower[match[0]] if match else None
+
+
+def unknown_key_message(key: str, valid: Iterable[str], where: str) -> str:
+    """"WHERE: unknown key 'K'; did you mean 'X'? (expected one of [...])" in one line."""
+    valid = sorted(valid)
+    near = closest_key(key, valid)
+    hint = f"; did you mean {near!r}?" if near is not None else ""
+    return f"{where}: unknown key {key!r}{hint} (expected one of {valid})"
+
+
+def check_keys(data: Mapping[str, Any], allowed: Any, where: str, error: type[Exception] = ParameterError) -> None:
+    """Reject keys of ``data`` outside ``allowed``, naming the first one and the closest valid key.
+
+    Raises
+    ------
+    ParameterError (or ``error``) : on the first unknown key, in sorted order.
+    """
+    unknown = sorted(set(data) - set(allowed), key=str)
     if unknown:
-        raise ParameterError(f"{where}: unknown key {unknown[0]!r}; expected only {sorted(allowed)}")
+        raise error(unknown_key_message(unknown[0], allowed, where))
+
+
+def _interval_phrase(lower: float, upper: float, lower_open: bool, upper_open: bool) -> str:
+    if lower == 0.0 and upper == math.inf:
+        return "a positive finite number" if lower_open else "a non-negative finite number"
+    if lower == -math.inf and upper == math.inf:
+        return "a finite number"
+    left = "(" if lower_open or lower == -math.inf else "["
+    right = ")" if upper_open or upper == math.inf else "]"
+    return f"a finite number in {left}{lower:g}, {upper:g}{right}"
+
+
+def check_number(name: str, value: Any, unit: str = "", *, lower: float = -math.inf, upper: float = math.inf,
+                 lower_open: bool = False, upper_open: bool = False,
+                 error: type[Exception] = InputError) -> float:
+    """Check that ``value`` is a finite real number [unit] within the stated interval; return it as float.
+
+    The one place that says "a finite number [unit] in range": booleans, strings, NaN, infinities and
+    values outside the interval are rejected with a message naming ``name``, what was expected and
+    what was found; nothing is clipped or repaired.
+
+    Parameters
+    ----------
+    name : what the value is, as the user knows it (a key, an argument)
+    value : the value found
+    unit : its unit, shown in brackets (``"Pa"``, ``"m/s"``)
+    lower, upper : the admissible interval [unit]; infinite ends are open
+    lower_open, upper_open : exclude the finite end itself (``lower=0, lower_open=True``: positive)
+    error : the exception class to raise (an :class:`InputError` subclass)
+
+    Returns
+    -------
+    float : the value
+
+    Raises
+    ------
+    InputError (or ``error``) : when the value is not admissible.
+    """
+    ok = not isinstance(value, (bool, np.bool_)) and isinstance(value, (int, float, np.integer, np.floating))
+    if ok:
+        x = float(value)
+        ok = math.isfinite(x) and (x > lower if lower_open else x >= lower) and (x < upper if upper_open else x <= upper)
+    if not ok:
+        bracket = f" [{unit}]" if unit else ""
+        raise error(f"{name}: expected {_interval_phrase(lower, upper, lower_open, upper_open)}{bracket}, "
+                    f"found {value!r}")
+    return x
 
 
 def fit_section(data: Mapping[str, Any], where: str) -> dict[str, Any]:
