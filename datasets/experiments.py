@@ -17,13 +17,15 @@ needed to check identification later), and the true signals before the sensors (
 - :func:`tracking_runs` — the paper's polynomial (eqs 55-56) and sine references, with and
   without friction compensation, with the controller settings for validation to replay.
 
-Every run is seeded (:class:`numpy.random.SeedSequence` children of ``seed``, one per run).
+Every run is seeded by its name: :func:`stream_seed` (``seed``, the run's log name), so a run's noise
+depends only on the master seed and what the run is, not on which other runs or experiments
+are made beside it.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
-import zlib
 from dataclasses import asdict, dataclass
 from typing import Any, Sequence
 
@@ -34,6 +36,7 @@ from servopneu.controller import CascadeController, Reference, closed_loop
 from servopneu.controller.references import make_reference, smooth_step
 from servopneu.plant import simulate
 from servopneu.plant.errors import InputError
+from servopneu.plant.parameters import check_number
 
 from .rigs import SyntheticRig, get_rig
 
@@ -68,13 +71,50 @@ class Run:
         return float(self.frame["t"].iloc[-1] + SAMPLE_PERIOD) if len(self.frame) else 0.0
 
 
-def run_seeds(seed: int, n: int, kind: str) -> list[np.random.SeedSequence]:
-    """n independent child seed sequences of ``seed`` for experiments of ``kind`` (one per run,
-    stable in n's prefix); the kind is mixed in so that different experiments called with the
-    same seed do not share their sensor noise."""
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+def stream_seed(seed: int, name: str) -> np.random.SeedSequence:
+    """The seed sequence of the random stream ``name`` under the master seed ``seed``.
+
+    The one rule for every random draw of a data set: ``SeedSequence([seed, h])`` with ``h`` the
+    first 8 bytes (little-endian) of the BLAKE2b digest of the UTF-8 name. A run's stream is named
+    by its log name (``"motion-0050p00mm_s"``), the ROS 2 timestamp jitter of a log by
+    ``"<log name>.mcap jitter"``; so a stream depends only on the seed and its own name, and adding
+    an experiment, a speed or a run shifts no other stream (a list position would).
+
+    Parameters
+    ----------
+    seed : master seed, a non-negative integer
+    name : the stream's name, unique within a data set
+
+    Returns
+    -------
+    numpy.random.SeedSequence
+
+    Raises
+    ------
+    InputError : seed not a non-negative integer, or name not a non-empty string.
+    """
+    seed = _check_seed(seed)
+    if not isinstance(name, str) or not name:
+        raise InputError(f"random stream name: expected a non-empty string, found {name!r}")
+    digest = hashlib.blake2b(name.encode("utf-8"), digest_size=8).digest()
+    return np.random.SeedSequence([seed, int.from_bytes(digest, "little")])
+
+
+def _check_seed(seed: Any) -> int:
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed: expected a non-negative integer, found {seed!r}")
-    return np.random.SeedSequence([int(seed), zlib.crc32(kind.encode())]).spawn(n)
+    return int(seed)
+
+
+def _distinct_names(runs: list[Run], where: str) -> list[Run]:
+    """The runs, if their names (log names and seed streams) are distinct."""
+    seen: set[str] = set()
+    for run in runs:
+        if run.name in seen:
+            raise InputError(f"{where}: two runs would both be {run.name!r} (same log, same noise); "
+                             f"expected distinct values")
+        seen.add(run.name)
+    return runs
 
 
 def _int_seed(seq: np.random.SeedSequence) -> int:
@@ -91,9 +131,7 @@ def _record(rig: SyntheticRig, kind: str, seed: int, run_index: int, **parameter
 
 
 def _positive(name: str, value: Any, unit: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-        raise InputError(f"{name}: expected a positive finite number [{unit}], found {value!r}")
-    return float(value)
+    return check_number(name, value, unit, lower=0.0, lower_open=True)
 
 
 # --- references ---------------------------------------------------------------------------------
@@ -249,23 +287,22 @@ def valve_steps(
     t_settled [s] and the end pressures p1_target, p2_target [Pa].
     """
     rig = get_rig(rig)
+    _check_seed(seed)
     truth = rig.truth
     geo = truth.rig
     ps, pa = geo.supply_pressure, geo.atmospheric_pressure
-    amps = [float(a) for a in amplitudes]
     op = truth.valve.opening
     dead = max([abs(u) for u, a1, a2 in zip(op.u, op.chamber_1, op.chamber_2) if a1 == 0.0 and a2 == 0.0] or [0.0])
-    for a in amps + [reset_amplitude]:
-        if not (dead < a <= max(abs(v) for v in truth.valve.command_range)):
-            raise InputError(f"valve step amplitude: expected a value in ({dead:g}, "
-                             f"{max(abs(v) for v in truth.valve.command_range):g}] V, found {a!r}")
+    u_max = max(abs(v) for v in truth.valve.command_range)
+    amps = [check_number("valve step amplitude", a, "V", lower=dead, upper=u_max, lower_open=True)
+            for a in list(amplitudes) + [reset_amplitude]]
+    amps, reset_amplitude = amps[:-1], amps[-1]
     dt = SAMPLE_PERIOD
-    seeds = run_seeds(seed, len(clamp_positions), "valve-step")
     runs = []
-    for index, (y_clamp, seq) in enumerate(zip(clamp_positions, seeds)):
-        y_clamp = float(y_clamp)
-        if not 0.0 < y_clamp < geo.stroke:
-            raise InputError(f"clamp position: expected a position inside (0, {geo.stroke:g}) m, found {y_clamp!r}")
+    for index, y_clamp in enumerate(clamp_positions):
+        y_clamp = check_number("clamp position", y_clamp, "m", lower=0.0, upper=geo.stroke, lower_open=True,
+                               upper_open=True)
+        name = f"valve-clamp-{y_clamp * 1e3:03.0f}mm"
         p_mid = 0.5 * (ps + pa)
         state = (p_mid, p_mid)
         pieces = [simulate(truth, np.zeros(int(round(lead / dt))), dt, y0=y_clamp, p0=state, clamp=True)]
@@ -287,13 +324,12 @@ def valve_steps(
             t_now = t_end
         true = pd.concat([p[list(TRUTH_COLUMNS)] for p in pieces], ignore_index=True)
         true["t"] = np.arange(len(true)) * dt
-        logged = rig.apply(true[["t", "y", "p1", "p2", "u"]], np.random.default_rng(seq))
+        logged = rig.apply(true[["t", "y", "p1", "p2", "u"]], np.random.default_rng(stream_seed(seed, name)))
         experiment = _record(rig, "valve-step", seed, index, clamp_position=y_clamp, amplitudes=sorted(amps),
                              reset_amplitude=float(reset_amplitude), settle_tolerance=float(settle_tolerance),
                              chamber_volumes=list(geo.volumes(y_clamp)), steps=steps)
-        runs.append(Run(f"valve-clamp-{y_clamp * 1e3:03.0f}mm", logged[["t", "y", "p1", "p2", "ps", "u"]],
-                        experiment, true))
-    return runs
+        runs.append(Run(name, logged[["t", "y", "p1", "p2", "ps", "u"]], experiment, true))
+    return _distinct_names(runs, "clamp positions")
 
 
 # --- closed-loop experiments ----------------------------------------------------------------------
@@ -304,11 +340,11 @@ def _finite(record: dict[str, Any]) -> dict[str, Any]:
 
 
 def _closed_loop_run(rig: SyntheticRig, name: str, kind: str, reference: Reference, t_end: float,
-                     compensation: bool, seed: int, index: int, seq: np.random.SeedSequence,
-                     y0: float | None = None, **parameters: Any) -> Run:
-    """The lab's cascade controller (on ``rig.controller_bundle``) tracking ``reference`` on the truth."""
+                     compensation: bool, seed: int, index: int, y0: float | None = None, **parameters: Any) -> Run:
+    """The lab's cascade controller (on ``rig.controller_bundle``) tracking ``reference`` on the truth;
+    its noise from the stream named ``name`` (the controller's sensors, then the recorder's)."""
     controller = CascadeController(rig.controller_bundle, friction_compensation=compensation)
-    cl_seed, log_seed = seq.spawn(2)
+    cl_seed, log_seed = stream_seed(seed, name).spawn(2)
     log_rng = np.random.default_rng(log_seed)
     n = int(round(t_end / SAMPLE_PERIOD))
     offsets, supply_offset = rig.sensors.closed_loop_offsets(np.arange(n) * SAMPLE_PERIOD, log_rng)
@@ -361,13 +397,14 @@ def motion_runs(
     check for steady velocity itself.
     """
     rig = get_rig(rig)
+    _check_seed(seed)
     lo, hi = (float(s) for s in span)
     if not 0.0 <= lo < hi <= rig.truth.rig.stroke:
         raise InputError(f"span: expected 0 <= low < high <= {rig.truth.rig.stroke:g} m, found {span!r}")
     speeds = [_positive("speed", v, "m/s") for v in speeds]
     runs = []
     stiffness = CascadeController(rig.controller_bundle).KD * CascadeController(rig.controller_bundle).lam
-    for index, (v, seq) in enumerate(zip(speeds, run_seeds(seed, len(speeds), "motion"))):
+    for index, v in enumerate(speeds):
         ta = max(min_accel_time, 2.1875 * v / max_accel)
         # what the lab plans from its nominal model: after a reversal the uncompensated loop unwinds
         # about twice the lag F_ss(v)/(KD lambda), a bit more with the nominal-acceleration feed-forward
@@ -383,9 +420,9 @@ def motion_runs(
             cruise = seg["t_cruise_end"] - seg["t_cruise_start"]
             seg["t_measure_start"] = seg["t_cruise_start"] + min(catch_up / v, 0.9 * cruise)
         runs.append(_closed_loop_run(
-            rig, f"motion-{v * 1e3:07.2f}mm_s".replace(".", "p"), "motion", ref, ref.duration, False, seed, index, seq,
+            rig, f"motion-{v * 1e3:07.2f}mm_s".replace(".", "p"), "motion", ref, ref.duration, False, seed, index,
             y0=a, speed=v, speeds=speeds, accel_time=ta, travel=travel, waypoints=[a, b, a], segments=segments))
-    return runs
+    return _distinct_names(runs, "speeds")
 
 
 def presliding_runs(
@@ -412,15 +449,16 @@ def presliding_runs(
     pressure sensors' resolution (A * 300 Pa = 0.13 N). The true friction is in ``Run.truth``.
     """
     rig = get_rig(rig)
+    _check_seed(seed)
     pairs = [(_positive("amplitude", a, "m"), _positive("frequency", f, "Hz")) for a in amplitudes for f in frequencies]
     runs = []
-    for index, ((amp, freq), seq) in enumerate(zip(pairs, run_seeds(seed, len(pairs), "presliding"))):
+    for index, (amp, freq) in enumerate(pairs):
         ref = SlowSine(centre, amp, freq, lead)
         t_end = lead + cycles / freq
         runs.append(_closed_loop_run(
             rig, f"presliding-{amp * 1e6:04.0f}um-{freq * 1e3:04.0f}mHz", "presliding", ref, t_end, False, seed, index,
-            seq, y0=centre - amp, amplitude=amp, frequency=freq, centre=centre, cycles=cycles, lead=lead))
-    return runs
+            y0=centre - amp, amplitude=amp, frequency=freq, centre=centre, cycles=cycles, lead=lead))
+    return _distinct_names(runs, "amplitudes and frequencies")
 
 
 def tracking_runs(
@@ -442,11 +480,12 @@ def tracking_runs(
     that is recorded, not warned).
     """
     rig = get_rig(rig)
+    _check_seed(seed)
     duration = _positive("duration", duration, "s")
     combos = [(r, bool(c)) for r in references for c in compensation]
     runs = []
-    for index, ((name, comp), seq) in enumerate(zip(combos, run_seeds(seed, len(combos), "tracking"))):
+    for index, (name, comp) in enumerate(combos):
         ref = make_reference(name, rig.truth.rig.stroke)
         runs.append(_closed_loop_run(rig, f"tracking-{ref.name}-{'comp' if comp else 'nocomp'}", "tracking", ref,
-                                     duration, comp, seed, index, seq))
-    return runs
+                                     duration, comp, seed, index))
+    return _distinct_names(runs, "references and compensation")

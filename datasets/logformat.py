@@ -21,8 +21,9 @@ Workbench layout (``servopneu.log`` version 1), what :func:`write_log` produces:
   ``servopneu.layout`` (``format``, ``version``, ``signals``: signal -> [topic, field]),
   ``servopneu.rig`` (the :class:`~servopneu.plant.rig.RigGeometry` fields) and
   ``servopneu.experiment`` (what was run: ``kind`` such as ``"valve-step"``, ``"motion"``,
-  ``"presliding"``, ``"tracking"``, plus whatever the experiment needs, e.g. a clamp
-  position or the truth it was generated from).
+  ``"presliding"``, ``"tracking"``, plus the settings a reader needs, e.g. a clamp position,
+  a segment's measuring window or the controller's settings). Never the truth: a synthetic
+  data set keeps it beside its logs in ``truth.json``, out of reach of code reading a log.
 
 :func:`write_ros2_log` writes what a ROS 2 rig records instead (CDR, one topic per sensor,
 each with its own slightly jittered timestamps, no workbench metadata), and
@@ -34,12 +35,11 @@ This module lives in ``datasets`` because the data sets write logs; ``identify``
 from __future__ import annotations
 
 import json
-import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Callable, Mapping
+from typing import Any, Mapping
 
 import numpy as np
 import pandas as pd
@@ -48,6 +48,7 @@ from mcap.writer import CompressionType, Writer
 
 from servopneu.plant.errors import InputError
 from servopneu.plant.files import atomic_write
+from servopneu.plant.parameters import check_number
 from servopneu.plant.rig import RigGeometry
 
 LAYOUT_FORMAT = "servopneu.log"
@@ -196,11 +197,6 @@ def _times_ns(t: np.ndarray, start_ns: int, where: str) -> np.ndarray:
     return ns
 
 
-def _atomic_write(path: Path, write: Callable[[Any], None]) -> Path:
-    """Run ``write(binary file)`` on a temporary file next to ``path``, then rename it into place."""
-    return atomic_write(path, write, binary=True)
-
-
 def write_log(
     path: str | os.PathLike[str],
     frame: pd.DataFrame,
@@ -262,7 +258,7 @@ def write_log(
         writer.add_metadata(METADATA_EXPERIMENT, experiment_meta)
         writer.finish()
 
-    return _atomic_write(Path(path), write)
+    return atomic_write(Path(path), write, binary=True)
 
 
 # --- ROS 2 style rig logs -------------------------------------------------------------------
@@ -335,11 +331,12 @@ def _ros2_units(units: Mapping[str, tuple[float, float]] | None, where: str) -> 
         if name not in SIGNAL_UNITS:
             raise InputError(f"{where}: units: unknown signal {name!r}; expected any of {list(SIGNAL_UNITS)}")
         try:
-            scale, offset = (float(v) for v in pair)
+            scale, offset = pair
         except (TypeError, ValueError):
             raise InputError(f"{where}: units[{name!r}]: expected (scale, offset), found {pair!r}") from None
-        if not (math.isfinite(scale) and math.isfinite(offset)) or scale == 0.0:
-            raise InputError(f"{where}: units[{name!r}]: expected a finite non-zero scale and finite offset, found {pair!r}")
+        offset = check_number(f"{where}: units[{name!r}] offset", offset)
+        if (scale := check_number(f"{where}: units[{name!r}] scale", scale)) == 0.0:
+            raise InputError(f"{where}: units[{name!r}] scale: expected a finite non-zero number, found {scale!r}")
         merged[name] = (scale, offset)
     return merged
 
@@ -399,8 +396,7 @@ def write_ros2_log(
     t, signals = _check_frame(frame, where, allow_nan=allow_nan)
     topic_names = _ros2_topics(topics, where)
     unit_map = _ros2_units(units, where)
-    if not (isinstance(jitter_s, (int, float)) and math.isfinite(jitter_s) and jitter_s >= 0):
-        raise InputError(f"{where}: jitter_s: expected a finite value >= 0 [s], found {jitter_s!r}")
+    jitter_s = check_number(f"{where}: jitter_s", jitter_s, "s", lower=0.0)
     if len(t) > 1 and jitter_s >= float(np.min(np.diff(t))):
         raise InputError(f"{where}: jitter_s = {jitter_s!r} s must stay below the sample interval "
                          f"({float(np.min(np.diff(t))):g} s) or messages would reorder")
@@ -444,7 +440,7 @@ def write_ros2_log(
             sequence[s] += 1
         writer.finish()
 
-    return _atomic_write(Path(path), write)
+    return atomic_write(Path(path), write, binary=True)
 
 
 def _toml_value(value: Any) -> str:

@@ -31,17 +31,12 @@ from scipy.signal import lfilter
 from servopneu.controller import SensorNoise
 from servopneu.plant import Bundle, ISO6358Valve, LuGre, RigGeometry
 from servopneu.plant.errors import InputError
+from servopneu.plant.parameters import check_number
 from servopneu.plant.valve import PAPER_NOMINAL_FLOW, PATHS, sonic_conductance_from_nominal_flow
 
 #: creation stamp of the synthetic truth bundles: the logs' fixed epoch (logformat.DEFAULT_START_NS),
 #: so that truth.json is byte-identical from run to run
 TRUTH_CREATED = "2023-11-14T22:13:20+00:00"
-
-
-def _non_negative(name: str, value: Any, unit: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-        raise InputError(f"sensors.{name}: expected a non-negative finite number [{unit}], found {value!r}")
-    return float(value)
 
 
 def quantise(x: np.ndarray, lsb: float, full_scale: float) -> np.ndarray:
@@ -84,11 +79,9 @@ class SensorModel:
     def __post_init__(self) -> None:
         for name, unit in (("position_std", "m"), ("pressure_std", "Pa"), ("supply_std", "Pa"),
                            ("pressure_offset_std", "Pa")):
-            object.__setattr__(self, name, _non_negative(name, getattr(self, name), unit))
+            object.__setattr__(self, name, check_number(f"sensors.{name}", getattr(self, name), unit, lower=0.0))
         for name, unit in (("position_full_scale", "m"), ("pressure_full_scale", "Pa"), ("pressure_offset_tau", "s")):
-            value = _non_negative(name, getattr(self, name), unit)
-            if value == 0:
-                raise InputError(f"sensors.{name}: expected a positive number [{unit}], found {value!r}")
+            value = check_number(f"sensors.{name}", getattr(self, name), unit, lower=0.0, lower_open=True)
             object.__setattr__(self, name, value)
         for name in ("position_bits", "pressure_bits"):
             bits = getattr(self, name)

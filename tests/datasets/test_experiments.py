@@ -208,14 +208,14 @@ def test_tracking_runs_carry_the_controller_settings():
     assert [r.name for r in runs] == ["tracking-paper-polynomial-nocomp", "tracking-paper-polynomial-comp",
                                       "tracking-paper-sine-nocomp", "tracking-paper-sine-comp"]
     keys = {"KD", "lambda", "Kp", "K", "kv", "velocity_filter_tau", "friction_compensation"}
-    for run in runs:
+    for run, reference in zip(runs, ["paper-polynomial"] * 2 + ["paper-sine"] * 2):
         settings = run.experiment["controller"]
         assert keys <= set(settings)
         comp = run.name.endswith("-comp")
         assert settings["friction_compensation"] is comp
         replay = CascadeController.from_settings(rig.controller_bundle, settings)
         assert replay.settings() == settings
-        assert run.experiment["reference"] in ("paper-polynomial", "paper-sine")
+        assert run.experiment["reference"] == reference
         assert run.experiment["duration"] == 4.0 and len(run.frame) == 4000
     # the paper's claim, on its own rig: compensation shrinks the polynomial tracking error
     rms = [np.sqrt(np.mean((r.truth["y"] - r.truth["y_ref"]) ** 2)) for r in runs[:2]]

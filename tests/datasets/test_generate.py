@@ -1,31 +1,30 @@
-"""Writing data sets (datasets/generate.py) and the ``python -m servopneu.datasets`` command."""
+"""Writing data sets (datasets/dataset.py) and the ``python -m servopneu.datasets`` command."""
 
 from __future__ import annotations
 
-import importlib
+import hashlib
 import json
 import shutil
 import time
+from dataclasses import replace
 
 import numpy as np
+import pandas as pd
 import pytest
 
-from servopneu.datasets.experiments import tracking_runs, valve_steps
-from servopneu.datasets.generate import (
+from servopneu.datasets import dataset as gen
+from servopneu.datasets.dataset import (
     QUICK_SETTINGS,
     DatasetManifest,
     default_dataset,
     generate,
-    kind_seed,
     main,
     sha256_file,
 )
+from servopneu.datasets.experiments import presliding_runs, stream_seed, tracking_runs, valve_steps
 from servopneu.datasets.rigs import get_rig
 from servopneu.plant import Bundle
 from servopneu.plant.errors import InputError
-
-# the package exports the function generate(), which shadows the module of the same name
-gen = importlib.import_module("servopneu.datasets.generate")
 
 
 @pytest.fixture(scope="module")
@@ -57,16 +56,49 @@ def test_generate_writes_logs_truth_and_manifest(tmp_path):
 
 
 def test_logs_match_the_experiment_functions(tmp_path):
-    """generate() writes what the experiment functions return, with the kind's own seed."""
-    m = generate("paper", tmp_path, experiments=("valve",), seed=0, quick=True)
-    runs = valve_steps("paper", seed=kind_seed(0, "valve"), **QUICK_SETTINGS["valve"])
+    """generate() writes what the experiment functions return when called with the master seed."""
+    from servopneu.identify import read_logs
+    m = generate("paper", tmp_path, experiments=("valve",), seed=4, quick=True)
+    runs = valve_steps("paper", seed=4, **QUICK_SETTINGS["valve"])
     assert [f.path for f in m.files] == [f"{r.name}.mcap" for r in runs]
     assert [f.duration for f in m.files] == pytest.approx([r.duration for r in runs])
+    for run, path in zip(runs, m.paths()):
+        np.testing.assert_array_equal(read_logs(path)["p1"].to_numpy(), run.frame["p1"].to_numpy())
 
 
-def test_kind_seeds_do_not_depend_on_the_selection():
-    assert kind_seed(0, "tracking") == kind_seed(0, "tracking")
-    assert len({kind_seed(0, k) for k in gen.EXPERIMENTS} | {kind_seed(1, "valve")}) == 5
+def test_stream_seed_follows_its_documented_rule():
+    """SeedSequence([seed, first 8 bytes of BLAKE2b(name), little-endian]): same seed and name, same
+    stream, in this process and any other (the data set's bytes depend on it)."""
+    digest = hashlib.blake2b(b"motion-0050p00mm_s", digest_size=8).digest()
+    expected = np.random.SeedSequence([7, int.from_bytes(digest, "little")]).generate_state(4)
+    np.testing.assert_array_equal(stream_seed(7, "motion-0050p00mm_s").generate_state(4), expected)
+    a = np.random.default_rng(stream_seed(7, "motion-0050p00mm_s")).normal(size=5)
+    np.testing.assert_array_equal(a, np.random.default_rng(stream_seed(7, "motion-0050p00mm_s")).normal(size=5))
+
+
+def test_distinct_stream_names_give_distinct_streams(default_copy):
+    """Every log of the default data set and every ROS 2 jitter stream draws from its own stream."""
+    first, _ = default_copy
+    names = [f.path.removesuffix(".mcap") for f in first.files]
+    names += [f"{f.path} jitter" for f in first.files]
+    states = {tuple(stream_seed(0, n).generate_state(4)) for n in names}
+    assert len(names) == 22 and len(states) == len(names)
+    assert tuple(stream_seed(1, names[0]).generate_state(4)) not in states  # the master seed matters too
+
+
+def test_adding_runs_or_experiments_shifts_no_other_run(default_copy, tmp_path):
+    """A run's noise depends on the seed and its name only: the default data set's presliding log is
+    the same bytes when presliding is generated alone, and the same frame when another amplitude
+    runs beside it."""
+    first, _ = default_copy
+    alone = generate("paper", tmp_path, experiments="presliding", seed=0, quick=True)
+    (entry,) = alone.files
+    assert entry.sha256 == next(f.sha256 for f in first.files if f.path == entry.path)
+    settings = dict(QUICK_SETTINGS["presliding"])
+    (one,) = presliding_runs("paper", seed=0, **settings)
+    two = presliding_runs("paper", seed=0, **{**settings, "amplitudes": (1e-3, *settings["amplitudes"])})
+    assert [r.name for r in two] == ["presliding-1000um-0500mHz", one.name]
+    pd.testing.assert_frame_equal(two[1].frame, one.frame)
 
 
 def test_ros2_format_writes_a_rig_file_per_log(tmp_path):
@@ -104,23 +136,35 @@ def test_default_dataset_is_reused_when_its_manifest_matches(default_copy):
     assert again == first
 
 
-def test_default_dataset_is_regenerated_when_damaged(tmp_path, monkeypatch):
-    calls = []
-    monkeypatch.setattr(gen, "generate", lambda *a, **k: calls.append((a, k)) or "regenerated")
-    assert default_dataset(tmp_path) == "regenerated"  # nothing there yet
-    assert calls[0][0][:3] == ("paper", tmp_path, tuple(gen.EXPERIMENTS)) and calls[0][1]["quick"] is True
+def _flip_a_byte(path):
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    path.write_bytes(bytes(data))
+
+
+def test_default_dataset_is_regenerated_when_damaged(default_copy, tmp_path):
+    """A cached copy with one flipped byte in a log is regenerated, and then verifies."""
+    first, _ = default_copy
+    copy = tmp_path / "copy"
+    shutil.copytree(first.directory, copy)
+    victim = copy / first.files[-1].path
+    _flip_a_byte(victim)
+    again = default_dataset(copy)
+    assert again.elapsed is not None  # generated, not loaded
+    assert again.verify() == []
+    assert sha256_file(victim) == first.files[-1].sha256
+    assert again == replace(first, directory=copy)
 
 
 def test_damaged_copy_fails_verification(default_copy, tmp_path):
     first, _ = default_copy
     copy = tmp_path / "copy"
     shutil.copytree(first.directory, copy)
-    victim = copy / first.files[0].path
-    data = bytearray(victim.read_bytes())
-    data[len(data) // 2] ^= 0xFF
-    victim.write_bytes(bytes(data))
+    _flip_a_byte(copy / first.files[0].path)
+    (copy / "truth.json").unlink()
     problems = DatasetManifest.load(copy).verify()
-    assert len(problems) == 1 and "sha256" in problems[0] and first.files[0].path in problems[0]
+    assert problems == [f"{copy / first.files[0].path}: sha256 differs from the manifest",
+                        f"{copy / 'truth.json'}: missing"]
 
 
 def test_default_location_follows_xdg_cache_home(tmp_path, monkeypatch):
@@ -188,5 +232,5 @@ def test_a_ros2_log_reads_back_with_its_rig_file(tmp_path):
     assert len(frame) >= 0.99 * f.samples
     assert frame.attrs["rig"] == get_rig("paper").truth.rig.to_dict()
     # values are the logged ones, on the reader's time base (a held value is at most one sample old)
-    (run,) = gen.EXPERIMENTS["presliding"]("paper", seed=kind_seed(0, "presliding"), **QUICK_SETTINGS["presliding"])
+    (run,) = gen.EXPERIMENTS["presliding"]("paper", seed=0, **QUICK_SETTINGS["presliding"])
     assert set(np.round(frame["y_ref"].to_numpy(), 12)) <= set(np.round(run.frame["y_ref"].to_numpy(), 12))

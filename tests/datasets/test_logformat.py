@@ -223,9 +223,11 @@ def test_ros2_rig_toml(frame):
 @pytest.mark.parametrize(
     "kwargs, message",
     [({"jitter_s": 2e-3}, "must stay below the sample interval"),
-     ({"jitter_s": -1.0}, "jitter_s: expected a finite value >= 0"),
+     ({"jitter_s": -1.0}, "jitter_s: expected a non-negative finite number \\[s\\], found -1.0"),
      ({"units": {"q": (1.0, 0.0)}}, "units: unknown signal 'q'"),
-     ({"units": {"p1": (0.0, 0.0)}}, "non-zero scale"),
+     ({"units": {"p1": (0.0, 0.0)}}, "units\\['p1'\\] scale: expected a finite non-zero number, found 0.0"),
+     ({"units": {"p1": (1.0, float("nan"))}}, "units\\['p1'\\] offset: expected a finite number, found nan"),
+     ({"units": {"p1": ("1e5", 0.0)}}, "units\\['p1'\\] scale: expected a finite number, found '1e5'"),
      ({"topics": {"p1": "/same", "p2": "/same"}}, "every signal needs its own topic")],
 )
 def test_ros2_writer_rejects_bad_arguments(tmp_path, frame, kwargs, message):
