@@ -131,8 +131,26 @@ def test_valve_steps_are_seeded(valve_runs):
 
 
 def test_valve_steps_reject_amplitudes_inside_the_dead_zone():
-    with pytest.raises(InputError, match="amplitude"):
+    with pytest.raises(InputError, match=r"^valve step amplitude: expected a finite number in \(0.2, 5\] \[V\], found 0.1$"):
         valve_steps("paper", amplitudes=(0.1,))
+    with pytest.raises(InputError, match=r"^clamp position: expected a finite number in \(0, 1\) \[m\], found 1.0$"):
+        valve_steps("paper", clamp_positions=(1.0,))
+
+
+def test_experiments_reject_bad_numbers_and_seeds():
+    with pytest.raises(InputError, match=r"^speed: expected a positive finite number \[m/s\], found -0.1$"):
+        motion_runs("paper", speeds=(-0.1,))
+    with pytest.raises(InputError, match=r"^duration: expected a positive finite number \[s\], found inf$"):
+        tracking_runs("paper", duration=float("inf"))
+    with pytest.raises(InputError, match=r"^seed: expected a non-negative integer, found 1.5$"):
+        presliding_runs("paper", seed=1.5)
+
+
+def test_two_runs_of_the_same_name_are_refused():
+    """Same name, same log file and same noise stream: an error, not a silent overwrite."""
+    with pytest.raises(InputError, match=r"^amplitudes and frequencies: two runs would both be "
+                                         r"'presliding-10000um-0500mHz'"):
+        presliding_runs("paper", amplitudes=(1e-2, 1e-2), frequencies=(0.5,), cycles=0.5)
 
 
 def _window(run, seg):

@@ -105,10 +105,14 @@ def test_slow_pressure_offset_is_a_gauss_markov_process():
 
 
 def test_sensor_model_rejects_bad_settings():
-    with pytest.raises(InputError, match="position_std"):
+    with pytest.raises(InputError, match=r"^sensors.position_std: expected a non-negative finite number \[m\], found -1.0$"):
         SensorModel(position_std=-1.0)
-    with pytest.raises(InputError, match="pressure_full_scale"):
+    with pytest.raises(InputError, match=r"^sensors.supply_std: expected a non-negative finite number \[Pa\], found nan$"):
+        SensorModel(supply_std=float("nan"))
+    with pytest.raises(InputError, match=r"^sensors.pressure_full_scale: expected a positive finite number \[Pa\], found 0.0$"):
         SensorModel(pressure_full_scale=0.0)
+    with pytest.raises(InputError, match=r"^sensors.pressure_offset_tau: expected a positive finite number \[s\], found '60'$"):
+        SensorModel(pressure_offset_tau="60")
     with pytest.raises(InputError, match="position_bits"):
         SensorModel(position_bits=0)
 
