@@ -1,0 +1,369 @@
+"""The one least-squares adapter: the project's :class:`~servopneu.plant.parameters.Parameter` in,
+a :class:`FitResult` out, lmfit in between (nothing else in the project imports lmfit).
+
+Why an adapter: lmfit repairs silently where the project must not. It swaps ``min > max``, it clips
+a value set outside its bounds (``lmfit.Parameter.value`` setter), and a NaN residual ends in an
+opaque solver error. Here every input is checked first (:class:`FitError` names the parameter),
+constrained (expression) parameters are evaluated without bounds and checked against their own
+bounds afterwards, and what a caller must know about the fit — no convergence, a parameter at a
+bound, no covariance — is returned in :attr:`FitResult.warnings` instead of being hidden.
+
+Standard errors are lmfit's: the covariance is ``(JᵀJ)⁻¹`` at the solution scaled by the reduced
+chi-square (``scale_covar=True``), the convention of NIST StRD's certified standard deviations;
+those of expression parameters are propagated through the covariance (lmfit, ``uncertainties``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from servopneu.plant.errors import InputError
+from servopneu.plant.parameters import Bounds, Parameter, check_number, unknown_key_message
+
+METHODS = ("least_squares", "leastsq")   # lmfit methods with a Jacobian, hence a covariance
+BOUND_RTOL = 1e-6                        # "at a bound": within this fraction of the parameter's scale
+# Finite-difference step of least_squares relative to |x|. scipy's default (sqrt(eps) * max(1, |x|)) is
+# absolute for |x| < 1: 3 % of K = 2.22e-6, and Misra1a's b2 = 5.5e-4 gets its stderr 2.6e-5 wrong.
+DIFF_STEP = 1.49e-8
+
+
+class FitError(InputError):
+    """A fit that cannot be set up or evaluated: names the parameter, what was expected, what was found."""
+
+
+@dataclass(frozen=True, eq=False)
+class FitResult:
+    """A least-squares fit: fitted parameters, covariance, residual and statistics.
+
+    Attributes
+    ----------
+    parameters : every parameter in the order given (varied, fixed and expression ones), fitted values
+        with ``stderr`` (None for fixed parameters and where no covariance could be estimated)
+    names : the varied parameters, in the order of ``covariance``
+    covariance : (n, n) covariance of the varied parameters [their units], None when not estimable
+    residual : the weighted residual at the solution
+    ndata, nvarys : number of residual values, of varied parameters
+    chisqr, redchi : sum of squared residuals, ``chisqr / max(1, ndata - nvarys)``
+    aic, bic : Akaike / Bayesian information criteria, ``n ln(chisqr/n) + 2 k`` / ``+ ln(n) k``
+    success, message, nfev : the solver's verdict, its message and the number of residual calls
+    warnings : what the caller must know: no convergence, parameters at a bound, no covariance
+    expressions : the constraint expressions of derived parameters, by name
+    """
+
+    parameters: tuple[Parameter, ...]
+    names: tuple[str, ...]
+    covariance: np.ndarray | None
+    residual: np.ndarray
+    ndata: int
+    nvarys: int
+    chisqr: float
+    redchi: float
+    aic: float
+    bic: float
+    success: bool
+    message: str
+    nfev: int
+    warnings: tuple[str, ...] = ()
+    expressions: Mapping[str, str] = field(default_factory=dict)
+
+    def values(self) -> dict[str, float]:
+        """Fitted values of all parameters, ``{name: value}``."""
+        return {p.name: p.value for p in self.parameters}
+
+    def correlation(self) -> np.ndarray | None:
+        """Correlation matrix of the varied parameters (``names`` order), None without covariance.
+
+        Returns
+        -------
+        np.ndarray | None : ``C_ij / sqrt(C_ii C_jj)``, ones on the diagonal
+        """
+        if self.covariance is None:
+            return None
+        sd = np.sqrt(np.diag(self.covariance))
+        if not np.all(sd > 0):
+            return None
+        return self.covariance / np.outer(sd, sd)
+
+    def __getitem__(self, name: str) -> Parameter:
+        for p in self.parameters:
+            if p.name == name:
+                return p
+        raise KeyError(unknown_key_message(name, [p.name for p in self.parameters], "fit result"))
+
+    @property
+    def residual_rms(self) -> float:
+        """RMS of the weighted residual, ``sqrt(chisqr / ndata)`` [residual unit]."""
+        return math.sqrt(float(np.mean(self.residual ** 2)))
+
+    def to_record(self, *, method: str, residual_unit: str, fit_percent: float | None = None,
+                  data: Sequence[Any] = (), settings: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        """The fit record of a bundle section (JSON-ready: plain floats, lists, None).
+
+        Parameters
+        ----------
+        method : what was fitted how, for the reader (``"lugre steady-state map, least_squares"``)
+        residual_unit : unit of the (weighted) residual, for ``statistics.residual_rms`` (``"N"``, ``"1"``)
+        fit_percent : 100 (1 - NRMSE) of the model's prediction [%], when one was computed
+            (:func:`servopneu.identify.metrics.fit_percent`)
+        data : the data used (``[{"path": ..., "sha256": ..., "segments": ...}]``)
+        settings : the settings the fit ran with
+
+        Returns
+        -------
+        dict : ``{"method", "settings", "parameters": {name: {value, stderr, unit}}, "covariance":
+            {"parameters": [...], "matrix": [[...]]} | None, "statistics": {"points", "residual_rms",
+            "residual_unit", "fit_percent", "aic", "bic"}, "data": [...], "warnings": [...]}``
+
+        Raises
+        ------
+        FitError : an empty ``method``, a ``residual_unit`` that is not a string, a non-finite ``fit_percent``.
+        """
+        if not isinstance(method, str) or not method.strip():
+            raise FitError(f"fit record method: expected a non-empty string, found {method!r}")
+        if not isinstance(residual_unit, str):
+            raise FitError(f"fit record residual_unit: expected a string, found {residual_unit!r}")
+        if fit_percent is not None:
+            fit_percent = check_number("fit record fit_percent", fit_percent, "%", upper=100.0, error=FitError)
+        cov = None
+        if self.covariance is not None:
+            cov = {"parameters": list(self.names), "matrix": [[float(x) for x in row] for row in self.covariance]}
+        return {
+            "method": method,
+            "settings": dict(settings or {}),
+            "parameters": {p.name: p.to_dict() for p in self.parameters},
+            "covariance": cov,
+            "statistics": {"points": int(self.ndata), "residual_rms": self.residual_rms,
+                           "residual_unit": residual_unit, "fit_percent": fit_percent,
+                           "aic": _finite_or_none(self.aic), "bic": _finite_or_none(self.bic)},
+            "data": list(data),
+            "warnings": list(self.warnings),
+        }
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def _check_parameters(parameters: Sequence[Parameter], fixed: Sequence[str],
+                      expressions: Mapping[str, str]) -> dict[str, Parameter]:
+    """By name, after checking what lmfit would repair or reject obscurely."""
+    if isinstance(parameters, Parameter) or not isinstance(parameters, Sequence) or not parameters:
+        raise FitError(f"parameters: expected a non-empty sequence of Parameter, found {parameters!r}")
+    by_name: dict[str, Parameter] = {}
+    for p in parameters:
+        if not isinstance(p, Parameter):
+            raise FitError(f"parameters: expected Parameter objects, found {p!r}")
+        if not isinstance(p.name, str) or not p.name.isidentifier():
+            raise FitError(f"parameter {p.name!r}: expected a Python identifier as name (lmfit expressions use it)")
+        if p.name in by_name:
+            raise FitError(f"parameter {p.name!r}: given twice")
+        # Parameter checks these on construction; re-checked because frozen objects can still be bypassed
+        check_number(f"parameter {p.name} initial value", p.value, p.unit, error=FitError)
+        lo, hi = p.bounds.lower, p.bounds.upper
+        if not (isinstance(p.bounds, Bounds) and lo <= hi):
+            raise FitError(f"parameter {p.name} bounds: expected lower <= upper, found [{lo!r}, {hi!r}]")
+        if lo == hi and p.name not in fixed and p.name not in expressions:
+            raise FitError(f"parameter {p.name} bounds: lower = upper = {lo:g} [{p.unit}] leaves nothing to fit; "
+                           f"list it in fixed")
+        if not lo <= p.value <= hi:
+            raise FitError(f"parameter {p.name} initial value: expected a value in [{lo:g}, {hi:g}] [{p.unit}], "
+                           f"found {p.value!r}")
+        by_name[p.name] = p
+    if isinstance(fixed, str):
+        raise FitError(f"fixed: expected a sequence of parameter names, found the string {fixed!r}")
+    for name in fixed:
+        if name not in by_name:
+            raise FitError(unknown_key_message(name, by_name, "fixed"))
+        if name in expressions:
+            raise FitError(f"fixed: parameter {name!r} also has an expression; give it one or the other")
+    for name, expr in expressions.items():
+        if name not in by_name:
+            raise FitError(unknown_key_message(name, by_name, "expressions") +
+                           "; list a Parameter for it (its unit and bounds)")
+        if not isinstance(expr, str) or not expr.strip():
+            raise FitError(f"expressions[{name!r}]: expected a non-empty lmfit expression string, found {expr!r}")
+    return by_name
+
+
+def _lmfit_parameters(by_name: Mapping[str, Parameter], fixed: Sequence[str], expressions: Mapping[str, str]):
+    """lmfit.Parameters with the exact bounds of varied parameters; fixed and derived ones unbounded
+    so that lmfit never clips them (derived values are checked against their bounds by the caller)."""
+    import lmfit   # the only lmfit import of the project; deferred to keep ``identify`` start-up fast
+
+    params = lmfit.Parameters()
+    for name, p in by_name.items():
+        if name in expressions:
+            continue
+        vary = name not in fixed
+        lo, hi = (p.bounds.lower, p.bounds.upper) if vary else (-math.inf, math.inf)
+        try:
+            params.add(name, value=p.value, vary=vary, min=lo, max=hi)
+        except (KeyError, ValueError) as exc:
+            raise FitError(f"parameter {name!r}: not usable as an lmfit parameter ({exc})") from None
+    for name, expr in expressions.items():
+        try:
+            params.add(name, expr=expr)
+        except (KeyError, NameError, SyntaxError, ValueError) as exc:
+            raise FitError(f"expressions[{name!r}] = {expr!r}: cannot be evaluated ({exc})") from None
+        value = params[name].value
+        if value is None or not math.isfinite(value):
+            raise FitError(f"expressions[{name!r}] = {expr!r}: expected a finite value at the initial "
+                           f"parameters, found {value!r}")
+    for name, par in params.items():   # lmfit must not have changed anything
+        p = by_name[name]
+        if name not in expressions and name not in fixed:
+            assert par.min == p.bounds.lower and par.max == p.bounds.upper, name
+    return params
+
+
+def _values_text(values: Mapping[str, float]) -> str:
+    return ", ".join(f"{k}={v:.6g}" for k, v in values.items())
+
+
+class _Residual:
+    """The user's residual behind lmfit's calling convention, checking every return value."""
+
+    def __init__(self, residual: Callable[[dict[str, float]], np.ndarray], expressions: Mapping[str, str]):
+        self.residual = residual
+        self.expressions = expressions
+        self.size: int | None = None
+
+    def __call__(self, params) -> np.ndarray:
+        values = {name: float(par.value) for name, par in params.items()}
+        for name in self.expressions:
+            if not math.isfinite(values[name]):
+                raise FitError(f"expressions[{name!r}] = {self.expressions[name]!r}: evaluated to {values[name]!r} "
+                               f"at {_values_text(values)}")
+        out = np.asarray(self.residual(values))
+        if out.ndim != 1 or out.size == 0 or not np.issubdtype(out.dtype, np.number):
+            raise FitError(f"residual: expected a non-empty 1-D array of numbers, found shape {out.shape} "
+                           f"dtype {out.dtype} at {_values_text(values)}")
+        if self.size is None:
+            self.size = out.size
+        elif out.size != self.size:
+            raise FitError(f"residual: expected {self.size} values (as on the first call), found {out.size} "
+                           f"at {_values_text(values)}")
+        bad = ~np.isfinite(out)
+        if bad.any():
+            raise FitError(f"residual: {int(bad.sum())} non-finite value(s) (first at index {int(np.argmax(bad))}: "
+                           f"{out[bad][0]!r}) at {_values_text(values)}")
+        return out.astype(float, copy=False)
+
+
+def _bound_warnings(by_name: Mapping[str, Parameter], values: Mapping[str, float], varied: Sequence[str]) -> list[str]:
+    out = []
+    for name in varied:
+        p, x = by_name[name], values[name]
+        lo, hi = p.bounds.lower, p.bounds.upper
+        scale = max([abs(b) for b in (lo, hi) if math.isfinite(b)] + [abs(p.value), abs(x)])
+        for side, b in (("lower", lo), ("upper", hi)):
+            if math.isfinite(b) and abs(x - b) <= BOUND_RTOL * scale:
+                out.append(f"{name} at its {side} bound {b:g} {p.unit}".rstrip())
+    return out
+
+
+def fit_least_squares(residual: Callable[[dict[str, float]], np.ndarray], parameters: Sequence[Parameter], *,
+                      fixed: Sequence[str] = (), expressions: Mapping[str, str] | None = None,
+                      method: str = "least_squares", max_nfev: int | None = None, **kws: Any) -> FitResult:
+    """Minimise ``sum(residual(values)**2)`` over the parameters' values within their bounds.
+
+    Parameters
+    ----------
+    residual : ``residual(values) -> 1-D np.ndarray``, the weighted residual for ``values`` =
+        ``{name: value}`` of every parameter (varied, fixed and derived); same length on every call,
+        finite
+    parameters : the parameters (initial value, unit, bounds); bounds of varied parameters are
+        passed to the solver exactly (never swapped, never clipped)
+    fixed : names of parameters held at their initial value
+    expressions : ``{name: lmfit expression}`` for derived parameters (each also listed in
+        ``parameters`` for its unit and bounds; its initial value is not used). A constraint such as
+        ``Fs >= Fc`` is ``{"Fs": "Fc + Fs_excess"}`` with ``Fs_excess`` a parameter bounded below by 0.
+        Derived values are reported with propagated stderr; one outside its bounds is a FitError.
+    method : ``"least_squares"`` (scipy's trust-region reflective, bounds handled by the solver) or
+        ``"leastsq"`` (MINPACK Levenberg–Marquardt, bounds by lmfit's variable transformation)
+    max_nfev : maximum number of residual calls (lmfit's default, ``2000 (nvarys + 1)``, if None);
+        reaching it is reported in ``warnings``, not raised
+    **kws : solver options passed through (scipy ``least_squares``: ``x_scale="jac"``, ``ftol``, ``xtol``,
+        ``gtol`` (lmfit's default 1e-8 each), ``loss``, ``diff_step`` (here default :data:`DIFF_STEP`,
+        relative to each parameter's magnitude)...)
+
+    Returns
+    -------
+    FitResult : fitted parameters in the order given, covariance, statistics and ``warnings``
+        ("did not converge: ...", "Fc at its lower bound 0 N", "covariance not estimable ...")
+
+    Raises
+    ------
+    FitError : a parameter with a non-finite initial value or one outside its bounds, duplicate or
+        unknown names in ``fixed``/``expressions``, an expression that cannot be evaluated, a
+        residual returning NaN/inf or an array of the wrong shape, fewer residual values than varied
+        parameters, an unknown method, or a derived parameter ending outside its bounds.
+    """
+    expressions = dict(expressions or {})
+    fixed = tuple(fixed)
+    by_name = _check_parameters(parameters, fixed, expressions)
+    if method not in METHODS:
+        raise FitError(f"method: expected one of {list(METHODS)}, found {method!r}")
+    if max_nfev is not None and (isinstance(max_nfev, bool) or not isinstance(max_nfev, (int, np.integer))
+                                 or max_nfev < 1):
+        raise FitError(f"max_nfev: expected a positive integer or None, found {max_nfev!r}")
+    params = _lmfit_parameters(by_name, fixed, expressions)
+    varied = [n for n, par in params.items() if par.vary]
+    if not varied:
+        raise FitError("parameters: nothing to fit, every parameter is fixed or derived")
+    wrapped = _Residual(residual, expressions)
+    ndata = wrapped(params).size          # checks shape and finiteness at the initial values
+    if ndata < len(varied):
+        raise FitError(f"residual: expected at least {len(varied)} values (one per varied parameter: "
+                       f"{', '.join(varied)}), found {ndata}")
+
+    import lmfit
+
+    if method == "least_squares":
+        kws.setdefault("diff_step", DIFF_STEP)
+    out = lmfit.minimize(wrapped, params, method=method, max_nfev=max_nfev, scale_covar=True, **kws)
+
+    values = {name: float(par.value) for name, par in out.params.items()}
+    warnings = []
+    success = bool(out.success) and not getattr(out, "aborted", False)
+    message = str(out.message)
+    if not success:
+        warnings.append(f"did not converge: {message}")
+    warnings += _bound_warnings(by_name, values, varied)
+
+    covariance = getattr(out, "covar", None)
+    if covariance is not None:
+        covariance = np.array(covariance, dtype=float)
+        if covariance.shape != (len(varied), len(varied)) or not np.all(np.isfinite(covariance)) \
+                or not np.all(np.diag(covariance) >= 0):
+            covariance = None
+    if covariance is None:
+        warnings.append("covariance not estimable (singular or unavailable Jacobian at the solution): "
+                        "no standard errors")
+
+    fitted = []
+    for name, p in by_name.items():
+        x = values[name]
+        stderr = None
+        if covariance is not None and name not in fixed:
+            s = out.params[name].stderr
+            stderr = float(s) if s is not None and math.isfinite(s) else None
+        if name in expressions and x not in p.bounds:
+            raise FitError(f"{name} = {expressions[name]} = {x:.6g} [{p.unit}] after the fit: expected a value in "
+                           f"[{p.bounds.lower:g}, {p.bounds.upper:g}]; constrain it through its expression")
+        fitted.append(Parameter(name, x, p.unit, bounds=p.bounds, stderr=stderr,
+                                strictly_positive=p.strictly_positive and x > 0))
+        if p.strictly_positive and not x > 0:
+            warnings.append(f"{name} = {x:g} {p.unit}: expected a positive value")
+
+    return FitResult(
+        parameters=tuple(fitted), names=tuple(out.var_names), covariance=covariance,
+        residual=np.array(out.residual, dtype=float), ndata=int(out.ndata), nvarys=int(out.nvarys),
+        chisqr=float(out.chisqr), redchi=float(out.redchi), aic=float(out.aic), bic=float(out.bic),
+        success=success, message=message, nfev=int(out.nfev), warnings=tuple(warnings),
+        expressions=expressions,
+    )
