@@ -250,7 +250,7 @@ class _Residual:
         bad = ~np.isfinite(out)
         if bad.any():
             raise FitError(f"residual: {int(bad.sum())} non-finite value(s) (first at index {int(np.argmax(bad))}: "
-                           f"{out[bad][0]!r}) at {_values_text(values)}")
+                           f"{float(out[bad][0])!r}) at {_values_text(values)}")
         return out.astype(float, copy=False)
 
 
@@ -303,6 +303,8 @@ def fit_least_squares(residual: Callable[[dict[str, float]], np.ndarray], parame
         residual returning NaN/inf or an array of the wrong shape, fewer residual values than varied
         parameters, an unknown method, or a derived parameter ending outside its bounds.
     """
+    if isinstance(fixed, str):
+        raise FitError(f"fixed: expected a sequence of parameter names, found the string {fixed!r}")
     expressions = dict(expressions or {})
     fixed = tuple(fixed)
     by_name = _check_parameters(parameters, fixed, expressions)
@@ -338,6 +340,7 @@ def fit_least_squares(residual: Callable[[dict[str, float]], np.ndarray], parame
     covariance = getattr(out, "covar", None)
     if covariance is not None:
         covariance = np.array(covariance, dtype=float)
+        covariance = 0.5 * (covariance + covariance.T)     # inv(JᵀJ) is symmetric only up to rounding
         if covariance.shape != (len(varied), len(varied)) or not np.all(np.isfinite(covariance)) \
                 or not np.all(np.diag(covariance) >= 0):
             covariance = None
