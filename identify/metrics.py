@@ -39,7 +39,7 @@ def _array(name: str, x: Any, n: int | None = None) -> np.ndarray:
     bad = ~np.isfinite(a)
     if bad.any():
         i = int(np.argmax(bad))
-        raise MetricsError(f"{name}: expected finite values, found {a[i]!r} at index {i} ({int(bad.sum())} in all)")
+        raise MetricsError(f"{name}: expected finite values, found {float(a[i])!r} at index {i} ({int(bad.sum())} in all)")
     return a
 
 
@@ -86,7 +86,7 @@ def nrmse(measured: Any, predicted: Any) -> float:
     yhat = _array("predicted", predicted, y.size)
     spread = float(np.linalg.norm(y - y.mean()))
     if not spread > 0.0:
-        raise MetricsError(f"measured: expected a signal that varies, found all {y.size} samples equal to {y[0]!r}")
+        raise MetricsError(f"measured: expected a signal that varies, found all {y.size} samples equal to {float(y[0])!r}")
     return float(np.linalg.norm(y - yhat)) / spread
 
 
@@ -249,7 +249,7 @@ def steady_state_errors(t: Any, y: Any, y_ref: Any, *, min_hold: float = 0.5, se
     check_number("tolerance", tolerance, "m", lower=0.0, error=MetricsError)
     if t.size > 1 and not np.all(np.diff(t) > 0):
         i = int(np.argmax(np.diff(t) <= 0))
-        raise MetricsError(f"t: expected increasing sample times, found t[{i + 1}] = {t[i + 1]!r} after {t[i]!r}")
+        raise MetricsError(f"t: expected increasing sample times, found t[{i + 1}] = {float(t[i + 1])!r} after {float(t[i])!r}")
     holds = []
     for i, j in _constant_runs(r, tolerance):
         if t[j] - t[i] < min_hold - TIME_TOL:
