@@ -287,7 +287,9 @@ def fit_least_squares(residual: Callable[[dict[str, float]], np.ndarray], parame
         ``"leastsq"`` (MINPACK Levenberg–Marquardt, bounds by lmfit's variable transformation)
     max_nfev : maximum number of residual calls (lmfit's default, ``2000 (nvarys + 1)``, if None);
         reaching it is reported in ``warnings``, not raised
-    **kws : solver options passed through (scipy ``least_squares``: ``x_scale="jac"``, ``ftol``, ``xtol``,
+    **kws : ``scale_covar`` (default True: covariance scaled by the reduced chi-square, the NIST StRD
+        convention; False when the residual is weighted by known absolute standard deviations), and
+        solver options passed through (scipy ``least_squares``: ``x_scale="jac"``, ``ftol``, ``xtol``,
         ``gtol`` (lmfit's default 1e-8 each), ``loss``, ``diff_step`` (here default :data:`DIFF_STEP`,
         relative to each parameter's magnitude)...)
 
@@ -327,7 +329,8 @@ def fit_least_squares(residual: Callable[[dict[str, float]], np.ndarray], parame
 
     if method == "least_squares":
         kws.setdefault("diff_step", DIFF_STEP)
-    out = lmfit.minimize(wrapped, params, method=method, max_nfev=max_nfev, scale_covar=True, **kws)
+    scale_covar = bool(kws.pop("scale_covar", True))
+    out = lmfit.minimize(wrapped, params, method=method, max_nfev=max_nfev, scale_covar=scale_covar, **kws)
 
     values = {name: float(par.value) for name, par in out.params.items()}
     warnings = []
@@ -344,7 +347,10 @@ def fit_least_squares(residual: Callable[[dict[str, float]], np.ndarray], parame
         if covariance.shape != (len(varied), len(varied)) or not np.all(np.isfinite(covariance)) \
                 or not np.all(np.diag(covariance) >= 0):
             covariance = None
-    if covariance is None:
+    if covariance is not None and ndata == len(varied):
+        covariance = None                    # zero degrees of freedom: redchi, hence every stderr, is meaningless
+        warnings.append(f"as many residual values as varied parameters ({ndata}): no standard errors")
+    elif covariance is None:
         warnings.append("covariance not estimable (singular or unavailable Jacobian at the solution): "
                         "no standard errors")
 

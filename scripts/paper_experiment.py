@@ -33,6 +33,7 @@ from typing import Sequence
 import numpy as np
 
 from servopneu.controller import CascadeController, SensorNoise, closed_loop, tracking_error
+from servopneu.identify.metrics import tracking_errors
 from servopneu.plant import Bundle
 
 PERIOD = 8.0            # s, polynomial cycle (eq. 56)
@@ -90,13 +91,13 @@ def metrics(frame, reference: str, compensation: bool, duration: float) -> Metri
     t = frame["t"].to_numpy()
     e = tracking_error(frame)
     w = evaluation_window(reference, duration)
-    sel = (t >= w[0] - 1e-9) & (t < w[1] - 1e-9)
+    te = tracking_errors(t, frame["y"].to_numpy(), frame["y_ref"].to_numpy(), window=w)   # over [w0, w1)
     if reference == "paper-polynomial":
         high, low = last_hold(duration, 2.0), last_hold(duration, 6.0)
     else:
         high = low = None
-    return Metrics(reference, compensation, w, float(np.sqrt(np.mean(e[sel] ** 2)) * 1e3),
-                   float(np.max(np.abs(e[sel])) * 1e3), _mean_mm(t, e, high), _mean_mm(t, e, low))
+    return Metrics(reference, compensation, w, te.rms * 1e3, te.max_abs * 1e3, _mean_mm(t, e, high),
+                   _mean_mm(t, e, low))
 
 
 def run(duration: float, seed: int, noisy: bool, bundle: Bundle | None = None):

@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from servopneu.controller import CascadeController, SensorNoise, closed_loop, tracking_error
+from servopneu.identify.metrics import rms as rms_of, tracking_errors
 from servopneu.plant import Bundle, StabilityWarning
 
 T_END = 16.0
@@ -54,8 +55,8 @@ def window(frame, t0, t1):
 
 
 def rms(frame, t0, t1):
-    e = tracking_error(frame)[window(frame, t0, t1)]
-    return float(np.sqrt(np.mean(e**2)))
+    """RMS of y - y_ref over [t0, t1) s (servopneu.identify.metrics, the one tracking-error definition)."""
+    return tracking_errors(frame["t"], frame["y"], frame["y_ref"], window=(t0, t1)).rms
 
 
 def hold_mean(frame, t0=10.0, t1=12.0):
@@ -169,7 +170,7 @@ def test_observer_tracks_the_true_friction(runs):
     f = runs["paper-polynomial", True, False]
     w = window(f, 8.0, 16.0)
     err = (f["F_hat"] - f["friction"]).to_numpy()[w]
-    assert np.sqrt(np.mean(err**2)) < 0.1 * 32.9
+    assert rms_of(err) < 0.1 * 32.9
 
 
 def test_paper_gains_emit_stability_warning_for_eq47(bundle):

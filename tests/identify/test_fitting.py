@@ -306,3 +306,23 @@ def test_result_access():
     assert r["a"].value == pytest.approx(3.0, rel=1e-7) and r["b"].value == pytest.approx(1.5, rel=1e-7)
     with pytest.raises(KeyError, match="did you mean 'a'"):
         r["A"]
+
+
+def test_zero_degrees_of_freedom_gives_no_stderr():
+    """Two points, two parameters: an exact fit, but no residual variance to scale a covariance by."""
+    x = np.array([0.0, 1.0])
+    r = fit_least_squares(lambda v: v["a"] + v["b"] * x - np.array([1.0, 3.0]),
+                          [Parameter("a", 0.0, "m"), Parameter("b", 0.0, "m")])
+    assert r["a"].value == pytest.approx(1.0) and r["b"].value == pytest.approx(2.0)
+    assert r.covariance is None and r["a"].stderr is None
+    assert "as many residual values as varied parameters (2): no standard errors" in r.warnings
+    assert r.to_record(method="line", residual_unit="m")["covariance"] is None
+
+
+def test_unscaled_covariance_for_known_sigmas():
+    """scale_covar=False: residuals weighted by a known sigma give stderr = sigma/sqrt(n) for a mean,
+    whatever the scatter of the data."""
+    data = np.array([1.0, 2.0, 3.0, 6.0])
+    r = fit_least_squares(lambda v: (v["m"] - data) / 0.5, [Parameter("m", 0.0, "m")], scale_covar=False)
+    assert r["m"].value == pytest.approx(3.0)
+    assert r["m"].stderr == pytest.approx(0.5 / 2.0, rel=1e-6)
