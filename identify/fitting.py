@@ -11,6 +11,17 @@ bound, no covariance — is returned in :attr:`FitResult.warnings` instead of be
 Standard errors are lmfit's: the covariance is ``(JᵀJ)⁻¹`` at the solution scaled by the reduced
 chi-square (``scale_covar=True``), the convention of NIST StRD's certified standard deviations;
 those of expression parameters are propagated through the covariance (lmfit, ``uncertainties``).
+
+Example: a steady-state friction curve with ``Fs >= Fc`` as an expression::
+
+    pars = [Parameter("Fc", 30.0, "N", bounds=POSITIVE), Parameter("Fs_excess", 5.0, "N", bounds=POSITIVE),
+            Parameter("Fs", 35.0, "N", bounds=POSITIVE), Parameter("vs", 0.01, "m/s", bounds=Bounds(1e-4, 1.0)),
+            Parameter("sigma2", 50.0, "N s/m", bounds=POSITIVE)]
+    def residual(p):   # N
+        return p["Fc"] + (p["Fs"] - p["Fc"]) * np.exp(-(v / p["vs"]) ** 2) + p["sigma2"] * v - force
+    fit = fit_least_squares(residual, pars, expressions={"Fs": "Fc + Fs_excess"}, x_scale="jac")
+    fit["Fs"].value, fit["Fs"].stderr, fit.warnings
+    record = fit.to_record(method="lugre steady state, least_squares", residual_unit="N", fit_percent=...)
 """
 
 from __future__ import annotations
@@ -71,7 +82,12 @@ class FitResult:
     expressions: Mapping[str, str] = field(default_factory=dict)
 
     def values(self) -> dict[str, float]:
-        """Fitted values of all parameters, ``{name: value}``."""
+        """Fitted values of all parameters.
+
+        Returns
+        -------
+        dict[str, float] : ``{name: value}`` [each parameter's unit], in the order given
+        """
         return {p.name: p.value for p in self.parameters}
 
     def correlation(self) -> np.ndarray | None:
@@ -89,6 +105,7 @@ class FitResult:
         return self.covariance / np.outer(sd, sd)
 
     def __getitem__(self, name: str) -> Parameter:
+        """The fitted parameter ``name``; KeyError naming the closest name when there is none."""
         for p in self.parameters:
             if p.name == name:
                 return p

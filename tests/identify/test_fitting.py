@@ -308,6 +308,8 @@ def test_result_access():
         r["A"]
 
 
+# an exact fit has zero stderr, and lmfit's own correlation table divides by it
+@pytest.mark.filterwarnings("ignore:invalid value encountered in scalar divide:RuntimeWarning")
 def test_zero_degrees_of_freedom_gives_no_stderr():
     """Two points, two parameters: an exact fit, but no residual variance to scale a covariance by."""
     x = np.array([0.0, 1.0])
