@@ -256,8 +256,9 @@ class _Residual:
                 raise FitError(f"expressions[{name!r}] = {self.expressions[name]!r}: evaluated to {values[name]!r} "
                                f"at {_values_text(values)}")
         out = np.asarray(self.residual(values))
-        if out.ndim != 1 or out.size == 0 or not np.issubdtype(out.dtype, np.number):
-            raise FitError(f"residual: expected a non-empty 1-D array of numbers, found shape {out.shape} "
+        real = np.issubdtype(out.dtype, np.floating) or np.issubdtype(out.dtype, np.integer)
+        if out.ndim != 1 or out.size == 0 or not real:
+            raise FitError(f"residual: expected a non-empty 1-D array of real numbers, found shape {out.shape} "
                            f"dtype {out.dtype} at {_values_text(values)}")
         if self.size is None:
             self.size = out.size

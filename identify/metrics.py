@@ -206,6 +206,9 @@ def _constant_runs(r: np.ndarray, tolerance: float) -> list[tuple[int, int]]:
     step_ok = np.abs(np.diff(r)) <= tolerance
     edges = np.flatnonzero(np.diff(np.concatenate(([0], step_ok.astype(np.int8), [0]))))
     for a, b in zip(edges[::2], edges[1::2]):   # samples a..b have small steps between them
+        if np.ptp(r[a:b + 1]) <= tolerance:      # the usual case: one hold, no sample loop
+            runs.append((int(a), int(b)))
+            continue
         i = a
         lo = hi = r[i]
         for k in range(a + 1, b + 1):

@@ -226,7 +226,8 @@ def test_nan_residual_names_the_values():
 
 
 @pytest.mark.parametrize("bad, match", [
-    (lambda v: np.zeros((3, 2)), r"expected a non-empty 1-D array of numbers, found shape \(3, 2\)"),
+    (lambda v: np.zeros((3, 2)), r"expected a non-empty 1-D array of real numbers, found shape \(3, 2\)"),
+    (lambda v: np.zeros(5, dtype=complex), r"found shape \(5,\) dtype complex128"),
     (lambda v: np.zeros(0), r"found shape \(0,\)"),
     (lambda v: np.zeros(1), r"expected at least 2 values \(one per varied parameter: a, b\), found 1"),
     (lambda v: np.full(5, math.inf), r"5 non-finite value\(s\)"),
