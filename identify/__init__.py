@@ -1,23 +1,37 @@
-"""Log reading, signal processing, identification pipelines and the ``identify`` command.
+"""Log reading, identification pipelines and the ``identify`` command.
 
-Log reading (this part): :func:`read_logs` / :func:`read_log_set` turn MCAP rig logs into
-SI frames on one time base, :func:`load_rig_file` reads a rig file, :func:`inspect_logs`
-says what is in logs and how their signals map.
+Log reading (:mod:`servopneu.identify.logs`): :func:`read_logs` / :func:`read_log_set` turn
+MCAP rig logs into SI frames on one time base, :func:`load_rig_file` reads a rig file,
+:func:`inspect_logs` says what is in logs and how their signals map.
+
+The public names are loaded on first use (module ``__getattr__``), so that ``import
+servopneu.identify`` and ``identify --help`` stay fast: reading a log needs pandas and the
+plant, which the command's help does not.
 """
 
-from .errors import LogError, LogWarning, RigFileError
-from .inspect import inspect_logs
-from .logs import read_log, read_log_set, read_logs
-from .rigfile import (
-    REQUIRED_SIGNALS,
-    SIGNAL_NAMES,
-    ControllerSettings,
-    RigFile,
-    SignalSpec,
-    load_rig_file,
-)
+from __future__ import annotations
 
-__all__ = [
-    "LogError", "LogWarning", "RigFileError", "inspect_logs", "read_log", "read_log_set", "read_logs",
-    "REQUIRED_SIGNALS", "SIGNAL_NAMES", "ControllerSettings", "RigFile", "SignalSpec", "load_rig_file",
-]
+import importlib
+from typing import Any
+
+# public name -> module (relative to this package) that defines it
+_LAZY = {
+    "LogError": ".logs.errors", "LogWarning": ".logs.errors", "RigFileError": ".logs.errors",
+    "inspect_logs": ".logs.inspection",
+    "read_log": ".logs.reader", "read_log_set": ".logs.reader", "read_logs": ".logs.reader",
+    "REQUIRED_SIGNALS": ".logs.rigfile", "SIGNAL_NAMES": ".logs.rigfile", "ControllerSettings": ".logs.rigfile",
+    "RigFile": ".logs.rigfile", "SignalSpec": ".logs.rigfile", "load_rig_file": ".logs.rigfile",
+}
+
+__all__ = sorted(_LAZY)
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(module, __name__), name)
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

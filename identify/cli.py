@@ -2,7 +2,11 @@
 
 Subcommands live in :data:`SUBCOMMANDS`: name -> (help, configure(parser), run(args) -> exit
 status). To add one, write its two functions and add an entry; :func:`add_log_arguments`
-gives the usual ``LOGS... [--rig RIG] [--salvage]``.
+gives the usual ``LOGS... [--rig RIG] [--salvage]``. A subcommand parses its arguments and
+calls one library function that does the work (and is usable from Python).
+
+Only the chosen subcommand is configured, and what a subcommand needs is imported when it
+runs: ``identify --help`` imports neither pandas nor the plant (numba).
 
 Exit status: 0 success; 2 bad input or usage, with one line ``identify: error: ...`` on
 stderr and no traceback; 1 anything else (a bug), with the traceback.
@@ -14,23 +18,17 @@ import argparse
 import sys
 import traceback
 import warnings
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Collection, Mapping, Sequence
 from types import MappingProxyType
 from typing import NamedTuple
-
-from servopneu.plant.errors import InputError
-
-from .errors import LogWarning
 
 PROG = "identify"
 
 
-class UsageError(InputError):
-    """Bad command-line usage (exit status 2)."""
-
-
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # type: ignore[override]
+        from .errors import UsageError
+
         # one line, no usage block: the contract is "one clear line"
         raise UsageError(f"{message} (see '{self.prog} --help')")
 
@@ -42,7 +40,13 @@ class Subcommand(NamedTuple):
 
 
 def add_log_arguments(parser: argparse.ArgumentParser, *, rig_required: bool = False) -> None:
-    """``LOGS...``, ``--rig RIG`` and ``--salvage``, shared by the subcommands that read logs."""
+    """Add ``LOGS...``, ``--rig RIG`` and ``--salvage``, shared by the subcommands that read logs.
+
+    Parameters
+    ----------
+    parser : the subcommand's parser.
+    rig_required : whether ``--rig`` must be given.
+    """
     parser.add_argument("logs", nargs="+", metavar="LOGS", help="MCAP log files")
     parser.add_argument("--rig", metavar="RIG", required=rig_required,
                         help="rig file (TOML): rig geometry and where each signal lives in the logs")
@@ -57,7 +61,7 @@ def _configure_inspect(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_inspect(args: argparse.Namespace) -> int:
-    from .inspect import inspect_logs
+    from .logs.inspection import inspect_logs
 
     report = inspect_logs(args.logs, args.rig, salvage=args.salvage, check=args.check)
     print(report)
@@ -70,15 +74,28 @@ def _run_inspect(args: argparse.Namespace) -> int:
 
 
 def _configure_simulate(parser: argparse.ArgumentParser) -> None:
-    from .simulate_cmd import configure
+    from servopneu.datasets import EXPERIMENTS, FORMATS, RIGS
 
-    configure(parser)
+    parser.add_argument("--synthetic-rig", default="paper", choices=sorted(RIGS), metavar="NAME",
+                        help=f"synthetic rig: {', '.join(sorted(RIGS))} (default paper)")
+    parser.add_argument("--out", default="servopneu-data", metavar="DIR", help="output directory (default servopneu-data)")
+    parser.add_argument("--experiments", default=",".join(EXPERIMENTS), metavar="LIST",
+                        help=f"comma-separated subset of {','.join(EXPERIMENTS)} (default all)")
+    parser.add_argument("--format", dest="fmt", default="workbench", choices=FORMATS,
+                        help="workbench (default: MCAP with embedded rig) or ros2 (CDR logs + rig files)")
+    parser.add_argument("--full", action="store_true",
+                        help="full settings (more speeds, longer holds) instead of the quick default data set")
+    parser.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
 
 
 def _run_simulate(args: argparse.Namespace) -> int:
-    from .simulate_cmd import run
+    from .simulate import format_simulation, simulate_dataset
 
-    return run(args)
+    simulation = simulate_dataset(args.synthetic_rig, args.out, args.experiments, seed=args.seed, fmt=args.fmt,
+                                  quick=not args.full, progress=lambda line: print(f"  wrote {line}"))
+    for line in format_simulation(simulation):
+        print(line)
+    return 0
 
 
 SUBCOMMANDS: Mapping[str, Subcommand] = MappingProxyType({
@@ -88,18 +105,34 @@ SUBCOMMANDS: Mapping[str, Subcommand] = MappingProxyType({
 })
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: Collection[str] | None = None) -> argparse.ArgumentParser:
+    """The ``identify`` argument parser.
+
+    Parameters
+    ----------
+    only : configure the arguments of these subcommands only (None: all). The others are
+        still listed by ``--help``; configuring one may import what it needs (``simulate``
+        imports the data-set generator for its choices).
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        Usage errors raise :class:`~.errors.UsageError` instead of exiting.
+    """
     parser = _Parser(prog=PROG, description="servopneu calibration workbench: rig logs to a calibrated bundle")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     commands.required = True
     for name, sub in SUBCOMMANDS.items():
         sub_parser = commands.add_parser(name, help=sub.help, description=sub.help)
-        sub.configure(sub_parser)
+        if only is None or name in only:
+            sub.configure(sub_parser)
         sub_parser.set_defaults(run=sub.run)
     return parser
 
 
 def _print_warning(message: warnings.WarningMessage) -> None:
+    from .logs.errors import LogWarning
+
     if issubclass(message.category, LogWarning):
         print(f"{PROG}: warning: {message.message}", file=sys.stderr)
     else:
@@ -108,32 +141,56 @@ def _print_warning(message: warnings.WarningMessage) -> None:
 
 
 def _one_line(exc: BaseException) -> str:
-    if isinstance(exc, OSError) and not isinstance(exc, InputError):
+    if isinstance(exc, OSError):
         where = f"{exc.filename}: " if exc.filename else ""
         return f"{where}{exc.strerror or exc}"
     return str(exc).replace("\n", " ")
 
 
+def _failed(exc: Exception, caught: list[warnings.WarningMessage]) -> int:
+    """Exit status 2 and one line for bad input (InputError, or an OSError on a path the user
+    gave); 1 and the traceback for anything else (a bug)."""
+    from servopneu.plant.errors import InputError
+
+    if not isinstance(exc, (InputError, OSError)):
+        traceback.print_exception(exc)
+        return 1
+    for message in caught:
+        _print_warning(message)
+    caught.clear()
+    print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
+    return 2
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``identify`` with ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
+    """Run ``identify``.
+
+    Parameters
+    ----------
+    argv : the arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit status: 0 success, 2 bad input or usage, 1 a bug.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    # the subcommand is the first argument that is not an option (the top level has only -h)
+    chosen = next((a for a in argv if not a.startswith("-")), None)
+    try:
+        args = build_parser(only=() if chosen is None else (chosen,)).parse_args(argv)
+    except SystemExit as exc:  # --help and friends
+        return int(exc.code or 0) if not isinstance(exc.code, str) else 2
+    except Exception as exc:
+        return _failed(exc, [])
+    from .logs.errors import LogWarning
+
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", LogWarning)
         try:
-            try:
-                args = build_parser().parse_args(argv)
-            except SystemExit as exc:  # --help and friends
-                return int(exc.code or 0) if not isinstance(exc.code, str) else 2
             return int(args.run(args))
-        except (InputError, OSError) as exc:
-            # OSError: a path the user gave that cannot be read or written (bad input, not a bug)
-            for message in caught:
-                _print_warning(message)
-            caught.clear()
-            print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
-            return 2
-        except Exception:
-            traceback.print_exc()
-            return 1
+        except Exception as exc:
+            return _failed(exc, caught)
         finally:
             for message in caught:
                 _print_warning(message)

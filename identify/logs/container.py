@@ -39,7 +39,7 @@ OPCODE_NAMES = MappingProxyType({
 })
 
 _INDEX_ENTRY = np.dtype([("log_time", "<i8"), ("offset", "<i8")])
-_U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
+U16, U32, U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
 
 
 @dataclass(frozen=True)
@@ -143,45 +143,45 @@ def take(buf: np.ndarray, pos: np.ndarray, dtype: Any) -> np.ndarray:
     return view[pos]
 
 
-def _string(body: bytes | memoryview, o: int) -> tuple[str, int]:
-    n = _U32.unpack_from(body, o)[0]
+def read_string(body: bytes | memoryview, o: int) -> tuple[str, int]:
+    n = U32.unpack_from(body, o)[0]
     o += 4
     if o + n > len(body):
         raise struct.error("string runs past the record")
     return bytes(body[o:o + n]).decode("utf-8", errors="replace"), o + n
 
 
-def _string_map(body: bytes | memoryview, o: int) -> tuple[dict[str, str], int]:
-    n = _U32.unpack_from(body, o)[0]
+def read_string_map(body: bytes | memoryview, o: int) -> tuple[dict[str, str], int]:
+    n = U32.unpack_from(body, o)[0]
     o += 4
     end = o + n
     out: dict[str, str] = {}
     while o < end:
-        key, o = _string(body, o)
-        value, o = _string(body, o)
+        key, o = read_string(body, o)
+        value, o = read_string(body, o)
         out[key] = value
     return out, end
 
 
 def parse_schema(body: bytes | memoryview) -> Schema:
-    sid = _U16.unpack_from(body, 0)[0]
-    name, o = _string(body, 2)
-    encoding, o = _string(body, o)
-    n = _U32.unpack_from(body, o)[0]
+    sid = U16.unpack_from(body, 0)[0]
+    name, o = read_string(body, 2)
+    encoding, o = read_string(body, o)
+    n = U32.unpack_from(body, o)[0]
     return Schema(sid, name, encoding, bytes(body[o + 4:o + 4 + n]))
 
 
 def parse_channel(body: bytes | memoryview) -> Channel:
-    cid, sid = _U16.unpack_from(body, 0)[0], _U16.unpack_from(body, 2)[0]
-    topic, o = _string(body, 4)
-    encoding, o = _string(body, o)
-    meta, o = _string_map(body, o)
+    cid, sid = U16.unpack_from(body, 0)[0], U16.unpack_from(body, 2)[0]
+    topic, o = read_string(body, 4)
+    encoding, o = read_string(body, o)
+    meta, o = read_string_map(body, o)
     return Channel(cid, sid, topic, encoding, meta)
 
 
 def parse_metadata(body: bytes | memoryview) -> tuple[str, dict[str, str]]:
-    name, o = _string(body, 0)
-    meta, _ = _string_map(body, o)
+    name, o = read_string(body, 0)
+    meta, _ = read_string_map(body, o)
     return name, meta
 
 
@@ -198,29 +198,71 @@ class ChunkHeader:
 
 def parse_chunk_header(body: bytes | memoryview) -> ChunkHeader:
     start, end, usize = struct.unpack_from("<QQQ", body, 0)
-    crc = _U32.unpack_from(body, 24)[0]
-    compression, o = _string(body, 28)
-    size = _U64.unpack_from(body, o)[0]
+    crc = U32.unpack_from(body, 24)[0]
+    compression, o = read_string(body, 28)
+    size = U64.unpack_from(body, o)[0]
     return ChunkHeader(start, end, usize, crc, compression, o + 8, size)
 
 
+#: chunk compressions this reader decodes ("" is none)
+COMPRESSIONS: tuple[str, ...] = ("", "lz4", "zstd")
+
+
+class DecompressError(ValueError):
+    """Compressed chunk data that does not decode (damaged data, not a bug)."""
+
+
+def unsupported_compression(compression: str) -> str | None:
+    """None if ``compression`` is one this reader decodes, else the message saying so."""
+    if compression in COMPRESSIONS:
+        return None
+    return f"unsupported compression {compression!r} (supported: none, lz4, zstd)"
+
+
 def decompress(compression: str, data: bytes | memoryview, size: int, partial: bool = False) -> bytes:
-    """Decompress chunk records; ``partial``: the data is cut short, return what decodes."""
+    """Decompress a chunk's records.
+
+    Parameters
+    ----------
+    compression : the chunk's compression: ``""`` (none), ``"lz4"`` or ``"zstd"``.
+    data : the compressed records.
+    size : the uncompressed size the chunk header gives [bytes].
+    partial : the data is cut short (end of a truncated file): return what decodes.
+
+    Returns
+    -------
+    bytes
+        The chunk's records.
+
+    Raises
+    ------
+    DecompressError
+        The data does not decode (damaged).
+    ValueError
+        ``compression`` is not one of :data:`COMPRESSIONS` (callers check
+        :func:`unsupported_compression` first and say which file and chunk).
+    """
     if compression == "":
         return bytes(data)
     if compression == "zstd":
         import zstandard
 
-        if partial:
-            return zstandard.ZstdDecompressor().decompressobj().decompress(bytes(data))
-        return zstandard.ZstdDecompressor().decompress(data, max_output_size=max(size, 1))
+        try:
+            if partial:
+                return zstandard.ZstdDecompressor().decompressobj().decompress(bytes(data))
+            return zstandard.ZstdDecompressor().decompress(data, max_output_size=max(size, 1))
+        except zstandard.ZstdError as exc:
+            raise DecompressError(str(exc)) from None
     if compression == "lz4":
         import lz4.frame
 
-        if partial:
-            return lz4.frame.LZ4FrameDecompressor().decompress(bytes(data))
-        return lz4.frame.decompress(bytes(data))
-    raise ValueError(f"unsupported chunk compression {compression!r} (supported: zstd, lz4, none)")
+        try:
+            if partial:
+                return lz4.frame.LZ4FrameDecompressor().decompress(bytes(data))
+            return lz4.frame.decompress(bytes(data))
+        except RuntimeError as exc:  # lz4.frame's only error type for bad frames
+            raise DecompressError(str(exc)) from None
+    raise ValueError(unsupported_compression(compression))
 
 
 class _Scan:
@@ -245,7 +287,7 @@ class _Scan:
                     break
                 raise _Corrupt(pos, "a record header is cut short")
             op = raw[pos]
-            length = _U64.unpack_from(raw, pos + 1)[0]
+            length = U64.unpack_from(raw, pos + 1)[0]
             end = pos + 9 + length
             if end > stop:
                 if partial:
@@ -318,11 +360,11 @@ class _Scan:
         data, n = self.data, len(self.data)
         parts = []
         while pos + 9 <= n and data[pos] == OP_MESSAGE_INDEX:
-            length = _U64.unpack_from(data, pos + 1)[0]
+            length = U64.unpack_from(data, pos + 1)[0]
             end = pos + 9 + length
             if end > n:
                 break
-            count = _U32.unpack_from(data, pos + 11)[0]
+            count = U32.unpack_from(data, pos + 11)[0]
             if 15 + count > end - pos or count % 16:
                 break
             parts.append(np.frombuffer(data, _INDEX_ENTRY, count // 16, pos + 15))
@@ -347,7 +389,7 @@ def read_mcap(path: str | os.PathLike[str]) -> McapData:
             out.damage.append(Damage("truncated", pos, f"the file ends inside a record header at byte {n}"))
             break
         op = data[pos]
-        length = _U64.unpack_from(data, pos + 1)[0]
+        length = U64.unpack_from(data, pos + 1)[0]
         end = pos + 9 + length
         if end > n:
             name = OPCODE_NAMES.get(op, f"opcode 0x{op:02x}")
@@ -375,8 +417,8 @@ def read_mcap(path: str | os.PathLike[str]) -> McapData:
                 name, meta = parse_metadata(body)
                 out.metadata[name] = meta
             elif op == OP_HEADER:
-                out.profile, o = _string(body, 0)
-                out.library, _ = _string(body, o)
+                out.profile, o = read_string(body, 0)
+                out.library, _ = read_string(body, o)
             elif op == OP_DATA_END:
                 out.data_end = True
             elif op == OP_FOOTER:
@@ -425,14 +467,18 @@ def _read_chunks(scan: _Scan, cut: int | None) -> None:
             head = None
         heads.append(head)
         payloads.append(None if head is None else body[head.data_offset:head.data_offset + head.data_size])
+        unsupported = None if head is None else unsupported_compression(head.compression)
+        if unsupported:
+            # not damage: the file is fine, this reader cannot decode it; salvage cannot help
+            raise LogError(f"log {scan.out.path}: the chunk at byte {pos}: {unsupported}")
 
-    def work(k: int) -> bytes | Exception | None:
+    def work(k: int) -> bytes | DecompressError | None:
         head = heads[k]
         if head is None:
             return None
         try:
             return decompress(head.compression, payloads[k], head.uncompressed_size, partial=k == cut)
-        except Exception as exc:  # zstd/lz4 raise their own error types on bad data
+        except DecompressError as exc:  # damaged data; anything else is a bug and propagates
             return exc
 
     if len(scan.chunks) > 2 and (os.cpu_count() or 1) > 1:
@@ -443,7 +489,10 @@ def _read_chunks(scan: _Scan, cut: int | None) -> None:
     for k, ((pos, body, entries), head, raw) in enumerate(zip(scan.chunks, heads, results)):
         if k == cut:
             if isinstance(raw, bytes):
-                scan.add_segment(raw, np.asarray(scan.walk(raw, 0, len(raw), partial=True), dtype=np.int64))
+                try:
+                    scan.add_segment(raw, np.asarray(scan.walk(raw, 0, len(raw), partial=True), dtype=np.int64))
+                except _Corrupt as exc:  # records broken before the cut, not just cut by it
+                    scan.out.damage.append(Damage("corrupt-chunk", pos, f"chunk at byte {pos} is corrupt: {exc.detail}"))
             continue
         lost = None if entries is None else len(entries)
         try:
@@ -451,7 +500,7 @@ def _read_chunks(scan: _Scan, cut: int | None) -> None:
                 raise _Corrupt(0, "its header is unreadable")
             if head.data_offset + head.data_size > len(body):
                 raise _Corrupt(0, "its compressed data runs past the record")
-            if isinstance(raw, Exception):
+            if isinstance(raw, DecompressError):
                 raise _Corrupt(0, f"{head.compression or 'uncompressed'} data does not decompress ({raw})")
             if len(raw) != head.uncompressed_size:
                 raise _Corrupt(0, f"decompresses to {len(raw)} bytes, expected {head.uncompressed_size}")

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import math
+import struct
 from collections.abc import Mapping
 from operator import itemgetter
 from types import MappingProxyType
@@ -26,7 +27,14 @@ import numpy as np
 from servopneu.plant.errors import InputError
 
 from .fieldpath import FieldPath, FieldPathError, list_fields
-from .mcap_fast import Channel, McapData, Schema, take
+from .container import Channel, McapData, Schema, take
+
+
+#: what the generic decoders (``json.loads``, ``mcap_ros2``'s CDR reader) raise on a damaged
+#: or mismatched message: the CDR reader raises struct.error / IndexError past the data and
+#: RuntimeError on a bad seek; JSON raises ValueError (and UnicodeDecodeError, a ValueError).
+#: Anything else (AttributeError, TypeError, ...) is a bug and propagates.
+DECODER_ERRORS: tuple[type[Exception], ...] = (struct.error, ValueError, IndexError, KeyError, EOFError, RuntimeError)
 
 
 class DecodeError(InputError):
@@ -213,7 +221,7 @@ class ChannelDecoder:
             return self._decoder(channel_id)(self.data.payload(channel_id, k))
         except DecodeError:
             raise
-        except Exception as exc:  # CDR/JSON decoders raise anything from struct.error to UnicodeError
+        except DECODER_ERRORS as exc:
             t = self.data.messages[channel_id].log_time[k]
             raise DecodeError(f"message {k} (log time {t} ns) cannot be decoded as {self.describe(channel_id)} ({exc})") from None
 

@@ -5,7 +5,7 @@ message count, rate and time span (from the summary index, fast, once it passes 
 consistency checks against itself: else from a full scan, saying why), then the signal mapping
 (from the rig file or the embedded layout) with a check that each mapped field exists in
 the topic's first message, and what is missing. ``check=True`` also reads each log in full
-(:func:`~.logs.read_log`) and reports rows, rate and gaps, or the error.
+(:func:`~.reader.read_log`) and reports rows, rate and gaps, or the error.
 """
 
 from __future__ import annotations
@@ -18,13 +18,13 @@ from types import MappingProxyType
 
 from servopneu.plant.errors import InputError
 
-from .decode import make_decoder
+from .decode import DECODER_ERRORS, make_decoder
 from .errors import LogError, LogWarning
 from .fieldpath import list_fields
-from .logs import PathLike, as_rig_file, damage_summary, embedded_layout, embedded_rig, read_log
-from .mcap_check import check_summary
-from .mcap_fast import read_mcap
-from .mcap_summary import Overview, first_payload, overview_of, read_overview
+from .reader import PathLike, as_rig_file, damage_summary, embedded_layout, embedded_rig, read_log
+from .summary_check import check_summary
+from .container import read_mcap
+from .summary import Overview, first_payload, overview_of, read_overview
 from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, RigFile, SignalSpec
 
 _OPTIONAL_FALLBACK = MappingProxyType({
@@ -61,7 +61,7 @@ def _field_status(overview: Overview, spec: SignalSpec) -> str:
         message = make_decoder(topic.channel, topic.schema)(payload)
     except InputError as exc:
         return f"UNREADABLE: {exc}"
-    except Exception as exc:  # a decoder failing on the first message is what we report here
+    except DECODER_ERRORS as exc:  # a decoder failing on the first message is what we report here
         return f"UNREADABLE: first message does not decode ({exc})"
     try:
         value = spec.path.resolve(message)
@@ -143,7 +143,30 @@ def _overview(path: Path) -> tuple[Overview, str]:
 
 def inspect_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: bool = False,
                 check: bool = False) -> Report:
-    """The report of one log (see the module docstring)."""
+    """The report of one log (see the module docstring).
+
+    Parameters
+    ----------
+    path : the MCAP log.
+    rig : a :class:`RigFile` or its path (maps the signals of logs the workbench did not write).
+    salvage : report the readable part of a damaged file instead of raising.
+    check : also read the log in full (:func:`~.reader.read_log`) and report rows, rate, gaps
+        or the error.
+
+    Returns
+    -------
+    Report
+        The text; ``problems`` lists what stops the log from being used (a required signal
+        that does not map or read, a failed check). A mapped optional signal the log lacks is
+        noted as "not in this log" and is no problem.
+
+    Raises
+    ------
+    LogError
+        The file is not a readable MCAP log, or is damaged and ``salvage`` is False.
+    RigFileError
+        ``rig`` names a rig file that is not valid.
+    """
     path = Path(path)
     where = f"log {path}"
     rigfile = as_rig_file(rig)
@@ -190,8 +213,11 @@ def inspect_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvag
         units = "".join(f" {k} = {v:g}" for k, v in (("scale", spec.scale), ("offset", spec.offset)) if v != (k == "scale"))
         time = f" time = {spec.time}" if spec.time != "log_time" else ""
         status = _field_status(overview, spec)
+        if status.startswith("MISSING:") and name not in REQUIRED_SIGNALS:
+            # one rig file serves every log of its rig: e.g. no y_ref in a valve test
+            status = f"not in this log ({status.split(': ', 1)[1]}; optional)"
         rows.append([name, spec.topic, f"{spec.field}{units}{time}", status])
-        if not status.startswith("ok"):
+        if not status.startswith(("ok", "not in this log")):
             missing.append(f"{name} ({status.split(':')[0].lower()})")
     lines += _table(rows, indent="    ")
     mapped = {s.topic for s in signals.values()}
@@ -225,8 +251,23 @@ def _check(path: Path, rigfile: RigFile | None, salvage: bool) -> str:
 
 def inspect_logs(paths: PathLike | Sequence[PathLike], rig: RigFile | PathLike | None = None, *,
                  salvage: bool = False, check: bool = False) -> Report:
-    """The reports of several logs, separated by blank lines; raises :class:`LogError` on a
-    file that is not a readable MCAP log (or damaged, unless ``salvage``)."""
+    """The reports of several logs, separated by blank lines (``identify inspect``).
+
+    Parameters
+    ----------
+    paths : one MCAP log or a sequence of them.
+    rig, salvage, check : as for :func:`inspect_log` (the rig file is loaded once).
+
+    Returns
+    -------
+    Report
+        All reports; ``problems`` collects theirs.
+
+    Raises
+    ------
+    LogError, RigFileError
+        As :func:`inspect_log`, for the first file that fails.
+    """
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
     rigfile = as_rig_file(rig)

@@ -5,9 +5,13 @@ itself, from the layout embedded in the file (``servopneu.layout`` metadata, see
 :mod:`servopneu.datasets.logformat`). Each signal is decoded (fast paths for the fixed
 layouts, generic decoders otherwise), converted to SI (raw * scale + offset), checked
 (time stamps, finiteness, plausibility of the unit), and all are put on one time base
-(:mod:`.alignment`). Every problem is a :class:`LogError` naming the file, the signal and
+(:mod:`.align`). Every problem is a :class:`LogError` naming the file, the signal and
 topic, what was expected and what was found; times in those messages are [s] after the
 file's first message.
+
+Signals ``y``, ``p1``, ``p2``, ``u`` are required by default; an optional signal the rig file
+maps but a log does not contain (its topic is absent or empty) is simply not in that log's frame
+(``attrs["absent"]`` says why): one rig file serves every log of its rig (DESIGN.md).
 """
 
 from __future__ import annotations
@@ -16,20 +20,20 @@ import os
 import warnings
 from collections.abc import Collection, Sequence
 from pathlib import Path
+from types import ModuleType
 from typing import Any, overload
 
 import numpy as np
 import pandas as pd
 
-from servopneu.datasets import logformat
 from servopneu.plant.errors import InputError
 from servopneu.plant.rig import RigGeometry
 
-from . import checks
-from .alignment import Aligned, Stream, align, choose_base
+from . import signal_checks
+from .align import Aligned, Stream, align, choose_base
 from .decode import ChannelDecoder
 from .errors import LogError, LogWarning
-from .mcap_fast import McapData, read_mcap
+from .container import McapData, read_mcap
 from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, RigFile, SignalSpec, load_rig_file
 
 PathLike = str | os.PathLike[str]
@@ -75,8 +79,34 @@ def _channel_list(data: McapData) -> str:
     return ", ".join(items) if items else "none"
 
 
+def _logformat() -> ModuleType:
+    # the layout spec lives in datasets.logformat, whose package pulls in the controller and
+    # numba: imported when a log is read, not when servopneu.identify is
+    from servopneu.datasets import logformat
+
+    return logformat
+
+
 def embedded_layout(metadata: dict[str, dict[str, str]], where: str) -> tuple[dict[str, SignalSpec], dict | None, dict | None] | None:
-    """The workbench layout embedded in a log's metadata: (signals, rig dict, experiment), or None."""
+    """The workbench layout embedded in a log's metadata.
+
+    Parameters
+    ----------
+    metadata : the log's MCAP metadata records (name -> str map).
+    where : names the log in error messages (``"log PATH"``).
+
+    Returns
+    -------
+    tuple or None
+        (signals: name -> :class:`SignalSpec`, rig dict or None, experiment dict or None);
+        None if the log has no ``servopneu.layout`` metadata.
+
+    Raises
+    ------
+    LogError
+        The layout metadata is malformed or newer than this reader.
+    """
+    logformat = _logformat()
     if logformat.METADATA_LAYOUT not in metadata:
         return None
     try:
@@ -86,6 +116,7 @@ def embedded_layout(metadata: dict[str, dict[str, str]], where: str) -> tuple[di
 
 
 def _embedded_layout(metadata: dict[str, dict[str, str]], where: str) -> tuple[dict[str, SignalSpec], dict | None, dict | None]:
+    logformat = _logformat()
     layout = logformat.decode_metadata(metadata[logformat.METADATA_LAYOUT], f"{where}: metadata {logformat.METADATA_LAYOUT}")
     if layout.get("format") != logformat.LAYOUT_FORMAT or not isinstance(layout.get("version"), int):
         raise LogError(f"{where}: metadata {logformat.METADATA_LAYOUT}: expected format {logformat.LAYOUT_FORMAT!r} "
@@ -108,7 +139,26 @@ def _embedded_layout(metadata: dict[str, dict[str, str]], where: str) -> tuple[d
 
 
 def signal_mapping(data: McapData, rigfile: RigFile | None, where: str) -> tuple[dict[str, SignalSpec], RigGeometry, dict | None, str]:
-    """(signals, rig geometry, experiment, where the mapping came from) for one log."""
+    """(signals, rig geometry, experiment, where the mapping came from) for one log.
+
+    Parameters
+    ----------
+    data : the read log.
+    rigfile : the rig file, or None (the log must then carry the workbench layout).
+    where : names the log in error messages.
+
+    Returns
+    -------
+    tuple
+        (signal name -> :class:`SignalSpec`, :class:`~servopneu.plant.rig.RigGeometry`,
+        experiment dict or None, a phrase naming where the mapping came from).
+
+    Raises
+    ------
+    LogError
+        No mapping (neither a rig file with ``[signals]`` nor embedded layout), or bad metadata.
+    """
+    logformat = _logformat()
     embedded = embedded_layout(data.metadata, where)
     experiment = embedded[2] if embedded else None
     if rigfile is not None and rigfile.signals:
@@ -125,28 +175,49 @@ def signal_mapping(data: McapData, rigfile: RigFile | None, where: str) -> tuple
 
 
 def embedded_rig(rig_dict: dict | None, where: str) -> RigGeometry:
-    """The RigGeometry of ``servopneu.rig`` metadata (paper values for what it lacks)."""
+    """The rig of a log's ``servopneu.rig`` metadata.
+
+    Parameters
+    ----------
+    rig_dict : the decoded metadata, or None.
+    where : names the log in error messages.
+
+    Returns
+    -------
+    RigGeometry
+        Paper values for what the metadata lacks.
+
+    Raises
+    ------
+    LogError
+        A value of the metadata is not valid.
+    """
     try:
-        return RigGeometry.from_dict(rig_dict or {}, where=f"{where}: metadata {logformat.METADATA_RIG}")
+        return RigGeometry.from_dict(rig_dict or {}, where=f"{where}: metadata {_logformat().METADATA_RIG}")
     except InputError as exc:
         raise LogError(str(exc)) from None
 
 
 def topic_channels(data: McapData, topic: str) -> list[int]:
-    """Ids of the channels carrying ``topic``."""
+    """Ids of the channels carrying ``topic`` (sorted)."""
     return sorted(cid for cid, ch in data.channels.items() if ch.topic == topic)
+
+
+def absent_reason(data: McapData, spec: SignalSpec) -> str | None:
+    """Why a mapped signal is not in a log (its topic is not in the file, or has no
+    messages), or None if the log has messages on its topic."""
+    cids = topic_channels(data, spec.topic)
+    if not cids:
+        return f"topic {spec.topic!r} is not in the file"
+    if not any(c in data.messages and len(data.messages[c]) for c in cids):
+        return f"topic {spec.topic!r} has no messages"
+    return None
 
 
 def _stream(data: McapData, decoder: ChannelDecoder, name: str, spec: SignalSpec, where: str) -> Stream:
     """One signal, decoded, in SI, with its time stamps [ns]; checked."""
     label = f"{where}: {name} on {spec.topic}"
-    cids = topic_channels(data, spec.topic)
-    if not cids:
-        raise LogError(f"{where}: signal {name}: topic {spec.topic!r} is not in the file; "
-                       f"topics in the file: {_channel_list(data)}")
-    cids = [c for c in cids if c in data.messages and len(data.messages[c])]
-    if not cids:
-        raise LogError(f"{label}: the topic has no messages; expected a recorded signal")
+    cids = [c for c in topic_channels(data, spec.topic) if c in data.messages and len(data.messages[c])]
     times, values = [], []
     for cid in cids:
         try:
@@ -160,7 +231,7 @@ def _stream(data: McapData, decoder: ChannelDecoder, name: str, spec: SignalSpec
         order = np.argsort(t_ns, kind="stable")
         t_ns, raw = t_ns[order], raw[order]
     origin = data.start_ns() or 0
-    problem = checks.check_times(t_ns, origin) or checks.check_finite(raw, t_ns, origin)
+    problem = signal_checks.check_times(t_ns, origin) or signal_checks.check_finite(raw, t_ns, origin)
     if problem:
         raise LogError(f"{label}: {problem}")
     return Stream(name, spec.topic, t_ns, spec.to_si(raw))
@@ -198,26 +269,49 @@ def _burst_hint(signal: str, spec: SignalSpec, gaps: int) -> str:
 
 
 def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: bool = False,
-             required: Collection[str] | None = None, fast: bool = True) -> pd.DataFrame:
+             require: Collection[str] = REQUIRED_SIGNALS, fast: bool = True) -> pd.DataFrame:
     """Read one MCAP log into a frame: column ``t`` [s] and the signals in SI on one time base.
 
+    Parameters
+    ----------
+    path : the MCAP log.
     rig : a :class:`RigFile` or its path; its ``[signals.*]`` map the topics (needed unless
         the log was written by the workbench) and its ``[rig]`` wins over embedded metadata.
     salvage : read the readable part of a damaged file (with a :class:`LogWarning`) instead
         of raising :class:`LogError`.
-    required : signals that must be present (default: y, p1, p2, u).
+    require : the signals the log must provide (default y, p1, p2, u; validation adds
+        ``y_ref``). Any other signal the mapping names is read if the log has it and left
+        out of the frame if its topic is not in the log or has no messages.
     fast : use the bulk decoders where the layout allows (False: generic decoders only).
 
-    ``attrs``: ``source`` (path), ``rig`` (RigGeometry dict), ``experiment`` (dict or None),
-    ``t0_ns`` (log time of t = 0 [ns]), ``sample_period`` [s], ``gaps`` (list of dicts with
-    kind, signal, topic, start/end/duration [s], rows_dropped, period [s]), ``lags`` (per
-    signal median/max age of the held value [s]), ``signals`` (mapping used), ``base``,
-    ``trimmed``, ``mapping`` (where the mapping came from), ``damage`` (salvaged problems).
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``t`` [s] (0 at the first row) and the signals present, in
+        :data:`SIGNAL_NAMES` order: y [m], p1, p2, ps [Pa absolute], u [V], y_ref [m], T [K].
+        ``attrs``: ``source`` (path), ``rig`` (RigGeometry dict), ``experiment`` (dict or
+        None), ``t0_ns`` (log time of t = 0 [ns]), ``sample_period`` [s], ``gaps`` (list of
+        dicts with kind, signal, topic, start/end/duration [s], rows_dropped, period [s]),
+        ``lags`` (per signal median/max age of the held value [s]), ``signals`` (mapping
+        used), ``absent`` (mapped optional signal -> why it is not in this log), ``base``,
+        ``trimmed``, ``mapping`` (where the mapping came from), ``damage`` (salvaged problems).
+
+    Raises
+    ------
+    LogError
+        The file is not a readable MCAP log, is damaged (unless ``salvage``), has no mapping,
+        lacks a signal of ``require``, or a signal fails its checks (times, finiteness,
+        plausibility of its unit); the message names the file, signal, topic and what was found.
+    RigFileError
+        ``rig`` names a rig file that is not valid.
     """
     path = Path(path)
     where = f"log {path}"
     rigfile = as_rig_file(rig)
-    required = tuple(REQUIRED_SIGNALS if required is None else required)
+    require = tuple(require)
+    unknown = [s for s in require if s not in SIGNAL_NAMES]
+    if unknown:
+        raise InputError(f"require: unknown signal {unknown[0]!r}; expected any of {', '.join(SIGNAL_NAMES)}")
     data = read_mcap(path)
     problem = damage_summary(data, where)
     if problem:
@@ -230,21 +324,32 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
         raise LogError(f"{where}: the log contains no messages (channels: {_channel_list(data)}); expected a recorded log")
 
     specs, geometry, experiment, source = signal_mapping(data, rigfile, where)
-    missing = [s for s in required if s not in specs]
+    missing = [s for s in require if s not in specs]
     if missing:
         mapped = [s for s in SIGNAL_NAMES if s in specs]
         raise LogError(f"{where}: no {', '.join(missing)} signal: the {source} maps only {', '.join(mapped) or 'nothing'}; "
-                       f"required: {', '.join(required)}")
+                       f"required: {', '.join(require)}")
+    absent: dict[str, str] = {}
+    for name in SIGNAL_NAMES:
+        reason = absent_reason(data, specs[name]) if name in specs else None
+        if reason is None:
+            continue
+        if name in require:
+            if topic_channels(data, specs[name].topic):
+                raise LogError(f"{where}: {name} on {specs[name].topic}: the topic has no messages; expected a recorded signal")
+            raise LogError(f"{where}: signal {name}: {reason}; topics in the file: {_channel_list(data)}")
+        absent[name] = reason  # optional and not in this log (e.g. y_ref in a valve test)
+    present = [n for n in SIGNAL_NAMES if n in specs and n not in absent]
     decoder = ChannelDecoder(data, fast=fast)
-    streams = {name: _stream(data, decoder, name, specs[name], where) for name in SIGNAL_NAMES if name in specs}
+    streams = {name: _stream(data, decoder, name, specs[name], where) for name in present}
     origin = data.start_ns() or 0
     for name, stream in streams.items():
         spec = specs[name]
-        problem = checks.check_plausible(name, stream.values, spec.scale, spec.offset, geometry, stream.t_ns, origin)
+        problem = signal_checks.check_plausible(name, stream.values, spec.scale, spec.offset, geometry, stream.t_ns, origin)
         if problem:
             raise LogError(f"{where}: {name} on {spec.topic}: {problem}")
 
-    base = choose_base(streams, required)
+    base = choose_base(streams, require)
     aligned = align(streams, base)
     if len(aligned.t_ns) == 0:
         raise LogError(f"{where}: the signals never overlap in time: no base time ({base} on {specs[base].topic}) "
@@ -252,7 +357,7 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
                        + ", ".join(f"{n} {(s.t_ns[0] - origin) / 1e9:.6g}-{(s.t_ns[-1] - origin) / 1e9:.6g} s" for n, s in streams.items()))
     _report(aligned, specs, where)
     t0 = int(aligned.t_ns[0])
-    frame = pd.DataFrame({"t": (aligned.t_ns - t0) / 1e9, **{n: aligned.columns[n] for n in SIGNAL_NAMES if n in streams}})
+    frame = pd.DataFrame({"t": (aligned.t_ns - t0) / 1e9, **{n: aligned.columns[n] for n in present}})
     frame.attrs.update({
         "source": str(path),
         "rig": geometry.to_dict(),
@@ -265,6 +370,7 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
         "trimmed": aligned.trimmed,
         "mapping": source,
         "signals": {n: _spec_dict(specs[n], streams[n]) for n in streams},
+        "absent": absent,
         "damage": [d.detail for d in data.damage],
     })
     return frame
@@ -276,26 +382,58 @@ def _spec_dict(spec: SignalSpec, stream: Stream) -> dict[str, Any]:
 
 
 def read_log_set(paths: Sequence[PathLike], rig: RigFile | PathLike | None = None, *, salvage: bool = False,
-                 required: Collection[str] | None = None, fast: bool = True) -> list[pd.DataFrame]:
-    """:func:`read_log` for each path (the rig file is loaded once); one frame per file."""
+                 require: Collection[str] = REQUIRED_SIGNALS, fast: bool = True) -> list[pd.DataFrame]:
+    """:func:`read_log` for each path, the rig file loaded once.
+
+    Parameters
+    ----------
+    paths : the MCAP logs (a single path is taken as a list of one).
+    rig, salvage, require, fast : as for :func:`read_log`.
+
+    Returns
+    -------
+    list of pandas.DataFrame
+        One frame per file, in the order given.
+
+    Raises
+    ------
+    LogError, RigFileError
+        As :func:`read_log`, for the first file that fails.
+    """
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
     rigfile = as_rig_file(rig)
-    return [read_log(p, rigfile, salvage=salvage, required=required, fast=fast) for p in paths]
+    return [read_log(p, rigfile, salvage=salvage, require=require, fast=fast) for p in paths]
 
 
 @overload
 def read_logs(path_or_paths: PathLike, rig: RigFile | PathLike | None = ..., *, salvage: bool = ...,
-              required: Collection[str] | None = ..., fast: bool = ...) -> pd.DataFrame: ...
+              require: Collection[str] = ..., fast: bool = ...) -> pd.DataFrame: ...
 @overload
 def read_logs(path_or_paths: Sequence[PathLike], rig: RigFile | PathLike | None = ..., *, salvage: bool = ...,
-              required: Collection[str] | None = ..., fast: bool = ...) -> list[pd.DataFrame]: ...
+              require: Collection[str] = ..., fast: bool = ...) -> list[pd.DataFrame]: ...
 
 
 def read_logs(path_or_paths: PathLike | Sequence[PathLike], rig: RigFile | PathLike | None = None, *,
-              salvage: bool = False, required: Collection[str] | None = None,
+              salvage: bool = False, require: Collection[str] = REQUIRED_SIGNALS,
               fast: bool = True) -> pd.DataFrame | list[pd.DataFrame]:
-    """One path -> one frame (:func:`read_log`); a list of paths -> a list of frames."""
+    """Read MCAP rig logs: one path gives one frame (:func:`read_log`), a list gives a list.
+
+    Parameters
+    ----------
+    path_or_paths : one MCAP log, or a sequence of them.
+    rig, salvage, require, fast : as for :func:`read_log`.
+
+    Returns
+    -------
+    pandas.DataFrame or list of pandas.DataFrame
+        See :func:`read_log`.
+
+    Raises
+    ------
+    LogError, RigFileError
+        As :func:`read_log`.
+    """
     if isinstance(path_or_paths, (str, os.PathLike)):
-        return read_log(path_or_paths, rig, salvage=salvage, required=required, fast=fast)
-    return read_log_set(path_or_paths, rig, salvage=salvage, required=required, fast=fast)
+        return read_log(path_or_paths, rig, salvage=salvage, require=require, fast=fast)
+    return read_log_set(path_or_paths, rig, salvage=salvage, require=require, fast=fast)

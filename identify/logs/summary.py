@@ -1,8 +1,11 @@
 """What is in an MCAP file, from its summary section and message indexes (no chunk is
 decompressed): channels, schemas, per-topic message counts, time spans and rates, metadata.
 
+Also the one parser of the summary's own records (footer, summary section and its CRC,
+Statistics, ChunkIndex, MetadataIndex), used here and by :mod:`.summary_check`.
+
 Files without a usable summary (unindexed, truncated, damaged index) are scanned in full
-with :func:`~.mcap_fast.read_mcap` instead, which also reports the damage.
+with :func:`~.container.read_mcap` instead, which also reports the damage.
 """
 
 from __future__ import annotations
@@ -10,12 +13,14 @@ from __future__ import annotations
 import os
 import struct
 import zlib
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
-from .mcap_fast import (
+from .container import (
     MAGIC,
     OP_CHANNEL,
     OP_CHUNK_INDEX,
@@ -26,21 +31,144 @@ from .mcap_fast import (
     OP_METADATA_INDEX,
     OP_SCHEMA,
     OP_STATISTICS,
+    U16,
+    U32,
+    U64,
     Channel,
+    DecompressError,
     Damage,
     McapData,
     Schema,
-    _string,
     decompress,
     parse_channel,
     parse_chunk_header,
     parse_metadata,
     parse_schema,
     read_mcap,
+    read_string,
+    unsupported_compression,
 )
+from .errors import LogError
 
-_FOOTER_SIZE = 1 + 8 + 20
-_Q, _I, _H = struct.Struct("<Q"), struct.Struct("<I"), struct.Struct("<H")
+#: a Footer record: opcode, length, summary_start u64, summary_offset_start u64, summary_crc u32
+FOOTER_SIZE = 1 + 8 + 20
+
+
+class SummaryDamage(ValueError):
+    """A summary section whose records cannot be parsed (damaged data, not a bug)."""
+
+
+@dataclass(frozen=True)
+class SummarySection:
+    """The summary section of a file: where it ``start`` s [byte], its bytes (``blob``), the
+    footer's ``crc`` (0: none) and whether it matches (``crc_ok``)."""
+
+    start: int
+    blob: bytes
+    crc: int
+    crc_ok: bool
+
+
+@dataclass(frozen=True)
+class Statistics:
+    """A Statistics record: message and chunk counts, log time span [ns], messages per channel."""
+
+    message_count: int
+    chunk_count: int
+    start_ns: int
+    end_ns: int
+    channel_counts: dict[int, int]
+
+
+@dataclass(frozen=True)
+class ChunkIndex:
+    """A ChunkIndex record: the chunk's log time span [ns], its ``offset`` and ``length``
+    [byte], where each channel's MessageIndex record is, and the length of those records."""
+
+    start_ns: int
+    end_ns: int
+    offset: int
+    length: int
+    message_index_offsets: dict[int, int]
+    message_index_length: int
+
+
+def read_summary_section(fh: BinaryIO, size: int) -> SummarySection | None:
+    """The summary section of an open MCAP file, found through its footer.
+
+    Parameters
+    ----------
+    fh : the file, opened in binary mode (its position is moved).
+    size : the file's size [byte].
+
+    Returns
+    -------
+    SummarySection or None
+        None if the file has no footer (truncated, unfinished) or no summary section.
+    """
+    if size < 8 + FOOTER_SIZE + 8:
+        return None
+    fh.seek(size - 8 - FOOTER_SIZE)
+    tail = fh.read(FOOTER_SIZE + 8)
+    if tail[-8:] != MAGIC or tail[0] != OP_FOOTER or U64.unpack_from(tail, 1)[0] != 20:
+        return None
+    summary_start, _, crc = struct.unpack_from("<QQI", tail, 9)
+    if summary_start < 8 or summary_start > size - 8 - FOOTER_SIZE:
+        return None
+    fh.seek(summary_start)
+    blob = fh.read(size - 8 - FOOTER_SIZE - summary_start)
+    # the CRC covers the summary section and the footer up to the CRC field (MCAP spec)
+    crc_ok = not crc or zlib.crc32(tail[:1 + 8 + 16], zlib.crc32(blob)) == crc
+    return SummarySection(summary_start, blob, crc, crc_ok)
+
+
+def summary_records(blob: bytes, base: int = 0) -> Iterator[tuple[int, memoryview, int]]:
+    """(opcode, body, file offset [byte]) of the consecutive records of ``blob``, which starts
+    at file offset ``base``.
+
+    Raises
+    ------
+    SummaryDamage
+        A record runs past the end of ``blob``.
+    """
+    pos = 0
+    while pos < len(blob):
+        if pos + 9 > len(blob):
+            raise SummaryDamage(f"a summary record at byte {base + pos} runs past the summary")
+        op = blob[pos]
+        end = pos + 9 + U64.unpack_from(blob, pos + 1)[0]
+        if end > len(blob):
+            raise SummaryDamage(f"a summary record at byte {base + pos} runs past the summary")
+        yield op, memoryview(blob)[pos + 9:end], base + pos
+        pos = end
+
+
+def _u16_u64_map(body: memoryview, o: int) -> dict[int, int]:
+    n = U32.unpack_from(body, o)[0]
+    if n % 10 or o + 4 + n > len(body):
+        raise SummaryDamage(f"a map of {n} bytes does not fit its {len(body)}-byte record")
+    return {U16.unpack_from(body, o + 4 + k)[0]: U64.unpack_from(body, o + 6 + k)[0] for k in range(0, n, 10)}
+
+
+def parse_statistics(body: memoryview) -> Statistics:
+    """A Statistics record body (raises struct.error or :class:`SummaryDamage` if cut)."""
+    count, chunk_count = U64.unpack_from(body, 0)[0], U32.unpack_from(body, 22)[0]
+    start, end = struct.unpack_from("<QQ", body, 26)
+    return Statistics(count, chunk_count, start, end, _u16_u64_map(body, 42))
+
+
+def parse_chunk_index(body: memoryview) -> ChunkIndex:
+    """A ChunkIndex record body (raises struct.error or :class:`SummaryDamage` if cut)."""
+    start, end, offset, length = struct.unpack_from("<QQQQ", body, 0)
+    offsets = _u16_u64_map(body, 32)
+    index_length = U64.unpack_from(body, 36 + U32.unpack_from(body, 32)[0])[0]
+    return ChunkIndex(start, end, offset, length, offsets, index_length)
+
+
+def parse_metadata_index(body: memoryview) -> tuple[int, int]:
+    """A MetadataIndex record body: the Metadata record's (offset, length) [byte]."""
+    offset, length = struct.unpack_from("<QQ", body, 0)
+    return offset, length
 
 
 @dataclass
@@ -73,7 +201,7 @@ class Overview:
     source: str
     damage: list[Damage] = field(default_factory=list)
     data: McapData | None = None
-    chunks: list[tuple[int, int, dict[int, int], int]] = field(default_factory=list)  # offset, length, index offsets, index length
+    chunks: list[ChunkIndex] = field(default_factory=list)
 
     @property
     def message_count(self) -> int:
@@ -93,11 +221,28 @@ class _NoSummary(Exception):
 
 
 def read_overview(path: str | os.PathLike[str]) -> Overview:
-    """Overview from the summary if the file has a sound one, else from a full scan."""
+    """What is in a file: from its summary if it has a sound one, else from a full scan.
+
+    Parameters
+    ----------
+    path : the MCAP file.
+
+    Returns
+    -------
+    Overview
+        ``source`` says which ("summary" or "scan").
+
+    Raises
+    ------
+    LogError
+        The file is not a readable MCAP log (from the full scan, :func:`~.container.read_mcap`).
+    """
     path = Path(path)
     try:
         return _from_summary(path)
-    except (_NoSummary, struct.error, UnicodeDecodeError, OSError, ValueError, IndexError, OverflowError, MemoryError):
+    except (_NoSummary, SummaryDamage, struct.error, OSError):
+        # damaged or missing summary, or a file that cannot be opened: the full scan reads
+        # what it can and says what is wrong; anything else is a bug and propagates
         return overview_of(read_mcap(path))
 
 
@@ -121,48 +266,27 @@ def _fill_times(summary: TopicSummary, times: np.ndarray) -> None:
         summary.rate_hz = (len(times) - 1) / ((times[-1] - times[0]) / 1e9)
 
 
-def _records(blob: bytes, base: int = 0):
-    """(opcode, body, file offset) of consecutive records; raises on a cut record."""
-    pos = 0
-    while pos < len(blob):
-        op = blob[pos]
-        length = _Q.unpack_from(blob, pos + 1)[0]
-        end = pos + 9 + length
-        if end > len(blob):
-            raise _NoSummary(f"record at byte {base + pos} runs past its section")
-        yield op, memoryview(blob)[pos + 9:end], base + pos
-        pos = end
-
-
 def _from_summary(path: Path) -> Overview:
     with open(path, "rb") as fh:
         size = os.fstat(fh.fileno()).st_size
-        if size < 8 + 9 + _FOOTER_SIZE + 8 or fh.read(8) != MAGIC:
+        if size < 8 + 9 + FOOTER_SIZE + 8 or fh.read(8) != MAGIC:
             raise _NoSummary("too small or not MCAP")
         head = fh.read(9)
-        if head[0] != OP_HEADER:
+        if head[0] != OP_HEADER or 17 + U64.unpack_from(head, 1)[0] > size:
             raise _NoSummary("no header record")
-        header = fh.read(_Q.unpack_from(head, 1)[0])
-        profile, o = _string(header, 0)
-        library, _ = _string(header, o)
-        fh.seek(size - 8 - _FOOTER_SIZE)
-        tail = fh.read(_FOOTER_SIZE + 8)
-        if tail[-8:] != MAGIC or tail[0] != OP_FOOTER or _Q.unpack_from(tail, 1)[0] != 20:
-            raise _NoSummary("no footer")
-        summary_start, _, summary_crc = struct.unpack_from("<QQI", tail, 9)
-        if summary_start == 0 or summary_start > size - 8 - _FOOTER_SIZE:
-            raise _NoSummary("no summary section")
-        fh.seek(summary_start)
-        blob = fh.read(size - 8 - _FOOTER_SIZE - summary_start)
-        if summary_crc and zlib.crc32(tail[:1 + 8 + 16], zlib.crc32(blob)) != summary_crc:
-            raise _NoSummary("summary CRC mismatch")
+        header = fh.read(U64.unpack_from(head, 1)[0])
+        profile, o = read_string(header, 0)
+        library, _ = read_string(header, o)
+        section = read_summary_section(fh, size)
+        if section is None or not section.crc_ok:
+            raise _NoSummary("no summary section, or its CRC does not match")
 
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
         counts: dict[int, int] | None = None
-        chunks: list[tuple[int, int, dict[int, int], int]] = []
+        chunks: list[ChunkIndex] = []
         meta_index: list[tuple[int, int]] = []
-        for op, body, _ in _records(blob, summary_start):
+        for op, body, _ in summary_records(section.blob, section.start):
             if op == OP_SCHEMA:
                 rec = parse_schema(body)
                 schemas[rec.id] = rec
@@ -170,29 +294,32 @@ def _from_summary(path: Path) -> Overview:
                 rec = parse_channel(body)
                 channels[rec.id] = rec
             elif op == OP_STATISTICS:
-                n = _I.unpack_from(body, 42)[0]  # after the counts and the time span
-                counts = {_H.unpack_from(body, 46 + k)[0]: _Q.unpack_from(body, 48 + k)[0] for k in range(0, n, 10)}
+                counts = parse_statistics(body).channel_counts
             elif op == OP_CHUNK_INDEX:
-                start, length = _Q.unpack_from(body, 16)[0], _Q.unpack_from(body, 24)[0]
-                n = _I.unpack_from(body, 32)[0]
-                offsets = {_H.unpack_from(body, 36 + k)[0]: _Q.unpack_from(body, 38 + k)[0] for k in range(0, n, 10)}
-                chunks.append((start, length, offsets, _Q.unpack_from(body, 36 + n)[0]))
+                chunks.append(parse_chunk_index(body))
             elif op == OP_METADATA_INDEX:
-                meta_index.append((_Q.unpack_from(body, 0)[0], _Q.unpack_from(body, 8)[0]))
+                meta_index.append(parse_metadata_index(body))
         if not channels:
             raise _NoSummary("the summary repeats no channels")
 
         times: dict[int, list[np.ndarray]] = {cid: [] for cid in channels}
-        indexed = bool(chunks) and all(c[2] for c in chunks)
-        for start, length, _, index_length in chunks if indexed else ():
-            fh.seek(start + length)
-            for op, body, _ in _records(fh.read(index_length), start + length):
+        indexed = bool(chunks) and all(c.message_index_offsets for c in chunks)
+        for chunk in chunks if indexed else ():
+            at = chunk.offset + chunk.length
+            if at + chunk.message_index_length > section.start:
+                raise _NoSummary("message indexes past the data section")
+            fh.seek(at)
+            for op, body, _ in summary_records(fh.read(chunk.message_index_length), at):
                 if op == OP_MESSAGE_INDEX:
-                    cid, n = _H.unpack_from(body, 0)[0], _I.unpack_from(body, 2)[0]
+                    cid, n = U16.unpack_from(body, 0)[0], U32.unpack_from(body, 2)[0]
+                    if n % 16 or 6 + n > len(body):
+                        raise _NoSummary("a message index of a bad length")
                     if cid in times:
-                        times[cid].append(np.frombuffer(body, "<i8", n // 16 * 2, 6)[0::2])
+                        times[cid].append(np.frombuffer(body, "<i8", n // 8, 6)[0::2])
         metadata = {}
         for offset, length in meta_index:
+            if length < 9 or offset + length > section.start:
+                raise _NoSummary("metadata index points outside the data section")
             fh.seek(offset)
             rec = fh.read(length)
             if rec[0] != OP_METADATA:
@@ -212,27 +339,61 @@ def _from_summary(path: Path) -> Overview:
 
 
 def first_payload(overview: Overview, channel_id: int) -> bytes | None:
-    """The data of a channel's first message (decompressing one chunk), or None."""
+    """The data of a channel's earliest message (decompressing one chunk).
+
+    Parameters
+    ----------
+    overview : from :func:`read_overview`.
+    channel_id : the channel.
+
+    Returns
+    -------
+    bytes or None
+        The message data; None if the channel has no message or no message index.
+
+    Raises
+    ------
+    LogError
+        The chunk or index holding the message is damaged, or uses an unsupported compression.
+    """
     if overview.data is not None:
         m = overview.data.messages.get(channel_id)
         return overview.data.payload(channel_id, int(np.argmin(m.log_time))) if m is not None and len(m) else None
     with open(overview.path, "rb") as fh:
-        for start, length, offsets, index_length in overview.chunks:
-            if channel_id not in offsets:
+        for chunk in overview.chunks:
+            at = chunk.message_index_offsets.get(channel_id)
+            if at is None:
                 continue
-            fh.seek(offsets[channel_id])
-            head = fh.read(15)
-            rec_length = _Q.unpack_from(head, 1)[0]
-            body = head[9:] + fh.read(rec_length - 6)
-            n = _I.unpack_from(body, 2)[0]
-            if n < 16:
-                continue
-            entries = np.frombuffer(body, "<i8", n // 8, 6).reshape(-1, 2)
-            offset = int(entries[np.argmin(entries[:, 0]), 1])
-            fh.seek(start + 9)
-            chunk = memoryview(fh.read(length - 9))
-            info = parse_chunk_header(chunk)
-            raw = decompress(info.compression, chunk[info.data_offset:info.data_offset + info.data_size], info.uncompressed_size)
-            record_length = _Q.unpack_from(raw, offset + 1)[0]
-            return bytes(raw[offset + 31:offset + 9 + record_length])
+            where = f"log {overview.path}: the chunk at byte {chunk.offset}"
+            try:
+                return _first_in_chunk(fh, overview.file_size, chunk, at, where)
+            except (struct.error, DecompressError) as exc:
+                raise LogError(f"{where} or its message index is damaged ({exc}); --check reads the whole file") from None
     return None
+
+
+def _first_in_chunk(fh: BinaryIO, size: int, chunk: ChunkIndex, at: int, where: str) -> bytes | None:
+    fh.seek(at)
+    head = fh.read(15)
+    rec_length = U64.unpack_from(head, 1)[0]
+    if head[0] != OP_MESSAGE_INDEX or at + 9 + rec_length > size or chunk.offset + chunk.length > size:
+        raise struct.error(f"no message index at byte {at}")
+    body = head[9:] + fh.read(rec_length - 6)
+    n = U32.unpack_from(body, 2)[0]
+    if n < 16:
+        return None
+    if 6 + n > len(body):
+        raise struct.error(f"the message index at byte {at} runs past its record")
+    entries = np.frombuffer(body, "<i8", n // 8, 6).reshape(-1, 2)
+    offset = int(entries[np.argmin(entries[:, 0]), 1])
+    fh.seek(chunk.offset + 9)
+    record = memoryview(fh.read(chunk.length - 9))
+    info = parse_chunk_header(record)
+    unsupported = unsupported_compression(info.compression)
+    if unsupported:
+        raise LogError(f"{where}: {unsupported}")
+    raw = decompress(info.compression, record[info.data_offset:info.data_offset + info.data_size], info.uncompressed_size)
+    if not 0 <= offset <= len(raw) - 31:
+        raise struct.error(f"the message index points outside the chunk (byte {offset})")
+    record_length = U64.unpack_from(raw, offset + 1)[0]
+    return bytes(raw[offset + 31:offset + 9 + record_length])

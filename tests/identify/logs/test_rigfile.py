@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from servopneu.identify import ControllerSettings, RigFileError, load_rig_file
-from servopneu.identify.rigfile import SignalSpec
+from servopneu.identify.logs.rigfile import SignalSpec
 from servopneu.plant.errors import InputError
 from servopneu.plant.rig import RigGeometry
 

@@ -14,9 +14,9 @@ from mcap_ros2.decoder import DecoderFactory
 
 from servopneu.datasets.logformat import DEFAULT_START_NS, MSGDEFS, ros2_rig_toml, write_log, write_ros2_log
 from servopneu.identify import LogWarning, read_log_set, read_logs
-from servopneu.identify.decode import ChannelDecoder
-from servopneu.identify.fieldpath import FieldPath
-from servopneu.identify.mcap_fast import read_mcap
+from servopneu.identify.logs.decode import ChannelDecoder
+from servopneu.identify.logs.fieldpath import FieldPath
+from servopneu.identify.logs.container import read_mcap
 
 from conftest import (
     POINT_STAMPED,
@@ -220,7 +220,7 @@ def test_rate_change_is_reported(tmp_path, frame):
 
 def test_optional_and_required_signals(tmp_path, frame, rig):
     log = write_log(tmp_path / "valve.mcap", frame[["t", "p1", "p2", "u"]], rig, {"kind": "valve-step", "clamp_position": 0.5})
-    df = read_logs(log, required=("p1", "p2", "u"))
+    df = read_logs(log, require=("p1", "p2", "u"))
     assert list(df.columns) == ["t", "p1", "p2", "u"]
     assert df.attrs["base"] in ("p1", "p2", "u") and df.attrs["experiment"]["clamp_position"] == 0.5
 

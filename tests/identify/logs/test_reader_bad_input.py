@@ -9,8 +9,9 @@ import pytest
 from mcap.writer import Writer
 
 from servopneu.datasets.logformat import DEFAULT_START_NS, MSGDEFS, ros2_rig_toml, write_log, write_ros2_log
-from servopneu.identify import LogError, LogWarning, RigFileError, checks, read_logs
-from servopneu.identify.mcap_summary import read_overview
+from servopneu.identify import LogError, LogWarning, RigFileError, read_logs
+from servopneu.identify.logs import signal_checks as checks
+from servopneu.identify.logs.summary import read_overview
 from servopneu.plant.errors import InputError
 
 from conftest import SIGNALS, frame_streams, json_rig_text, rig_toml, write_json_streams, write_ros2_streams
@@ -70,7 +71,7 @@ def test_corrupt_chunk(tmp_path, ros2_log):
     log, rig_file = ros2_log
     chunks = read_overview(log).chunks
     assert len(chunks) >= 3
-    start, length, _, _ = chunks[1]
+    start, length = chunks[1].offset, chunks[1].length
     data = bytearray(log.read_bytes())
     middle = start + length // 2
     data[middle:middle + 16] = bytes(b ^ 0x5A for b in data[middle:middle + 16])

@@ -136,7 +136,7 @@ def test_a_bug_is_exit_1_with_traceback(capsys, monkeypatch, workbench_log):
     def broken(*args, **kwargs):
         raise ZeroDivisionError("oops")
 
-    monkeypatch.setattr("servopneu.identify.inspect.inspect_logs", broken)
+    monkeypatch.setattr("servopneu.identify.logs.inspection.inspect_logs", broken)
     status, _, err = run(capsys, "inspect", workbench_log)
     assert status == 1 and "Traceback" in err and "ZeroDivisionError: oops" in err
 
@@ -158,7 +158,7 @@ def test_python_dash_m_exit_status_2_without_traceback(tmp_path):
 
 def test_experiment_summary_is_one_readable_line():
     """Scalars are shown, tables and long lists only by their size."""
-    from servopneu.identify.inspect import _experiment_summary
+    from servopneu.identify.logs.inspection import _experiment_summary
 
     text = _experiment_summary({"kind": "valve-step", "clamp_position": 0.25, "amplitudes": [0.7, 5.0],
                                 "steps": [{"u": 1.0}] * 12, "sensors": {"a": 1, "b": 2}})

@@ -47,7 +47,7 @@ def test_simulate_summary_reports_compensated_tracking_under_2_mm(simulated):
 
 
 def test_simulate_unknown_rig_is_a_usage_error(capsys, tmp_path):
-    assert cli.main(["simulate", "--rig", "nosuch", "--out", str(tmp_path)]) == 2
+    assert cli.main(["simulate", "--synthetic-rig", "nosuch", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "nosuch" in err and "paper" in err
 

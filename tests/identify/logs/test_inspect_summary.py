@@ -10,9 +10,9 @@ from pathlib import Path
 import pytest
 
 from servopneu.identify import cli
-from servopneu.identify import inspect as inspect_module
-from servopneu.identify.inspect import inspect_log
-from servopneu.identify.mcap_check import check_summary
+from servopneu.identify.logs import inspection as inspect_module
+from servopneu.identify.logs.inspection import inspect_log
+from servopneu.identify.logs.summary_check import check_summary
 
 from conftest import frame_streams, json_rig_text, rig_toml, write_json_streams
 

@@ -6,7 +6,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from servopneu.identify.fieldpath import FieldPath, FieldPathError, list_fields
+from servopneu.identify.logs.fieldpath import FieldPath, FieldPathError, list_fields
 
 
 @pytest.mark.parametrize(
