@@ -69,3 +69,26 @@ def test_simulate_output_path_that_is_a_file_is_bad_input(capsys, tmp_path):
     assert cli.main(["simulate", "--out", str(blocker / "sub"), "--experiments", "tracking"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "afile" in err and "Traceback" not in err
+
+
+def test_simulate_rig_option_is_synthetic_rig(capsys, tmp_path):
+    """--rig is a rig file everywhere else; simulate names its synthetic rig --synthetic-rig."""
+    assert cli.main(["simulate", "--rig", "paper", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "unrecognized arguments: --rig paper" in err
+    assert not any(tmp_path.iterdir())
+
+
+def test_simulation_as_data_and_text(simulated):
+    """The command prints format_simulation(simulate_dataset(...)): the same numbers from Python."""
+    from servopneu.identify.simulate import TrackingResult, tracking_results
+
+    _, out, text = simulated
+    paths = sorted(out.glob("tracking-*.mcap"))
+    results = tracking_results(paths, [None] * len(paths))
+    assert [r.path for r in results] == paths and all(isinstance(r, TrackingResult) for r in results)
+    for r in results:
+        line = next(l for l in text.splitlines() if f"{r.path.name}: tracking error" in l)
+        assert f"RMS {1e3 * r.rms:.2f} mm, max {1e3 * r.max_abs:.2f} mm" in line
+        assert r.max_abs >= r.rms > 0
+        assert r.friction_compensation == r.path.stem.endswith("-comp")
