@@ -10,12 +10,17 @@ scipy_baseline_realtime_factor the same loop with the plant integrated by scipy.
 speedup_vs_scipy               ratio of the two
 scipy_max_position_difference_mm  how far the baseline's trajectory is from ours (same model, same accuracy)
 log_read_*                     reading a 100 s, 1 kHz, six-topic ROS 2 MCAP log (scripts/bench_logs.py)
+startup_help_s                 wall time of `identify --help` (median of runs interleaved with the baseline's)
+startup_baseline_s             wall time of `python -c "import numpy, pandas, mcap.reader"` (the same way)
+startup_ratio                  their ratio (target <= 1.5)
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import statistics
+import subprocess
 import sys
 import time
 import warnings
@@ -118,12 +123,33 @@ def bench_logs(quick: bool) -> list[tuple[str, float]]:
     return bench_log_reading(duration_s=20.0 if quick else 100.0)
 
 
+def bench_startup(quick: bool) -> list[tuple[str, float]]:
+    """``identify --help`` against importing what any subcommand needs (numpy, pandas, mcap),
+    each a fresh interpreter, runs interleaved so both see the same machine load."""
+    script = Path(sys.executable).with_name("identify")
+    help_cmd = [str(script), "--help"] if script.exists() else [sys.executable, "-m", "servopneu.identify", "--help"]
+    base_cmd = [sys.executable, "-c", "import numpy, pandas, mcap.reader"]
+
+    def wall(cmd: list[str]) -> float:
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+        return time.perf_counter() - t0
+
+    wall(help_cmd), wall(base_cmd)  # warm the file cache and the .pyc files
+    helps, bases = [], []
+    for _ in range(3 if quick else 5):
+        helps.append(wall(help_cmd))
+        bases.append(wall(base_cmd))
+    help_s, base_s = statistics.median(helps), statistics.median(bases)
+    return [("startup_help_s", help_s), ("startup_baseline_s", base_s), ("startup_ratio", help_s / base_s)]
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="shorter baselines")
-    parser.add_argument("--only", choices=["closed_loop", "logs"], help="run one group")
+    parser.add_argument("--only", choices=["closed_loop", "logs", "startup"], help="run one group")
     args = parser.parse_args(argv)
-    groups = {"closed_loop": bench_closed_loop, "logs": bench_logs}
+    groups = {"closed_loop": bench_closed_loop, "logs": bench_logs, "startup": bench_startup}
     for name, fn in groups.items():
         if args.only and name != args.only:
             continue

@@ -51,7 +51,20 @@ class Aligned:
 
 
 def find_gaps(t_ns: np.ndarray, period_ns: float, factor: float = GAP_FACTOR) -> np.ndarray:
-    """Indices k where ``t[k+1] - t[k]`` exceeds ``factor`` median intervals ``period_ns``."""
+    """Where a stream has gaps.
+
+    Parameters
+    ----------
+    t_ns : time stamps [ns], increasing.
+    period_ns : the stream's median interval [ns].
+    factor : a gap is an interval longer than ``factor`` median intervals.
+
+    Returns
+    -------
+    numpy.ndarray
+        Indices k where ``t[k+1] - t[k]`` exceeds ``factor * period_ns`` (none for fewer
+        than 3 stamps).
+    """
     if len(t_ns) < 3:
         return np.zeros(0, dtype=np.int64)
     return np.flatnonzero(np.diff(t_ns) > factor * period_ns)
@@ -59,8 +72,21 @@ def find_gaps(t_ns: np.ndarray, period_ns: float, factor: float = GAP_FACTOR) ->
 
 def rate_changes(t_ns: np.ndarray, period_ns: float, window: int = RATE_WINDOW,
                  tolerance: float = RATE_TOLERANCE) -> list[tuple[int, int, float]]:
-    """Stretches whose local median interval differs from the overall ``period_ns`` by more
-    than ``tolerance``: (first index, last index, local period [ns]); single gaps do not count."""
+    """Stretches where a stream's rate differs from its median rate.
+
+    Parameters
+    ----------
+    t_ns : time stamps [ns], increasing.
+    period_ns : the stream's median interval [ns].
+    window : intervals per block whose median is the local interval.
+    tolerance : relative difference of the local from the median interval that counts.
+
+    Returns
+    -------
+    list of tuple
+        (first index, last index, local period [ns]) per stretch of consecutive blocks that
+        differ; single gaps do not count (a block's median ignores them).
+    """
     dt = np.diff(t_ns)
     blocks = len(dt) // window
     if blocks < 2:
@@ -82,7 +108,18 @@ def rate_changes(t_ns: np.ndarray, period_ns: float, window: int = RATE_WINDOW,
 
 
 def choose_base(streams: dict[str, Stream], required: tuple[str, ...]) -> str:
-    """``y`` if logged, else the required signal with the shortest median period."""
+    """The signal whose time stamps become the frame's time base.
+
+    Parameters
+    ----------
+    streams : signal name -> :class:`Stream`.
+    required : the signals the caller requires.
+
+    Returns
+    -------
+    str
+        ``y`` if logged, else the required signal with the shortest median period (else any).
+    """
     if "y" in streams:
         return "y"
     candidates = [s for s in required if s in streams] or list(streams)
@@ -92,7 +129,18 @@ def choose_base(streams: dict[str, Stream], required: tuple[str, ...]) -> str:
 def align(streams: dict[str, Stream], base: str, gap_factor: float = GAP_FACTOR) -> Aligned:
     """Zero-order-hold every stream onto ``streams[base].t_ns``, dropping stale rows.
 
-    Gap times in the report are [s] relative to the first row kept.
+    Parameters
+    ----------
+    streams : signal name -> :class:`Stream` (SI values, time stamps [ns]).
+    base : the signal whose time stamps are the time base.
+    gap_factor : a gap is an interval longer than this many median intervals; rows in a
+        gap of any signal are dropped (not interpolated).
+
+    Returns
+    -------
+    Aligned
+        The base times [ns], one column per signal, the gaps and rate changes (times [s]
+        relative to the first row kept), the lags of held values and the rows trimmed.
     """
     tb = streams[base].t_ns
     keep = np.ones(len(tb), dtype=bool)

@@ -135,7 +135,19 @@ def take(buf: np.ndarray, pos: np.ndarray, dtype: Any) -> np.ndarray:
     """Values of ``dtype`` at byte offsets ``pos`` of a uint8 buffer (unaligned gather).
 
     A view of the buffer with a stride of one byte gives every offset its own element, so
-    one fancy index does the gather."""
+    one fancy index does the gather.
+
+    Parameters
+    ----------
+    buf : a uint8 array.
+    pos : byte offsets, each with ``dtype.itemsize`` bytes after it in ``buf``.
+    dtype : the value type (e.g. ``"<i8"``).
+
+    Returns
+    -------
+    numpy.ndarray
+        One value per offset.
+    """
     dtype = np.dtype(dtype)
     if len(pos) == 0 or len(buf) < dtype.itemsize:
         return np.zeros(len(pos), dtype)
@@ -144,6 +156,13 @@ def take(buf: np.ndarray, pos: np.ndarray, dtype: Any) -> np.ndarray:
 
 
 def read_string(body: bytes | memoryview, o: int) -> tuple[str, int]:
+    """An MCAP string (u32 length, UTF-8 bytes) at offset ``o``: (text, offset after it).
+
+    Raises
+    ------
+    struct.error
+        The string runs past ``body``.
+    """
     n = U32.unpack_from(body, o)[0]
     o += 4
     if o + n > len(body):
@@ -152,6 +171,13 @@ def read_string(body: bytes | memoryview, o: int) -> tuple[str, int]:
 
 
 def read_string_map(body: bytes | memoryview, o: int) -> tuple[dict[str, str], int]:
+    """An MCAP ``map<string, string>`` (u32 byte length, pairs) at ``o``: (map, offset after it).
+
+    Raises
+    ------
+    struct.error
+        The map runs past ``body``.
+    """
     n = U32.unpack_from(body, o)[0]
     o += 4
     end = o + n
@@ -164,14 +190,18 @@ def read_string_map(body: bytes | memoryview, o: int) -> tuple[dict[str, str], i
 
 
 def parse_schema(body: bytes | memoryview) -> Schema:
+    """A Schema record's body (MCAP spec); struct.error if it is cut."""
     sid = U16.unpack_from(body, 0)[0]
     name, o = read_string(body, 2)
     encoding, o = read_string(body, o)
     n = U32.unpack_from(body, o)[0]
+    if o + 4 + n > len(body):
+        raise struct.error("schema data runs past the record")
     return Schema(sid, name, encoding, bytes(body[o + 4:o + 4 + n]))
 
 
 def parse_channel(body: bytes | memoryview) -> Channel:
+    """A Channel record's body (MCAP spec); struct.error if it is cut."""
     cid, sid = U16.unpack_from(body, 0)[0], U16.unpack_from(body, 2)[0]
     topic, o = read_string(body, 4)
     encoding, o = read_string(body, o)
@@ -180,6 +210,7 @@ def parse_channel(body: bytes | memoryview) -> Channel:
 
 
 def parse_metadata(body: bytes | memoryview) -> tuple[str, dict[str, str]]:
+    """A Metadata record's body: (name, str -> str map); struct.error if it is cut."""
     name, o = read_string(body, 0)
     meta, _ = read_string_map(body, o)
     return name, meta
@@ -187,6 +218,10 @@ def parse_metadata(body: bytes | memoryview) -> tuple[str, dict[str, str]]:
 
 @dataclass(frozen=True)
 class ChunkHeader:
+    """The fields of a Chunk record before its records: log time span [ns], uncompressed
+    size [byte], CRC of the uncompressed records (0: none), compression, and where the
+    compressed records are within the chunk body [byte]."""
+
     start_ns: int
     end_ns: int
     uncompressed_size: int
@@ -197,6 +232,7 @@ class ChunkHeader:
 
 
 def parse_chunk_header(body: bytes | memoryview) -> ChunkHeader:
+    """The header of a Chunk record's body; struct.error if it is cut."""
     start, end, usize = struct.unpack_from("<QQQ", body, 0)
     crc = U32.unpack_from(body, 24)[0]
     compression, o = read_string(body, 28)
@@ -375,8 +411,22 @@ class _Scan:
 def read_mcap(path: str | os.PathLike[str]) -> McapData:
     """Read every message of an MCAP file, collecting damage in ``.damage``.
 
-    Raises :class:`LogError` only when the file cannot be an MCAP log at all (missing,
-    empty, wrong magic); a truncated or corrupt file returns what is readable.
+    Parameters
+    ----------
+    path : the MCAP file.
+
+    Returns
+    -------
+    McapData
+        Schemas, channels, metadata and every readable message (log times [ns], payload
+        slices); a truncated or corrupt file returns what is readable, its ``damage`` says what
+        is not.
+
+    Raises
+    ------
+    LogError
+        The file cannot be an MCAP log at all (missing, empty, wrong magic), or a chunk uses
+        an unsupported compression (not damage: salvaging cannot help).
     """
     path = Path(path)
     data = _read_file(path)

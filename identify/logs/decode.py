@@ -177,7 +177,24 @@ def _stamp_ns(value: Any, path: FieldPath) -> int:
 
 
 def make_decoder(channel: Channel, schema: Schema | None) -> Callable[[bytes], Any]:
-    """The generic decoder for a channel: ``json.loads`` or ``mcap_ros2``'s CDR decoder."""
+    """The generic decoder for a channel: ``json.loads`` or ``mcap_ros2``'s CDR decoder.
+
+    Parameters
+    ----------
+    channel : the channel (its message encoding).
+    schema : its schema, or None.
+
+    Returns
+    -------
+    callable
+        Message data (bytes) -> decoded message; it raises one of :data:`DECODER_ERRORS`
+        on a damaged message.
+
+    Raises
+    ------
+    DecodeError
+        The encoding is not supported or the ROS 2 schema cannot be parsed.
+    """
     if channel.message_encoding == "json":
         return json.loads
     if channel.message_encoding == "cdr" and schema is not None and schema.encoding == "ros2msg":

@@ -26,8 +26,25 @@ class LogWarning(UserWarning):
 
 
 def read_input_file(path: Path, what: str, expected: str, error: type[InputError]) -> bytes:
-    """The bytes of a file the user named, or ``error`` saying "<what> <path>: ..." (no such file,
-    a directory instead of ``expected``, unreadable)."""
+    """The bytes of a file the user named.
+
+    Parameters
+    ----------
+    path : the file.
+    what : what it is, for the message (``"log"``, ``"rig file"``).
+    expected : what it should be (``"an MCAP file"``).
+    error : the error type to raise.
+
+    Returns
+    -------
+    bytes
+
+    Raises
+    ------
+    InputError
+        ``error`` saying "<what> <path>: ..." (no such file, a directory instead of
+        ``expected``, unreadable).
+    """
     try:
         return path.read_bytes()
     except FileNotFoundError:

@@ -32,7 +32,21 @@ class FieldPath:
 
     @classmethod
     def parse(cls, text: str) -> "FieldPath":
-        """Parse ``text``; a :class:`FieldPathError` says which character is wrong."""
+        """Parse a field path such as ``position[0]`` or ``header.stamp``.
+
+        Parameters
+        ----------
+        text : names, dots and ``[index]``.
+
+        Returns
+        -------
+        FieldPath
+
+        Raises
+        ------
+        FieldPathError
+            Says which character is wrong.
+        """
         if not isinstance(text, str):
             raise FieldPathError(f"expected a field path string, found {text!r}")
         parts: list[str | int] = []
@@ -73,7 +87,22 @@ class FieldPath:
         return self.text
 
     def resolve(self, message: Any) -> Any:
-        """The value at this path in a decoded message; :class:`FieldPathError` if absent."""
+        """The value at this path in a decoded message.
+
+        Parameters
+        ----------
+        message : a decoded message (dicts and lists from JSON, objects from CDR).
+
+        Returns
+        -------
+        Any
+            The value at the path.
+
+        Raises
+        ------
+        FieldPathError
+            The path does not exist in the message (says where it stops).
+        """
         value = message
         for depth, part in enumerate(self.parts):
             value = _step(value, part, self, depth)
@@ -114,8 +143,19 @@ def _prefix(parts: tuple[str | int, ...]) -> str:
 
 
 def list_fields(message: Any, limit: int = 40) -> list[str]:
-    """The leaf field paths of a decoded message (sequences shown by their first element,
-    empty ones as ``name[]``), at most ``limit`` of them."""
+    """The leaf field paths of a decoded message, to say what a rig file could map.
+
+    Parameters
+    ----------
+    message : a decoded message.
+    limit : at most this many paths.
+
+    Returns
+    -------
+    list of str
+        Paths such as ``header.stamp.sec``; sequences shown by their first element, empty
+        ones as ``name[]``.
+    """
     out: list[str] = []
 
     def walk(value: Any, prefix: str, depth: int) -> None:

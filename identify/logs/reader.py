@@ -40,7 +40,23 @@ PathLike = str | os.PathLike[str]
 
 
 def as_rig_file(rig: RigFile | PathLike | None) -> RigFile | None:
-    """A :class:`RigFile`, loading it if given as a path."""
+    """A :class:`RigFile`, loading it if given as a path.
+
+    Parameters
+    ----------
+    rig : a loaded rig file, a path to one, or None.
+
+    Returns
+    -------
+    RigFile or None
+
+    Raises
+    ------
+    RigFileError
+        The path names a rig file that is not valid.
+    InputError
+        ``rig`` is neither.
+    """
     if rig is None or isinstance(rig, RigFile):
         return rig
     if isinstance(rig, (str, os.PathLike)):
@@ -49,7 +65,18 @@ def as_rig_file(rig: RigFile | PathLike | None) -> RigFile | None:
 
 
 def damage_summary(data: McapData, where: str) -> str | None:
-    """One line on what is damaged in a file and what is still readable (None if intact)."""
+    """One line on what is damaged in a file and what is still readable.
+
+    Parameters
+    ----------
+    data : the read file.
+    where : names the file (``"log PATH"``).
+
+    Returns
+    -------
+    str or None
+        None if the file is intact.
+    """
     if not data.damage:
         return None
     first = data.damage[0]

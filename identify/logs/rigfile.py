@@ -143,7 +143,23 @@ class RigFile:
 
 
 def load_rig_file(path: str | os.PathLike[str]) -> RigFile:
-    """Read and validate a rig file (TOML, DESIGN.md "The rig file")."""
+    """Read and validate a rig file (TOML, DESIGN.md "The rig file").
+
+    Parameters
+    ----------
+    path : the rig file.
+
+    Returns
+    -------
+    RigFile
+        Geometry (paper values for missing keys), signal mapping, controller settings.
+
+    Raises
+    ------
+    RigFileError
+        The file is missing, not UTF-8 TOML, or a section or key is not valid (names the
+        file and the key).
+    """
     path = Path(path)
     text = read_input_file(path, "rig file", "a TOML file", RigFileError)
     try:
@@ -157,7 +173,22 @@ def load_rig_file(path: str | os.PathLike[str]) -> RigFile:
 
 
 def parse_rig_dict(data: Mapping[str, Any], path: str | os.PathLike[str] | None = None) -> RigFile:
-    """Validate an already-parsed rig file mapping (``path`` only names it in errors)."""
+    """Validate an already-parsed rig file mapping.
+
+    Parameters
+    ----------
+    data : the parsed TOML.
+    path : where it came from (only names it in errors and in :attr:`RigFile.path`).
+
+    Returns
+    -------
+    RigFile
+
+    Raises
+    ------
+    RigFileError
+        A section or key is not valid.
+    """
     name = f"rig file {path}" if path is not None else "rig file"
     unknown = [key for key in data if key not in _SECTIONS]
     if unknown:

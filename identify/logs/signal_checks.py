@@ -28,7 +28,18 @@ def _t(t_ns: np.ndarray, k: int, origin_ns: int) -> str:
 
 
 def check_times(t_ns: np.ndarray, origin_ns: int) -> str | None:
-    """Time stamps must increase strictly (file order)."""
+    """Time stamps must increase strictly (in file order).
+
+    Parameters
+    ----------
+    t_ns : a signal's time stamps [ns].
+    origin_ns : the log's first time stamp [ns]; times in the message are [s] after it.
+
+    Returns
+    -------
+    str or None
+        What is wrong (duplicated or backward stamps, the first of them), or None.
+    """
     if len(t_ns) < 2:
         return None
     dt = np.diff(t_ns)
@@ -44,7 +55,19 @@ def check_times(t_ns: np.ndarray, origin_ns: int) -> str | None:
 
 
 def check_finite(values: np.ndarray, t_ns: np.ndarray, origin_ns: int) -> str | None:
-    """Values must be finite numbers."""
+    """Values must be finite numbers.
+
+    Parameters
+    ----------
+    values : a signal's values.
+    t_ns : their time stamps [ns].
+    origin_ns : the log's first time stamp [ns].
+
+    Returns
+    -------
+    str or None
+        How many values are NaN or infinite and where the first is, or None.
+    """
     bad = ~np.isfinite(values)
     if not bad.any():
         return None
@@ -70,7 +93,24 @@ def _suggest_scale(raw: float, units: tuple[tuple[str, float], ...], lo: float, 
 
 def check_plausible(signal: str, values: np.ndarray, scale: float, offset: float, rig: RigGeometry,
                     t_ns: np.ndarray, origin_ns: int) -> str | None:
-    """Is the SI signal in the range its unit implies? ``scale``/``offset`` as mapped."""
+    """Is a signal in SI in the range its unit implies?
+
+    Pressures [Pa absolute] between vacuum and a few times the supply, positions [m] within
+    about the stroke, |u| [V] at most :data:`U_MAX`, temperatures [K] of air.
+
+    Parameters
+    ----------
+    signal : the signal name (y, p1, p2, ps, u, y_ref, T).
+    values : its values in SI.
+    scale, offset : the mapping that made them SI (to suggest another scale in the message).
+    rig : the rig (stroke, supply pressure).
+    t_ns : time stamps [ns]; origin_ns : the log's first [ns].
+
+    Returns
+    -------
+    str or None
+        What is implausible and which scale or offset would fix it, or None.
+    """
     if len(values) == 0:
         return None
     if signal in ("p1", "p2", "ps"):

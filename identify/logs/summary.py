@@ -247,7 +247,16 @@ def read_overview(path: str | os.PathLike[str]) -> Overview:
 
 
 def overview_of(data: McapData) -> Overview:
-    """Overview of an already scanned file."""
+    """The overview of an already scanned file (``source`` "scan").
+
+    Parameters
+    ----------
+    data : from :func:`~.container.read_mcap`.
+
+    Returns
+    -------
+    Overview
+    """
     topics = []
     for cid, channel in sorted(data.channels.items()):
         m = data.messages.get(cid)
