@@ -59,8 +59,8 @@ def _field_status(overview: Overview, spec: SignalSpec) -> str:
         if payload is None:
             return f"ok? ({topic.count} messages; field not checked: no index)"
         message = make_decoder(topic.channel, topic.schema)(payload)
-    except InputError as exc:
-        return f"UNREADABLE: {exc}"
+    except InputError as exc:  # the report already names the log
+        return f"UNREADABLE: {str(exc).removeprefix(f'log {overview.path}: ')}"
     except DECODER_ERRORS as exc:  # a decoder failing on the first message is what we report here
         return f"UNREADABLE: first message does not decode ({exc})"
     try:

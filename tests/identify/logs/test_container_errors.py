@@ -9,7 +9,13 @@ from mcap.writer import CompressionType
 from servopneu.identify import LogError, read_logs
 from servopneu.identify import cli
 from servopneu.identify.logs import container, summary
-from servopneu.identify.logs.container import COMPRESSIONS, DecompressError, decompress, unsupported_compression
+from servopneu.identify.logs.container import (
+    COMPRESSIONS,
+    DecompressError,
+    decompress,
+    parse_chunk_header,
+    unsupported_compression,
+)
 from servopneu.identify.logs.summary import read_overview
 
 from conftest import frame_streams, json_rig_text, rig_toml, write_json_streams
@@ -108,3 +114,20 @@ def test_a_damaged_summary_falls_back_to_a_scan(tmp_path, lz4_log):
     bad.write_bytes(bytes(data))
     overview = read_overview(bad)
     assert overview.source == "scan" and overview.message_count == good.message_count
+
+
+def test_inspect_names_a_damaged_chunk_behind_a_sound_summary(tmp_path, lz4_log, capsys):
+    """The summary is sound but the first chunk's data is not: the signals it holds are
+    UNREADABLE with the chunk named (not "does not decode", not a crash); exit 2."""
+    log, rig = lz4_log
+    first = read_overview(log).chunks[0]
+    data = bytearray(log.read_bytes())
+    head = parse_chunk_header(memoryview(bytes(data[first.offset + 9:first.offset + first.length])))
+    frame_start = first.offset + 9 + head.data_offset  # the lz4 frame's magic number
+    data[frame_start:frame_start + 4] = b"\x00\x00\x00\x00"
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    assert cli.main(["inspect", str(bad), "--rig", str(rig)]) == 2
+    out = capsys.readouterr().out
+    y = next(line for line in out.splitlines() if line.strip().startswith("y "))
+    assert f"UNREADABLE: the chunk at byte {first.offset} or its message index is damaged" in y
