@@ -12,16 +12,17 @@ plant, which the command's help does not.
 from __future__ import annotations
 
 import importlib
+from types import MappingProxyType
 from typing import Any
 
 # public name -> module (relative to this package) that defines it
-_LAZY = {
+_LAZY = MappingProxyType({
     "LogError": ".logs.errors", "LogWarning": ".logs.errors", "RigFileError": ".logs.errors",
     "inspect_logs": ".logs.inspection",
     "read_log": ".logs.reader", "read_log_set": ".logs.reader", "read_logs": ".logs.reader",
     "REQUIRED_SIGNALS": ".logs.rigfile", "SIGNAL_NAMES": ".logs.rigfile", "ControllerSettings": ".logs.rigfile",
     "RigFile": ".logs.rigfile", "SignalSpec": ".logs.rigfile", "load_rig_file": ".logs.rigfile",
-}
+})
 
 __all__ = sorted(_LAZY)
 
@@ -34,4 +35,4 @@ def __getattr__(name: str) -> Any:
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+    return sorted(_LAZY)

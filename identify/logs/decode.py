@@ -233,7 +233,13 @@ class ChannelDecoder:
         return decoder
 
     def decode_one(self, channel_id: int, k: int) -> Any:
-        """Message ``k`` of a channel through the generic decoder."""
+        """Message ``k`` (file order) of a channel through the generic decoder.
+
+        Raises
+        ------
+        DecodeError
+            The message does not decode (names the message and its log time [ns]).
+        """
         try:
             return self._decoder(channel_id)(self.data.payload(channel_id, k))
         except DecodeError:
@@ -303,14 +309,47 @@ class ChannelDecoder:
         return self._compact[channel_id]
 
     def values(self, channel_id: int, path: FieldPath) -> np.ndarray:
-        """The field ``path`` of every message of a channel as float64 (raw units)."""
+        """The field ``path`` of every message of a channel.
+
+        Parameters
+        ----------
+        channel_id : the channel.
+        path : the field.
+
+        Returns
+        -------
+        numpy.ndarray
+            float64, raw (logged) units, file order.
+
+        Raises
+        ------
+        DecodeError, FieldPathError
+            A message does not decode, lacks the field, or its value is not a number.
+        """
         values = self._fast(channel_id, path)
         if values is not None:
             return values.astype(np.float64, copy=False)
         return _as_float(_extract(self.objects(channel_id), path), path)
 
     def stamps(self, channel_id: int, time: str, path: FieldPath | None) -> np.ndarray:
-        """Time stamps [ns] of every message: ``log_time``, ``publish_time`` or a stamp field."""
+        """Time stamps of every message of a channel.
+
+        Parameters
+        ----------
+        channel_id : the channel.
+        time : ``"log_time"``, ``"publish_time"``, or the text of a stamp field path.
+        path : the parsed stamp field path (None for log or publish time).
+
+        Returns
+        -------
+        numpy.ndarray
+            int64 [ns], file order.
+
+        Raises
+        ------
+        DecodeError, FieldPathError
+            A message does not decode or its stamp is not ``{sec, nanosec}``.
+        """
         m = self.data.messages[channel_id]
         if path is None:
             return self.data.publish_time(channel_id) if time == "publish_time" else m.log_time
