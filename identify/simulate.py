@@ -125,8 +125,18 @@ def simulate_dataset(synthetic_rig: str, out: str | os.PathLike[str], experiment
 
 
 def format_simulation(simulation: Simulation) -> list[str]:
-    """The lines ``identify simulate`` prints after writing: the data set, then per tracking
-    log its RMS and max tracking error [mm]."""
+    """The lines ``identify simulate`` prints after writing.
+
+    Parameters
+    ----------
+    simulation : from :func:`simulate_dataset`.
+
+    Returns
+    -------
+    list of str
+        The data set (files, duration, size, rig, seed), then per tracking log its RMS and
+        max tracking error [mm].
+    """
     manifest = simulation.manifest
     lines = [f"{manifest.directory}: {len(manifest.files)} logs, {manifest.total_duration:.1f} s of rig data, "
              f"{manifest.total_bytes / 1e6:.1f} MB, synthetic rig '{manifest.rig}' (truth in {manifest.truth}), "

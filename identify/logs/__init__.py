@@ -2,7 +2,8 @@
 
 The data flow, one module per step:
 
-- :mod:`.container` reads an MCAP file's records and messages in bulk (collecting damage);
+- :mod:`.container` reads an MCAP file's records and messages in bulk (collecting damage;
+  :mod:`.compression` decodes its chunks);
   :mod:`.summary` reads what is in a file from its summary section, :mod:`.summary_check`
   checks that summary against itself before it is trusted;
 - :mod:`.rigfile` reads the rig file (geometry, where each signal lives, the controller);

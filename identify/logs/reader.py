@@ -226,13 +226,35 @@ def embedded_rig(rig_dict: dict | None, where: str) -> RigGeometry:
 
 
 def topic_channels(data: McapData, topic: str) -> list[int]:
-    """Ids of the channels carrying ``topic`` (sorted)."""
+    """The channels carrying a topic.
+
+    Parameters
+    ----------
+    data : the read log.
+    topic : the topic name.
+
+    Returns
+    -------
+    list of int
+        Channel ids, sorted (a topic may have several channels).
+    """
     return sorted(cid for cid, ch in data.channels.items() if ch.topic == topic)
 
 
 def absent_reason(data: McapData, spec: SignalSpec) -> str | None:
-    """Why a mapped signal is not in a log (its topic is not in the file, or has no
-    messages), or None if the log has messages on its topic."""
+    """Why a mapped signal is not in a log.
+
+    Parameters
+    ----------
+    data : the read log.
+    spec : where the signal lives.
+
+    Returns
+    -------
+    str or None
+        "topic '...' is not in the file" or "topic '...' has no messages"; None if the log
+        has messages on the signal's topic.
+    """
     cids = topic_channels(data, spec.topic)
     if not cids:
         return f"topic {spec.topic!r} is not in the file"

@@ -20,6 +20,7 @@ from typing import BinaryIO
 
 import numpy as np
 
+from .compression import DecompressError, decompress, unsupported_compression
 from .container import (
     MAGIC,
     OP_CHANNEL,
@@ -35,18 +36,15 @@ from .container import (
     U32,
     U64,
     Channel,
-    DecompressError,
     Damage,
     McapData,
     Schema,
-    decompress,
     parse_channel,
     parse_chunk_header,
     parse_metadata,
     parse_schema,
     read_mcap,
     read_string,
-    unsupported_compression,
 )
 from .errors import LogError
 

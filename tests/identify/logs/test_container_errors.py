@@ -9,13 +9,8 @@ from mcap.writer import CompressionType
 from servopneu.identify import LogError, read_logs
 from servopneu.identify import cli
 from servopneu.identify.logs import container, summary
-from servopneu.identify.logs.container import (
-    COMPRESSIONS,
-    DecompressError,
-    decompress,
-    parse_chunk_header,
-    unsupported_compression,
-)
+from servopneu.identify.logs.compression import COMPRESSIONS, DecompressError, decompress, unsupported_compression
+from servopneu.identify.logs.container import parse_chunk_header
 from servopneu.identify.logs.summary import read_overview
 
 from conftest import frame_streams, json_rig_text, rig_toml, write_json_streams
