@@ -1,38 +1,13 @@
-"""Errors and warnings of log reading and rig files.
+"""Errors of the ``identify`` command itself (log and rig file errors: :mod:`.logs.errors`).
 
-All errors are :class:`~servopneu.plant.errors.InputError` (bad input: the ``identify``
-command prints the one-line message and exits with status 2).
+Kept apart from :mod:`.cli` so the command imports ``servopneu.plant`` (numba) only when it
+has an error to raise, not to print its help.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from servopneu.plant.errors import InputError
 
 
-class LogError(InputError):
-    """A log that cannot be read as asked: names the file, the signal/topic/key, what was
-    expected and what was found."""
-
-
-class RigFileError(InputError):
-    """A rig file (``--rig RIG.toml``) that is not valid: names the file and the key."""
-
-
-class LogWarning(UserWarning):
-    """Something in a log the reader worked around and the user should know: gaps, rate
-    changes, rows dropped, a damaged file read with ``salvage=True``."""
-
-
-def read_input_file(path: Path, what: str, expected: str, error: type[InputError]) -> bytes:
-    """The bytes of a file the user named, or ``error`` saying "<what> <path>: ..." (no such file,
-    a directory instead of ``expected``, unreadable)."""
-    try:
-        return path.read_bytes()
-    except FileNotFoundError:
-        raise error(f"{what} {path}: no such file") from None
-    except IsADirectoryError:
-        raise error(f"{what} {path}: is a directory, expected {expected}") from None
-    except OSError as exc:
-        raise error(f"{what} {path}: cannot be read ({exc.strerror})") from None
+class UsageError(InputError):
+    """Bad command-line usage (exit status 2)."""

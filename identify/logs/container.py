@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from .compression import DecompressError, decompress, unsupported_compression
 from .errors import LogError, read_input_file
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -39,7 +40,7 @@ OPCODE_NAMES = MappingProxyType({
 })
 
 _INDEX_ENTRY = np.dtype([("log_time", "<i8"), ("offset", "<i8")])
-_U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
+U16, U32, U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
 
 
 @dataclass(frozen=True)
@@ -135,7 +136,19 @@ def take(buf: np.ndarray, pos: np.ndarray, dtype: Any) -> np.ndarray:
     """Values of ``dtype`` at byte offsets ``pos`` of a uint8 buffer (unaligned gather).
 
     A view of the buffer with a stride of one byte gives every offset its own element, so
-    one fancy index does the gather."""
+    one fancy index does the gather.
+
+    Parameters
+    ----------
+    buf : a uint8 array.
+    pos : byte offsets, each with ``dtype.itemsize`` bytes after it in ``buf``.
+    dtype : the value type (e.g. ``"<i8"``).
+
+    Returns
+    -------
+    numpy.ndarray
+        One value per offset.
+    """
     dtype = np.dtype(dtype)
     if len(pos) == 0 or len(buf) < dtype.itemsize:
         return np.zeros(len(pos), dtype)
@@ -143,50 +156,73 @@ def take(buf: np.ndarray, pos: np.ndarray, dtype: Any) -> np.ndarray:
     return view[pos]
 
 
-def _string(body: bytes | memoryview, o: int) -> tuple[str, int]:
-    n = _U32.unpack_from(body, o)[0]
+def read_string(body: bytes | memoryview, o: int) -> tuple[str, int]:
+    """An MCAP string (u32 length, UTF-8 bytes) at offset ``o``: (text, offset after it).
+
+    Raises
+    ------
+    struct.error
+        The string runs past ``body``.
+    """
+    n = U32.unpack_from(body, o)[0]
     o += 4
     if o + n > len(body):
         raise struct.error("string runs past the record")
     return bytes(body[o:o + n]).decode("utf-8", errors="replace"), o + n
 
 
-def _string_map(body: bytes | memoryview, o: int) -> tuple[dict[str, str], int]:
-    n = _U32.unpack_from(body, o)[0]
+def read_string_map(body: bytes | memoryview, o: int) -> tuple[dict[str, str], int]:
+    """An MCAP ``map<string, string>`` (u32 byte length, pairs) at ``o``: (map, offset after it).
+
+    Raises
+    ------
+    struct.error
+        The map runs past ``body``.
+    """
+    n = U32.unpack_from(body, o)[0]
     o += 4
     end = o + n
     out: dict[str, str] = {}
     while o < end:
-        key, o = _string(body, o)
-        value, o = _string(body, o)
+        key, o = read_string(body, o)
+        value, o = read_string(body, o)
         out[key] = value
     return out, end
 
 
 def parse_schema(body: bytes | memoryview) -> Schema:
-    sid = _U16.unpack_from(body, 0)[0]
-    name, o = _string(body, 2)
-    encoding, o = _string(body, o)
-    n = _U32.unpack_from(body, o)[0]
+    """A Schema record's body (MCAP spec); struct.error if it is cut."""
+    sid = U16.unpack_from(body, 0)[0]
+    name, o = read_string(body, 2)
+    encoding, o = read_string(body, o)
+    n = U32.unpack_from(body, o)[0]
+    if o + 4 + n > len(body):
+        raise struct.error("schema data runs past the record")
     return Schema(sid, name, encoding, bytes(body[o + 4:o + 4 + n]))
 
 
 def parse_channel(body: bytes | memoryview) -> Channel:
-    cid, sid = _U16.unpack_from(body, 0)[0], _U16.unpack_from(body, 2)[0]
-    topic, o = _string(body, 4)
-    encoding, o = _string(body, o)
-    meta, o = _string_map(body, o)
+    """A Channel record's body (MCAP spec); struct.error if it is cut."""
+    cid, sid = U16.unpack_from(body, 0)[0], U16.unpack_from(body, 2)[0]
+    topic, o = read_string(body, 4)
+    encoding, o = read_string(body, o)
+    meta, o = read_string_map(body, o)
     return Channel(cid, sid, topic, encoding, meta)
 
 
 def parse_metadata(body: bytes | memoryview) -> tuple[str, dict[str, str]]:
-    name, o = _string(body, 0)
-    meta, _ = _string_map(body, o)
+    """A Metadata record's body: (name, str -> str map); struct.error if it is cut."""
+    name, o = read_string(body, 0)
+    meta, _ = read_string_map(body, o)
     return name, meta
 
 
 @dataclass(frozen=True)
 class ChunkHeader:
+    """The fields of a Chunk record before its records: log time span [ns], uncompressed
+    size [byte], CRC of the uncompressed records (0: none), compression, and where the
+    compressed records are within the chunk body [byte]."""
+
     start_ns: int
     end_ns: int
     uncompressed_size: int
@@ -197,30 +233,12 @@ class ChunkHeader:
 
 
 def parse_chunk_header(body: bytes | memoryview) -> ChunkHeader:
+    """The header of a Chunk record's body; struct.error if it is cut."""
     start, end, usize = struct.unpack_from("<QQQ", body, 0)
-    crc = _U32.unpack_from(body, 24)[0]
-    compression, o = _string(body, 28)
-    size = _U64.unpack_from(body, o)[0]
+    crc = U32.unpack_from(body, 24)[0]
+    compression, o = read_string(body, 28)
+    size = U64.unpack_from(body, o)[0]
     return ChunkHeader(start, end, usize, crc, compression, o + 8, size)
-
-
-def decompress(compression: str, data: bytes | memoryview, size: int, partial: bool = False) -> bytes:
-    """Decompress chunk records; ``partial``: the data is cut short, return what decodes."""
-    if compression == "":
-        return bytes(data)
-    if compression == "zstd":
-        import zstandard
-
-        if partial:
-            return zstandard.ZstdDecompressor().decompressobj().decompress(bytes(data))
-        return zstandard.ZstdDecompressor().decompress(data, max_output_size=max(size, 1))
-    if compression == "lz4":
-        import lz4.frame
-
-        if partial:
-            return lz4.frame.LZ4FrameDecompressor().decompress(bytes(data))
-        return lz4.frame.decompress(bytes(data))
-    raise ValueError(f"unsupported chunk compression {compression!r} (supported: zstd, lz4, none)")
 
 
 class _Scan:
@@ -245,7 +263,7 @@ class _Scan:
                     break
                 raise _Corrupt(pos, "a record header is cut short")
             op = raw[pos]
-            length = _U64.unpack_from(raw, pos + 1)[0]
+            length = U64.unpack_from(raw, pos + 1)[0]
             end = pos + 9 + length
             if end > stop:
                 if partial:
@@ -318,11 +336,11 @@ class _Scan:
         data, n = self.data, len(self.data)
         parts = []
         while pos + 9 <= n and data[pos] == OP_MESSAGE_INDEX:
-            length = _U64.unpack_from(data, pos + 1)[0]
+            length = U64.unpack_from(data, pos + 1)[0]
             end = pos + 9 + length
             if end > n:
                 break
-            count = _U32.unpack_from(data, pos + 11)[0]
+            count = U32.unpack_from(data, pos + 11)[0]
             if 15 + count > end - pos or count % 16:
                 break
             parts.append(np.frombuffer(data, _INDEX_ENTRY, count // 16, pos + 15))
@@ -333,8 +351,22 @@ class _Scan:
 def read_mcap(path: str | os.PathLike[str]) -> McapData:
     """Read every message of an MCAP file, collecting damage in ``.damage``.
 
-    Raises :class:`LogError` only when the file cannot be an MCAP log at all (missing,
-    empty, wrong magic); a truncated or corrupt file returns what is readable.
+    Parameters
+    ----------
+    path : the MCAP file.
+
+    Returns
+    -------
+    McapData
+        Schemas, channels, metadata and every readable message (log times [ns], payload
+        slices); a truncated or corrupt file returns what is readable, its ``damage`` says what
+        is not.
+
+    Raises
+    ------
+    LogError
+        The file cannot be an MCAP log at all (missing, empty, wrong magic), or a chunk uses
+        an unsupported compression (not damage: salvaging cannot help).
     """
     path = Path(path)
     data = _read_file(path)
@@ -347,7 +379,7 @@ def read_mcap(path: str | os.PathLike[str]) -> McapData:
             out.damage.append(Damage("truncated", pos, f"the file ends inside a record header at byte {n}"))
             break
         op = data[pos]
-        length = _U64.unpack_from(data, pos + 1)[0]
+        length = U64.unpack_from(data, pos + 1)[0]
         end = pos + 9 + length
         if end > n:
             name = OPCODE_NAMES.get(op, f"opcode 0x{op:02x}")
@@ -375,8 +407,8 @@ def read_mcap(path: str | os.PathLike[str]) -> McapData:
                 name, meta = parse_metadata(body)
                 out.metadata[name] = meta
             elif op == OP_HEADER:
-                out.profile, o = _string(body, 0)
-                out.library, _ = _string(body, o)
+                out.profile, o = read_string(body, 0)
+                out.library, _ = read_string(body, o)
             elif op == OP_DATA_END:
                 out.data_end = True
             elif op == OP_FOOTER:
@@ -425,14 +457,18 @@ def _read_chunks(scan: _Scan, cut: int | None) -> None:
             head = None
         heads.append(head)
         payloads.append(None if head is None else body[head.data_offset:head.data_offset + head.data_size])
+        unsupported = None if head is None else unsupported_compression(head.compression)
+        if unsupported:
+            # not damage: the file is fine, this reader cannot decode it; salvage cannot help
+            raise LogError(f"log {scan.out.path}: the chunk at byte {pos}: {unsupported}")
 
-    def work(k: int) -> bytes | Exception | None:
+    def work(k: int) -> bytes | DecompressError | None:
         head = heads[k]
         if head is None:
             return None
         try:
             return decompress(head.compression, payloads[k], head.uncompressed_size, partial=k == cut)
-        except Exception as exc:  # zstd/lz4 raise their own error types on bad data
+        except DecompressError as exc:  # damaged data; anything else is a bug and propagates
             return exc
 
     if len(scan.chunks) > 2 and (os.cpu_count() or 1) > 1:
@@ -443,7 +479,10 @@ def _read_chunks(scan: _Scan, cut: int | None) -> None:
     for k, ((pos, body, entries), head, raw) in enumerate(zip(scan.chunks, heads, results)):
         if k == cut:
             if isinstance(raw, bytes):
-                scan.add_segment(raw, np.asarray(scan.walk(raw, 0, len(raw), partial=True), dtype=np.int64))
+                try:
+                    scan.add_segment(raw, np.asarray(scan.walk(raw, 0, len(raw), partial=True), dtype=np.int64))
+                except _Corrupt as exc:  # records broken before the cut, not just cut by it
+                    scan.out.damage.append(Damage("corrupt-chunk", pos, f"chunk at byte {pos} is corrupt: {exc.detail}"))
             continue
         lost = None if entries is None else len(entries)
         try:
@@ -451,7 +490,7 @@ def _read_chunks(scan: _Scan, cut: int | None) -> None:
                 raise _Corrupt(0, "its header is unreadable")
             if head.data_offset + head.data_size > len(body):
                 raise _Corrupt(0, "its compressed data runs past the record")
-            if isinstance(raw, Exception):
+            if isinstance(raw, DecompressError):
                 raise _Corrupt(0, f"{head.compression or 'uncompressed'} data does not decompress ({raw})")
             if len(raw) != head.uncompressed_size:
                 raise _Corrupt(0, f"decompresses to {len(raw)} bytes, expected {head.uncompressed_size}")

@@ -1,0 +1,55 @@
+"""Errors and warnings of log reading and rig files.
+
+All errors are :class:`~servopneu.plant.errors.InputError` (bad input: the ``identify``
+command prints the one-line message and exits with status 2).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from servopneu.plant.errors import InputError
+
+
+class LogError(InputError):
+    """A log that cannot be read as asked: names the file, the signal/topic/key, what was
+    expected and what was found."""
+
+
+class RigFileError(InputError):
+    """A rig file (``--rig RIG.toml``) that is not valid: names the file and the key."""
+
+
+class LogWarning(UserWarning):
+    """Something in a log the reader worked around and the user should know: gaps, rate
+    changes, rows dropped, a damaged file read with ``salvage=True``."""
+
+
+def read_input_file(path: Path, what: str, expected: str, error: type[InputError]) -> bytes:
+    """The bytes of a file the user named.
+
+    Parameters
+    ----------
+    path : the file.
+    what : what it is, for the message (``"log"``, ``"rig file"``).
+    expected : what it should be (``"an MCAP file"``).
+    error : the error type to raise.
+
+    Returns
+    -------
+    bytes
+
+    Raises
+    ------
+    InputError
+        ``error`` saying "<what> <path>: ..." (no such file, a directory instead of
+        ``expected``, unreadable).
+    """
+    try:
+        return path.read_bytes()
+    except FileNotFoundError:
+        raise error(f"{what} {path}: no such file") from None
+    except IsADirectoryError:
+        raise error(f"{what} {path}: is a directory, expected {expected}") from None
+    except OSError as exc:
+        raise error(f"{what} {path}: cannot be read ({exc.strerror})") from None
