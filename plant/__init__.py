@@ -7,9 +7,19 @@ and the parameter :class:`Bundle`.
 """
 
 from .bundle import FORMAT, Bundle
-from .files import atomic_write, atomic_write_text
+from .bundle_section import write_bundle_section
+from .files import atomic_write, atomic_write_text, sha256_file
+from .fitrecord import FitRecord
 from .chambers import pressure_rates
-from .errors import BundleError, InputError, ParameterError, ServopneuError, StabilityWarning
+from .errors import (
+    AccuracyWarning,
+    BundleError,
+    InputError,
+    MissingSectionError,
+    ParameterError,
+    ServopneuError,
+    StabilityWarning,
+)
 from .friction import (
     LuGre,
     bristle_rate,
@@ -25,8 +35,9 @@ from .simulate import DEFAULT_MAX_STEP, simulate, simulate_mechanics
 from .valve import ISO6358Valve, Opening, PerondiGuenther, ValveModel, sonic_conductance_from_nominal_flow
 
 __all__ = [
-    "FORMAT", "Bundle", "atomic_write", "atomic_write_text", "pressure_rates",
-    "BundleError", "InputError", "ParameterError", "ServopneuError", "StabilityWarning",
+    "FORMAT", "Bundle", "write_bundle_section", "atomic_write", "atomic_write_text", "sha256_file", "FitRecord",
+    "pressure_rates", "AccuracyWarning", "BundleError", "InputError", "MissingSectionError", "ParameterError",
+    "ServopneuError", "StabilityWarning",
     "LuGre", "bristle_rate", "bristle_update", "constant_velocity_transient", "friction_force",
     "steady_state_friction", "stribeck", "Bounds", "Parameter", "P_ATM", "RHO0", "T0", "RigGeometry",
     "DEFAULT_MAX_STEP", "simulate", "simulate_mechanics",

@@ -20,11 +20,10 @@ import numba
 import numpy as np
 
 from ._jit import jit
-from .friction import bristle_rate, bristle_update, stribeck
+from .friction import bristle_rate, stribeck
 from .valve_flow import chamber_path, interp_row, path_flow_slope
 
 stribeck_nb = jit(stribeck)
-bristle_update_nb = jit(bristle_update)
 bristle_rate_nb = jit(bristle_rate)
 
 @jit
@@ -96,7 +95,7 @@ def friction_now(z, v, fr):
 _MAX_REL_DP = 0.05
 _MAX_STIFF = 0.3
 #: adaptive substeps: at most this many times the requested number in one tick
-_MAX_REFINE = 128
+MAX_REFINE = 128
 
 
 @jit
@@ -105,7 +104,8 @@ def tick_substeps(y, v, p1, p2, nsub, dt, a1, a2, path1, path2, rig, kind, coef,
 
     A chamber with a small volume (near an end stop) fills within a millisecond; the step is
     refined so that each substep changes a pressure by at most 5 % and h |dp_dot/dp| <= 0.3,
-    which keeps such events accurate, not only stable.
+    which keeps such events accurate, not only stable. Returns (substeps, capped): capped is
+    True when the refinement wanted more than MAX_REFINE * nsub (the caller warns).
     """
     A = rig[0]
     r = rig[6]
@@ -129,15 +129,27 @@ def tick_substeps(y, v, p1, p2, nsub, dt, a1, a2, path1, path2, rig, kind, coef,
         jac = abs((-r * dV + rRT * a * dq) * inv_V)
         need = max(need, dt * abs(f) / (_MAX_REL_DP * p), dt * jac / _MAX_STIFF)
     n = nsub
+    capped = False
     if need > nsub:
-        n = min(int(math.ceil(need)), _MAX_REFINE * nsub)
-    return n
+        cap = MAX_REFINE * nsub
+        capped = need > cap
+        n = cap if capped else int(math.ceil(need))
+    return n, capped
 
 
 @jit
 def plant_tick(y, v, p1, p2, z, u, nsub, dt, f_ext, clamp, rig, fr, kind, knots, opening, coef, cond):
+    """:func:`plant_tick_capped` without the cap flag; returns (y, v, p1, p2, z)."""
+    y, v, p1, p2, z, _ = plant_tick_capped(y, v, p1, p2, z, u, nsub, dt, f_ext, clamp, rig, fr,
+                                           kind, knots, opening, coef, cond)
+    return y, v, p1, p2, z
+
+
+@jit
+def plant_tick_capped(y, v, p1, p2, z, u, nsub, dt, f_ext, clamp, rig, fr, kind, knots, opening, coef, cond):
     """One sample period dt [s] of the whole plant (eqs 4-8) under command u [V] held, in at least
-    nsub substeps (more where :func:`tick_substeps` asks); returns (y, v, p1, p2, z).
+    nsub substeps (more where :func:`tick_substeps` asks); returns (y, v, p1, p2, z, capped),
+    capped True when the substep refinement stopped at its cap in this tick.
 
     The openings and valve paths depend on u only, so they are evaluated once per tick.
     """
@@ -149,7 +161,7 @@ def plant_tick(y, v, p1, p2, z, u, nsub, dt, f_ext, clamp, rig, fr, kind, knots,
     a2 = interp_row(u, knots, opening, 1)
     path1 = chamber_path(1, u)
     path2 = chamber_path(2, u)
-    n = tick_substeps(y, v, p1, p2, nsub, dt, a1, a2, path1, path2, rig, kind, coef, cond)
+    n, capped = tick_substeps(y, v, p1, p2, nsub, dt, a1, a2, path1, path2, rig, kind, coef, cond)
     h = dt / n
     inv_g = 1.0 / stribeck_nb(v, fr[3], fr[4], fr[5])
     inv_den = 1.0 / (rig[4] + h * (fr[1] + fr[2]))
@@ -160,17 +172,19 @@ def plant_tick(y, v, p1, p2, z, u, nsub, dt, f_ext, clamp, rig, fr, kind, knots,
         V2 = A * (L - y) + rig[3]
         p1 = pressure_update(p1, 1.0 / V1, A * v, a1, path1, h, rRT, r, kind, coef, cond)
         p2 = pressure_update(p2, 1.0 / V2, -A * v, a2, path2, h, rRT, r, kind, coef, cond)
-    return y, v, p1, p2, z
+    return y, v, p1, p2, z, capped
 
 
 @jit
 def simulate_kernel(u_cmd, f_ext, dt, nsub, y0, v0, p10, p20, z0, clamp, rig, fr, kind, knots, opening, coef, cond):
     """Open-loop run: command u_cmd[k] [V] held for dt [s] from t_k = k dt, nsub substeps each.
 
-    Returns (samples (N, 5) of y, v, p1, p2, z at t_k, final state (5,)).
+    Returns (samples (N, 5) of y, v, p1, p2, z at t_k, final state (5,), capped (N,) bool: the
+    substep refinement hit its cap in tick k).
     """
     n = u_cmd.shape[0]
     out = np.empty((n, 5))
+    capped = np.zeros(n, dtype=np.bool_)
     y, v, p1, p2, z = y0, v0, p10, p20, z0
     for k in range(n):
         out[k, 0] = y
@@ -178,10 +192,10 @@ def simulate_kernel(u_cmd, f_ext, dt, nsub, y0, v0, p10, p20, z0, clamp, rig, fr
         out[k, 2] = p1
         out[k, 3] = p2
         out[k, 4] = z
-        y, v, p1, p2, z = plant_tick(y, v, p1, p2, z, u_cmd[k], nsub, dt, f_ext[k], clamp, rig, fr,
-                                     kind, knots, opening, coef, cond)
+        y, v, p1, p2, z, capped[k] = plant_tick_capped(y, v, p1, p2, z, u_cmd[k], nsub, dt, f_ext[k], clamp, rig,
+                                                       fr, kind, knots, opening, coef, cond)
     final = np.array([y, v, p1, p2, z])
-    return out, final
+    return out, final, capped
 
 
 @jit

@@ -22,8 +22,3 @@ def pressure_rates(rig: RigGeometry, y: Any, v: Any, p1: Any, p2: Any, q1: Any, 
     dp2 = A * r * v * p2 / V2 + rRT * q2 / V2
     return dp1, dp2
 
-
-def h_hat(rig: RigGeometry, y: Any, v: Any, p1: Any, p2: Any) -> Any:
-    """h_hat(p1, p2, y, v) = -r A v [p1/V1 + p2/V2] [Pa/s], the u-independent part of dp_Delta/dt (eq. 15)."""
-    V1, V2 = rig.volumes(np.asarray(y))
-    return -rig.heat_capacity_ratio * rig.piston_area * v * (p1 / V1 + p2 / V2)

@@ -24,5 +24,14 @@ class BundleError(InputError):
     """A parameter bundle that cannot be read or is not valid."""
 
 
+class MissingSectionError(BundleError):
+    """A bundle lacks a section (``valve``, ``friction``) that an operation needs; the message names
+    the section and the ``identify`` command that makes it."""
+
+
+class AccuracyWarning(UserWarning):
+    """A numerical method hit a limit that may cost accuracy (e.g. the simulator's substep cap)."""
+
+
 class StabilityWarning(UserWarning):
     """Controller gains or friction parameters outside a published stability/passivity condition."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
 import tempfile
 from pathlib import Path
@@ -46,3 +47,25 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[Any]], Any], 
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` atomically."""
     return atomic_write(path, lambda fh: fh.write(text), binary=False)
+
+
+def sha256_file(path: str | os.PathLike[str]) -> str:
+    """Hex SHA-256 digest of a file's bytes (read in 1 MiB blocks).
+
+    Parameters
+    ----------
+    path : the file
+
+    Returns
+    -------
+    str : 64 lowercase hexadecimal digits
+
+    Raises
+    ------
+    OSError : when the file cannot be read.
+    """
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()

@@ -15,7 +15,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from .errors import BundleError, StabilityWarning
-from .parameters import Parameter, check_keys, fit_section
+from .fitrecord import fit_section
+from .parameters import Parameter, check_keys
 
 
 def stribeck(v, Fc, Fs, vs):

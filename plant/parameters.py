@@ -171,11 +171,3 @@ def check_number(name: str, value: Any, unit: str = "", *, lower: float = -math.
         raise error(f"{name}: expected {_interval_phrase(lower, upper, lower_open, upper_open)}{bracket}, "
                     f"found {value!r}")
     return x
-
-
-def fit_section(data: Mapping[str, Any], where: str) -> dict[str, Any]:
-    """The optional ``fit`` object of a bundle section (fit quality, settings), as a dict."""
-    fit = data.get("fit", {})
-    if not isinstance(fit, Mapping):
-        raise ParameterError(f"{where}.fit: expected an object, found {type(fit).__name__}")
-    return dict(fit)

@@ -6,12 +6,11 @@ ISO 8778 for the reference state used by ISO 6358 (rho0, T0).
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, fields
 from typing import Any, Mapping
 
-from .errors import BundleError
-from .parameters import Parameter
+from .errors import BundleError, ParameterError
+from .parameters import check_keys, check_number
 
 #: standard atmosphere [Pa]
 P_ATM = 101_325.0
@@ -60,7 +59,8 @@ class RigGeometry:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            value = Parameter(f"rig.{f.name}", getattr(self, f.name), _UNITS[f.name], strictly_positive=True).value
+            value = check_number(f"rig.{f.name}", getattr(self, f.name), _UNITS[f.name], lower=0.0, lower_open=True,
+                                 error=ParameterError)
             object.__setattr__(self, f.name, value)
         if self.supply_pressure <= self.atmospheric_pressure:
             raise BundleError(
@@ -94,18 +94,27 @@ class RigGeometry:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], where: str = "rig") -> "RigGeometry":
-        """Build from a mapping; missing keys fall back to the paper's rig, unknown keys are an error."""
+        """Build from a mapping; missing keys fall back to the paper's rig, unknown keys are an error.
+
+        Parameters
+        ----------
+        data : key -> value [SI units of :attr:`units`]
+        where : the key path for messages (``"rig"``)
+
+        Returns
+        -------
+        RigGeometry
+
+        Raises
+        ------
+        BundleError : an unknown key (the closest valid one named), a value that is not a positive
+            finite number, a supply at or below atmospheric.
+        """
         if not isinstance(data, Mapping):
             raise BundleError(f"{where}: expected an object, found {type(data).__name__}")
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise BundleError(f"{where}: unknown key {unknown[0]!r}; expected one of {sorted(known)}")
+        check_keys(data, [f.name for f in fields(cls)], where, error=BundleError)
         for key, value in data.items():
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise BundleError(f"{where}.{key}: expected a finite number [{_UNITS[key]}], found {value!r}")
-            if value <= 0:
-                raise BundleError(f"{where}.{key}: expected a positive value [{_UNITS[key]}], found {value!r}")
+            check_number(f"{where}.{key}", value, _UNITS[key], lower=0.0, lower_open=True, error=BundleError)
         try:
             return cls(**dict(data))
         except BundleError:

@@ -7,14 +7,16 @@ simulator's business (``max_step``; see ``_kernels`` for the scheme).
 from __future__ import annotations
 
 import math
+import warnings
 from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 import pandas as pd
 
 from . import _kernels
-from .errors import InputError
+from .errors import AccuracyWarning, InputError
 from .friction import LuGre
+from .parameters import check_number
 
 if TYPE_CHECKING:
     from .bundle import Bundle
@@ -27,22 +29,42 @@ MECHANICS_COLUMNS = ("t", "y", "v", "z", "friction")
 
 
 def _positive(name: str, value: Any, unit: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) or not math.isfinite(value) \
-            or value <= 0:
-        raise InputError(f"{name}: expected a positive finite number [{unit}], found {value!r}")
-    return float(value)
+    return check_number(name, value, unit, lower=0.0, lower_open=True)
 
 
 def check_finite(name: str, value: Any, unit: str) -> float:
-    """``value`` as float if it is a finite real number [unit], else an InputError naming ``name``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-            or not math.isfinite(value):
-        raise InputError(f"{name}: expected a finite number [{unit}], found {value!r}")
-    return float(value)
+    """``value`` as float if it is a finite real number [unit] (:func:`check_number` without bounds).
+
+    Parameters
+    ----------
+    name : what the value is (an argument name); unit : its unit
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    InputError : "NAME: expected a finite number [UNIT], found VALUE".
+    """
+    return check_number(name, value, unit)
 
 
 def check_pressure_pair(p0: Any) -> tuple[float, float]:
-    """Initial chamber pressures (p1, p2) [Pa absolute], both positive and finite, else an InputError."""
+    """Initial chamber pressures (p1, p2) [Pa absolute], both positive and finite.
+
+    Parameters
+    ----------
+    p0 : a pair (p1, p2) [Pa absolute]
+
+    Returns
+    -------
+    tuple : (p1, p2) as floats
+
+    Raises
+    ------
+    InputError : not a pair, or a value that is not a positive finite number (named ``p0[i]``).
+    """
     try:
         n = len(p0)
     except TypeError:
@@ -53,7 +75,16 @@ def check_pressure_pair(p0: Any) -> tuple[float, float]:
 
 
 def substeps_for(dt: float, max_step: float) -> int:
-    """Number of equal substeps of one sample period dt [s] so that each is <= max_step [s]."""
+    """Number of equal substeps of one sample period dt [s] so that each is <= max_step [s].
+
+    Parameters
+    ----------
+    dt : sample period [s]; max_step : largest internal step [s]
+
+    Returns
+    -------
+    int : ceil(dt / max_step), at least 1
+    """
     return max(1, int(math.ceil(dt / max_step - 1e-9)))
 
 
@@ -87,37 +118,71 @@ def simulate(
 ) -> pd.DataFrame:
     """Open-loop run of the rig (paper eqs 4-9) under held valve commands.
 
-    u : commands [V], u[k] held for dt from t = k dt (a DAC's zero-order hold);
-    dt : sample period [s]; y0 : initial position [m] (default mid-stroke);
-    p0 : initial chamber pressures (p1, p2) [Pa absolute] (default both at the mean of
-    supply and atmosphere); clamp : hold the piston at y0 (the valve identification
-    experiment); v0 [m/s], z0 [m] : initial velocity and bristle deflection;
-    external_force : F_e [N], scalar or one value per sample; max_step : internal step [s].
+    Parameters
+    ----------
+    bundle : the rig; needs its ``valve`` and ``friction`` sections
+    u : commands [V], u[k] held for dt from t = k dt (a DAC's zero-order hold)
+    dt : sample period [s]
+    y0 : initial position [m] in [0, L] (default mid-stroke)
+    p0 : initial chamber pressures (p1, p2) [Pa absolute] (default both at the mean of supply and
+        atmosphere)
+    clamp : hold the piston at y0 (the valve identification experiment); its velocity is then 0
+    v0 : initial velocity [m/s]; must be 0 with ``clamp``
+    z0 : initial bristle deflection [m]
+    external_force : F_e [N], scalar or one value per sample
+    max_step : internal step [s]; the simulator refines it further where a chamber is stiff, up to
+        ``_kernels.MAX_REFINE`` times per sample period
 
-    Returns a DataFrame with columns t, y, v, p1, p2, z, u: row k is the state at t_k,
-    when command u[k] is applied, as a rig logs it. ``attrs["final_state"]`` holds
-    (y, v, p1, p2, z) after the last command.
+    Returns
+    -------
+    pandas.DataFrame : columns t, y, v, p1, p2, z, u; row k is the state at t_k, when command u[k]
+        is applied, as a rig logs it. ``attrs["final_state"]`` holds (y, v, p1, p2, z) after the
+        last command, ``attrs["capped_ticks"]`` the number of sample periods whose substep
+        refinement hit its cap.
+
+    Raises
+    ------
+    MissingSectionError : the bundle has no valve or no friction section (names the command that makes it).
+    InputError : a non-finite or out-of-range argument, or ``clamp`` with a non-zero ``v0``.
+
+    Warns
+    -----
+    AccuracyWarning : once per run, when the substep refinement hit its cap (how many ticks, when).
     """
+    valve = bundle.require("valve", "simulate")
+    friction = bundle.require("friction", "simulate")
     dt = _positive("dt", dt, "s")
     max_step = _positive("max_step", max_step, "s")
     u_arr = _signal("u", u, unit="V")
     n = u_arr.size
     f_ext = _signal("external_force", external_force, n, "N")
     rig = bundle.rig
-    y0 = rig.stroke / 2 if y0 is None else check_finite("y0", y0, "m")
+    y0 = rig.stroke / 2 if y0 is None else check_number("y0", y0, "m")
     if not (0.0 <= y0 <= rig.stroke):
         raise InputError(f"y0: expected a position in [0, {rig.stroke:g}] m, found {y0!r}")
     if p0 is None:
         p_mid = 0.5 * (rig.supply_pressure + rig.atmospheric_pressure)
         p0 = (p_mid, p_mid)
     p10, p20 = check_pressure_pair(p0)
-    v0 = 0.0 if clamp else check_finite("v0", v0, "m/s")
-    z0 = check_finite("z0", z0, "m")
-    k = bundle.valve.kernel
-    samples, final = _kernels.simulate_kernel(
-        u_arr, f_ext, dt, substeps_for(dt, max_step), float(y0), float(v0), p10, p20, float(z0), bool(clamp),
-        bundle.rig_array(), bundle.friction.as_array(), k.kind, k.knots, k.opening, k.coef, k.cond,
+    v0 = check_number("v0", v0, "m/s")
+    if clamp and v0 != 0.0:
+        raise InputError(f"v0: expected 0 m/s with clamp=True (a clamped piston does not move), found {v0!r}")
+    z0 = check_number("z0", z0, "m")
+    nsub = substeps_for(dt, max_step)
+    k = valve.kernel
+    samples, final, capped = _kernels.simulate_kernel(
+        u_arr, f_ext, dt, nsub, float(y0), float(v0), p10, p20, float(z0), bool(clamp),
+        bundle.rig_array(), friction.as_array(), k.kind, k.knots, k.opening, k.coef, k.cond,
     )
+    n_capped = int(capped.sum())
+    if n_capped:
+        ticks = np.flatnonzero(capped)
+        warnings.warn(
+            f"simulate: the substep refinement hit its cap ({_kernels.MAX_REFINE} x {nsub} substeps per "
+            f"{dt:g} s sample) in {n_capped} of {n} samples, first at t = {ticks[0] * dt:g} s, last at "
+            f"t = {ticks[-1] * dt:g} s; pressures there may be inaccurate (lower max_step or dt)",
+            AccuracyWarning, stacklevel=2,
+        )
     frame = pd.DataFrame(
         {
             "t": np.arange(n) * dt,
@@ -132,12 +197,22 @@ def simulate(
     frame.attrs["final_state"] = tuple(float(x) for x in final)
     frame.attrs["dt"] = dt
     frame.attrs["clamp"] = bool(clamp)
+    frame.attrs["capped_ticks"] = n_capped
     return frame
 
 
 def default_mechanics_step(friction: LuGre, mass: float, dt: float) -> float:
     """Internal step [s] that resolves the presliding oscillation sqrt(sigma0/M) and the damping
-    time M/(sigma1 + sigma2) with 50 steps per unit (the z relaxation is integrated exactly)."""
+    time M/(sigma1 + sigma2) with 50 steps per unit (the z relaxation is integrated exactly).
+
+    Parameters
+    ----------
+    friction : LuGre parameters; mass : M [kg]; dt : output sample period [s]
+
+    Returns
+    -------
+    float : min(dt, 0.02 / max(sqrt(sigma0/M), (sigma1 + sigma2)/M)) [s]
+    """
     omega = math.sqrt(friction.sigma0 / mass)
     rate = max(omega, (friction.sigma1 + friction.sigma2) / mass)
     return min(dt, 0.02 / rate)
@@ -165,20 +240,36 @@ def simulate_mechanics(
 ) -> pd.DataFrame:
     """The mechanical subsystem alone, M y'' = F(t) - F_a (paper eq. 12), a free mass.
 
-    friction : LuGre parameters; mass : M [kg]; force : driving force [N], either samples
-    every dt from t = 0 (linear in between; at least t_end/dt + 1 of them) or a callable
-    force(t [s], y [m], v [m/s]) evaluated at every internal step — a numba ``@njit``
-    function runs compiled, a plain Python one runs at Python speed;
-    t_end : duration [s]; dt : output sample period [s]; y0 [m], v0 [m/s], z0 [m] : initial state;
-    max_step : internal step [s] (default :func:`default_mechanics_step`).
+    Parameters
+    ----------
+    friction : LuGre parameters (a bundle's: ``bundle.require("friction", ...)``)
+    mass : M [kg]
+    force : driving force [N], either samples every dt from t = 0 (linear in between; at least
+        t_end/dt + 1 of them) or a callable force(t [s], y [m], v [m/s]) evaluated at every internal
+        step — a numba ``@njit`` function runs compiled, a plain Python one runs at Python speed
+    t_end : duration [s]
+    dt : output sample period [s]
+    y0, v0, z0 : initial position [m], velocity [m/s], bristle deflection [m]
+    max_step : internal step [s] (default :func:`default_mechanics_step`)
 
-    Returns a DataFrame with columns t, y, v, z, friction (F_a [N]) at t = k dt.
+    Returns
+    -------
+    pandas.DataFrame : columns t, y, v, z, friction (F_a [N]) at t = k dt
+
+    Raises
+    ------
+    InputError : ``friction`` is not a LuGre (None: "make it with 'identify friction ...'"), a
+        non-finite or non-positive argument, too few force samples, a force callable returning
+        NaN or inf.
     """
+    if friction is None:
+        raise InputError("friction: expected a servopneu.plant.LuGre, found None (a bundle without a 'friction' "
+                         "section? make it with 'identify friction LOGS... -o BUNDLE')")
     if not isinstance(friction, LuGre):
         raise InputError(f"friction: expected a servopneu.plant.LuGre, found {type(friction).__name__}")
     mass = _positive("mass", mass, "kg")
     t_end = _positive("t_end", t_end, "s")
-    y0, v0, z0 = check_finite("y0", y0, "m"), check_finite("v0", v0, "m/s"), check_finite("z0", z0, "m")
+    y0, v0, z0 = check_number("y0", y0, "m"), check_number("v0", v0, "m/s"), check_number("z0", z0, "m")
     dt = _positive("dt", dt, "s")
     n = int(round(t_end / dt)) + 1
     h = default_mechanics_step(friction, mass, dt) if max_step is None else _positive("max_step", max_step, "s")

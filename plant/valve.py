@@ -17,8 +17,9 @@ from typing import Any, Mapping, NamedTuple, Sequence
 import numpy as np
 
 from . import valve_flow as vf
-from .errors import BundleError
-from .parameters import Parameter, check_keys, fit_section
+from .errors import BundleError, InputError
+from .fitrecord import fit_section
+from .parameters import Parameter, check_keys
 from .rig import P_ATM, PAPER_SUPPLY_PRESSURE, RHO0
 
 #: Measured nominal flow of the paper's MPYE-5-1/8 [m^3/s (ANR)] (paper, "The Pneumatic Positioning System").
@@ -94,7 +95,13 @@ class Opening:
         return cls(knots, values, values)
 
     def __call__(self, chamber: int, u: Any) -> np.ndarray:
-        return np.interp(u, self.u, self.chamber_1 if chamber == 1 else self.chamber_2)
+        """Opening a_i(u) [-] of chamber 1 or 2 at command u [V] (array-like).
+
+        Raises
+        ------
+        InputError : chamber not 1 or 2.
+        """
+        return np.interp(u, self.u, self.chamber_1 if check_chamber(chamber) == 1 else self.chamber_2)
 
     def to_dict(self) -> dict[str, Any]:
         return {"unit": "V", "u": list(self.u), "chamber_1": list(self.chamber_1), "chamber_2": list(self.chamber_2)}
@@ -112,9 +119,16 @@ class Opening:
         return cls(tuple(data["u"]), tuple(data["chamber_1"]), tuple(data["chamber_2"]))
 
 
-def _check_chamber(chamber: int) -> None:
-    if chamber not in (1, 2):
-        raise ValueError(f"chamber: expected 1 or 2, found {chamber!r}")
+def check_chamber(chamber: Any) -> int:
+    """A chamber number, 1 or 2 (an integer, not a bool); else an InputError naming it.
+
+    Raises
+    ------
+    InputError : "chamber: expected 1 or 2, found ...".
+    """
+    if isinstance(chamber, (bool, np.bool_)) or not isinstance(chamber, (int, np.integer)) or chamber not in (1, 2):
+        raise InputError(f"chamber: expected 1 or 2, found {chamber!r}")
+    return int(chamber)
 
 
 @dataclass(frozen=True)
@@ -181,8 +195,22 @@ class ValveModel:
         """Net mass flow into chamber 1 or 2 [kg/s] for pressure p [Pa absolute] and command u [V].
 
         Broadcasts p and u like NumPy; positive u fills chamber 1 and empties chamber 2.
+
+        Parameters
+        ----------
+        chamber : 1 or 2
+        p : chamber pressure [Pa absolute]
+        u : valve command [V] relative to the null
+
+        Returns
+        -------
+        numpy.ndarray or float : q_mi [kg/s], positive into the chamber (paper eqs 4-5)
+
+        Raises
+        ------
+        InputError : chamber not 1 or 2.
         """
-        _check_chamber(chamber)
+        chamber = check_chamber(chamber)
         p_b, u_b = np.broadcast_arrays(np.asarray(p, dtype=float), np.asarray(u, dtype=float))
         k = self.kernel
         out = vf.mass_flow_array(chamber, p_b.ravel(), u_b.ravel(), k.kind, k.knots, k.opening, k.coef, k.cond)

@@ -209,17 +209,6 @@ def mass_flow_array(chamber, p, u, kind, knots, opening, coef, cond):
 
 
 @jit
-def u_hat_scalar(p1, p2, V1, V2, u, rRT, kind, knots, opening, coef, cond):
-    """u_hat(p1, p2, y, u) = r R T [q_m1/V1 - q_m2/V2] [Pa/s] (paper eq. 14).
-
-    p1, p2 : chamber pressures [Pa]; V1, V2 : chamber volumes [m^3]; u : command [V]; rRT [J/kg].
-    """
-    q1 = mass_flow_scalar(1, p1, u, kind, knots, opening, coef, cond)
-    q2 = mass_flow_scalar(2, p2, u, kind, knots, opening, coef, cond)
-    return rRT * (q1 / V1 - q2 / V2)
-
-
-@jit
 def valve_inverse_scalar(p1, p2, V1, V2, target, rRT, u_min, u_max, kind, knots, opening, coef, cond):
     """The command u with u_hat(p1, p2, y, u) = target [V] (paper eq. 38).
 

@@ -175,13 +175,14 @@ ISO_BASE = ISO_BUNDLE.to_dict()
         (("format",), "servopneu.bundle/2", "format: expected 'servopneu.bundle/1', found 'servopneu.bundle/2'"),
         (("format",), _DELETE, "format: missing"),
         (("rig",), _DELETE, "rig: missing"),
-        (("valve",), _DELETE, "valve: missing"),
-        (("friction",), _DELETE, "friction: missing"),
-        (("rig", "moving_mass"), 0.0, "rig.moving_mass: expected a positive value"),
-        (("rig", "moving_mass"), -2.9, "rig.moving_mass: expected a positive value"),
-        (("rig", "piston_area"), 0.0, "rig.piston_area: expected a positive value"),
-        (("rig", "piston_area"), -4.19e-4, "rig.piston_area: expected a positive value"),
-        (("rig", "stroke"), "1 m", "rig.stroke: expected a finite number"),
+        # an absent optional section is an absent key, not null
+        (("valve",), None, "valve: expected an object, found NoneType"),
+        (("friction",), None, "friction: expected an object, found NoneType"),
+        (("rig", "moving_mass"), 0.0, "rig.moving_mass: expected a positive finite number"),
+        (("rig", "moving_mass"), -2.9, "rig.moving_mass: expected a positive finite number"),
+        (("rig", "piston_area"), 0.0, "rig.piston_area: expected a positive finite number"),
+        (("rig", "piston_area"), -4.19e-4, "rig.piston_area: expected a positive finite number"),
+        (("rig", "stroke"), "1 m", "rig.stroke: expected a positive finite number"),
         (("rig", "supply_pressure"), 5e4, "rig.supply_pressure"),
         (("friction", "parameters", "Fs", "value"), 30.0, "friction.parameters.Fs: expected Fs >= Fc"),
         (("friction", "parameters", "sigma0", "value"), -1.0, "friction.parameters.sigma0"),
@@ -289,7 +290,7 @@ def test_constructor_type_checks():
     with pytest.raises(BundleError, match="^rig:"):
         Bundle(rig={}, valve=PAPER.valve, friction=PAPER.friction)
     with pytest.raises(BundleError, match="^valve:"):
-        Bundle(rig=PAPER.rig, valve=None, friction=PAPER.friction)
+        Bundle(rig=PAPER.rig, valve=PAPER.friction, friction=PAPER.friction)
     with pytest.raises(BundleError, match="^friction:"):
         Bundle(rig=PAPER.rig, valve=PAPER.valve, friction=PAPER.valve)
 
