@@ -96,6 +96,10 @@ _MAX_REL_DP = 0.05
 _MAX_STIFF = 0.3
 #: adaptive substeps: at most this many times the requested number in one tick
 MAX_REFINE = 128
+#: what limited a tick's substeps at the cap (see :func:`tick_substeps`)
+CAPPED_NONE = 0
+CAPPED_STIFF = 1
+CAPPED_RATE = 2
 
 
 @jit
@@ -104,13 +108,18 @@ def tick_substeps(y, v, p1, p2, nsub, dt, a1, a2, path1, path2, rig, kind, coef,
 
     A chamber with a small volume (near an end stop) fills within a millisecond; the step is
     refined so that each substep changes a pressure by at most 5 % and h |dp_dot/dp| <= 0.3,
-    which keeps such events accurate, not only stable. Returns (substeps, capped): capped is
-    True when the refinement wanted more than MAX_REFINE * nsub (the caller warns).
+    which keeps such events accurate, not only stable. Returns (substeps, capped), both criteria
+    limited to MAX_REFINE * nsub substeps; capped is CAPPED_RATE when the 5 % pressure-change
+    criterion wanted more (a pressure then changes by more than 5 % per substep: accuracy is lost,
+    the caller warns), CAPPED_STIFF when only the stiffness criterion did (near a flow
+    equilibrium, e.g. ISO 6358's laminar region at p -> ps, where the linearly-implicit update
+    stays accurate because the rate itself is small), else CAPPED_NONE.
     """
     A = rig[0]
     r = rig[6]
     rRT = r * rig[7] * rig[5]
-    need = 0.0
+    need_rate = 0.0
+    need_stiff = 0.0
     for chamber in range(2):
         if chamber == 0:
             inv_V = 1.0 / (A * y + rig[2])
@@ -127,13 +136,18 @@ def tick_substeps(y, v, p1, p2, nsub, dt, a1, a2, path1, path2, rig, kind, coef,
         q, dq = path_flow_slope(kind, path, p, coef, cond)
         f = (-r * p * dV + rRT * a * q) * inv_V
         jac = abs((-r * dV + rRT * a * dq) * inv_V)
-        need = max(need, dt * abs(f) / (_MAX_REL_DP * p), dt * jac / _MAX_STIFF)
+        need_rate = max(need_rate, dt * abs(f) / (_MAX_REL_DP * p))
+        need_stiff = max(need_stiff, dt * jac / _MAX_STIFF)
+    need = max(need_rate, need_stiff)
     n = nsub
-    capped = False
+    capped = CAPPED_NONE
     if need > nsub:
         cap = MAX_REFINE * nsub
-        capped = need > cap
-        n = cap if capped else int(math.ceil(need))
+        if need_rate > cap:
+            capped = CAPPED_RATE
+        elif need_stiff > cap:
+            capped = CAPPED_STIFF
+        n = cap if need > cap else int(math.ceil(need))
     return n, capped
 
 
@@ -148,8 +162,8 @@ def plant_tick(y, v, p1, p2, z, u, nsub, dt, f_ext, clamp, rig, fr, kind, knots,
 @jit
 def plant_tick_capped(y, v, p1, p2, z, u, nsub, dt, f_ext, clamp, rig, fr, kind, knots, opening, coef, cond):
     """One sample period dt [s] of the whole plant (eqs 4-8) under command u [V] held, in at least
-    nsub substeps (more where :func:`tick_substeps` asks); returns (y, v, p1, p2, z, capped),
-    capped True when the substep refinement stopped at its cap in this tick.
+    nsub substeps (more where :func:`tick_substeps` asks); returns (y, v, p1, p2, z, capped) with
+    capped the :func:`tick_substeps` code of this tick.
 
     The openings and valve paths depend on u only, so they are evaluated once per tick.
     """
@@ -179,12 +193,12 @@ def plant_tick_capped(y, v, p1, p2, z, u, nsub, dt, f_ext, clamp, rig, fr, kind,
 def simulate_kernel(u_cmd, f_ext, dt, nsub, y0, v0, p10, p20, z0, clamp, rig, fr, kind, knots, opening, coef, cond):
     """Open-loop run: command u_cmd[k] [V] held for dt [s] from t_k = k dt, nsub substeps each.
 
-    Returns (samples (N, 5) of y, v, p1, p2, z at t_k, final state (5,), capped (N,) bool: the
-    substep refinement hit its cap in tick k).
+    Returns (samples (N, 5) of y, v, p1, p2, z at t_k, final state (5,), capped (N,) int8: the
+    :func:`tick_substeps` cap code of tick k).
     """
     n = u_cmd.shape[0]
     out = np.empty((n, 5))
-    capped = np.zeros(n, dtype=np.bool_)
+    capped = np.zeros(n, dtype=np.int8)
     y, v, p1, p2, z = y0, v0, p10, p20, z0
     for k in range(n):
         out[k, 0] = y

@@ -137,8 +137,10 @@ def simulate(
     -------
     pandas.DataFrame : columns t, y, v, p1, p2, z, u; row k is the state at t_k, when command u[k]
         is applied, as a rig logs it. ``attrs["final_state"]`` holds (y, v, p1, p2, z) after the
-        last command, ``attrs["capped_ticks"]`` the number of sample periods whose substep
-        refinement hit its cap.
+        last command, ``attrs["capped_ticks"]`` the number of sample periods in which the
+        substep refinement hit its cap with a pressure changing by more than 5 % per substep (the
+        warning below), ``attrs["stiff_capped_ticks"]`` those where only the stiffness criterion
+        did (near a flow equilibrium; accurate, no warning).
 
     Raises
     ------
@@ -147,7 +149,8 @@ def simulate(
 
     Warns
     -----
-    AccuracyWarning : once per run, when the substep refinement hit its cap (how many ticks, when).
+    AccuracyWarning : once per run, when the substep refinement hit its cap with a pressure
+        changing faster than it resolves (how many samples, first and last time).
     """
     valve = bundle.require("valve", "simulate")
     friction = bundle.require("friction", "simulate")
@@ -174,13 +177,14 @@ def simulate(
         u_arr, f_ext, dt, nsub, float(y0), float(v0), p10, p20, float(z0), bool(clamp),
         bundle.rig_array(), friction.as_array(), k.kind, k.knots, k.opening, k.coef, k.cond,
     )
-    n_capped = int(capped.sum())
+    n_capped = int(np.count_nonzero(capped == _kernels.CAPPED_RATE))
     if n_capped:
-        ticks = np.flatnonzero(capped)
+        ticks = np.flatnonzero(capped == _kernels.CAPPED_RATE)
         warnings.warn(
             f"simulate: the substep refinement hit its cap ({_kernels.MAX_REFINE} x {nsub} substeps per "
             f"{dt:g} s sample) in {n_capped} of {n} samples, first at t = {ticks[0] * dt:g} s, last at "
-            f"t = {ticks[-1] * dt:g} s; pressures there may be inaccurate (lower max_step or dt)",
+            f"t = {ticks[-1] * dt:g} s; a chamber pressure changed by more than 5 % per substep there, "
+            f"so it may be inaccurate (lower max_step or dt)",
             AccuracyWarning, stacklevel=2,
         )
     frame = pd.DataFrame(
@@ -198,6 +202,7 @@ def simulate(
     frame.attrs["dt"] = dt
     frame.attrs["clamp"] = bool(clamp)
     frame.attrs["capped_ticks"] = n_capped
+    frame.attrs["stiff_capped_ticks"] = int(np.count_nonzero(capped == _kernels.CAPPED_STIFF))
     return frame
 
 
