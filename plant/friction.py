@@ -16,7 +16,7 @@ import numpy as np
 
 from .errors import BundleError, StabilityWarning
 from .fitrecord import fit_section
-from .parameters import Parameter, check_keys
+from .parameters import Parameter, check_keys, check_number
 
 
 def stribeck(v, Fc, Fs, vs):
@@ -95,18 +95,10 @@ class LuGre:
 
     def __post_init__(self) -> None:
         for name in _UNITS:
-            value = Parameter(
-                f"friction.parameters.{name}",
-                getattr(self, name),
-                _UNITS[name],
-                strictly_positive=name not in ("sigma1", "sigma2"),
-            )
-            if value.value < 0:
-                raise BundleError(
-                    f"friction.parameters.{name}: expected a non-negative value [{_UNITS[name]}], "
-                    f"found {value.value!r}"
-                )
-            object.__setattr__(self, name, value.value)
+            # damping may be zero (a model without it); stiffness, forces and vs must be positive
+            value = check_number(f"friction.parameters.{name}", getattr(self, name), _UNITS[name], lower=0.0,
+                                 lower_open=name not in ("sigma1", "sigma2"), error=BundleError)
+            object.__setattr__(self, name, value)
         if self.Fs < self.Fc:
             raise BundleError(
                 f"friction.parameters.Fs: expected Fs >= Fc ({self.Fc:g} N), found {self.Fs:g} N"

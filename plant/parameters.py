@@ -26,8 +26,10 @@ class Bounds:
     def __post_init__(self) -> None:
         for name in ("lower", "upper"):
             value = getattr(self, name)
-            if not isinstance(value, (int, float)) or math.isnan(value):
+            # an infinite end is an open end, so only NaN and non-numbers are refused here
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or math.isnan(value):
                 raise ParameterError(f"bound {name}: expected a number, found {value!r}")
+            object.__setattr__(self, name, float(value))
         if self.lower > self.upper:
             raise ParameterError(
                 f"bounds: expected lower <= upper, found lower={self.lower!r} > upper={self.upper!r}"
@@ -52,24 +54,14 @@ class Parameter:
     strictly_positive: bool = False
 
     def __post_init__(self) -> None:
-        value = self.value
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ParameterError(f"{self.name}: expected a number [{self.unit}], found {value!r}")
-        if not math.isfinite(value):
-            raise ParameterError(f"{self.name}: expected a finite number [{self.unit}], found {value!r}")
-        if self.strictly_positive and value <= 0:
-            raise ParameterError(f"{self.name}: expected a positive value [{self.unit}], found {value!r}")
-        if value not in self.bounds:
-            raise ParameterError(
-                f"{self.name}: expected a value in [{self.bounds.lower}, {self.bounds.upper}] "
-                f"[{self.unit}], found {value!r}"
-            )
+        value = check_number(self.name, self.value, self.unit, error=ParameterError)
+        if self.strictly_positive:
+            check_number(self.name, value, self.unit, lower=0.0, lower_open=True, error=ParameterError)
+        check_number(self.name, value, self.unit, lower=self.bounds.lower, upper=self.bounds.upper, error=ParameterError)
         if self.stderr is not None:
-            if not isinstance(self.stderr, (int, float)) or not math.isfinite(self.stderr) or self.stderr < 0:
-                raise ParameterError(
-                    f"{self.name}.stderr: expected a finite non-negative number, found {self.stderr!r}"
-                )
-        object.__setattr__(self, "value", float(value))
+            object.__setattr__(self, "stderr", check_number(f"{self.name}.stderr", self.stderr, self.unit, lower=0.0,
+                                                            error=ParameterError))
+        object.__setattr__(self, "value", value)
 
     def to_dict(self) -> dict[str, Any]:
         return {"value": self.value, "stderr": self.stderr, "unit": self.unit}

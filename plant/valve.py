@@ -19,7 +19,7 @@ import numpy as np
 from . import valve_flow as vf
 from .errors import BundleError, InputError
 from .fitrecord import fit_section
-from .parameters import Parameter, check_keys
+from .parameters import Parameter, check_keys, check_number
 from .rig import P_ATM, PAPER_SUPPLY_PRESSURE, RHO0
 
 #: Measured nominal flow of the paper's MPYE-5-1/8 [m^3/s (ANR)] (paper, "The Pneumatic Positioning System").
@@ -146,8 +146,8 @@ class ValveModel:
 
     def _check_conditions(self) -> None:
         for name, unit in (("supply_pressure", "Pa"), ("atmospheric_pressure", "Pa"), ("supply_temperature", "K")):
-            object.__setattr__(self, name, Parameter(f"valve.conditions.{name}", getattr(self, name), unit,
-                                                     strictly_positive=True).value)
+            object.__setattr__(self, name, check_number(f"valve.conditions.{name}", getattr(self, name), unit,
+                                                        lower=0.0, lower_open=True, error=BundleError))
         if self.supply_pressure <= self.atmospheric_pressure:
             raise BundleError(
                 f"valve.conditions.supply_pressure: expected above atmospheric ({self.atmospheric_pressure:g} Pa), "
@@ -419,8 +419,9 @@ class ISO6358Valve(ValveModel):
                 if not isinstance(value, Parameter):
                     value = Parameter.from_dict(f"valve.paths.{name}.{key}", value, unit) if isinstance(value, Mapping) \
                         else Parameter(f"valve.paths.{name}.{key}", value, unit)
-                if not (lo < value.value < hi or (key == "b" and value.value == lo)):
-                    raise BundleError(f"valve.paths.{name}.{key}: expected a value in ({lo}, {hi}), found {value.value!r}")
+                # b = 0 is a valid critical ratio (no choking), the other ends are excluded
+                check_number(f"valve.paths.{name}.{key}", value.value, unit, lower=lo, upper=hi,
+                             lower_open=key != "b", upper_open=True, error=BundleError)
                 clean[name][key] = value
         object.__setattr__(self, "paths", clean)
 
