@@ -30,7 +30,12 @@ SECTIONS = ("format", "rig", "valve", "friction", "provenance")
 
 
 def software_version() -> str:
-    """"servopneu X.Y.Z", for the bundle's provenance."""
+    """The running software as provenance records it.
+
+    Returns
+    -------
+    str : "servopneu X.Y.Z"
+    """
     try:
         from servopneu import __version__
     except ImportError:  # pragma: no cover
@@ -145,7 +150,12 @@ class Bundle:
     @classmethod
     def paper(cls) -> "Bundle":
         """The paper's rig: its geometry and LuGre values, 7 bar absolute supply (assumed), and a
-        Perondi-Guenther valve map consistent with Q_N = 420 L/min and the 4 % dead zone."""
+        Perondi-Guenther valve map consistent with Q_N = 420 L/min and the 4 % dead zone.
+
+        Returns
+        -------
+        Bundle : all three sections; provenance ``source = "Bundle.paper()"``, ``created`` None
+        """
         return cls(
             RigGeometry.paper(),
             PerondiGuenther.paper(),
@@ -154,11 +164,25 @@ class Bundle:
         )
 
     def replace(self, **changes: Any) -> "Bundle":
-        """A copy with some sections replaced (``rig=``, ``valve=``, ``friction=``, ``provenance=``)."""
+        """A copy with some sections replaced.
+
+        Parameters
+        ----------
+        **changes : ``rig=``, ``valve=``, ``friction=`` (None removes the section), ``provenance=``
+
+        Returns
+        -------
+        Bundle : validated like a new one (valve conditions against the rig)
+        """
         return replace(self, **changes)
 
     def rig_array(self) -> np.ndarray:
-        """[A, L, V10, V20, M, T, r, R], the kernels' layout (needs only the rig section)."""
+        """The rig as the compiled kernels take it (needs only the rig section).
+
+        Returns
+        -------
+        numpy.ndarray : [A, L, V10, V20, M, T, r, R] (m^2, m, m^3, m^3, kg, K, -, J/(kg K))
+        """
         r = self.rig
         return np.array([r.piston_area, r.stroke, r.dead_volume_1, r.dead_volume_2, r.moving_mass,
                          r.temperature, r.heat_capacity_ratio, r.gas_constant])
@@ -270,17 +294,48 @@ class Bundle:
 
 
 def utc_now() -> str:
-    """The current time as ISO 8601 UTC to the second, as provenance records it."""
+    """The current time as provenance records it.
+
+    Returns
+    -------
+    str : ISO 8601 UTC to the second ("2026-12-16T14:31:21+00:00")
+    """
     return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
 
 
 def dump_json(data: Mapping[str, Any]) -> str:
-    """The bundle file's text layout: ``json.dumps(indent=2)``, no NaN, one final newline."""
+    """The bundle file's text layout.
+
+    Parameters
+    ----------
+    data : the bundle's JSON object
+
+    Returns
+    -------
+    str : ``json.dumps(indent=2)`` and one final newline
+
+    Raises
+    ------
+    ValueError : a NaN or infinity (JSON has none). TypeError : a value JSON cannot hold.
+    """
     return json.dumps(data, indent=2, allow_nan=False) + "\n"
 
 
 def read_json(path: Path) -> Any:
-    """A bundle file's parsed JSON, or a one-line BundleError naming the file (and line, column)."""
+    """A bundle file's parsed JSON.
+
+    Parameters
+    ----------
+    path : the bundle file
+
+    Returns
+    -------
+    The parsed document (not yet validated)
+
+    Raises
+    ------
+    BundleError : missing, unreadable or not UTF-8, or not JSON (line and column named).
+    """
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:

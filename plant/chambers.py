@@ -12,8 +12,19 @@ from .rig import RigGeometry
 def pressure_rates(rig: RigGeometry, y: Any, v: Any, p1: Any, p2: Any, q1: Any, q2: Any) -> tuple[Any, Any]:
     """Chamber pressure rates dp1/dt, dp2/dt [Pa/s] (paper eqs 4 and 5).
 
-    y : position [m]; v : velocity [m/s]; p1, p2 : chamber pressures [Pa];
-    q1, q2 : mass flows into the chambers [kg/s].
+    dp1/dt = -A r v p1 / V1 + r R T q1 / V1, dp2/dt = A r v p2 / V2 + r R T q2 / V2.
+
+    Parameters
+    ----------
+    rig : the rig geometry (A, V10, V20, L, r, R, T)
+    y : position [m], 0 at the chamber-1 end
+    v : velocity [m/s]
+    p1, p2 : chamber pressures [Pa absolute]
+    q1, q2 : mass flows into the chambers [kg/s]
+
+    Returns
+    -------
+    tuple : (dp1/dt, dp2/dt) [Pa/s], broadcast like the inputs
     """
     A, r = rig.piston_area, rig.heat_capacity_ratio
     rRT = r * rig.gas_constant * rig.temperature

@@ -22,7 +22,22 @@ def _target_mode(path: Path) -> int:
 def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[Any]], Any], *, binary: bool = True) -> Path:
     """Run ``write(file)`` on a temporary file next to ``path``, fsync it, then rename it into place.
 
-    The permissions of an existing file are kept (``mkstemp`` alone would leave 0600).
+    The permissions of an existing file are kept (``mkstemp`` alone would leave 0600); a failure
+    at any point removes the temporary file and leaves an existing ``path`` as it was.
+
+    Parameters
+    ----------
+    path : the file to write (its folder is created)
+    write : called with the open temporary file
+    binary : open it in binary mode (else UTF-8 text)
+
+    Returns
+    -------
+    Path : ``path``
+
+    Raises
+    ------
+    Whatever ``write`` raises; OSError from the disk (the existing file is kept).
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -45,7 +60,16 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[Any]], Any], 
 
 
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
-    """Write ``text`` (UTF-8) to ``path`` atomically."""
+    """Write ``text`` (UTF-8) to ``path`` atomically (:func:`atomic_write`).
+
+    Parameters
+    ----------
+    path : the file; text : its new content
+
+    Returns
+    -------
+    Path : ``path``
+    """
     return atomic_write(path, lambda fh: fh.write(text), binary=False)
 
 

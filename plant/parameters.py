@@ -64,11 +64,28 @@ class Parameter:
         object.__setattr__(self, "value", value)
 
     def to_dict(self) -> dict[str, Any]:
+        """``{"value", "stderr", "unit"}`` as a bundle stores a parameter (stderr None when not fitted)."""
         return {"value": self.value, "stderr": self.stderr, "unit": self.unit}
 
     @classmethod
     def from_dict(cls, name: str, data: Mapping[str, Any], unit: str, **kwargs: Any) -> "Parameter":
-        """Read ``{"value": …, "stderr": …, "unit": …}``; the unit, if given, must match."""
+        """Read ``{"value": …, "stderr": …, "unit": …}``; the unit, if given, must match.
+
+        Parameters
+        ----------
+        name : the key path, for messages
+        data : the parameter object
+        unit : the expected unit
+        **kwargs : further :class:`Parameter` fields (bounds, strictly_positive)
+
+        Returns
+        -------
+        Parameter
+
+        Raises
+        ------
+        ParameterError : not an object, no value, an unknown key, another unit, an inadmissible value.
+        """
         if not isinstance(data, Mapping):
             raise ParameterError(f"{name}: expected an object with 'value', found {data!r}")
         if "value" not in data:
@@ -99,7 +116,17 @@ def closest_key(key: str, valid: Iterable[str]) -> str | None:
 
 
 def unknown_key_message(key: str, valid: Iterable[str], where: str) -> str:
-    """"WHERE: unknown key 'K'; did you mean 'X'? (expected one of [...])" in one line."""
+    """The one-line message for an unknown key.
+
+    Parameters
+    ----------
+    key : the unknown key; valid : the allowed keys; where : the key path of the object
+
+    Returns
+    -------
+    str : "WHERE: unknown key 'K'; did you mean 'X'? (expected one of [...])" (the hint only when
+        a valid key is close)
+    """
     valid = sorted(valid)
     near = closest_key(key, valid)
     hint = f"; did you mean {near!r}?" if near is not None else ""

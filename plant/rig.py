@@ -72,17 +72,30 @@ class RigGeometry:
 
     @classmethod
     def paper(cls) -> "RigGeometry":
-        """The DGPL-25 / MPYE rig of the paper, with the assumed 7 bar absolute supply."""
+        """The DGPL-25 / MPYE rig of the paper, with the assumed 7 bar absolute supply.
+
+        Returns
+        -------
+        RigGeometry : A = 4.19e-4 m^2, L = 1 m, V10 = 1.96e-6 m^3, V20 = 4.91e-6 m^3, M = 2.9 kg,
+            ps = 7e5 Pa, T = 293.15 K, r = 1.4, R = 286.9 J/(kg K)
+        """
         return cls()
 
     @property
     def units(self) -> dict[str, str]:
+        """The unit of each field, by name (``{"piston_area": "m^2", ...}``)."""
         return dict(_UNITS)
 
     def volumes(self, y: Any) -> tuple[Any, Any]:
         """Chamber volumes V1 = A y + V10, V2 = A (L - y) + V20 [m^3] (paper, below eq. 1 and eq. 3).
 
-        y : piston position [m], 0 at the chamber-1 end.
+        Parameters
+        ----------
+        y : piston position [m], 0 at the chamber-1 end (scalar or array)
+
+        Returns
+        -------
+        tuple : (V1, V2) [m^3]
         """
         return (
             self.piston_area * y + self.dead_volume_1,
@@ -90,6 +103,7 @@ class RigGeometry:
         )
 
     def to_dict(self) -> dict[str, float]:
+        """The bundle's ``rig`` section: every field by name [SI units of :attr:`units`]."""
         return asdict(self)
 
     @classmethod

@@ -89,7 +89,16 @@ class Opening:
 
     @classmethod
     def linear(cls, dead_zone: float = PAPER_DEAD_ZONE, u_max: float = 5.0) -> "Opening":
-        """Closed for |u| <= dead_zone [V], linear to fully open at |u| = u_max [V]."""
+        """Closed for |u| <= dead_zone [V], linear to fully open at |u| = u_max [V], both chambers.
+
+        Parameters
+        ----------
+        dead_zone : half-width of the dead zone [V]; u_max : command of full opening [V]
+
+        Returns
+        -------
+        Opening
+        """
         knots = (-u_max, -dead_zone, dead_zone, u_max)
         values = (1.0, 0.0, 0.0, 1.0)
         return cls(knots, values, values)
@@ -104,10 +113,18 @@ class Opening:
         return np.interp(u, self.u, self.chamber_1 if check_chamber(chamber) == 1 else self.chamber_2)
 
     def to_dict(self) -> dict[str, Any]:
+        """The ``valve.opening`` object: ``{"unit": "V", "u", "chamber_1", "chamber_2"}``."""
         return {"unit": "V", "u": list(self.u), "chamber_1": list(self.chamber_1), "chamber_2": list(self.chamber_2)}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], where: str = "valve.opening") -> "Opening":
+        """Read a ``valve.opening`` object.
+
+        Raises
+        ------
+        BundleError : an unknown or missing key, another unit, knots not ascending, openings outside
+            [0, 1], not closed at u = 0 or not growing with |u| (named by key).
+        """
         if not isinstance(data, Mapping):
             raise BundleError(f"{where}: expected an object with u, chamber_1, chamber_2, found {data!r}")
         check_keys(data, ("unit", "u", "chamber_1", "chamber_2"), where)
@@ -160,7 +177,12 @@ class ValveModel:
 
     @cached_property
     def kernel(self) -> ValveKernel:
-        """The model as arrays for the compiled kernels (computed once per instance)."""
+        """The model as read-only arrays for the compiled kernels (computed once per instance).
+
+        Returns
+        -------
+        ValveKernel : kind, knots, opening, coef, cond, u_min, u_max (layout in ``valve_flow``)
+        """
         k = self._kernel_arrays()
         for a in (k.knots, k.opening, k.coef, k.cond):
             a.setflags(write=False)
@@ -217,13 +239,37 @@ class ValveModel:
         return out.reshape(p_b.shape) if p_b.ndim else out[0]
 
     def u_hat(self, p1: Any, p2: Any, V1: Any, V2: Any, u: Any, rRT: float) -> np.ndarray:
-        """u_hat = r R T (q_m1/V1 - q_m2/V2) [Pa/s] (paper eq. 14); V1, V2 [m^3], rRT [J/kg]."""
+        """u_hat = r R T (q_m1/V1 - q_m2/V2) [Pa/s] (paper eq. 14).
+
+        Parameters
+        ----------
+        p1, p2 : chamber pressures [Pa absolute]
+        V1, V2 : chamber volumes [m^3]
+        u : valve command [V]
+        rRT : r R T [J/kg]
+
+        Returns
+        -------
+        numpy.ndarray : u_hat [Pa/s], broadcast like the inputs
+        """
         q1 = self.mass_flow(1, p1, u)
         q2 = self.mass_flow(2, p2, u)
         return rRT * (q1 / np.asarray(V1) - q2 / np.asarray(V2))
 
     def inverse(self, p1: Any, p2: Any, V1: Any, V2: Any, u_hat: Any, rRT: float) -> np.ndarray:
-        """The command u [V] that produces u_hat [Pa/s] (paper eq. 38), saturated at the command range."""
+        """The command u [V] that produces u_hat [Pa/s] (paper eq. 38), saturated at the command range.
+
+        Parameters
+        ----------
+        p1, p2 : chamber pressures [Pa absolute]
+        V1, V2 : chamber volumes [m^3]
+        u_hat : the wanted u_hat [Pa/s]
+        rRT : r R T [J/kg]
+
+        Returns
+        -------
+        numpy.ndarray or float : u [V] in the command range, broadcast like the inputs
+        """
         arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (p1, p2, V1, V2, u_hat)))
         flat = [a.ravel() for a in arrays]
         k = self.kernel
@@ -307,9 +353,19 @@ class PerondiGuenther(ValveModel):
         """Least-squares Perondi-Guenther branches (P of degree ``order``) matching an ISO 6358 valve
         at full opening over [p_atm, ps]; same opening, conditions and command range.
 
-        anchor_pressure [Pa] : a chamber pressure at which the charging branches must reproduce the
-        ISO flow (weighted 1000x), e.g. the nominal-flow point ps - 1 bar, so that the map keeps the
-        valve's rated nominal flow.
+        Parameters
+        ----------
+        iso : the ISO 6358 valve to match
+        order : degree of each branch polynomial P
+        samples : pressure samples on [p_atm, ps]
+        anchor_pressure : a chamber pressure [Pa] at which the charging branches must reproduce the
+            ISO flow (weighted 1000x), e.g. the nominal-flow point ps - 1 bar, so that the map keeps
+            the valve's rated nominal flow; None for none
+
+        Returns
+        -------
+        PerondiGuenther : with ``fit`` = method, anchor_pressure and the RMS deviation per chamber and
+            sign of u as a fraction of the choked flow
         """
         ps, pa = iso.supply_pressure, iso.atmospheric_pressure
         x = np.linspace(0.0, 1.0, samples)
@@ -383,8 +439,19 @@ class PerondiGuenther(ValveModel):
 def sonic_conductance_from_nominal_flow(
     q_nominal: float, b: float, m: float = 0.5, p_up: float = PAPER_SUPPLY_PRESSURE, dp: float = 1.0e5
 ) -> float:
-    """C [m^3/(s Pa)] that gives the nominal flow q_nominal [m^3/s ANR] at p_up [Pa abs] with a drop dp [Pa]
-    (ISO 6358 subsonic formula, NOTES.md; FESTO rates nominal flow at 6 bar gauge, 1 bar drop)."""
+    """Sonic conductance C [m^3/(s Pa)] that gives a nominal flow (ISO 6358 subsonic formula, NOTES.md;
+    FESTO rates nominal flow at 6 bar gauge, 1 bar drop).
+
+    Parameters
+    ----------
+    q_nominal : nominal flow [m^3/s ANR]
+    b : critical pressure ratio [-]; m : subsonic index [-]
+    p_up : upstream pressure [Pa absolute]; dp : pressure drop [Pa]
+
+    Returns
+    -------
+    float : C = q_nominal / (p_up psi((p_up - dp)/p_up)) [m^3/(s Pa)]
+    """
     pr = (p_up - dp) / p_up
     return q_nominal / (p_up * vf.iso6358_psi(pr, b, m))
 
@@ -439,7 +506,16 @@ class ISO6358Valve(ValveModel):
         return self._kernel_with(vf.ISO6358, coef)
 
     def choked_flow(self, path: str = PATHS[0]) -> float:
-        """Choked mass flow at full opening from supply [kg/s]."""
+        """Choked mass flow at full opening from supply, C rho0 ps [kg/s].
+
+        Parameters
+        ----------
+        path : one of ``PATHS``
+
+        Returns
+        -------
+        float : [kg/s]
+        """
         return self.paths[path]["C"].value * RHO0 * self.supply_pressure
 
     def to_dict(self) -> dict[str, Any]:
@@ -467,7 +543,20 @@ VALVE_MODELS: Mapping[str, type[ValveModel]] = {"perondi-guenther": PerondiGuent
 
 
 def valve_from_dict(data: Mapping[str, Any], where: str = "valve") -> ValveModel:
-    """Read a valve section; the ``model`` key selects the class."""
+    """Read a bundle's ``valve`` section; the ``model`` key selects the class.
+
+    Parameters
+    ----------
+    data : the section; where : its key path, for messages
+
+    Returns
+    -------
+    ValveModel : a :class:`PerondiGuenther` or :class:`ISO6358Valve`
+
+    Raises
+    ------
+    BundleError : not an object, an unknown model, or a defect of the section (named by key).
+    """
     if not isinstance(data, Mapping):
         raise BundleError(f"{where}: expected an object, found {type(data).__name__}")
     model = data.get("model")
