@@ -73,6 +73,8 @@ def _log_entries(logs: Iterable[Any]) -> list[dict[str, str]]:
     entries = []
     for log in logs:
         if isinstance(log, Mapping):
+            if set(log) != {"path", "sha256"}:
+                raise BundleError(f"logs: expected a path or an object with 'path' and 'sha256', found {dict(log)!r}")
             entries.append({"path": str(log["path"]), "sha256": str(log["sha256"])})
         else:
             try:

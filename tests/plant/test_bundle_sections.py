@@ -226,6 +226,8 @@ def test_result_that_is_not_a_valid_bundle_is_not_written(tmp_path):
         write_bundle_section(path, "friction", VALVE, rig=RIG)
     with pytest.raises(BundleError, match=r"section: expected one of \['valve', 'friction'\], found 'rig'"):
         write_bundle_section(path, "rig", RIG, rig=RIG)
+    with pytest.raises(BundleError, match=r"logs: expected a path or an object with 'path' and 'sha256'"):
+        write_bundle_section(path, "friction", FRICTION, rig=RIG, logs=[{"path": "a.mcap"}])
     with pytest.raises(BundleError, match="cannot read the log"):
         write_bundle_section(path, "friction", FRICTION, rig=RIG, logs=[tmp_path / "missing.mcap"])
     assert _sha(path) == digest
