@@ -24,6 +24,7 @@ import math
 import numpy as np
 
 from ._jit import jit
+from .errors import InputError
 from .rig import RHO0, T0
 
 PERONDI_GUENTHER = 0
@@ -201,7 +202,15 @@ def mass_flow_scalar(chamber, p, u, kind, knots, opening, coef, cond):
 
 @jit
 def mass_flow_array(chamber, p, u, kind, knots, opening, coef, cond):
-    """:func:`mass_flow_scalar` over equal-length 1-D arrays ``p`` [Pa] and ``u`` [V]."""
+    """:func:`mass_flow_scalar` over equal-length 1-D arrays ``p`` [Pa] and ``u`` [V].
+
+    Raises
+    ------
+    InputError : chamber not 1 or 2 (the compiled code cannot say which value it found;
+        ``ValveModel.mass_flow`` checks first and does).
+    """
+    if chamber != 1 and chamber != 2:
+        raise InputError("chamber: expected 1 or 2")
     out = np.empty(p.shape[0])
     for i in range(p.shape[0]):
         out[i] = mass_flow_scalar(chamber, p[i], u[i], kind, knots, opening, coef, cond)

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from servopneu.plant import AccuracyWarning, Bundle, InputError, ISO6358Valve, simulate
+from servopneu.plant import valve_flow
 from servopneu.plant._kernels import MAX_REFINE
 
 PAPER = Bundle.paper()
@@ -40,6 +41,16 @@ def test_chamber_other_than_1_or_2_is_an_input_error(chamber):
             valve.opening(chamber, 1.0)
     # numpy integers are integers
     assert valve.mass_flow(np.int64(2), 3e5, 1.0) == valve.mass_flow(2, 3e5, 1.0)
+
+
+def test_compiled_mass_flow_refuses_chamber_3():
+    """The kernel entry point: chamber 3 would read past the opening table (no bounds checks in
+    compiled code); it raises instead."""
+    k = PAPER.valve.kernel
+    args = (np.array([3e5]), np.array([1.0]), k.kind, k.knots, k.opening, k.coef, k.cond)
+    with pytest.raises(InputError, match=r"^chamber: expected 1 or 2$"):
+        valve_flow.mass_flow_array(3, *args)
+    assert valve_flow.mass_flow_array(1, *args)[0] == PAPER.valve.mass_flow(1, 3e5, 1.0)
 
 
 def _rate_need(bundle: Bundle, p1: float, u: float, dt: float) -> float:
