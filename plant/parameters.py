@@ -26,8 +26,10 @@ class Bounds:
     def __post_init__(self) -> None:
         for name in ("lower", "upper"):
             value = getattr(self, name)
-            if not isinstance(value, (int, float)) or math.isnan(value):
+            # an infinite end is an open end, so only NaN and non-numbers are refused here
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or math.isnan(value):
                 raise ParameterError(f"bound {name}: expected a number, found {value!r}")
+            object.__setattr__(self, name, float(value))
         if self.lower > self.upper:
             raise ParameterError(
                 f"bounds: expected lower <= upper, found lower={self.lower!r} > upper={self.upper!r}"
@@ -52,31 +54,38 @@ class Parameter:
     strictly_positive: bool = False
 
     def __post_init__(self) -> None:
-        value = self.value
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ParameterError(f"{self.name}: expected a number [{self.unit}], found {value!r}")
-        if not math.isfinite(value):
-            raise ParameterError(f"{self.name}: expected a finite number [{self.unit}], found {value!r}")
-        if self.strictly_positive and value <= 0:
-            raise ParameterError(f"{self.name}: expected a positive value [{self.unit}], found {value!r}")
-        if value not in self.bounds:
-            raise ParameterError(
-                f"{self.name}: expected a value in [{self.bounds.lower}, {self.bounds.upper}] "
-                f"[{self.unit}], found {value!r}"
-            )
+        value = check_number(self.name, self.value, self.unit, error=ParameterError)
+        if self.strictly_positive:
+            check_number(self.name, value, self.unit, lower=0.0, lower_open=True, error=ParameterError)
+        check_number(self.name, value, self.unit, lower=self.bounds.lower, upper=self.bounds.upper, error=ParameterError)
         if self.stderr is not None:
-            if not isinstance(self.stderr, (int, float)) or not math.isfinite(self.stderr) or self.stderr < 0:
-                raise ParameterError(
-                    f"{self.name}.stderr: expected a finite non-negative number, found {self.stderr!r}"
-                )
-        object.__setattr__(self, "value", float(value))
+            object.__setattr__(self, "stderr", check_number(f"{self.name}.stderr", self.stderr, self.unit, lower=0.0,
+                                                            error=ParameterError))
+        object.__setattr__(self, "value", value)
 
     def to_dict(self) -> dict[str, Any]:
+        """``{"value", "stderr", "unit"}`` as a bundle stores a parameter (stderr None when not fitted)."""
         return {"value": self.value, "stderr": self.stderr, "unit": self.unit}
 
     @classmethod
     def from_dict(cls, name: str, data: Mapping[str, Any], unit: str, **kwargs: Any) -> "Parameter":
-        """Read ``{"value": …, "stderr": …, "unit": …}``; the unit, if given, must match."""
+        """Read ``{"value": …, "stderr": …, "unit": …}``; the unit, if given, must match.
+
+        Parameters
+        ----------
+        name : the key path, for messages
+        data : the parameter object
+        unit : the expected unit
+        **kwargs : further :class:`Parameter` fields (bounds, strictly_positive)
+
+        Returns
+        -------
+        Parameter
+
+        Raises
+        ------
+        ParameterError : not an object, no value, an unknown key, another unit, an inadmissible value.
+        """
         if not isinstance(data, Mapping):
             raise ParameterError(f"{name}: expected an object with 'value', found {data!r}")
         if "value" not in data:
@@ -107,7 +116,17 @@ def closest_key(key: str, valid: Iterable[str]) -> str | None:
 
 
 def unknown_key_message(key: str, valid: Iterable[str], where: str) -> str:
-    """"WHERE: unknown key 'K'; did you mean 'X'? (expected one of [...])" in one line."""
+    """The one-line message for an unknown key.
+
+    Parameters
+    ----------
+    key : the unknown key; valid : the allowed keys; where : the key path of the object
+
+    Returns
+    -------
+    str : "WHERE: unknown key 'K'; did you mean 'X'? (expected one of [...])" (the hint only when
+        a valid key is close)
+    """
     valid = sorted(valid)
     near = closest_key(key, valid)
     hint = f"; did you mean {near!r}?" if near is not None else ""
@@ -171,11 +190,3 @@ def check_number(name: str, value: Any, unit: str = "", *, lower: float = -math.
         raise error(f"{name}: expected {_interval_phrase(lower, upper, lower_open, upper_open)}{bracket}, "
                     f"found {value!r}")
     return x
-
-
-def fit_section(data: Mapping[str, Any], where: str) -> dict[str, Any]:
-    """The optional ``fit`` object of a bundle section (fit quality, settings), as a dict."""
-    fit = data.get("fit", {})
-    if not isinstance(fit, Mapping):
-        raise ParameterError(f"{where}.fit: expected an object, found {type(fit).__name__}")
-    return dict(fit)

@@ -6,12 +6,11 @@ ISO 8778 for the reference state used by ISO 6358 (rho0, T0).
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, fields
 from typing import Any, Mapping
 
-from .errors import BundleError
-from .parameters import Parameter
+from .errors import BundleError, ParameterError
+from .parameters import check_keys, check_number
 
 #: standard atmosphere [Pa]
 P_ATM = 101_325.0
@@ -60,7 +59,8 @@ class RigGeometry:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            value = Parameter(f"rig.{f.name}", getattr(self, f.name), _UNITS[f.name], strictly_positive=True).value
+            value = check_number(f"rig.{f.name}", getattr(self, f.name), _UNITS[f.name], lower=0.0, lower_open=True,
+                                 error=ParameterError)
             object.__setattr__(self, f.name, value)
         if self.supply_pressure <= self.atmospheric_pressure:
             raise BundleError(
@@ -72,17 +72,30 @@ class RigGeometry:
 
     @classmethod
     def paper(cls) -> "RigGeometry":
-        """The DGPL-25 / MPYE rig of the paper, with the assumed 7 bar absolute supply."""
+        """The DGPL-25 / MPYE rig of the paper, with the assumed 7 bar absolute supply.
+
+        Returns
+        -------
+        RigGeometry : A = 4.19e-4 m^2, L = 1 m, V10 = 1.96e-6 m^3, V20 = 4.91e-6 m^3, M = 2.9 kg,
+            ps = 7e5 Pa, T = 293.15 K, r = 1.4, R = 286.9 J/(kg K)
+        """
         return cls()
 
     @property
     def units(self) -> dict[str, str]:
+        """The unit of each field, by name (``{"piston_area": "m^2", ...}``)."""
         return dict(_UNITS)
 
     def volumes(self, y: Any) -> tuple[Any, Any]:
         """Chamber volumes V1 = A y + V10, V2 = A (L - y) + V20 [m^3] (paper, below eq. 1 and eq. 3).
 
-        y : piston position [m], 0 at the chamber-1 end.
+        Parameters
+        ----------
+        y : piston position [m], 0 at the chamber-1 end (scalar or array)
+
+        Returns
+        -------
+        tuple : (V1, V2) [m^3]
         """
         return (
             self.piston_area * y + self.dead_volume_1,
@@ -90,22 +103,32 @@ class RigGeometry:
         )
 
     def to_dict(self) -> dict[str, float]:
+        """The bundle's ``rig`` section: every field by name [SI units of :attr:`units`]."""
         return asdict(self)
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], where: str = "rig") -> "RigGeometry":
-        """Build from a mapping; missing keys fall back to the paper's rig, unknown keys are an error."""
+        """Build from a mapping; missing keys fall back to the paper's rig, unknown keys are an error.
+
+        Parameters
+        ----------
+        data : key -> value [SI units of :attr:`units`]
+        where : the key path for messages (``"rig"``)
+
+        Returns
+        -------
+        RigGeometry
+
+        Raises
+        ------
+        BundleError : an unknown key (the closest valid one named), a value that is not a positive
+            finite number, a supply at or below atmospheric.
+        """
         if not isinstance(data, Mapping):
             raise BundleError(f"{where}: expected an object, found {type(data).__name__}")
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise BundleError(f"{where}: unknown key {unknown[0]!r}; expected one of {sorted(known)}")
+        check_keys(data, [f.name for f in fields(cls)], where, error=BundleError)
         for key, value in data.items():
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise BundleError(f"{where}.{key}: expected a finite number [{_UNITS[key]}], found {value!r}")
-            if value <= 0:
-                raise BundleError(f"{where}.{key}: expected a positive value [{_UNITS[key]}], found {value!r}")
+            check_number(f"{where}.{key}", value, _UNITS[key], lower=0.0, lower_open=True, error=BundleError)
         try:
             return cls(**dict(data))
         except BundleError:

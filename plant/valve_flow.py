@@ -24,6 +24,7 @@ import math
 import numpy as np
 
 from ._jit import jit
+from .errors import InputError
 from .rig import RHO0, T0
 
 PERONDI_GUENTHER = 0
@@ -201,22 +202,19 @@ def mass_flow_scalar(chamber, p, u, kind, knots, opening, coef, cond):
 
 @jit
 def mass_flow_array(chamber, p, u, kind, knots, opening, coef, cond):
-    """:func:`mass_flow_scalar` over equal-length 1-D arrays ``p`` [Pa] and ``u`` [V]."""
+    """:func:`mass_flow_scalar` over equal-length 1-D arrays ``p`` [Pa] and ``u`` [V].
+
+    Raises
+    ------
+    InputError : chamber not 1 or 2 (the compiled code cannot say which value it found;
+        ``ValveModel.mass_flow`` checks first and does).
+    """
+    if chamber != 1 and chamber != 2:
+        raise InputError("chamber: expected 1 or 2")
     out = np.empty(p.shape[0])
     for i in range(p.shape[0]):
         out[i] = mass_flow_scalar(chamber, p[i], u[i], kind, knots, opening, coef, cond)
     return out
-
-
-@jit
-def u_hat_scalar(p1, p2, V1, V2, u, rRT, kind, knots, opening, coef, cond):
-    """u_hat(p1, p2, y, u) = r R T [q_m1/V1 - q_m2/V2] [Pa/s] (paper eq. 14).
-
-    p1, p2 : chamber pressures [Pa]; V1, V2 : chamber volumes [m^3]; u : command [V]; rRT [J/kg].
-    """
-    q1 = mass_flow_scalar(1, p1, u, kind, knots, opening, coef, cond)
-    q2 = mass_flow_scalar(2, p2, u, kind, knots, opening, coef, cond)
-    return rRT * (q1 / V1 - q2 / V2)
 
 
 @jit
