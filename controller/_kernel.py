@@ -1,26 +1,114 @@
 """Compiled closed loop: the cascade controller (paper eqs 21-38) at 1 kHz around the plant kernel.
 
-Controller array ``ctrl`` layout:
-  0 KD [N s/m], 1 lambda [1/s], 2 Kp [1/s], 3 K [observer gain], 4 kv [s/m],
-  5 velocity filter tau [s], 6 friction compensation (1.0 / 0.0), 7 M [kg], 8 A [m^2],
-  9 L [m], 10 V10 [m^3], 11 V20 [m^3], 12 r [-], 13 r R T [J/kg], 14 inverse blend band [Pa/s],
-  15 complementary velocity filter crossover [s] (0 = filtered backward difference)
-Nominal friction ``fr_n`` = [sigma0, sigma1, sigma2, Fc, Fs, vs] (the controller's model).
+Every argument is read by name: the controller's gains and model come in one record of
+:data:`CONTROLLER_DTYPE`, the loop's timing and quantisation in :class:`LoopSettings`, the
+simulated rig in :class:`PlantArgs`. numba compiles a record or NamedTuple field access to a
+constant offset; the closed loop runs as fast as with the former index-read arrays (scripts/bench.py).
+The plant's own arrays (``rig``, ``friction``, :class:`~servopneu.plant.valve.ValveKernel`)
+keep the plant kernels' layouts.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from servopneu.plant._jit import jit
 from servopneu.plant._kernels import plant_tick
+from servopneu.plant.valve import ValveKernel
 from servopneu.plant.valve_flow import valve_inverse_scalar
 
 TWO_OVER_PI = 2.0 / math.pi
 OUTPUT_COLUMNS = ("t", "y_ref", "v_ref", "y", "v", "p1", "p2", "z", "u", "z_hat", "F_hat", "v_hat", "y_meas",
                   "p1_meas", "p2_meas", "p_delta_d", "friction")
+
+
+#: The compiled controller's parameters, one numpy record read by field name: gains, then its model
+#: of the rig (the nominal bundle). A record, not a NamedTuple: numba passes it by pointer, and the
+#: closed loop runs as fast as with the former index-read float array, where a 22-field NamedTuple
+#: passed to ``cascade_law`` every tick cost ~9 % (scripts/bench.py, measured).
+CONTROLLER_DTYPE = np.dtype([
+    ("KD", np.float64),                     # [N s/m] eq. 26
+    ("lam", np.float64),                    # lambda [1/s] eq. 27
+    ("Kp", np.float64),                     # [1/s] eq. 31
+    ("K", np.float64),                      # observer gain, eq. 23
+    ("kv", np.float64),                     # [s/m] slope of m(v)
+    ("velocity_filter_tau", np.float64),    # [s] low-pass on the differenced position
+    ("friction_compensation", np.bool_),    # add F_hat (eqs 21, 23)
+    ("inverse_blend", np.float64),          # [Pa/s] blend band of the valve inverse
+    ("complementary_tau", np.float64),      # [s] complementary velocity filter crossover (0 = filtered difference)
+    ("M", np.float64),                      # moving mass [kg]
+    ("A", np.float64),                      # piston area [m^2]
+    ("L", np.float64),                      # stroke [m]
+    ("V10", np.float64),                    # dead volume of chamber 1 [m^3]
+    ("V20", np.float64),                    # dead volume of chamber 2 [m^3]
+    ("r", np.float64),                      # heat capacity ratio [-]
+    ("rRT", np.float64),                    # r R T [J/kg]
+    ("sigma0", np.float64),                 # nominal LuGre bristle stiffness [N/m]
+    ("sigma1", np.float64),                 # bristle damping [N s/m]
+    ("sigma2", np.float64),                 # viscous friction [N s/m]
+    ("Fc", np.float64),                     # Coulomb force [N]
+    ("Fs", np.float64),                     # static force [N]
+    ("vs", np.float64),                     # Stribeck velocity [m/s]
+], align=True)
+
+
+def controller_record(**values: float | bool) -> np.ndarray:
+    """A one-element array of :data:`CONTROLLER_DTYPE` holding ``values`` (every field, by name).
+
+    Parameters
+    ----------
+    **values : float or bool
+        One value per field of :data:`CONTROLLER_DTYPE` (units there).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (1,); the kernel reads element 0.
+
+    Raises
+    ------
+    KeyError
+        A field missing or unknown (a programming error, not bad input).
+    """
+    names = set(CONTROLLER_DTYPE.names)
+    if set(values) != names:
+        raise KeyError(f"controller record: missing {sorted(names - set(values))}, unknown {sorted(set(values) - names)}")
+    rec = np.zeros(1, CONTROLLER_DTYPE)
+    for name, value in values.items():
+        rec[name] = value
+    return rec
+
+
+class LoopSettings(NamedTuple):
+    """Sampling of the closed loop."""
+
+    dt: float                      # control period [s]
+    nsub: int                      # minimum plant substeps per period
+    q_y: float                     # position quantisation step [m] (0 = none)
+    q_p: float                     # pressure quantisation step [Pa] (0 = none)
+
+
+class PlantArgs(NamedTuple):
+    """The simulated (true) rig, in the plant kernels' layouts."""
+
+    rig: np.ndarray                # Bundle.rig_array()
+    friction: np.ndarray           # LuGre.as_array()
+    valve: ValveKernel
+
+
+class LawOutput(NamedTuple):
+    """One evaluation of the cascade law."""
+
+    u: float                       # valve command [V]
+    F_hat: float                   # friction estimate [N] (eq. 21)
+    p_delta_d: float               # desired pressure difference [Pa] (eq. 26 / A)
+    s: float                       # sliding variable [m/s] (eq. 27)
+    m: float                       # m(v_hat) [m/s]
+    g: float                       # g(v_hat) [N]
+    acc: float                     # nominal acceleration [m/s^2]
 
 
 @jit
@@ -47,31 +135,30 @@ def observer_update(z_hat, rate_const, forcing, dt):
 
 
 @jit
-def cascade_law(y, p1, p2, v_hat, z_hat, yd, vd, ad, jd, ctrl, fr_n, kind, knots, opening, coef, cond, u_min, u_max):
-    """One evaluation of the cascade controller from measurements; returns
-    (u [V], F_hat [N], p_delta_d [Pa], s [m/s], m(v_hat) [m/s], g(v_hat) [N])."""
-    KD = ctrl[0]
-    lam = ctrl[1]
-    Kp = ctrl[2]
-    K = ctrl[3]
-    kv = ctrl[4]
-    comp = ctrl[6] > 0.5
-    M = ctrl[7]
-    A = ctrl[8]
-    L = ctrl[9]
-    r = ctrl[12]
-    rRT = ctrl[13]
-    s0 = fr_n[0]
-    s1 = fr_n[1]
-    s2 = fr_n[2]
+def cascade_law(y, p1, p2, v_hat, z_hat, yd, vd, ad, jd, c, nv):
+    """One evaluation of the cascade controller ``c`` (a :data:`CONTROLLER_DTYPE` record) with the
+    nominal valve map ``nv`` (:class:`~servopneu.plant.valve.ValveKernel`) from the measured
+    y [m], p1, p2 [Pa], the velocity estimate v_hat [m/s], the observer state z_hat [m] and the
+    reference y_d and its derivatives; returns a :class:`LawOutput`."""
+    KD = c.KD
+    lam = c.lam
+    Kp = c.Kp
+    K = c.K
+    comp = c.friction_compensation
+    M = c.M
+    A = c.A
+    r = c.r
+    s0 = c.sigma0
+    s1 = c.sigma1
+    s2 = c.sigma2
 
     e = y - yd                                   # eq. 27: y_tilde
     s = v_hat - vd + lam * e                     # eq. 27: s = dy - dy_r
     ddy_r = ad - lam * (v_hat - vd)              # d/dt of dy_r = dy_d - lambda y_tilde
     p_delta = p1 - p2
     if comp:
-        m, dm = smoothing(v_hat, kv)
-        g, dg = stribeck_slope(v_hat, fr_n[3], fr_n[4], fr_n[5])
+        m, dm = smoothing(v_hat, c.kv)
+        g, dg = stribeck_slope(v_hat, c.Fc, c.Fs, c.vs)
         dz = v_hat - m * s0 / g * z_hat - s0 * K * s          # eq. 23
         F_hat = s0 * z_hat + s1 * dz + s2 * v_hat              # eq. 21
     else:
@@ -91,40 +178,43 @@ def cascade_law(y, p1, p2, v_hat, z_hat, yd, vd, ad, jd, ctrl, fr_n, kind, knots
     inv_A = 1.0 / A
     p_delta_d = g_d * inv_A
     dp_delta_d = dg_d * inv_A
-    V1 = A * y + ctrl[10]
-    V2 = A * (L - y) + ctrl[11]
+    V1 = A * y + c.V10
+    V2 = A * (c.L - y) + c.V20
     h_hat = -r * A * v_hat * (p1 / V1 + p2 / V2)               # eq. 15
     u_a = dp_delta_d - h_hat                                   # eq. 35
     u_hat = u_a - Kp * (p_delta - p_delta_d) - A * s           # eq. 31 (A s kept: DESIGN.md)
-    blend = ctrl[14]
+    blend = c.inverse_blend
     if abs(u_hat) < blend:
         # Near u_hat = 0 the exact inverse jumps across the dead zone; blend linearly from the
         # command for +-blend to 0 V so that noise does not make the spool chatter (NOTES.md).
-        edge = valve_inverse_scalar(p1, p2, V1, V2, math.copysign(blend, u_hat), rRT, u_min, u_max,
-                                    kind, knots, opening, coef, cond)
+        edge = valve_inverse_scalar(p1, p2, V1, V2, math.copysign(blend, u_hat), c.rRT, nv.u_min,
+                                    nv.u_max, nv.kind, nv.knots, nv.opening, nv.coef, nv.cond)
         u = edge * abs(u_hat) / blend
     else:
-        u = valve_inverse_scalar(p1, p2, V1, V2, u_hat, rRT, u_min, u_max, kind, knots, opening, coef, cond)  # eq. 38
-    return u, F_hat, p_delta_d, s, m, g, acc
+        u = valve_inverse_scalar(p1, p2, V1, V2, u_hat, c.rRT, nv.u_min, nv.u_max, nv.kind, nv.knots, nv.opening,
+                                 nv.coef, nv.cond)  # eq. 38
+    return LawOutput(u, F_hat, p_delta_d, s, m, g, acc)
 
 
 @jit
-def closed_loop_kernel(ref, noise, q_y, q_p, dt, nsub, x0, ctrl, fr_n, nkind, nknots, nopening, ncoef, ncond,
-                       u_min, u_max, rig, fr, kind, knots, opening, coef, cond):
+def closed_loop_kernel(ref, noise, x0, loop, controller, nv, plant):
     """Run the sampled closed loop for ref.shape[1] ticks.
 
     ref : (4, N) y_d and derivatives; noise : (3, N) additive sensor noise on y [m], p1, p2 [Pa];
-    q_y, q_p : quantisation steps of position [m] and pressure [Pa] (0 = none); x0 : initial
-    (y, v, p1, p2, z). Returns (N, 17) in the order of ``OUTPUT_COLUMNS`` (t, y_ref, v_ref, y, v, p1, p2, z, u,
-    z_hat, F_hat, v_hat, y_meas, p1_meas, p2_meas, p_delta_d, friction), so that it becomes a
-    DataFrame without a copy; the friction column is left for the caller to fill.
+    x0 : initial (y, v, p1, p2, z); loop : :class:`LoopSettings`; controller : (1,) array of
+    :data:`CONTROLLER_DTYPE`; nv : the controller's valve map (ValveKernel); plant : :class:`PlantArgs`. Returns (N, 17) in the order of ``OUTPUT_COLUMNS`` (t, y_ref, v_ref,
+    y, v, p1, p2, z, u, z_hat, F_hat, v_hat, y_meas, p1_meas, p2_meas, p_delta_d, friction), so
+    that it becomes a DataFrame without a copy; the friction column is left for the caller to fill.
     """
+    ctrl = controller[0]
     n = ref.shape[1]
     out = np.empty((n, 17))
     y, v, p1, p2, z = x0[0], x0[1], x0[2], x0[3], x0[4]
-    tau = ctrl[5]
-    alpha = dt / (tau + dt)
-    tau_c = ctrl[15]
+    dt = loop.dt
+    q_y = loop.q_y
+    q_p = loop.q_p
+    alpha = dt / (ctrl.velocity_filter_tau + dt)
+    tau_c = ctrl.complementary_tau
     beta = tau_c / (tau_c + dt)
     acc = 0.0
     v_hat = 0.0
@@ -148,8 +238,7 @@ def closed_loop_kernel(ref, noise, q_y, q_p, dt, nsub, x0, ctrl, fr_n, nkind, nk
             v_hat += alpha * ((ym - y_prev) / dt - v_hat)          # filtered backward difference
         y_prev = ym
         u, F_hat, p_delta_d, s, m, g, acc = cascade_law(
-            ym, p1m, p2m, v_hat, z_hat, ref[0, k], ref[1, k], ref[2, k], ref[3, k], ctrl, fr_n,
-            nkind, nknots, nopening, ncoef, ncond, u_min, u_max)
+            ym, p1m, p2m, v_hat, z_hat, ref[0, k], ref[1, k], ref[2, k], ref[3, k], ctrl, nv)
         out[k, 0] = k * dt
         out[k, 1] = ref[0, k]
         out[k, 2] = ref[1, k]
@@ -166,7 +255,9 @@ def closed_loop_kernel(ref, noise, q_y, q_p, dt, nsub, x0, ctrl, fr_n, nkind, nk
         out[k, 13] = p1m
         out[k, 14] = p2m
         out[k, 15] = p_delta_d
-        if ctrl[6] > 0.5:
-            z_hat = observer_update(z_hat, m * fr_n[0] / g, v_hat - fr_n[0] * ctrl[3] * s, dt)
-        y, v, p1, p2, z = plant_tick(y, v, p1, p2, z, u, nsub, dt, 0.0, False, rig, fr, kind, knots, opening, coef, cond)
+        if ctrl.friction_compensation:
+            z_hat = observer_update(z_hat, m * ctrl.sigma0 / g, v_hat - ctrl.sigma0 * ctrl.K * s, dt)
+        pv = plant.valve
+        y, v, p1, p2, z = plant_tick(y, v, p1, p2, z, u, loop.nsub, dt, 0.0, False, plant.rig, plant.friction,
+                                     pv.kind, pv.knots, pv.opening, pv.coef, pv.cond)
     return out

@@ -17,9 +17,11 @@ import numpy as np
 from servopneu.plant import Bundle
 from servopneu.plant.errors import ParameterError, StabilityWarning
 
-#: Paper's gains (Experimental Results) and the defaults of DESIGN.md's [controller] section.
-PAPER_GAINS = {"KD": 40.0, "lam": 20.0, "Kp": 150.0, "K": 2.22e-6}
+from . import settings as defaults
+from ._kernel import controller_record
+from .settings import PAPER_GAINS, ControllerSettings, check_setting, settings_from
 
+__all__ = ["PAPER_GAINS", "CascadeController", "ControllerSettings", "StabilityReport", "smoothing_m"]
 
 def smoothing_m(v: Any, kv: float) -> Any:
     """m(v) = (2/pi) v atan(kv v) [m/s], the smoothed |v| of the modified observer (paper, eq. 23)."""
@@ -66,32 +68,23 @@ class CascadeController:
     """
 
     bundle: Bundle
-    KD: float = PAPER_GAINS["KD"]
-    lam: float = PAPER_GAINS["lam"]
-    Kp: float = PAPER_GAINS["Kp"]
-    K: float = PAPER_GAINS["K"]
-    kv: float = 1000.0
-    velocity_filter_tau: float = 0.005
-    friction_compensation: bool = True
-    inverse_blend: float = 5.0e5
-    complementary_tau: float = 0.0
+    KD: float = defaults.DEFAULT_KD
+    lam: float = defaults.DEFAULT_LAMBDA
+    Kp: float = defaults.DEFAULT_KP
+    K: float = defaults.DEFAULT_K
+    kv: float = defaults.DEFAULT_KV
+    velocity_filter_tau: float = defaults.DEFAULT_VELOCITY_FILTER_TAU
+    friction_compensation: bool = defaults.DEFAULT_FRICTION_COMPENSATION
+    inverse_blend: float = defaults.DEFAULT_INVERSE_BLEND
+    complementary_tau: float = defaults.DEFAULT_COMPLEMENTARY_TAU
     extra: Mapping[str, Any] = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.bundle, Bundle):
             raise ParameterError(f"bundle: expected a servopneu.plant.Bundle, found {type(self.bundle).__name__}")
-        for name, unit in (("KD", "N s/m"), ("lam", "1/s"), ("Kp", "1/s"), ("K", "m/(N s)"), ("kv", "s/m")):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-                raise ParameterError(f"controller gain {name}: expected a positive finite number [{unit}], found {value!r}")
-            object.__setattr__(self, name, float(value))
-        for name, unit in (("velocity_filter_tau", "s"), ("inverse_blend", "Pa/s"), ("complementary_tau", "s")):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-                raise ParameterError(f"{name}: expected a non-negative number [{unit}], found {value!r}")
-            object.__setattr__(self, name, float(value))
-        if not isinstance(self.friction_compensation, bool):
-            raise ParameterError(f"friction_compensation: expected true or false, found {self.friction_compensation!r}")
+        for name in ("KD", "lam", "Kp", "K", "kv", "velocity_filter_tau", "friction_compensation", "inverse_blend",
+                     "complementary_tau"):
+            object.__setattr__(self, name, check_setting(name, getattr(self, name)))
         limit = 2.0 / self.bundle.friction.sigma1 if self.bundle.friction.sigma1 > 0 else math.inf
         if self.friction_compensation and self.K >= limit:
             raise ParameterError(
@@ -100,21 +93,31 @@ class CascadeController:
 
     @classmethod
     def from_settings(cls, bundle: Bundle, settings: Any) -> "CascadeController":
-        """From a mapping or an object with KD, lam (or lambda), Kp, K, kv, velocity_filter_tau,
-        friction_compensation, inverse_blend, complementary_tau (a rig file's [controller] section)."""
-        get = settings.get if isinstance(settings, Mapping) else (lambda k, d=None: getattr(settings, k, d))
-        kwargs = {}
-        for name in ("KD", "Kp", "K", "kv", "velocity_filter_tau", "friction_compensation", "inverse_blend",
-                     "complementary_tau"):
-            value = get(name, None)
-            if value is not None:
-                kwargs[name] = value
-        lam = get("lam", None)
-        if lam is None:
-            lam = get("lambda", None)
-        if lam is not None:
-            kwargs["lam"] = lam
-        return cls(bundle, **kwargs)
+        """The controller a rig file's ``[controller]`` table (or an object of settings) describes.
+
+        Parameters
+        ----------
+        bundle : Bundle
+            The controller's model of the rig. ``settings.model_bundle``, if any, is not read
+            here: the caller resolves it to ``bundle``.
+        settings : Mapping, ControllerSettings or object
+            A mapping with the rig file keys (``KD``, ``lambda``, ``Kp``, ``K``, ``kv``,
+            ``velocity_filter_tau``, ``friction_compensation``, ``inverse_blend``,
+            ``complementary_tau``, ``model_bundle``), a :class:`ControllerSettings`, or an object
+            with those attributes (``lam`` or ``lambda``). Absent keys take the defaults of
+            :mod:`servopneu.controller.settings`.
+
+        Returns
+        -------
+        CascadeController
+
+        Raises
+        ------
+        ParameterError
+            An unknown key or attribute, naming the closest valid key (``'Kd'`` -> ``'KD'``),
+            or a value out of range, naming the key as written.
+        """
+        return cls(bundle, **settings_from(settings).gains())
 
     def stability(self, v_max: float) -> StabilityReport:
         """Evaluate eqs 46-48 with m_bar = m(v_max) (paper, Stability Analysis).
@@ -149,21 +152,44 @@ class CascadeController:
                           f"{detail}", StabilityWarning, stacklevel=3)
         return rep
 
-    def to_array(self) -> np.ndarray:
-        """Gains and nominal rig for the compiled loop (layout in ``controller/_kernel.py``)."""
-        r = self.bundle.rig
-        return np.array([
-            self.KD, self.lam, self.Kp, self.K, self.kv, self.velocity_filter_tau,
-            1.0 if self.friction_compensation else 0.0, r.moving_mass, r.piston_area, r.stroke,
-            r.dead_volume_1, r.dead_volume_2, r.heat_capacity_ratio,
-            r.heat_capacity_ratio * r.gas_constant * r.temperature, self.inverse_blend, self.complementary_tau,
-        ])
+    def kernel_params(self) -> np.ndarray:
+        """Gains and nominal model (rig, friction) for the compiled loop, by name.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (1,), dtype ``_kernel.CONTROLLER_DTYPE`` (fields and units there); the
+            nominal valve map goes to the kernel as ``bundle.valve.kernel``.
+        """
+        r, fr = self.bundle.rig, self.bundle.friction
+        return controller_record(
+            KD=self.KD, lam=self.lam, Kp=self.Kp, K=self.K, kv=self.kv, velocity_filter_tau=self.velocity_filter_tau,
+            friction_compensation=self.friction_compensation, inverse_blend=self.inverse_blend,
+            complementary_tau=self.complementary_tau, M=r.moving_mass, A=r.piston_area, L=r.stroke,
+            V10=r.dead_volume_1, V20=r.dead_volume_2, r=r.heat_capacity_ratio,
+            rRT=r.heat_capacity_ratio * r.gas_constant * r.temperature, sigma0=fr.sigma0, sigma1=fr.sigma1,
+            sigma2=fr.sigma2, Fc=fr.Fc, Fs=fr.Fs, vs=fr.vs,
+        )
 
     def settings(self) -> dict[str, Any]:
-        """The [controller] section of a rig file describing this controller."""
-        return {"KD": self.KD, "lambda": self.lam, "Kp": self.Kp, "K": self.K, "kv": self.kv,
-                "velocity_filter_tau": self.velocity_filter_tau, "friction_compensation": self.friction_compensation,
-                "inverse_blend": self.inverse_blend, "complementary_tau": self.complementary_tau}
+        """The ``[controller]`` table of a rig file describing this controller.
+
+        Returns
+        -------
+        dict
+            Rig file key (``lambda`` for ``lam``) -> value; ``from_settings(bundle, settings())``
+            gives this controller back.
+        """
+        return self.controller_settings().to_dict()
+
+    def controller_settings(self) -> ControllerSettings:
+        """This controller's settings (without ``model_bundle``).
+
+        Returns
+        -------
+        ControllerSettings
+        """
+        return ControllerSettings(**{name: getattr(self, name) for name in ControllerSettings().gains()})
 
 
 def _inverse_m(m: float, kv: float) -> float:

@@ -8,7 +8,6 @@ the controller works from its own (nominal) bundle.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -18,7 +17,8 @@ import pandas as pd
 from servopneu.plant import Bundle
 from servopneu.plant.errors import InputError
 from servopneu.plant.friction import bristle_rate, friction_force
-from servopneu.plant.simulate import DEFAULT_MAX_STEP, check_finite, check_pressure_pair, substeps_for
+from servopneu.plant.parameters import check_number
+from servopneu.plant.simulate import DEFAULT_MAX_STEP, check_pressure_pair, substeps_for
 
 from . import _kernel
 from .cascade import CascadeController
@@ -41,10 +41,8 @@ class SensorNoise:
     pressure_lsb: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("position_std", "pressure_std", "position_lsb", "pressure_lsb"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-                raise InputError(f"noise.{name}: expected a non-negative finite number, found {value!r}")
+        for name, unit in (("position_std", "m"), ("pressure_std", "Pa"), ("position_lsb", "m"), ("pressure_lsb", "Pa")):
+            object.__setattr__(self, name, check_number(f"noise.{name}", getattr(self, name), unit, lower=0.0))
 
     @classmethod
     def typical(cls, stroke: float = 1.0) -> "SensorNoise":
@@ -84,9 +82,9 @@ def closed_loop(
         raise InputError(f"bundle: expected a servopneu.plant.Bundle, found {type(bundle).__name__}")
     if not isinstance(controller, CascadeController):
         raise InputError(f"controller: expected a CascadeController, found {type(controller).__name__}")
-    for name, value in (("t_end", t_end), ("dt", dt), ("max_step", max_step)):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-            raise InputError(f"{name}: expected a positive number of seconds, found {value!r}")
+    t_end = check_number("t_end", t_end, "s", lower=0.0, lower_open=True)
+    dt = check_number("dt", dt, "s", lower=0.0, lower_open=True)
+    max_step = check_number("max_step", max_step, "s", lower=0.0, lower_open=True)
     n = int(round(t_end / dt))
     if n < 1:
         raise InputError(f"t_end: expected at least one control period dt = {dt:g} s, found {t_end!r}")
@@ -96,9 +94,7 @@ def closed_loop(
     if check_stability:
         controller.warn_stability(float(np.max(np.abs(ref_samples[1]))))
     rig = bundle.rig
-    y0 = float(ref_samples[0, 0]) if y0 is None else check_finite("y0", y0, "m")
-    if not 0.0 <= y0 <= rig.stroke:
-        raise InputError(f"y0: expected a position in [0, {rig.stroke:g}] m, found {y0!r}")
+    y0 = float(ref_samples[0, 0]) if y0 is None else check_number("y0", y0, "m", lower=0.0, upper=rig.stroke)
     if p0 is None:
         p_mid = 0.5 * (rig.supply_pressure + rig.atmospheric_pressure)
         p0 = (p_mid, p_mid)
@@ -116,15 +112,12 @@ def closed_loop(
             raise InputError(f"sensor_offsets: expected finite offsets of shape (3, {n}) for y, p1, p2, "
                              f"found shape {offsets.shape}")
         noise_samples += offsets
-    nv = controller.bundle.valve.kernel
-    pv = bundle.valve.kernel
     x0 = np.array([y0, 0.0, float(p0[0]), float(p0[1]), 0.0])
-    out = _kernel.closed_loop_kernel(
-        ref_samples, noise_samples, float(noise.position_lsb), float(noise.pressure_lsb), float(dt),
-        substeps_for(dt, max_step), x0, controller.to_array(), controller.bundle.friction.as_array(),
-        nv.kind, nv.knots, nv.opening, nv.coef, nv.cond, nv.u_min, nv.u_max,
-        bundle.rig_array(), bundle.friction.as_array(), pv.kind, pv.knots, pv.opening, pv.coef, pv.cond,
-    )
+    loop = _kernel.LoopSettings(dt=dt, nsub=substeps_for(dt, max_step), q_y=noise.position_lsb,
+                                q_p=noise.pressure_lsb)
+    plant = _kernel.PlantArgs(rig=bundle.rig_array(), friction=bundle.friction.as_array(), valve=bundle.valve.kernel)
+    out = _kernel.closed_loop_kernel(ref_samples, noise_samples, x0, loop, controller.kernel_params(),
+                                     controller.bundle.valve.kernel, plant)
     fr = bundle.friction
     z, v = out[:, 7], out[:, 4]
     # eq. 7 with eq. 8, vectorised here: computing it inside the compiled loop slowed the loop by a third

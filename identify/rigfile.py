@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
+from servopneu.controller.settings import ControllerSettings
 from servopneu.plant.errors import InputError
 from servopneu.plant.rig import RigGeometry
 
@@ -67,65 +68,6 @@ class SignalSpec:
         if self.scale == 1.0 and self.offset == 0.0:
             return raw
         return raw * self.scale + self.offset
-
-
-#: [controller] keys that may be absent (the controller's default then applies)
-_OPTIONAL = ("inverse_blend", "complementary_tau")
-
-
-@dataclass(frozen=True)
-class ControllerSettings:
-    """The cascade controller that ran on the rig (paper eqs 21-38), replayed by validation.
-
-    KD [N s/m], lam (TOML ``lambda``) [1/s], Kp [1/s], K [m^3/s per unit valve input],
-    kv [s/m] in m(v) = (2/pi) v atan(kv v): positive. velocity_filter_tau [s]: first-order
-    low-pass on the backward difference of y, >= 0 (0 = raw difference).
-    friction_compensation: bool. inverse_blend [Pa/s]: >= 0, the band around u_hat = 0 where
-    the valve inverse blends to 0 V; complementary_tau [s]: >= 0, crossover of the complementary
-    velocity estimator (0 = the paper's filtered difference). None: not given, the controller's
-    default applies.
-    Field names match ``CascadeController.from_settings``.
-    """
-
-    KD: float = 40.0
-    lam: float = 20.0
-    Kp: float = 150.0
-    K: float = 2.22e-6
-    kv: float = 1000.0
-    velocity_filter_tau: float = 0.005
-    friction_compensation: bool = True
-    inverse_blend: float | None = None
-    complementary_tau: float | None = None
-
-    def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            key = "lambda" if f.name == "lam" else f.name
-            if f.name == "friction_compensation":
-                if not isinstance(value, bool):
-                    raise InputError(f"friction_compensation: expected true or false, found {value!r}")
-                continue
-            if f.name in _OPTIONAL and value is None:
-                continue
-            may_be_zero = f.name in ("velocity_filter_tau", *_OPTIONAL)
-            if (isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
-                    or value < 0 or (value == 0 and not may_be_zero)):
-                raise InputError(f"{key}: expected a {'non-negative' if may_be_zero else 'positive'} finite number, found {value!r}")
-            object.__setattr__(self, f.name, float(value))
-
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "ControllerSettings":
-        """From the ``[controller]`` table (key ``lambda`` for ``lam``); missing keys take defaults."""
-        allowed = [("lambda" if f.name == "lam" else f.name) for f in dataclasses.fields(cls)]
-        unknown = [key for key in data if key not in allowed]
-        if unknown:
-            raise InputError(f"unknown key {unknown[0]!r}; expected any of {allowed}")
-        return cls(**{("lam" if key == "lambda" else key): value for key, value in data.items()})
-
-    def to_dict(self) -> dict[str, Any]:
-        """As the ``[controller]`` table (key ``lambda``; the optional keys only if given)."""
-        out = {("lambda" if key == "lam" else key): value for key, value in dataclasses.asdict(self).items()}
-        return {key: value for key, value in out.items() if not (key in _OPTIONAL and value is None)}
 
 
 @dataclass(frozen=True)
@@ -185,9 +127,9 @@ def parse_rig_dict(data: Mapping[str, Any], path: str | os.PathLike[str] | None 
     controller = None
     if "controller" in data:
         try:
-            controller = ControllerSettings.from_dict(data["controller"])
+            controller = ControllerSettings.from_dict(data["controller"], where="[controller]")
         except InputError as exc:
-            raise RigFileError(f"{name}: [controller] {exc}") from None
+            raise RigFileError(f"{name}: {exc}") from None
     return RigFile(rig=rig, signals=signals, controller=controller, path=Path(path) if path is not None else None,
                    sections=frozenset(data))
 

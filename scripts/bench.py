@@ -63,9 +63,8 @@ def scipy_closed_loop(bundle: Bundle, controller: CascadeController, t_end: floa
 
     n = int(round(t_end / dt))
     ref = PaperPolynomial().evaluate(np.arange(n) * dt)
-    ctrl = controller.to_array()
-    fr_n = controller.bundle.friction.as_array()
-    k = controller.bundle.valve.kernel
+    ctrl = controller.kernel_params()[0]  # the controller's record, fields by name
+    nominal_valve = controller.bundle.valve.kernel
     p_mid = 0.5 * (rig.supply_pressure + rig.atmospheric_pressure)
     x = np.array([ref[0, 0], 0.0, p_mid, p_mid, 0.0])
     alpha = dt / (controller.velocity_filter_tau + dt)
@@ -75,9 +74,10 @@ def scipy_closed_loop(bundle: Bundle, controller: CascadeController, t_end: floa
         ys[i] = x[0]
         v_hat += alpha * ((x[0] - y_prev) / dt - v_hat)
         y_prev = x[0]
-        u, _, _, s, m, g, _ = ck.cascade_law(x[0], x[2], x[3], v_hat, z_hat, ref[0, i], ref[1, i], ref[2, i], ref[3, i],
-                                          ctrl, fr_n, k.kind, k.knots, k.opening, k.coef, k.cond, k.u_min, k.u_max)
-        z_hat = ck.observer_update(z_hat, m * fr_n[0] / g, v_hat - fr_n[0] * ctrl[3] * s, dt)
+        law = ck.cascade_law(x[0], x[2], x[3], v_hat, z_hat, ref[0, i], ref[1, i], ref[2, i], ref[3, i], ctrl,
+                             nominal_valve)
+        u = law.u
+        z_hat = ck.observer_update(z_hat, law.m * ctrl["sigma0"] / law.g, v_hat - ctrl["sigma0"] * ctrl["K"] * law.s, dt)
         sol = solve_ivp(rhs, (0.0, dt), x, method="RK45", args=(u,), rtol=1e-6,
                         atol=[1e-8, 1e-7, 1.0, 1.0, 1e-10])
         x = sol.y[:, -1]

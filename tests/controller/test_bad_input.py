@@ -103,7 +103,7 @@ def test_from_settings_reads_a_rig_file_controller_section(bundle):
     c = CascadeController.from_settings(bundle, {"KD": 10.0, "lambda": 5.0, "friction_compensation": False})
     assert (c.KD, c.lam, c.friction_compensation) == (10.0, 5.0, False)
     assert CascadeController.from_settings(bundle, c.settings()) == c
-    with pytest.raises(ParameterError, match=r"\blam\b"):
+    with pytest.raises(ParameterError, match=r"\[controller\] lambda\b"):
         CascadeController.from_settings(bundle, {"lambda": -5.0})
 
 
@@ -271,7 +271,7 @@ def test_settings_round_trip_keeps_the_inverse_blend(bundle):
     ({"p0": (-1.0, 2e5)}, r"p0\[0\]"),
     ({"p0": (1e5,)}, r"p0: expected a pair"),
     ({"t_end": 1e-4}, r"t_end: expected at least one control period"),
-    ({"dt": True}, r"dt: expected a positive number"),
+    ({"dt": True}, r"dt: expected a positive finite number \[s\], found True"),
     ({"y0": float("nan")}, r"y0"),
 ])
 def test_closed_loop_rejects_bad_initial_state_and_timing(bundle, kwargs, match):

@@ -221,10 +221,8 @@ def random_controller_inputs(c: CascadeController, seed, n, target_band=None):
 
 
 def kernel_law(c: CascadeController, x, i):
-    nv = c.bundle.valve.kernel
     return _kernel.cascade_law(x["y"][i], x["p1"][i], x["p2"][i], x["v"][i], x["zh"][i], x["yd"][i], x["vd"][i],
-                               x["ad"][i], x["jd"][i], c.to_array(), c.bundle.friction.as_array(), nv.kind,
-                               nv.knots, nv.opening, nv.coef, nv.cond, nv.u_min, nv.u_max)
+                               x["ad"][i], x["jd"][i], c.kernel_params()[0], c.bundle.valve.kernel)
 
 
 @pytest.mark.parametrize("compensation", [True, False])

@@ -109,7 +109,7 @@ def test_controller_settings_match_the_cascade_controller(tmp_path):
     rf = load(tmp_path, "[controller]\nvelocity_filter_tau = 0\ninverse_blend = 0\n")
     assert rf.controller.velocity_filter_tau == 0.0 and rf.controller.inverse_blend == 0.0
     assert rf.controller.to_dict()["inverse_blend"] == 0.0
-    assert "inverse_blend" not in ControllerSettings().to_dict()
+    assert ControllerSettings().to_dict()["inverse_blend"] == 5.0e5  # the controller's default, now always written
     assert ControllerSettings.from_dict(ControllerSettings(KD=12.0).to_dict()) == ControllerSettings(KD=12.0)
 
 
