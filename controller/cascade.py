@@ -21,16 +21,44 @@ from . import settings as defaults
 from ._kernel import controller_record
 from .settings import PAPER_GAINS, ControllerSettings, check_setting, settings_from
 
-__all__ = ["PAPER_GAINS", "CascadeController", "ControllerSettings", "StabilityReport", "smoothing_m"]
+__all__ = ["PAPER_GAINS", "CascadeController", "StabilityReport", "smoothing_m"]
+
 
 def smoothing_m(v: Any, kv: float) -> Any:
-    """m(v) = (2/pi) v atan(kv v) [m/s], the smoothed |v| of the modified observer (paper, eq. 23)."""
+    """The smoothed |v| of the modified observer, m(v) = (2/pi) v atan(kv v) (paper, eq. 23).
+
+    Parameters
+    ----------
+    v : float or array_like
+        Velocity [m/s].
+    kv : float
+        Slope of the smoothing [s/m].
+
+    Returns
+    -------
+    float or numpy.ndarray
+        m(v) [m/s], >= 0.
+    """
     return 2.0 / math.pi * np.asarray(v) * np.arctan(kv * np.asarray(v))
 
 
 @dataclass(frozen=True)
 class StabilityReport:
-    """The paper's sufficient conditions for a uniformly positive definite N2 (eqs 46-48) at m_bar."""
+    """The paper's sufficient conditions for a uniformly positive definite N2 (eqs 46-48) at m_bar.
+
+    Attributes
+    ----------
+    v_max : float
+        The speed bound evaluated [m/s].
+    m_bar : float
+        m(v_max) [m/s].
+    condition_46, condition_47, condition_48 : bool
+        Whether each condition holds.
+    KD_required : float
+        The KD [N s/m] that (47) needs at v_max.
+    v_guaranteed : float
+        The largest |v| [m/s] up to which (47) holds with this KD.
+    """
 
     v_max: float
     m_bar: float
@@ -42,29 +70,55 @@ class StabilityReport:
 
     @property
     def ok(self) -> bool:
+        """True when all three conditions hold."""
         return self.condition_46 and self.condition_47 and self.condition_48
 
 
 @dataclass(frozen=True)
 class CascadeController:
-    """The paper's cascade controller.
+    """The paper's cascade controller (eqs 21-38); defaults in :mod:`servopneu.controller.settings`.
 
-    bundle : the controller's model of the rig (nominal parameters: geometry, valve map for the
-    inverse of eq. 38, LuGre values for the observer); KD [N s/m], lam [1/s], Kp [1/s] : gains of
-    eqs 26, 27, 31; K : observer gain of eq. 23 [m/(N s)... as in the paper]; kv [s/m] : slope of the
-    smoothing m(v); velocity_filter_tau [s] : first-order low-pass on the backward difference of y
-    (0 = raw difference); friction_compensation : add the LuGre observer's F_hat (eqs 21, 23);
-    inverse_blend [Pa/s] : for |u_hat| below it the command is blended linearly to 0 V instead of
-    jumping across the valve's dead zone (0 = the exact inverse of eq. 38 everywhere). The default,
-    about 3 % of u_hat at full opening mid-stroke, corresponds to a pressure error of
-    inverse_blend / Kp = 3.3 kPa, i.e. 1.4 N on the paper's piston; with SensorNoise.typical() it
-    cuts dead-zone crossings while holding from ~1000 to ~20 in 2 s;
-    complementary_tau [s] : 0 (default) = the paper's velocity estimate, a filtered backward
-    difference of y. > 0 = a complementary filter with that crossover: the model's acceleration
-    (A p_Delta - F_hat)/M integrated at high frequency, the differenced position at low frequency.
-    With a calibrated bundle and sensor noise it cuts the velocity noise ~8x and the tracking
-    error ~7x; with a wrong model it biases the velocity by complementary_tau times the
-    acceleration error, so use it once the bundle is calibrated.
+    Parameters
+    ----------
+    bundle : Bundle
+        The controller's model of the rig (nominal parameters: geometry, valve map for the
+        inverse of eq. 38, LuGre values for the observer).
+    KD : float
+        Gain of eq. 26 [N s/m], > 0.
+    lam : float
+        lambda of eq. 27 [1/s], > 0 (the rig file's ``lambda``).
+    Kp : float
+        Pressure-loop gain of eq. 31 [1/s], > 0.
+    K : float
+        Observer gain of eq. 23 [m/(N s), the unit of eq. 46's bound 2/sigma1], > 0 and
+        < 2/sigma1 with friction compensation (eq. 46).
+    kv : float
+        Slope of the smoothing m(v) [s/m], > 0.
+    velocity_filter_tau : float
+        First-order low-pass on the backward difference of y [s], >= 0 (0 = raw difference).
+    friction_compensation : bool
+        Add the LuGre observer's F_hat (eqs 21, 23).
+    inverse_blend : float
+        [Pa/s], >= 0: for |u_hat| below it the command is blended linearly to 0 V instead of
+        jumping across the valve's dead zone (0 = the exact inverse of eq. 38 everywhere). The
+        default, about 3 % of u_hat at full opening mid-stroke, corresponds to a pressure error of
+        inverse_blend / Kp = 3.3 kPa, i.e. 1.4 N on the paper's piston; with SensorNoise.typical()
+        it cuts dead-zone crossings while holding from ~1000 to ~20 in 2 s.
+    complementary_tau : float
+        [s], >= 0. 0 (default) = the paper's velocity estimate, a filtered backward difference
+        of y. > 0 = a complementary filter with that crossover: the model's acceleration
+        (A p_Delta - F_hat)/M integrated at high frequency, the differenced position at low
+        frequency. With a calibrated bundle and sensor noise it cuts the velocity noise ~8x and
+        the tracking error ~7x; with a wrong model it biases the velocity by complementary_tau
+        times the acceleration error, so use it once the bundle is calibrated.
+    extra : Mapping
+        Free-form annotations, not compared and not used by the controller.
+
+    Raises
+    ------
+    ParameterError
+        ``bundle`` not a Bundle, a setting out of range (named as the argument, e.g. ``lam``),
+        or K >= 2/sigma1 (eq. 46).
     """
 
     bundle: Bundle
@@ -100,7 +154,7 @@ class CascadeController:
         bundle : Bundle
             The controller's model of the rig. ``settings.model_bundle``, if any, is not read
             here: the caller resolves it to ``bundle``.
-        settings : Mapping, ControllerSettings or object
+        settings : Mapping, ControllerSettings, CascadeController or object
             A mapping with the rig file keys (``KD``, ``lambda``, ``Kp``, ``K``, ``kv``,
             ``velocity_filter_tau``, ``friction_compensation``, ``inverse_blend``,
             ``complementary_tau``, ``model_bundle``), a :class:`ControllerSettings`, or an object
@@ -117,10 +171,21 @@ class CascadeController:
             An unknown key or attribute, naming the closest valid key (``'Kd'`` -> ``'KD'``),
             or a value out of range, naming the key as written.
         """
+        if isinstance(settings, CascadeController):
+            settings = settings.controller_settings()
         return cls(bundle, **settings_from(settings).gains())
 
     def stability(self, v_max: float) -> StabilityReport:
         """Evaluate eqs 46-48 with m_bar = m(v_max) (paper, Stability Analysis).
+
+        Parameters
+        ----------
+        v_max : float
+            The largest speed [m/s] the run reaches (its sign is ignored).
+
+        Returns
+        -------
+        StabilityReport
 
         The paper bounds g(v) by Fs when deriving (47)-(48) from Gershgorin's condition (ii);
         (ii) has to hold for every g in [Fc, Fs], so its worst case g = Fc is used here — the
@@ -140,7 +205,18 @@ class CascadeController:
         return StabilityReport(float(abs(v_max)), m_bar, c46, c47, c48, kd_req, v_ok)
 
     def warn_stability(self, v_max: float) -> StabilityReport:
-        """Warn (StabilityWarning) if eqs 46-48 fail for speeds up to v_max [m/s]."""
+        """Warn (StabilityWarning) if, with friction compensation, eqs 46-48 fail for speeds up to v_max.
+
+        Parameters
+        ----------
+        v_max : float
+            The largest speed [m/s] the run reaches.
+
+        Returns
+        -------
+        StabilityReport
+            As :meth:`stability`.
+        """
         rep = self.stability(v_max)
         if self.friction_compensation and not rep.ok:
             failed = [f"({n})" for n, ok in ((46, rep.condition_46), (47, rep.condition_47), (48, rep.condition_48)) if not ok]

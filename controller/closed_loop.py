@@ -31,8 +31,21 @@ OUTPUT_COLUMNS = _kernel.OUTPUT_COLUMNS
 class SensorNoise:
     """Sensor model: white Gaussian noise and quantisation.
 
-    position_std [m], pressure_std [Pa] : noise standard deviations; position_lsb [m],
-    pressure_lsb [Pa] : quantisation steps (0 = none).
+    Parameters
+    ----------
+    position_std : float
+        Standard deviation of the position noise [m], >= 0.
+    pressure_std : float
+        Standard deviation of the pressure noise [Pa], >= 0.
+    position_lsb : float
+        Position quantisation step [m], >= 0 (0 = none).
+    pressure_lsb : float
+        Pressure quantisation step [Pa], >= 0 (0 = none).
+
+    Raises
+    ------
+    InputError
+        A value that is not a non-negative finite number, named ``noise.<field>``.
     """
 
     position_std: float = 0.0
@@ -47,7 +60,17 @@ class SensorNoise:
     @classmethod
     def typical(cls, stroke: float = 1.0) -> "SensorNoise":
         """A potentiometer on a 16-bit ADC over the stroke, piezoresistive pressure sensors
-        (0-10 bar, 16-bit, 0.05 % noise): what the paper's dSPACE rig would log."""
+        (0-10 bar, 16-bit, 0.05 % noise): what the paper's dSPACE rig would log.
+
+        Parameters
+        ----------
+        stroke : float
+            The position sensor's range [m].
+
+        Returns
+        -------
+        SensorNoise
+        """
         return cls(position_std=2e-5, pressure_std=300.0, position_lsb=stroke / 2**16, pressure_lsb=1e6 / 2**16)
 
 
@@ -68,15 +91,47 @@ def closed_loop(
 ) -> pd.DataFrame:
     """Run ``controller`` on the plant ``bundle`` tracking ``reference`` for t_end [s].
 
-    reference : "paper-polynomial", "paper-sine", a Reference or a callable t -> (y_d, dy_d, ddy_d, dddy_d);
-    dt : control period [s]; noise : sensor model (None = perfect sensors); seed : noise RNG seed;
-    y0 : initial position [m] (default y_d(0)); p0 : initial (p1, p2) [Pa] (default both at the
-    mean of supply and atmosphere); max_step : plant internal step [s]; sensor_offsets : optional
-    (3, N) slow offsets added to the readings of y [m], p1, p2 [Pa] before quantisation (sensor
-    drift the controller sees, as on a real rig).
+    Parameters
+    ----------
+    bundle : Bundle
+        The simulated (true) rig; the controller works from its own ``controller.bundle``.
+    controller : CascadeController
+        The controller, sampling every dt.
+    reference : str, Reference or callable
+        ``"paper-polynomial"``, ``"paper-sine"``, a Reference, or a callable
+        t -> (y_d [m], dy_d [m/s], ddy_d [m/s^2], dddy_d [m/s^3]).
+    t_end : float
+        Duration [s], at least one dt.
+    dt : float
+        Control period [s].
+    noise : SensorNoise, optional
+        Sensor model (None = perfect sensors).
+    seed : int
+        Seed of the noise RNG.
+    y0 : float, optional
+        Initial position [m] in [0, stroke] (default y_d(0)).
+    p0 : (float, float), optional
+        Initial (p1, p2) [Pa] (default both at the mean of supply and atmosphere).
+    max_step : float
+        Plant internal step [s].
+    check_stability : bool
+        Warn (StabilityWarning) when the reference's speed breaks eqs 46-48.
+    sensor_offsets : array_like, optional
+        (3, N) slow offsets added to the readings of y [m], p1, p2 [Pa] before quantisation
+        (sensor drift the controller sees, as on a real rig).
 
-    Returns a DataFrame: t, y_ref, v_ref, y, v, p1, p2, u, z, z_hat, F_hat, v_hat, y_meas,
-    p1_meas, p2_meas, p_delta_d, friction (row k: the state at t_k and the command computed from it).
+    Returns
+    -------
+    pandas.DataFrame
+        Columns t, y_ref, v_ref, y, v, p1, p2, z, u, z_hat, F_hat, v_hat, y_meas, p1_meas,
+        p2_meas, p_delta_d, friction (row k: the state at t_k and the command computed from it);
+        ``attrs`` holds dt, reference, friction_compensation and seed.
+
+    Raises
+    ------
+    InputError
+        A bad argument, named (``t_end``, ``dt``, ``max_step``, ``y0``, ``p0``, ``sensor_offsets``,
+        ``bundle``, ``controller``).
     """
     if not isinstance(bundle, Bundle):
         raise InputError(f"bundle: expected a servopneu.plant.Bundle, found {type(bundle).__name__}")
