@@ -17,10 +17,22 @@ from typing import Any, Callable
 import numpy as np
 
 from servopneu.plant.errors import InputError
+from servopneu.plant.parameters import check_number
 
 
 def smooth_step(tau: Any) -> np.ndarray:
-    """s(tau) and its first three derivatives d^k s/dtau^k, shape (4, N), tau clipped to [0, 1]."""
+    """The 7th-order smooth step s(tau) = -20 tau^7 + 70 tau^6 - 84 tau^5 + 35 tau^4 (paper eq. 55).
+
+    Parameters
+    ----------
+    tau : float or array_like
+        Normalised time [-]; outside [0, 1] the step is flat (s = 0 or 1, derivatives 0).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (4, N): s and its first three derivatives d^k s/dtau^k.
+    """
     x = np.clip(np.asarray(tau, dtype=float), 0.0, 1.0)
     inside = (np.asarray(tau) > 0.0) & (np.asarray(tau) < 1.0)
     x2 = x * x
@@ -38,12 +50,28 @@ class Reference:
     name = "reference"
 
     def evaluate(self, t: Any) -> np.ndarray:  # pragma: no cover - interface
+        """y_d and its first three derivatives at times t [s], shape (4, N)."""
         raise TypeError(f"{type(self).__name__} does not implement evaluate(t)")
 
 
 @dataclass(frozen=True)
 class PaperPolynomial(Reference):
-    """Eqs 55-56: low -> high in ``rise`` s, hold ``hold`` s, high -> low, hold; repeats."""
+    """Eqs 55-56: low -> high in ``rise`` s, hold ``hold`` s, high -> low, hold; repeats.
+
+    Parameters
+    ----------
+    low, high : float
+        The two positions [m].
+    rise : float
+        Duration of each transition [s], > 0.
+    hold : float
+        Duration of each hold [s], >= 0.
+
+    Raises
+    ------
+    InputError
+        A value that is not finite or out of range, named.
+    """
 
     low: float = 0.05
     high: float = 0.95
@@ -52,8 +80,16 @@ class PaperPolynomial(Reference):
 
     name = "paper-polynomial"
 
+    def __post_init__(self) -> None:
+        for key, lower, lower_open in (("low", -np.inf, False), ("high", -np.inf, False), ("rise", 0.0, True),
+                                       ("hold", 0.0, False)):
+            unit = "m" if key in ("low", "high") else "s"
+            object.__setattr__(self, key, check_number(f"reference.{key}", getattr(self, key), unit, lower=lower,
+                                                       lower_open=lower_open))
+
     @property
     def period(self) -> float:
+        """One cycle [s]: two transitions and two holds."""
         return 2 * (self.rise + self.hold)
 
     def evaluate(self, t: Any) -> np.ndarray:
@@ -72,13 +108,32 @@ class PaperPolynomial(Reference):
 
 @dataclass(frozen=True)
 class PaperSine(Reference):
-    """y_d = centre + amplitude sin(omega t) (paper: 0.45 m at 2 rad/s; centred at mid-stroke)."""
+    """y_d = centre + amplitude sin(omega t) (paper: 0.45 m at 2 rad/s; centred at mid-stroke).
+
+    Parameters
+    ----------
+    amplitude : float
+        [m], >= 0.
+    omega : float
+        Angular frequency [rad/s], finite.
+    centre : float
+        [m], finite.
+
+    Raises
+    ------
+    InputError
+        A value that is not finite or out of range, named.
+    """
 
     amplitude: float = 0.45
     omega: float = 2.0
     centre: float = 0.5
 
     name = "paper-sine"
+
+    def __post_init__(self) -> None:
+        for key, unit, lower in (("amplitude", "m", 0.0), ("omega", "rad/s", -np.inf), ("centre", "m", -np.inf)):
+            object.__setattr__(self, key, check_number(f"reference.{key}", getattr(self, key), unit, lower=lower))
 
     def evaluate(self, t: Any) -> np.ndarray:
         t = np.atleast_1d(np.asarray(t, dtype=float))
@@ -90,7 +145,15 @@ class PaperSine(Reference):
 
 @dataclass(frozen=True)
 class CallableReference(Reference):
-    """Wraps a user function f(t) -> (y_d, dy_d, ddy_d, dddy_d) for an array t [s]."""
+    """Wraps a user function f(t) -> (y_d, dy_d, ddy_d, dddy_d) for an array t [s].
+
+    Parameters
+    ----------
+    function : callable
+        t [s] (array) -> array_like of shape (4, t.size) [m, m/s, m/s^2, m/s^3].
+    name : str
+        Shown in messages and in the result's ``attrs``.
+    """
 
     function: Callable[[np.ndarray], Any]
     name: str = "callable"
@@ -110,8 +173,22 @@ class CallableReference(Reference):
 def make_reference(reference: Any, stroke: float = 1.0) -> Reference:
     """A Reference from a name ("paper-polynomial", "paper-sine"), a Reference, or a callable.
 
-    The sine is centred at mid-stroke of a rig with the given stroke [m]; the polynomial
-    keeps the paper's 0.05 m and 0.95 m (scaled to the stroke).
+    Parameters
+    ----------
+    reference : str, Reference or callable
+        The sine is centred at mid-stroke of a rig with the given stroke; the polynomial keeps
+        the paper's 0.05 m and 0.95 m (scaled to the stroke).
+    stroke : float
+        The rig's stroke [m].
+
+    Returns
+    -------
+    Reference
+
+    Raises
+    ------
+    InputError
+        An unknown name or an unsupported type.
     """
     if isinstance(reference, Reference):
         return reference
@@ -126,7 +203,26 @@ def make_reference(reference: Any, stroke: float = 1.0) -> Reference:
 
 
 def sample_reference(reference: Reference, t: np.ndarray, stroke: float) -> np.ndarray:
-    """Evaluate on the sample times and check it is finite and inside [0, stroke] [m]."""
+    """Evaluate on the sample times and check it is finite and inside [0, stroke] [m].
+
+    Parameters
+    ----------
+    reference : Reference
+    t : numpy.ndarray
+        Sample times [s].
+    stroke : float
+        [m].
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (4, N): y_d [m], dy_d [m/s], ddy_d [m/s^2], dddy_d [m/s^3].
+
+    Raises
+    ------
+    InputError
+        A non-finite value or a position outside the stroke, naming the time.
+    """
     out = reference.evaluate(t)
     if not np.all(np.isfinite(out)):
         bad = int(np.argmax(~np.all(np.isfinite(out), axis=0)))

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from servopneu.controller import PaperPolynomial, PaperSine, make_reference, smooth_step
+from servopneu.plant import InputError
 
 #: Relative tolerance of a derivative against a central finite difference of the level below.
 FD_RTOL = 1e-4
@@ -185,3 +186,14 @@ def test_reference_shapes():
     for ref in (PaperPolynomial(), PaperSine()):
         assert ref.evaluate(np.zeros(7)).shape == (4, 7)
         assert ref.evaluate(0.3).shape == (4, 1)
+
+
+@pytest.mark.parametrize("make, key", [
+    (lambda: PaperPolynomial(rise=0.0), "rise"), (lambda: PaperPolynomial(hold=-1.0), "hold"),
+    (lambda: PaperPolynomial(low=float("nan")), "low"), (lambda: PaperSine(amplitude=-0.1), "amplitude"),
+    (lambda: PaperSine(omega=float("inf")), "omega"), (lambda: PaperSine(centre="0.5"), "centre"),
+])
+def test_reference_parameters_are_checked_when_made(make, key):
+    """A zero rise time used to divide by zero only when sampled; now the parameter is named at once."""
+    with pytest.raises(InputError, match=rf"^reference\.{key}: expected"):
+        make()
