@@ -23,6 +23,9 @@ from servopneu.plant.valve_flow import valve_inverse_scalar
 TWO_OVER_PI = 2.0 / math.pi
 OUTPUT_COLUMNS = ("t", "y_ref", "v_ref", "y", "v", "p1", "p2", "z", "u", "z_hat", "F_hat", "v_hat", "y_meas",
                   "p1_meas", "p2_meas", "p_delta_d", "friction")
+# Column numbers by name; numba freezes module-level integers into the compiled code as constants.
+(COL_T, COL_Y_REF, COL_V_REF, COL_Y, COL_V, COL_P1, COL_P2, COL_Z, COL_U, COL_Z_HAT, COL_F_HAT, COL_V_HAT, COL_Y_MEAS,
+ COL_P1_MEAS, COL_P2_MEAS, COL_P_DELTA_D, COL_FRICTION) = range(len(OUTPUT_COLUMNS))
 
 
 #: The compiled controller's parameters, one numpy record read by field name: gains, then its model
@@ -75,7 +78,8 @@ def controller_record(**values: float | bool) -> np.ndarray:
     """
     names = set(CONTROLLER_DTYPE.names)
     if set(values) != names:
-        raise KeyError(f"controller record: missing {sorted(names - set(values))}, unknown {sorted(set(values) - names)}")
+        raise KeyError(f"controller record: missing {sorted(names - set(values))}, "
+                       f"unknown {sorted(set(values) - names)}")
     rec = np.zeros(1, CONTROLLER_DTYPE)
     for name, value in values.items():
         rec[name] = value
@@ -202,13 +206,14 @@ def closed_loop_kernel(ref, noise, x0, loop, controller, nv, plant):
 
     ref : (4, N) y_d and derivatives; noise : (3, N) additive sensor noise on y [m], p1, p2 [Pa];
     x0 : initial (y, v, p1, p2, z); loop : :class:`LoopSettings`; controller : (1,) array of
-    :data:`CONTROLLER_DTYPE`; nv : the controller's valve map (ValveKernel); plant : :class:`PlantArgs`. Returns (N, 17) in the order of ``OUTPUT_COLUMNS`` (t, y_ref, v_ref,
+    :data:`CONTROLLER_DTYPE`; nv : the controller's valve map (ValveKernel); plant : :class:`PlantArgs`.
+    Returns (N, 17) in the order of ``OUTPUT_COLUMNS`` (t, y_ref, v_ref,
     y, v, p1, p2, z, u, z_hat, F_hat, v_hat, y_meas, p1_meas, p2_meas, p_delta_d, friction), so
     that it becomes a DataFrame without a copy; the friction column is left for the caller to fill.
     """
     ctrl = controller[0]
     n = ref.shape[1]
-    out = np.empty((n, 17))
+    out = np.empty((n, len(OUTPUT_COLUMNS)))
     y, v, p1, p2, z = x0[0], x0[1], x0[2], x0[3], x0[4]
     dt = loop.dt
     q_y = loop.q_y
@@ -239,22 +244,22 @@ def closed_loop_kernel(ref, noise, x0, loop, controller, nv, plant):
         y_prev = ym
         u, F_hat, p_delta_d, s, m, g, acc = cascade_law(
             ym, p1m, p2m, v_hat, z_hat, ref[0, k], ref[1, k], ref[2, k], ref[3, k], ctrl, nv)
-        out[k, 0] = k * dt
-        out[k, 1] = ref[0, k]
-        out[k, 2] = ref[1, k]
-        out[k, 3] = y
-        out[k, 4] = v
-        out[k, 5] = p1
-        out[k, 6] = p2
-        out[k, 7] = z
-        out[k, 8] = u
-        out[k, 9] = z_hat
-        out[k, 10] = F_hat
-        out[k, 11] = v_hat
-        out[k, 12] = ym
-        out[k, 13] = p1m
-        out[k, 14] = p2m
-        out[k, 15] = p_delta_d
+        out[k, COL_T] = k * dt
+        out[k, COL_Y_REF] = ref[0, k]
+        out[k, COL_V_REF] = ref[1, k]
+        out[k, COL_Y] = y
+        out[k, COL_V] = v
+        out[k, COL_P1] = p1
+        out[k, COL_P2] = p2
+        out[k, COL_Z] = z
+        out[k, COL_U] = u
+        out[k, COL_Z_HAT] = z_hat
+        out[k, COL_F_HAT] = F_hat
+        out[k, COL_V_HAT] = v_hat
+        out[k, COL_Y_MEAS] = ym
+        out[k, COL_P1_MEAS] = p1m
+        out[k, COL_P2_MEAS] = p2m
+        out[k, COL_P_DELTA_D] = p_delta_d
         if ctrl.friction_compensation:
             z_hat = observer_update(z_hat, m * ctrl.sigma0 / g, v_hat - ctrl.sigma0 * ctrl.K * s, dt)
         pv = plant.valve

@@ -54,7 +54,8 @@ class SensorNoise:
     pressure_lsb: float = 0.0
 
     def __post_init__(self) -> None:
-        for name, unit in (("position_std", "m"), ("pressure_std", "Pa"), ("position_lsb", "m"), ("pressure_lsb", "Pa")):
+        for name, unit in (("position_std", "m"), ("pressure_std", "Pa"), ("position_lsb", "m"),
+                           ("pressure_lsb", "Pa")):
             object.__setattr__(self, name, check_number(f"noise.{name}", getattr(self, name), unit, lower=0.0))
 
     @classmethod
@@ -174,9 +175,10 @@ def closed_loop(
     out = _kernel.closed_loop_kernel(ref_samples, noise_samples, x0, loop, controller.kernel_params(),
                                      controller.bundle.valve.kernel, plant)
     fr = bundle.friction
-    z, v = out[:, 7], out[:, 4]
+    z, v = out[:, _kernel.COL_Z], out[:, _kernel.COL_V]
     # eq. 7 with eq. 8, vectorised here: computing it inside the compiled loop slowed the loop by a third
-    out[:, 16] = friction_force(z, bristle_rate(z, v, fr.sigma0, fr.g(v)), v, fr.sigma0, fr.sigma1, fr.sigma2)
+    out[:, _kernel.COL_FRICTION] = friction_force(z, bristle_rate(z, v, fr.sigma0, fr.g(v)), v, fr.sigma0, fr.sigma1,
+                                                  fr.sigma2)
     frame = pd.DataFrame(out, columns=list(_kernel.OUTPUT_COLUMNS), copy=False)
     frame.attrs.update({"dt": dt, "reference": ref.name, "friction_compensation": controller.friction_compensation,
                         "seed": seed})

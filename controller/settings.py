@@ -38,7 +38,8 @@ DEFAULT_INVERSE_BLEND = 5.0e5
 DEFAULT_COMPLEMENTARY_TAU = 0.0
 
 #: the paper's gains by field name (read-only)
-PAPER_GAINS: Mapping[str, float] = MappingProxyType({"KD": DEFAULT_KD, "lam": DEFAULT_LAMBDA, "Kp": DEFAULT_KP, "K": DEFAULT_K})
+PAPER_GAINS: Mapping[str, float] = MappingProxyType(
+    {"KD": DEFAULT_KD, "lam": DEFAULT_LAMBDA, "Kp": DEFAULT_KP, "K": DEFAULT_K})
 
 #: field name -> (rig file key, unit, zero allowed); the order of the [controller] table
 _NUMBERS: Mapping[str, tuple[str, str, bool]] = MappingProxyType({

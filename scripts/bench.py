@@ -77,7 +77,8 @@ def scipy_closed_loop(bundle: Bundle, controller: CascadeController, t_end: floa
         law = ck.cascade_law(x[0], x[2], x[3], v_hat, z_hat, ref[0, i], ref[1, i], ref[2, i], ref[3, i], ctrl,
                              nominal_valve)
         u = law.u
-        z_hat = ck.observer_update(z_hat, law.m * ctrl["sigma0"] / law.g, v_hat - ctrl["sigma0"] * ctrl["K"] * law.s, dt)
+        sigma0 = ctrl["sigma0"]
+        z_hat = ck.observer_update(z_hat, law.m * sigma0 / law.g, v_hat - sigma0 * ctrl["K"] * law.s, dt)
         sol = solve_ivp(rhs, (0.0, dt), x, method="RK45", args=(u,), rtol=1e-6,
                         atol=[1e-8, 1e-7, 1.0, 1.0, 1e-10])
         x = sol.y[:, -1]

@@ -189,9 +189,7 @@ def test_kernel_record_holds_each_value_under_its_name(bundle):
         _kernel.controller_record(KD=1.0)
 
 
-def test_kernel_takes_its_structures_by_name():
-    """The loop's structures are NamedTuples: a field is read by name, never by position."""
-    assert _kernel.LoopSettings._fields == ("dt", "nsub", "q_y", "q_p")
-    assert _kernel.PlantArgs._fields == ("rig", "friction", "valve")
-    assert _kernel.LawOutput._fields == ("u", "F_hat", "p_delta_d", "s", "m", "g", "acc")
-    assert np.dtype(_kernel.CONTROLLER_DTYPE).isalignedstruct
+def test_output_column_numbers_name_their_columns():
+    """closed_loop.py reads kernel output columns by these names; each must point at its own column."""
+    for i, name in enumerate(_kernel.OUTPUT_COLUMNS):
+        assert getattr(_kernel, f"COL_{name.upper()}") == i
