@@ -80,10 +80,7 @@ def controller_record(**values: float | bool) -> np.ndarray:
     if set(values) != names:
         raise KeyError(f"controller record: missing {sorted(names - set(values))}, "
                        f"unknown {sorted(set(values) - names)}")
-    rec = np.zeros(1, CONTROLLER_DTYPE)
-    for name, value in values.items():
-        rec[name] = value
-    return rec
+    return np.array([tuple(values[name] for name in CONTROLLER_DTYPE.names)], dtype=CONTROLLER_DTYPE)
 
 
 class LoopSettings(NamedTuple):
