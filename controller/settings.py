@@ -41,7 +41,7 @@ DEFAULT_COMPLEMENTARY_TAU = 0.0
 PAPER_GAINS: Mapping[str, float] = MappingProxyType(
     {"KD": DEFAULT_KD, "lam": DEFAULT_LAMBDA, "Kp": DEFAULT_KP, "K": DEFAULT_K})
 
-#: field name -> (rig file key, unit, zero allowed); the order of the [controller] table
+#: field name -> (rig file key, unit, zero allowed) of the numeric settings
 _NUMBERS: Mapping[str, tuple[str, str, bool]] = MappingProxyType({
     "KD": ("KD", "N s/m", False),
     "lam": ("lambda", "1/s", False),
