@@ -217,6 +217,13 @@ def closed_loop_kernel(ref, noise, x0, loop, controller, nv, plant):
     q_p = loop.q_p
     alpha = dt / (ctrl.velocity_filter_tau + dt)
     tau_c = ctrl.complementary_tau
+    comp = ctrl.friction_compensation
+    sigma0 = ctrl.sigma0
+    K = ctrl.K
+    nsub = loop.nsub
+    rig = plant.rig
+    fr = plant.friction
+    pv = plant.valve
     beta = tau_c / (tau_c + dt)
     acc = 0.0
     v_hat = 0.0
@@ -257,9 +264,8 @@ def closed_loop_kernel(ref, noise, x0, loop, controller, nv, plant):
         out[k, COL_P1_MEAS] = p1m
         out[k, COL_P2_MEAS] = p2m
         out[k, COL_P_DELTA_D] = p_delta_d
-        if ctrl.friction_compensation:
-            z_hat = observer_update(z_hat, m * ctrl.sigma0 / g, v_hat - ctrl.sigma0 * ctrl.K * s, dt)
-        pv = plant.valve
-        y, v, p1, p2, z = plant_tick(y, v, p1, p2, z, u, loop.nsub, dt, 0.0, False, plant.rig, plant.friction,
-                                     pv.kind, pv.knots, pv.opening, pv.coef, pv.cond)
+        if comp:
+            z_hat = observer_update(z_hat, m * sigma0 / g, v_hat - sigma0 * K * s, dt)
+        y, v, p1, p2, z = plant_tick(y, v, p1, p2, z, u, nsub, dt, 0.0, False, rig, fr, pv.kind, pv.knots,
+                                     pv.opening, pv.coef, pv.cond)
     return out
