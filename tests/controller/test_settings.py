@@ -137,10 +137,10 @@ def test_controller_and_rig_file_defaults_are_the_settings_constants(bundle):
 
 def test_identify_keeps_exporting_controller_settings():
     import servopneu.identify
-    import servopneu.identify.rigfile
+    import servopneu.identify.logs.rigfile
 
     assert servopneu.identify.ControllerSettings is ControllerSettings
-    assert servopneu.identify.rigfile.ControllerSettings is ControllerSettings
+    assert servopneu.identify.logs.rigfile.ControllerSettings is ControllerSettings
 
 
 # ---------------------------------------------------------------------------- model_bundle
