@@ -136,6 +136,9 @@ class CascadeController:
     def __post_init__(self) -> None:
         if not isinstance(self.bundle, Bundle):
             raise ParameterError(f"bundle: expected a servopneu.plant.Bundle, found {type(self.bundle).__name__}")
+        # the valve inverse (eq. 38) and the observer (eqs 21, 23) need both identified sections
+        self.bundle.require("valve", "the cascade controller's valve inverse, eq. 38")
+        self.bundle.require("friction", "the cascade controller's friction model, eqs 21-23")
         for name in ("KD", "lam", "Kp", "K", "kv", "velocity_filter_tau", "friction_compensation", "inverse_blend",
                      "complementary_tau"):
             object.__setattr__(self, name, check_setting(name, getattr(self, name)))

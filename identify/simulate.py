@@ -12,16 +12,15 @@ into the command's lines.
 from __future__ import annotations
 
 import json
-import math
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import numpy as np
 
 from .logs.reader import read_log
+from .metrics import tracking_errors
 
 if TYPE_CHECKING:  # the data-set generator is heavy: imported when a data set is made
     from servopneu.datasets import DatasetManifest
@@ -81,12 +80,12 @@ def tracking_results(paths: Sequence[Path], rig_files: Sequence[Path | None]) ->
         if "y_ref" not in frame:
             continue
         t = frame["t"].to_numpy()
-        err = frame["y"].to_numpy() - frame["y_ref"].to_numpy()
-        late = t >= t[0] + 0.5 * (t[-1] - t[0])
+        # the log's second half: past the first cycle's transient
+        errors = tracking_errors(t, frame["y"].to_numpy(), frame["y_ref"].to_numpy(),
+                                 window=(t[0] + 0.5 * (t[-1] - t[0]), t[-1]), closed="both")
         experiment = frame.attrs.get("experiment") or _experiment_beside(Path(path))
         comp = (experiment.get("controller") or {}).get("friction_compensation")
-        results.append(TrackingResult(Path(path), math.sqrt(float(np.mean(err[late] ** 2))),
-                                      float(np.max(np.abs(err[late]))), comp))
+        results.append(TrackingResult(Path(path), errors.rms, errors.max_abs, comp))
     return results
 
 

@@ -14,6 +14,7 @@ import math
 import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any, Mapping
 
 import numpy as np
@@ -55,7 +56,8 @@ def _reject_non_finite(obj: Any, where: str) -> None:
 
 
 #: the ``identify`` command that makes each optional section
-SECTION_COMMANDS = {"valve": "identify valve LOGS... -o BUNDLE", "friction": "identify friction LOGS... -o BUNDLE"}
+SECTION_COMMANDS: Mapping[str, str] = MappingProxyType(
+    {"valve": "identify valve LOGS... -o BUNDLE", "friction": "identify friction LOGS... -o BUNDLE"})
 OPTIONAL_SECTIONS = tuple(SECTION_COMMANDS)
 PROVENANCE_KEYS = ("created", "software", "source", "logs", "sections")
 SECTION_PROVENANCE_KEYS = ("created", "software", "source", "logs")

@@ -40,7 +40,7 @@ def test_nonpositive_or_nonfinite_gain_is_refused(bundle, name, value):
     the ParameterError names the gain and the value found."""
     with pytest.raises(ParameterError, match=rf"\b{name}\b") as info:
         CascadeController(bundle, **{name: value})
-    assert repr(value) in str(info.value) or str(value) in str(info.value)
+    assert str(info.value).endswith(f"found {value!r}")
 
 
 @pytest.mark.parametrize("name", GAINS)

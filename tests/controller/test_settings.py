@@ -10,7 +10,6 @@ from __future__ import annotations
 import dataclasses
 import types
 
-import numpy as np
 import pytest
 
 from servopneu.controller import CascadeController, ControllerSettings, settings

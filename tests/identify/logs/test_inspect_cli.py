@@ -77,7 +77,7 @@ def test_inspect_check_failure_exits_2(capsys, tmp_path, frame):
     log.write_bytes(bytes(data))
     status, out, err = run(capsys, "inspect", log, "--rig", rig_toml(tmp_path, json_rig_text()), "--check")
     assert status == 2, (out, err)
-    assert err.count("\n") == 1 and ("check: FAILED" in err or "damaged" in err), err
+    assert err.count("\n") == 1 and "check: FAILED" in err and "is corrupt" in err, err
 
 
 def test_inspect_check_reads_in_full(capsys, tmp_path, frame):

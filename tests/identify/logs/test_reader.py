@@ -222,7 +222,8 @@ def test_optional_and_required_signals(tmp_path, frame, rig):
     log = write_log(tmp_path / "valve.mcap", frame[["t", "p1", "p2", "u"]], rig, {"kind": "valve-step", "clamp_position": 0.5})
     df = read_logs(log, require=("p1", "p2", "u"))
     assert list(df.columns) == ["t", "p1", "p2", "u"]
-    assert df.attrs["base"] in ("p1", "p2", "u") and df.attrs["experiment"]["clamp_position"] == 0.5
+    # no y: the required signal with the shortest period, the first of equals (align.choose_base)
+    assert df.attrs["base"] == "p1" and df.attrs["experiment"]["clamp_position"] == 0.5
 
 
 def test_several_logs(ros2_log, workbench_log):
