@@ -1,12 +1,48 @@
-"""The cascade controller with LuGre friction compensation (paper eqs 21-38) and the closed loop."""
+"""The cascade controller with LuGre friction compensation (paper eqs 21-38) and the closed loop.
 
-from .cascade import PAPER_GAINS, CascadeController, StabilityReport, smoothing_m
-from .closed_loop import SensorNoise, closed_loop, tracking_error
-from .references import CallableReference, PaperPolynomial, PaperSine, Reference, make_reference, smooth_step
-from .settings import ControllerSettings
+The public names are loaded on first use (module ``__getattr__``, PEP 562): importing one light
+part (errors, geometry, parameters) does not compile the simulator's numba kernels.
+"""
 
-__all__ = [
-    "PAPER_GAINS", "CascadeController", "ControllerSettings", "StabilityReport", "smoothing_m", "SensorNoise",
-    "closed_loop", "tracking_error", "CallableReference", "PaperPolynomial", "PaperSine", "Reference", "make_reference",
-    "smooth_step",
-]
+from __future__ import annotations
+
+import importlib
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # static checkers and IDEs see the eager imports
+    from .cascade import PAPER_GAINS, CascadeController, StabilityReport, smoothing_m  # noqa: F401
+    from .loop import SensorNoise, closed_loop, tracking_error  # noqa: F401
+    from .references import CallableReference, PaperPolynomial, PaperSine, Reference, make_reference, smooth_step  # noqa: F401
+    from .settings import ControllerSettings  # noqa: F401
+
+# public name -> module (relative to this package) that defines it
+_LAZY = MappingProxyType({
+    "PAPER_GAINS": ".cascade",
+    "CascadeController": ".cascade",
+    "StabilityReport": ".cascade",
+    "smoothing_m": ".cascade",
+    "SensorNoise": ".loop",
+    "closed_loop": ".loop",
+    "tracking_error": ".loop",
+    "CallableReference": ".references",
+    "PaperPolynomial": ".references",
+    "PaperSine": ".references",
+    "Reference": ".references",
+    "make_reference": ".references",
+    "smooth_step": ".references",
+    "ControllerSettings": ".settings",
+})
+
+__all__ = sorted(_LAZY)
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(module, __name__), name)
+
+
+def __dir__() -> list[str]:
+    return sorted(_LAZY)

@@ -4,7 +4,7 @@ errors at holds, fit percentage (100 (1 - NRMSE)), and the residual whiteness te
 Pure functions of numpy arrays (SI units in, SI units out). Bad input (mismatched lengths,
 non-finite samples, an empty window) raises :class:`MetricsError`; nothing is dropped silently.
 The tracking error is ``y - y_ref`` [m], the sign of
-:func:`servopneu.controller.closed_loop.tracking_error` and of the paper's ỹ = y − y_d.
+:func:`servopneu.controller.loop.tracking_error` and of the paper's ỹ = y − y_d.
 """
 
 from __future__ import annotations

@@ -4,42 +4,79 @@ Rig geometry (:class:`RigGeometry`), valve mass-flow models (:class:`PerondiGuen
 :class:`ISO6358Valve`), LuGre friction (:class:`LuGre`, eqs 7-9), chamber and piston
 dynamics (eqs 4-6) in the simulator (:func:`simulate`, :func:`simulate_mechanics`),
 and the parameter :class:`Bundle`.
+
+The public names are loaded on first use (module ``__getattr__``, PEP 562): importing one light
+part (errors, geometry, parameters) does not compile the simulator's numba kernels.
 """
 
-from .bundle import FORMAT, Bundle
-from .bundle_section import write_bundle_section
-from .files import atomic_write, atomic_write_text, sha256_file
-from .fitrecord import FitRecord
-from .chambers import pressure_rates
-from .errors import (
-    AccuracyWarning,
-    BundleError,
-    InputError,
-    MissingSectionError,
-    ParameterError,
-    ServopneuError,
-    StabilityWarning,
-)
-from .friction import (
-    LuGre,
-    bristle_rate,
-    bristle_update,
-    constant_velocity_transient,
-    friction_force,
-    steady_state_friction,
-    stribeck,
-)
-from .parameters import Bounds, Parameter
-from .rig import P_ATM, RHO0, T0, RigGeometry
-from .simulate import DEFAULT_MAX_STEP, simulate, simulate_mechanics
-from .valve import ISO6358Valve, Opening, PerondiGuenther, ValveModel, sonic_conductance_from_nominal_flow
+from __future__ import annotations
 
-__all__ = [
-    "FORMAT", "Bundle", "write_bundle_section", "atomic_write", "atomic_write_text", "sha256_file", "FitRecord",
-    "pressure_rates", "AccuracyWarning", "BundleError", "InputError", "MissingSectionError", "ParameterError",
-    "ServopneuError", "StabilityWarning",
-    "LuGre", "bristle_rate", "bristle_update", "constant_velocity_transient", "friction_force",
-    "steady_state_friction", "stribeck", "Bounds", "Parameter", "P_ATM", "RHO0", "T0", "RigGeometry",
-    "DEFAULT_MAX_STEP", "simulate", "simulate_mechanics",
-    "ISO6358Valve", "Opening", "PerondiGuenther", "ValveModel", "sonic_conductance_from_nominal_flow",
-]
+import importlib
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # static checkers and IDEs see the eager imports
+    from .bundle import FORMAT, Bundle  # noqa: F401
+    from .bundle_section import write_bundle_section  # noqa: F401
+    from .files import atomic_write, atomic_write_text, sha256_file  # noqa: F401
+    from .fitrecord import FitRecord  # noqa: F401
+    from .chambers import pressure_rates  # noqa: F401
+    from .errors import AccuracyWarning, BundleError, InputError, MissingSectionError, ParameterError, ServopneuError, StabilityWarning  # noqa: F401
+    from .friction import LuGre, bristle_rate, bristle_update, constant_velocity_transient, friction_force, steady_state_friction, stribeck  # noqa: F401
+    from .parameters import Bounds, Parameter  # noqa: F401
+    from .rig import P_ATM, RHO0, T0, RigGeometry  # noqa: F401
+    from .simulator import DEFAULT_MAX_STEP, simulate, simulate_mechanics  # noqa: F401
+    from .valve import ISO6358Valve, Opening, PerondiGuenther, ValveModel, sonic_conductance_from_nominal_flow  # noqa: F401
+
+# public name -> module (relative to this package) that defines it
+_LAZY = MappingProxyType({
+    "FORMAT": ".bundle",
+    "Bundle": ".bundle",
+    "write_bundle_section": ".bundle_section",
+    "atomic_write": ".files",
+    "atomic_write_text": ".files",
+    "sha256_file": ".files",
+    "FitRecord": ".fitrecord",
+    "pressure_rates": ".chambers",
+    "AccuracyWarning": ".errors",
+    "BundleError": ".errors",
+    "InputError": ".errors",
+    "MissingSectionError": ".errors",
+    "ParameterError": ".errors",
+    "ServopneuError": ".errors",
+    "StabilityWarning": ".errors",
+    "LuGre": ".friction",
+    "bristle_rate": ".friction",
+    "bristle_update": ".friction",
+    "constant_velocity_transient": ".friction",
+    "friction_force": ".friction",
+    "steady_state_friction": ".friction",
+    "stribeck": ".friction",
+    "Bounds": ".parameters",
+    "Parameter": ".parameters",
+    "P_ATM": ".rig",
+    "RHO0": ".rig",
+    "T0": ".rig",
+    "RigGeometry": ".rig",
+    "DEFAULT_MAX_STEP": ".simulator",
+    "simulate": ".simulator",
+    "simulate_mechanics": ".simulator",
+    "ISO6358Valve": ".valve",
+    "Opening": ".valve",
+    "PerondiGuenther": ".valve",
+    "ValveModel": ".valve",
+    "sonic_conductance_from_nominal_flow": ".valve",
+})
+
+__all__ = sorted(_LAZY)
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(module, __name__), name)
+
+
+def __dir__() -> list[str]:
+    return sorted(_LAZY)

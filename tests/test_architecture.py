@@ -51,3 +51,15 @@ def test_modules_are_small_and_explicit(layer: str) -> None:
         tree = ast.parse(text)
         stars = [n for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and any(a.name == "*" for a in n.names)]
         assert not stars, f"{path.relative_to(ROOT)} uses import *"
+
+
+@pytest.mark.parametrize("layer", LAYERS)
+def test_no_public_name_is_also_a_submodule(layer: str) -> None:
+    """A package attribute named like one of its submodules is replaced by that module as soon as
+    anything imports the submodule (``servopneu.datasets.generate`` once did this)."""
+    import importlib
+
+    package = importlib.import_module(f"servopneu.{layer}")
+    submodules = {p.stem for p in (ROOT / layer).glob("*.py")} | {p.name for p in (ROOT / layer).iterdir() if p.is_dir()}
+    clashes = sorted(set(package.__all__) & submodules)
+    assert not clashes, f"servopneu.{layer} exports {clashes}, which are also its submodules"

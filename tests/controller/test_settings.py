@@ -189,6 +189,6 @@ def test_kernel_record_holds_each_value_under_its_name(bundle):
 
 
 def test_output_column_numbers_name_their_columns():
-    """closed_loop.py reads kernel output columns by these names; each must point at its own column."""
+    """controller/loop.py reads kernel output columns by these names; each must point at its own column."""
     for i, name in enumerate(_kernel.OUTPUT_COLUMNS):
         assert getattr(_kernel, f"COL_{name.upper()}") == i

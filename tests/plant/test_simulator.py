@@ -188,7 +188,7 @@ def test_simulate_rejects_bad_input(kwargs, key):
      ("y0", "0.3"), ("p0", (1e5,)), ("p0", 3e5)],
 )
 def test_simulate_rejects_bad_initial_state(key, value):
-    """BUG (plant/simulate.py, simulate): v0 and z0 are not validated (NaN runs silently and
+    """BUG (plant/simulator.py, simulate): v0 and z0 are not validated (NaN runs silently and
     returns NaN positions; the string "1" is accepted); a string y0 raises TypeError and a p0
     that is not a pair raises IndexError / TypeError instead of InputError (errors.py: anything
     but InputError escaping is a bug, exit status 1)."""
@@ -219,7 +219,7 @@ def test_simulate_mechanics_rejects_bad_input(kwargs, key):
 
 @pytest.mark.parametrize("key", ["y0", "v0", "z0"])
 def test_simulate_mechanics_rejects_non_finite_initial_state(key):
-    """BUG (plant/simulate.py, simulate_mechanics): y0, v0, z0 are not validated; NaN runs
+    """BUG (plant/simulator.py, simulate_mechanics): y0, v0, z0 are not validated; NaN runs
     silently and returns NaN."""
     with pytest.raises(InputError, match=rf"^{key}:"):
         simulate_mechanics(LuGre.canudas1995(), 1.0, np.ones(12), 0.01, **{key: math.nan})
@@ -231,7 +231,7 @@ def _nan_force(t, y, v):
 
 
 def test_simulate_mechanics_rejects_non_finite_compiled_force():
-    """BUG (plant/simulate.py, simulate_mechanics): a plain Python force returning NaN raises
+    """BUG (plant/simulator.py, simulate_mechanics): a plain Python force returning NaN raises
     InputError ("force: the callable returned nan at t = ..."), a numba-compiled one is not checked
     and the run returns NaN silently. Both paths should behave the same."""
     with pytest.raises(InputError, match="^force:"):

@@ -18,7 +18,7 @@ from servopneu.plant import Bundle
 from servopneu.plant.errors import InputError
 from servopneu.plant.friction import bristle_rate, friction_force
 from servopneu.plant.parameters import check_number
-from servopneu.plant.simulate import DEFAULT_MAX_STEP, check_pressure_pair, substeps_for
+from servopneu.plant.simulator import DEFAULT_MAX_STEP, check_pressure_pair, substeps_for
 
 from . import _kernel
 from .cascade import CascadeController
