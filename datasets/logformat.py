@@ -50,6 +50,7 @@ from servopneu.plant.errors import InputError
 from servopneu.plant.files import atomic_write
 from servopneu.plant.parameters import check_number
 from servopneu.plant.rig import RigGeometry
+from servopneu.plant.signals import SIGNAL_UNITS
 
 LAYOUT_FORMAT = "servopneu.log"
 LAYOUT_VERSION = 1
@@ -57,10 +58,6 @@ METADATA_LAYOUT = "servopneu.layout"
 METADATA_RIG = "servopneu.rig"
 METADATA_EXPERIMENT = "servopneu.experiment"
 
-#: the signals of the workbench, in column order, with their SI units (DESIGN.md)
-SIGNAL_UNITS: Mapping[str, str] = MappingProxyType(
-    {"y": "m", "p1": "Pa", "p2": "Pa", "ps": "Pa", "u": "V", "y_ref": "m", "T": "K"}
-)
 
 #: a fixed epoch for written logs [ns since the Unix epoch], so that the same frame gives
 #: byte-identical files (stable checksums in bundle provenance)

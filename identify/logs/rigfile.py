@@ -17,14 +17,11 @@ from typing import Any, Mapping
 from servopneu.controller.settings import ControllerSettings
 from servopneu.plant.errors import InputError
 from servopneu.plant.rig import RigGeometry
+from servopneu.plant.signals import REQUIRED_SIGNALS, SIGNAL_NAMES
 
 from .errors import RigFileError, read_input_file
 from .fieldpath import FieldPath, FieldPathError
 
-#: signal names a rig file may map, in the column order of read logs
-SIGNAL_NAMES: tuple[str, ...] = ("y", "p1", "p2", "ps", "u", "y_ref", "T")
-#: signals every log must provide (DESIGN.md)
-REQUIRED_SIGNALS: tuple[str, ...] = ("y", "p1", "p2", "u")
 #: where a signal's time stamps come from, besides a field path to a ``{sec, nanosec}`` stamp
 TIME_SOURCES: tuple[str, ...] = ("log_time", "publish_time")
 

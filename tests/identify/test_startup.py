@@ -43,9 +43,11 @@ def test_public_names_still_load_on_use():
 
 
 def test_signal_names_match_the_workbench_layout():
-    """SIGNAL_NAMES is defined once in identify; the workbench layout's units name the same
-    signals in the same order (the layout spec lives in datasets.logformat)."""
+    """SIGNAL_NAMES is defined once (plant.signals); the log writer's units and the reader's names
+    are that one definition."""
     from servopneu.datasets.logformat import SIGNAL_UNITS
     from servopneu.identify import SIGNAL_NAMES
 
-    assert SIGNAL_NAMES == tuple(SIGNAL_UNITS)
+    from servopneu.plant import signals
+
+    assert SIGNAL_NAMES is signals.SIGNAL_NAMES and SIGNAL_UNITS is signals.SIGNAL_UNITS
