@@ -137,8 +137,8 @@ class CascadeController:
         if not isinstance(self.bundle, Bundle):
             raise ParameterError(f"bundle: expected a servopneu.plant.Bundle, found {type(self.bundle).__name__}")
         # the valve inverse (eq. 38) and the observer (eqs 21, 23) need both identified sections
-        self.bundle.require("valve", "the cascade controller's valve inverse, eq. 38")
-        self.bundle.require("friction", "the cascade controller's friction model, eqs 21-23")
+        self.bundle.require("valve", "build the cascade controller (valve inverse, eq. 38)")
+        self.bundle.require("friction", "build the cascade controller (friction observer, eqs 21-23)")
         for name in ("KD", "lam", "Kp", "K", "kv", "velocity_filter_tau", "friction_compensation", "inverse_blend",
                      "complementary_tau"):
             object.__setattr__(self, name, check_setting(name, getattr(self, name)))

@@ -138,8 +138,8 @@ def closed_loop(
         raise InputError(f"bundle: expected a servopneu.plant.Bundle, found {type(bundle).__name__}")
     if not isinstance(controller, CascadeController):
         raise InputError(f"controller: expected a CascadeController, found {type(controller).__name__}")
-    bundle.require("valve", "to simulate the closed loop")
-    bundle.require("friction", "to simulate the closed loop")
+    bundle.require("valve", "simulate the closed loop")
+    bundle.require("friction", "simulate the closed loop")
     t_end = check_number("t_end", t_end, "s", lower=0.0, lower_open=True)
     dt = check_number("dt", dt, "s", lower=0.0, lower_open=True)
     max_step = check_number("max_step", max_step, "s", lower=0.0, lower_open=True)

@@ -1,4 +1,4 @@
-"""``python -m servopneu.datasets --rig paper --out DIR [--experiments valve,motion] [--format ros2] [--quick] [--seed N]``."""
+"""``python -m servopneu.datasets --synthetic-rig paper --out DIR [--experiments valve,motion] [--format ros2] [--quick] [--seed N]``."""
 
 from .dataset import main
 

@@ -330,7 +330,7 @@ class _Parser(argparse.ArgumentParser):
 def _parser() -> _Parser:
     p = _Parser(prog="python -m servopneu.datasets",
                 description="Write a synthetic data set: one MCAP log per run, truth.json and manifest.json.")
-    p.add_argument("--rig", default="paper", help=f"synthetic rig: {', '.join(RIGS)} (default paper)")
+    p.add_argument("--synthetic-rig", dest="rig", default="paper", help=f"synthetic rig: {', '.join(RIGS)} (default paper)")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--experiments", default=",".join(EXPERIMENTS),
                    help=f"comma-separated subset of {','.join(EXPERIMENTS)} (default all)")

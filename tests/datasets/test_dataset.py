@@ -182,17 +182,17 @@ def test_generate_rejects_bad_input(tmp_path):
 
 
 def test_command_line(tmp_path, capsys):
-    assert main(["--rig", "paper", "--out", str(tmp_path), "--experiments", "presliding", "--quick", "--seed", "2"]) == 0
+    assert main(["--synthetic-rig", "paper", "--out", str(tmp_path), "--experiments", "presliding", "--quick", "--seed", "2"]) == 0
     out = capsys.readouterr().out
     assert "presliding-10000um-0500mHz.mcap" in out and "1 logs" in out
     assert DatasetManifest.load(tmp_path).seed == 2
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--rig", "nope", "--out", "x"], "unknown rig 'nope'; known rigs: paper, iso-valve, sticky"),
-    (["--rig", "paper", "--out", "x", "--experiments", "valve,nope"], "unknown experiment 'nope'"),
-    (["--rig", "paper", "--out", "x", "--format", "csv"], "format: expected one of workbench, ros2"),
-    (["--rig", "paper"], "the following arguments are required: --out"),
+    (["--synthetic-rig", "nope", "--out", "x"], "unknown rig 'nope'; known rigs: paper, iso-valve, sticky"),
+    (["--synthetic-rig", "paper", "--out", "x", "--experiments", "valve,nope"], "unknown experiment 'nope'"),
+    (["--synthetic-rig", "paper", "--out", "x", "--format", "csv"], "format: expected one of workbench, ros2"),
+    (["--synthetic-rig", "paper"], "the following arguments are required: --out"),
     (["--out", "x", "--seed", "many"], "argument --seed: invalid int value"),
 ])
 def test_command_line_errors_are_one_line_and_exit_2(argv, message, capsys, tmp_path, monkeypatch):
