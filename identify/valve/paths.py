@@ -1,0 +1,130 @@
+"""The flow data of one valve path, and the opening (dead zone, knots) built from per-amplitude openings.
+
+A path is a chamber and a sign of u (plant/valve_flow.py: u > 0 fills chamber 1 from supply
+and empties chamber 2; u < 0 the reverse). Both model families give each path
+q = a(u_g) * B(p) over the steps of amplitude u_g: the openings a_g are normalised to 1 at the
+largest amplitude, the branch B carries the flow at full opening.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+from servopneu.plant.valve import PATHS, Opening
+
+#: path index of (chamber, sign of u), plant/valve_flow.py's chamber_path
+PATH_OF = {(1, 1): 0, (1, -1): 1, (2, -1): 2, (2, 1): 3}
+
+
+def path_name(chamber: int, sign: int) -> str:
+    """The plant's name of the path feeding ``chamber`` for a command of ``sign``."""
+    return PATHS[PATH_OF[(chamber, sign)]]
+
+
+def charging(chamber: int, sign: int) -> bool:
+    """True for the supply -> chamber paths."""
+    return (chamber == 1) == (sign > 0)
+
+
+@dataclass(frozen=True)
+class PathData:
+    """Points of one path. p [Pa], q [kg/s] measured, sigma [kg/s] noise of q, group : amplitude
+    index per point, amplitudes [V] (|u| of each group, ascending), ps, pa [Pa], T [K] supply temperature."""
+
+    chamber: int
+    sign: int
+    p: np.ndarray
+    q: np.ndarray
+    sigma: np.ndarray
+    group: np.ndarray
+    amplitudes: np.ndarray
+    ps: float
+    pa: float
+    T: float
+
+    @property
+    def name(self) -> str:
+        return path_name(self.chamber, self.sign)
+
+    @property
+    def charging(self) -> bool:
+        return charging(self.chamber, self.sign)
+
+    @property
+    def x(self) -> np.ndarray:
+        """Normalised pressure (p - p_atm)/(ps - p_atm) [-] (the plant's convention)."""
+        return (self.p - self.pa) / (self.ps - self.pa)
+
+    @property
+    def weights(self) -> np.ndarray:
+        return 1.0 / self.sigma
+
+    @property
+    def signed_q(self) -> np.ndarray:
+        """Flow along the path (positive from supply into the chamber, or from the chamber to exhaust) [kg/s]."""
+        return self.q if self.charging else -self.q
+
+
+def group_amplitudes(u_abs: Sequence[float], tolerance: float) -> tuple[np.ndarray, np.ndarray]:
+    """Cluster command amplitudes [V] closer than ``tolerance``: (amplitude per cluster, cluster of each)."""
+    u_abs = np.asarray(u_abs, dtype=float)
+    order = np.argsort(u_abs)
+    labels = np.empty(u_abs.size, dtype=int)
+    centres: list[list[float]] = []
+    for i in order:
+        if centres and u_abs[i] - centres[-1][-1] <= tolerance:
+            centres[-1].append(u_abs[i])
+        else:
+            centres.append([u_abs[i]])
+        labels[i] = len(centres) - 1
+    return np.array([float(np.median(c)) for c in centres]), labels
+
+
+def dead_zone_from_openings(amplitudes: np.ndarray, openings: np.ndarray) -> float:
+    """Dead zone [V]: the line through the openings of the two smallest amplitudes, extrapolated
+    to zero opening; clipped to [0, smallest amplitude). 0 if fewer than two amplitudes."""
+    if amplitudes.size < 2 or openings[1] <= openings[0]:
+        return 0.0
+    u1, u2 = amplitudes[:2]
+    a1, a2 = openings[:2]
+    dz = u1 - a1 * (u2 - u1) / (a2 - a1)
+    return float(min(max(dz, 0.0), u1 * (1 - 1e-6)))
+
+
+def build_opening(sides: dict[tuple[int, int], tuple[float, np.ndarray, np.ndarray]]) -> Opening:
+    """The plant's :class:`Opening` from per-path (dead zone [V], amplitudes [V], openings [-]).
+
+    One knot vector: +-dead zones and +-amplitudes of every path; each chamber's opening at a knot
+    is its own piecewise-linear curve through (dead zone, 0) and (amplitude, opening), made
+    monotone in |u| (a running maximum) and clipped to [0, 1].
+    """
+    knots = {0.0}
+    for (chamber, sign), (dz, amps, _) in sides.items():
+        knots.update(sign * float(v) for v in (dz, *amps) if v > 0)
+    u = np.array(sorted(knots))
+    values = {}
+    for chamber in (1, 2):
+        a = np.zeros(u.size)
+        for sign in (1, -1):
+            if (chamber, sign) not in sides:
+                continue
+            dz, amps, op = sides[(chamber, sign)]
+            xs = np.concatenate([[dz], amps])
+            ys = np.clip(np.concatenate([[0.0], op]), 0.0, 1.0)
+            side = (u * sign) > 0
+            mag = np.abs(u[side])
+            a[side] = np.interp(mag, xs, ys, left=0.0)
+            # monotone away from the null (the bundle's rule); ascending |u| order on each side
+            idx = np.flatnonzero(side)
+            idx = idx[np.argsort(mag)]
+            a[idx] = np.maximum.accumulate(a[idx])
+        values[chamber] = a
+    return Opening(tuple(u), tuple(values[1]), tuple(values[2]))
+
+
+def evaluate_groups(values: Any, group: np.ndarray) -> np.ndarray:
+    """values[group] as float array."""
+    return np.asarray(values, dtype=float)[group]

@@ -1,0 +1,132 @@
+"""Perondi-Guenther fit of one valve path: q = a(u_g) B(x), B = (1 - x) P(x) charging, x P(x)
+discharging (NOTES.md, "Perondi-Guenther separable map"; plant/valve.py's PerondiGuenther).
+
+The data of one path is rank-1 in (pressure, amplitude): alternating weighted least squares
+(fix the openings a_g, solve the linear problem for P; fix P, each a_g in closed form), with P
+in a Bernstein basis. The unconstrained solution is kept when its branch is non-negative on
+[0, 1]; otherwise the Bernstein coefficients are held non-negative (scipy.optimize.nnls), a
+sufficient condition for B >= 0 that loses little at the degrees used. The degree is the
+one of least BIC.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from scipy.optimize import nnls
+
+from .paths import PathData
+
+_GRID = np.linspace(0.0, 1.0, 201)
+
+
+def bernstein(x: np.ndarray, degree: int) -> np.ndarray:
+    """Bernstein basis b_{j,d}(x) = C(d, j) x^j (1 - x)^(d - j), shape (len(x), d + 1); x clipped to [0, 1]."""
+    xc = np.clip(np.asarray(x, dtype=float), 0.0, 1.0)
+    j = np.arange(degree + 1)
+    binom = np.array([math.comb(degree, k) for k in j], dtype=float)
+    return binom * xc[:, None] ** j * (1.0 - xc[:, None]) ** (degree - j)
+
+
+def bernstein_to_power(b: Sequence[float]) -> np.ndarray:
+    """Power-basis coefficients (ascending) of sum_j b_j b_{j,d}(x)."""
+    d = len(b) - 1
+    out = np.zeros(d + 1)
+    P = np.polynomial.polynomial
+    for j, bj in enumerate(b):
+        term = math.comb(d, j) * P.polymul(P.polypow([0.0, 1.0], j), P.polypow([1.0, -1.0], d - j))
+        out[: term.size] += bj * term
+    return out
+
+
+def branch_design(x: np.ndarray, degree: int, is_charging: bool) -> np.ndarray:
+    """Columns of the branch B(x) per Bernstein coefficient: (1 - x) b_j(x) or x b_j(x) (x unclipped
+    in the factor, as the plant continues the branch linearly outside [0, 1])."""
+    factor = (1.0 - x) if is_charging else x
+    return factor[:, None] * bernstein(x, degree)
+
+
+@dataclass(frozen=True)
+class PGPathFit:
+    """Perondi-Guenther fit of one path.
+
+    degree : of P; bernstein : its coefficients [kg/s]; power : the same in the power basis
+    (plant layout); openings : a_g per amplitude [-] (1 at the largest); rss : weighted residual
+    sum of squares [-]; n : points; k : free parameters; constrained : whether NNLS was needed;
+    bic_by_degree : the criterion of each degree tried.
+    """
+
+    degree: int
+    bernstein: np.ndarray
+    power: np.ndarray
+    openings: np.ndarray
+    rss: float
+    n: int
+    k: int
+    constrained: bool
+    bic_by_degree: dict[int, float]
+
+    def branch(self, x: np.ndarray, is_charging: bool) -> np.ndarray:
+        """B(x) at full opening [kg/s]."""
+        return branch_design(np.asarray(x, dtype=float), self.degree, is_charging) @ self.bernstein
+
+
+def information(rss: float, n: int, k: int) -> tuple[float, float]:
+    """(AIC, BIC) of a Gaussian least-squares fit: n ln(RSS/n) + 2k, n ln(RSS/n) + k ln n."""
+    base = n * math.log(max(rss, 1e-300) / n)
+    return base + 2 * k, base + k * math.log(n)
+
+
+def _solve_branch(A: np.ndarray, y: np.ndarray, x_grid_design: np.ndarray) -> tuple[np.ndarray, bool]:
+    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+    if np.all(x_grid_design[1:-1] @ coef >= 0):
+        return coef, False
+    coef, _ = nnls(A, y, maxiter=50 * A.shape[1])
+    return coef, True
+
+
+def fit_degree(data: PathData, degree: int, *, iterations: int = 200, rtol: float = 1e-10) -> PGPathFit:
+    """Alternating weighted least squares for one degree of P."""
+    x, w, y = data.x, data.weights, data.signed_q
+    G = data.amplitudes.size
+    Phi = branch_design(x, degree, data.charging)
+    grid = branch_design(_GRID, degree, data.charging)
+    a = np.ones(G)
+    rss_prev = math.inf
+    constrained = False
+    for _ in range(iterations):
+        A = (a[data.group] * w)[:, None] * Phi
+        coef, constrained = _solve_branch(A, y * w, grid)
+        shape = Phi @ coef
+        num = np.bincount(data.group, w**2 * y * shape, G)
+        den = np.bincount(data.group, (w * shape) ** 2, G)
+        a = np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
+        scale = a[-1] if a[-1] > 0 else 1.0
+        a, coef = a / scale, coef * scale  # a(u_max) = 1: the branch is the full-opening flow
+        rss = float(np.sum((w * (y - a[data.group] * (Phi @ coef))) ** 2))
+        if abs(rss_prev - rss) <= rtol * rss:
+            break
+        rss_prev = rss
+    k = degree + 1 + G - 1
+    return PGPathFit(degree, coef, bernstein_to_power(coef), a, rss, int(y.size), k, constrained, {})
+
+
+def fit_path(data: PathData, degrees: Sequence[int] = tuple(range(1, 9))) -> PGPathFit:
+    """The least-BIC Perondi-Guenther fit of one path over ``degrees`` of P.
+
+    Parameters
+    ----------
+    data : the path's points; degrees : candidate degrees of P
+
+    Returns
+    -------
+    PGPathFit : the chosen fit, with ``bic_by_degree`` of every candidate
+    """
+    fits = {d: fit_degree(data, d) for d in degrees}
+    bic = {d: information(f.rss, f.n, f.k)[1] for d, f in fits.items()}
+    best = min(bic, key=bic.get)
+    f = fits[best]
+    return PGPathFit(f.degree, f.bernstein, f.power, f.openings, f.rss, f.n, f.k, f.constrained, bic)
