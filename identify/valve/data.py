@@ -197,15 +197,22 @@ def supply_pressure(logs: Sequence[LogData], rig: RigGeometry) -> tuple[float, s
     sigma = max(noises) if noises else 0.0
     out = []
     tol = max(3.0 * sigma, 200.0)
+    source = "median of the logged ps over the used steps"
     if abs(ps - rig.supply_pressure) > tol:
         out.append(f"the logged supply pressure {ps / 1e5:.4f} bar differs from the rig's supply_pressure "
                    f"{rig.supply_pressure / 1e5:.4f} bar by more than the sensor noise (3 x {sigma:.0f} Pa); "
-                   f"the map uses the logged one")
+                   f"the map (and the bundle's rig) use the logged one")
+    else:
+        # indistinguishable within noise: keep the rig's value, so the bundle's rig and valve agree
+        # with an existing bundle of the same rig
+        source = (f"rig supply_pressure (the logged median {ps / 1e5:.4f} bar agrees within 3 x the "
+                  f"{sigma:.0f} Pa sensor noise)")
+        ps = rig.supply_pressure
     spread = max(values) - min(values)
     if spread > max(6.0 * sigma, 1000.0):
         out.append(f"the supply pressure varies by {spread / 1e5:.3f} bar between steps (a drooping regulator?); "
                    f"the map uses the median {ps / 1e5:.4f} bar")
-    return ps, "median of the logged ps over the used steps", out
+    return ps, source, out
 
 
 def path_data(points: pd.DataFrame, chamber: int, sign: int, ps: float, pa: float, T: float,

@@ -80,36 +80,46 @@ def information(rss: float, n: int, k: int) -> tuple[float, float]:
     return base + 2 * k, base + k * math.log(n)
 
 
-def _solve_branch(A: np.ndarray, y: np.ndarray, x_grid_design: np.ndarray) -> tuple[np.ndarray, bool]:
-    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
-    if np.all(x_grid_design[1:-1] @ coef >= 0):
+def _solve_branch(gram: np.ndarray, rhs: np.ndarray, grid_design: np.ndarray) -> tuple[np.ndarray, bool]:
+    """min ||A c - y||^2 from its normal equations (gram = A'A, rhs = A'y): the unconstrained solution
+    if its branch is non-negative on the grid, else the one with non-negative Bernstein coefficients
+    (NNLS on the Cholesky factor: ||A c - y||^2 = ||L' c - L^-1 A'y||^2 + const, L L' = A'A)."""
+    ridge = 1e-13 * np.trace(gram) * np.eye(gram.shape[0])  # keeps a rank-deficient Gram factorable
+    L = np.linalg.cholesky(gram + ridge)
+    z = np.linalg.solve(L, rhs)
+    coef = np.linalg.solve(L.T, z)
+    if np.all(grid_design[1:-1] @ coef >= 0):
         return coef, False
-    coef, _ = nnls(A, y, maxiter=50 * A.shape[1])
+    coef, _ = nnls(L.T, z, maxiter=50 * gram.shape[0])
     return coef, True
 
 
-def fit_degree(data: PathData, degree: int, *, iterations: int = 200, rtol: float = 1e-10) -> PGPathFit:
-    """Alternating weighted least squares for one degree of P."""
+def fit_degree(data: PathData, degree: int, *, iterations: int = 500, rtol: float = 1e-10) -> PGPathFit:
+    """Alternating weighted least squares for one degree of P (on per-amplitude Gram matrices, so
+    each sweep costs O(G d^2) whatever the number of points)."""
     x, w, y = data.x, data.weights, data.signed_q
     G = data.amplitudes.size
-    Phi = branch_design(x, degree, data.charging)
+    Phi = branch_design(x, degree, data.charging) * w[:, None]
+    yw = y * w
     grid = branch_design(_GRID, degree, data.charging)
+    M = np.array([Phi[data.group == g].T @ Phi[data.group == g] for g in range(G)])
+    v = np.array([Phi[data.group == g].T @ yw[data.group == g] for g in range(G)])
+    yy = np.array([yw[data.group == g] @ yw[data.group == g] for g in range(G)])
     a = np.ones(G)
     rss_prev = math.inf
     constrained = False
     for _ in range(iterations):
-        A = (a[data.group] * w)[:, None] * Phi
-        coef, constrained = _solve_branch(A, y * w, grid)
-        shape = Phi @ coef
-        num = np.bincount(data.group, w**2 * y * shape, G)
-        den = np.bincount(data.group, (w * shape) ** 2, G)
-        a = np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
+        coef, constrained = _solve_branch(np.einsum("g,gij->ij", a**2, M), a @ v, grid)
+        cMc = np.einsum("i,gij,j->g", coef, M, coef)
+        cv = v @ coef
+        a = np.where(cMc > 0, cv / np.where(cMc > 0, cMc, 1.0), 0.0)
         scale = a[-1] if a[-1] > 0 else 1.0
         a, coef = a / scale, coef * scale  # a(u_max) = 1: the branch is the full-opening flow
-        rss = float(np.sum((w * (y - a[data.group] * (Phi @ coef))) ** 2))
-        if abs(rss_prev - rss) <= rtol * rss:
+        rss = float(np.sum(yy - 2 * a * (v @ coef) + a**2 * np.einsum("i,gij,j->g", coef, M, coef)))
+        if abs(rss_prev - rss) <= rtol * max(abs(rss), 1e-300):
             break
         rss_prev = rss
+    rss = float(np.sum((yw - a[data.group] * (Phi @ coef)) ** 2))
     k = degree + 1 + G - 1
     return PGPathFit(degree, coef, bernstein_to_power(coef), a, rss, int(y.size), k, constrained, {})
 

@@ -1,0 +1,232 @@
+"""``identify_valve``: clamped-piston logs -> the fitted valve map, with its records and segments.
+
+Both families (Perondi-Guenther, ISO 6358) are fitted to the same points; ``model="auto"`` keeps
+the one of lower BIC and records both families' AIC/BIC. The supply pressure of the map is the
+logged one (median over the used steps) where ps is logged, the rig's otherwise; the bundle's rig
+gets that same supply (the bundle requires the rig and the valve conditions to agree).
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import pandas as pd
+
+from servopneu.plant.errors import InputError
+from servopneu.plant.rig import RigGeometry
+
+from .data import LogData, Settings, ValveWarning, extract_log, path_data, supply_pressure
+from .families import FAMILIES, FamilyFit, fit_families
+from .paths import PATH_OF, PathData, path_name
+from .segments import ValveDataError
+from .separability import doubtful, rank_one_share
+
+MODELS = ("auto", "perondi-guenther", "iso6358")
+
+
+@dataclass
+class ValveFit:
+    """The result of :func:`identify_valve`.
+
+    model : the fitted ValveModel (its ``fit`` holds :attr:`record`); family : its family name;
+    families : both families' fits (FamilyFit, with aic/bic); record : the fit record of the
+    bundle's valve section; segments : per log, per step: t0, t1, u, used, reason; warnings :
+    what to look at; rig : the rig geometry with the map's supply pressure (what the bundle gets);
+    logs : per log name, path and sha256 (None for frames given directly); points : the fitted points.
+    """
+
+    model: Any
+    family: str
+    families: dict[str, FamilyFit]
+    record: dict[str, Any]
+    segments: list[dict[str, Any]]
+    warnings: list[str]
+    rig: RigGeometry
+    logs: list[dict[str, Any]]
+    points: pd.DataFrame = field(repr=False)
+    separability: dict[str, dict[str, Any]] = field(default_factory=dict)
+    dead_zones: dict[str, float] = field(default_factory=dict)
+
+    def to_pandas(self) -> pd.DataFrame:
+        """The points fitted: t [s], log, chamber, p [Pa], u [V], q_measured, q_fit [kg/s] (and step, sigma_q)."""
+        return self.points.copy()
+
+    def summary(self) -> str:
+        """The one-screen text the ``identify valve`` command prints."""
+        from .report import summary_text
+
+        return summary_text(self)
+
+
+def _frames(logs: Sequence[Any], rig: Any, salvage: bool) -> tuple[list[pd.DataFrame], list[dict[str, Any]]]:
+    from servopneu.identify.logs import read_log
+    from servopneu.datasets import sha256_file
+
+    frames, info = [], []
+    rigfile = None
+    if rig is not None and not isinstance(rig, RigGeometry):
+        from servopneu.identify.logs import as_rig_file
+
+        rigfile = as_rig_file(rig)
+    for i, item in enumerate(logs):
+        if isinstance(item, pd.DataFrame):
+            frame = item
+            name = str(frame.attrs.get("source", f"frame {i}"))
+            info.append({"path": name, "sha256": None})
+        elif isinstance(item, (str, os.PathLike)):
+            frame = read_log(item, rigfile, salvage=salvage)
+            name = str(item)
+            info.append({"path": str(item), "sha256": sha256_file(item)})
+        else:
+            raise InputError(f"logs[{i}]: expected a log path or a DataFrame, found {type(item).__name__}")
+        frames.append(frame)
+    return frames, info
+
+
+def _geometry(frames: Sequence[pd.DataFrame], info: Sequence[dict[str, Any]], rig: Any) -> RigGeometry:
+    if isinstance(rig, RigGeometry):
+        return rig
+    geos = []
+    for frame, entry in zip(frames, info):
+        d = frame.attrs.get("rig")
+        if d is None:
+            raise InputError(f"log {entry['path']}: no rig geometry (a frame without attrs['rig']); pass rig=RigGeometry "
+                             f"or a rig file")
+        geos.append(RigGeometry.from_dict(d, where=f"log {entry['path']}: rig"))
+    for g, entry in zip(geos[1:], info[1:]):
+        if g != geos[0]:
+            raise InputError(f"log {entry['path']}: its rig differs from log {info[0]['path']}'s; fit the valve of one "
+                             f"rig at a time (one rig file for all its logs)")
+    return geos[0]
+
+
+def _check_signs(points: pd.DataFrame, names: Sequence[str]) -> None:
+    signs = set(points["sign"].unique()) if len(points) else set()
+    label = ", ".join(names) if len(names) <= 3 else f"{names[0]} and {len(names) - 1} more"
+    if not signs:
+        raise ValveDataError(f"logs {label}: no usable valve step (no stretch of constant non-zero command in which "
+                             f"the chamber pressures change); expected clamped-piston valve steps")
+    if len(signs) == 1:
+        which = "u > 0" if 1 in signs else "u < 0"
+        other = "u < 0" if 1 in signs else "u > 0"
+        raise ValveDataError(f"logs {label}: steps of one sign only: every usable step has {which}; the valve map needs "
+                             f"steps with {other} too (each chamber charges on one side of the null and discharges on "
+                             f"the other)")
+    for chamber in (1, 2):
+        for sign in (1, -1):
+            if not ((points["chamber"] == chamber) & (points["sign"] == sign)).any():
+                raise ValveDataError(f"logs {label}: no usable data for {path_name(chamber, sign)} (chamber {chamber}, "
+                                     f"u {'>' if sign > 0 else '<'} 0): its pressure never changes above noise")
+
+
+def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
+                   polytropic_exponent: float | None = None, settings: Settings | None = None,
+                   salvage: bool = False) -> ValveFit:
+    """Fit the valve mass-flow maps from clamped-piston logs (issue 8).
+
+    Parameters
+    ----------
+    logs : MCAP log paths (or frames from :func:`servopneu.identify.read_log`, with ``attrs["rig"]``)
+    rig : a rig file (path or RigFile; needed for logs without the workbench layout) or a RigGeometry
+    model : "auto" (the family of lower BIC), "perondi-guenther" or "iso6358"
+    polytropic_exponent : r in q = V/(r R T) dp/dt (default: the rig's heat capacity ratio, the paper's
+        adiabatic chambers; 1.0 for isothermal)
+    settings : :class:`Settings` (differentiator window, degrees, ...); salvage : read damaged logs' readable part
+
+    Returns
+    -------
+    ValveFit
+
+    Raises
+    ------
+    InputError : a moving piston, a saturated pressure sensor, steps of one sign only, a log too
+        short to differentiate, unreadable logs, an unknown model (one line each)
+    """
+    if model not in MODELS:
+        raise InputError(f"model: expected one of {', '.join(MODELS)}, found {model!r}")
+    if isinstance(logs, (str, os.PathLike, pd.DataFrame)):
+        logs = [logs]
+    if not logs:
+        raise InputError("logs: expected at least one clamped-piston log, found none")
+    settings = settings or Settings()
+    if polytropic_exponent is not None:
+        from servopneu.plant.parameters import check_number
+
+        r = check_number("polytropic_exponent", polytropic_exponent, "1", lower=1.0, upper=2.0)
+        settings = replace(settings, polytropic_exponent=r)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        frames, info = _frames(list(logs), rig, salvage)
+    read_warnings = [str(w.message) for w in caught]
+    geo = _geometry(frames, info, rig)
+    names = [e["path"] for e in info]
+    extracted = [extract_log(f, i, names[i], geo, settings) for i, f in enumerate(frames)]
+    points = pd.concat([e.points for e in extracted], ignore_index=True)
+    _check_signs(points, names)
+    ps, ps_source, notes = supply_pressure(extracted, geo)
+    pa, T = geo.atmospheric_pressure, geo.temperature
+    paths: dict[tuple[int, int], PathData] = {}
+    for (chamber, sign) in PATH_OF:
+        d = path_data(points, chamber, sign, ps, pa, T)
+        assert d is not None  # _check_signs
+        paths[(chamber, sign)] = d
+    amps = points.groupby("sign")["u"].agg(lambda s: float(np.max(np.abs(s))))
+    command_range = (-float(amps[-1]), float(amps[1]))
+    conditions = {"supply_pressure": ps, "atmospheric_pressure": pa, "supply_temperature": T}
+    wanted = FAMILIES if model == "auto" else (model,)
+    families = fit_families(paths, conditions, command_range, degrees=settings.degrees, iso_m=settings.iso_m,
+                            fit_iso_m=settings.fit_iso_m, families=wanted)
+    if model == "auto":
+        chosen = min(families, key=lambda f: families[f].bic)
+        by_aic = min(families, key=lambda f: families[f].aic)
+        if by_aic != chosen:
+            notes.append(f"AIC prefers {by_aic} while BIC prefers {chosen}; kept {chosen} (BIC)")
+    else:
+        chosen = model
+    fam = families[chosen]
+    sep = {d.name: rank_one_share(d) for d in paths.values()}
+    for name, s in sep.items():
+        if doubtful(s, settings.separability_threshold):
+            notes.append(f"{name}: a product map a(u) B(p) explains only {s['share_percent']:.2f} % of the binned flow "
+                         f"(threshold {settings.separability_threshold:g} %, residual {s['residual_rms'] * 1e3:.3g} g/s "
+                         f"against noise {s['noise_rms'] * 1e3:.3g} g/s): the separable form, and the controller's "
+                         f"exact inverse built on it, are doubtful")
+    points = _with_fit(points, fam.model)
+    segments = [dict(s.to_dict(), log=names[e_i]) for e_i, e in enumerate(extracted) for s in e.steps]
+    from .report import fit_record
+
+    record = fit_record(fam, families, extracted, info, segments, points, settings, ps_source, sep, notes + read_warnings)
+    fitted = replace(fam.model, fit=record)
+    rig_out = replace(geo, supply_pressure=ps) if ps != geo.supply_pressure else geo
+    for n in notes:
+        warnings.warn(ValveWarning(n), stacklevel=2)
+    return ValveFit(fitted, chosen, families, record, segments, notes + read_warnings, rig_out, list(info), points,
+                    sep, dict(fam.dead_zones))
+
+
+def _with_fit(points: pd.DataFrame, model: Any) -> pd.DataFrame:
+    out = points.copy()
+    out["q_fit"] = np.nan
+    for chamber in (1, 2):
+        m = out["chamber"] == chamber
+        out.loc[m, "q_fit"] = model.mass_flow(chamber, out.loc[m, "p"].to_numpy(), out.loc[m, "u"].to_numpy())
+    return out[["t", "log", "step", "chamber", "sign", "p", "u", "q_measured", "q_fit", "sigma_q"]]
+
+
+def write_valve_bundle(fit: ValveFit, path: str | os.PathLike[str]) -> Path:
+    """Write the fit's valve section (and its rig) into the bundle at ``path``: created, or only the
+    valve section replaced, atomically.
+
+    Raises
+    ------
+    BundleError : an existing bundle whose rig disagrees with the logs' rig
+    """
+    from servopneu.plant import write_bundle_section  # type: ignore[attr-defined]
+
+    logs = [{"path": e["path"], "sha256": e["sha256"]} for e in fit.logs]
+    return write_bundle_section(path, "valve", fit.model, rig=fit.rig, logs=logs)
