@@ -14,6 +14,7 @@ import argparse
 import sys
 import traceback
 import warnings
+from importlib import import_module
 from collections.abc import Callable, Mapping, Sequence
 from types import MappingProxyType
 from typing import NamedTuple
@@ -85,6 +86,9 @@ SUBCOMMANDS: Mapping[str, Subcommand] = MappingProxyType({
     "inspect": Subcommand("what is in the logs, and which signals map", _configure_inspect, _run_inspect),
     "simulate": Subcommand("write a synthetic data set (known truth) and summarise its runs",
                            _configure_simulate, _run_simulate),
+    "valve": Subcommand("fit the valve maps from clamped-piston logs",
+                        lambda p: import_module("servopneu.identify.valve.command").configure(p),
+                        lambda a: import_module("servopneu.identify.valve.command").run(a)),
 })
 
 
