@@ -46,9 +46,6 @@ class FamilyFit:
     def bic(self) -> float:
         return perondi.information(self.rss, self.n, self.k)[1]
 
-    def statistics(self) -> dict[str, Any]:
-        return {"aic": self.aic, "bic": self.bic, "points": self.n, "parameters": self.k,
-                "weighted_rss": self.rss, "dead_zones_V": dict(self.dead_zones), "paths": self.path_details}
 
 
 def _opening_parameters(prefix: str, openings: np.ndarray, amplitudes: np.ndarray) -> list[Parameter]:
@@ -61,9 +58,10 @@ def _openings_from(values: Mapping[str, float], prefix: str, G: int) -> np.ndarr
     return np.array([values[f"{prefix}a_{i}"] for i in range(G - 1)] + [1.0])
 
 
-def refine_pg(data: PathData, start: perondi.PGPathFit) -> tuple[FitResult, np.ndarray, np.ndarray]:
+def refine_pg(data: PathData, start: perondi.PGPathFit) -> tuple[FitResult, np.ndarray, np.ndarray, float]:
     """Joint weighted least squares of one path's Bernstein coefficients and openings (from the ALS
-    solution). Returns the adapter's result, the Bernstein coefficients [kg/s] and the openings."""
+    solution). Returns the adapter's result (coefficients in units of the returned scale [kg/s]),
+    the Bernstein coefficients [kg/s], the openings and the scale."""
     G = data.amplitudes.size
     Phi = perondi.branch_design(data.x, start.degree, data.charging)
     w, y = data.weights, data.signed_q
@@ -83,7 +81,7 @@ def refine_pg(data: PathData, start: perondi.PGPathFit) -> tuple[FitResult, np.n
     coef = np.array([v[f"c_{j}"] for j in range(start.degree + 1)]) * scale
     if not np.all(perondi.branch_design(np.linspace(0, 1, 201), start.degree, data.charging)[1:-1] @ coef >= 0):
         coef = start.bernstein  # keep the non-negative ALS branch
-    return result, coef, _openings_from(v, "", G)
+    return result, coef, _openings_from(v, "", G), scale
 
 
 def refine_iso(data: PathData, start: iso.ISOPathFit, fit_m: bool) -> tuple[FitResult, float, float, float, np.ndarray]:
@@ -91,7 +89,7 @@ def refine_iso(data: PathData, start: iso.ISOPathFit, fit_m: bool) -> tuple[FitR
     C [m^3/(s Pa)], b, m and the openings."""
     G = data.amplitudes.size
     w, y = data.weights, data.signed_q
-    C0 = start.C if start.C > 0 else 1e-9
+    C0 = C0_of(start)
     params = [Parameter("C", 1.0, "m^3/(s Pa)", bounds=Bounds(0.0, math.inf)),
               Parameter("b", start.b, "1", bounds=Bounds(*iso.B_BOUNDS)),
               Parameter("m", start.m, "1", bounds=Bounds(*iso.M_BOUNDS))]
@@ -104,6 +102,11 @@ def refine_iso(data: PathData, start: iso.ISOPathFit, fit_m: bool) -> tuple[FitR
     result = fit_least_squares(residual, params, fixed=() if fit_m else ("m",), x_scale="jac")
     v = result.values()
     return result, v["C"] * C0, v["b"], v["m"], _openings_from(v, "", G)
+
+
+def C0_of(start: iso.ISOPathFit) -> float:
+    """The scale of the adapter's relative conductance (refine_iso): the per-path starting C."""
+    return start.C if start.C > 0 else 1e-9
 
 
 def _path_order(paths: Mapping[tuple[int, int], PathData]) -> list[tuple[str, PathData]]:
@@ -133,7 +136,7 @@ def fit_families(paths: Mapping[tuple[int, int], PathData], conditions: Mapping[
         rss = n = k = 0
         for name, d in ordered:
             start = perondi.fit_path(d, degrees)
-            res, coef, openings = refine_pg(d, start)
+            res, coef, openings, scale = refine_pg(d, start)
             results[name] = res
             branches.append(tuple(float(c) for c in perondi.bernstein_to_power(coef)))
             dz = dead_zone_from_openings(d.amplitudes, openings)
@@ -144,6 +147,7 @@ def fit_families(paths: Mapping[tuple[int, int], PathData], conditions: Mapping[
             details[name] = {"degree": start.degree, "bic_by_degree": {str(a): b for a, b in start.bic_by_degree.items()},
                              "nonnegative_bernstein_constraint": start.constrained,
                              "bernstein_coefficients": [float(c) for c in coef],
+                             "coefficient_scale": scale,
                              "amplitudes_V": [float(a) for a in d.amplitudes],
                              "openings": [float(a) for a in openings], "dead_zone_V": dz}
         model = PerondiGuenther(build_opening(sides), conditions["supply_pressure"], conditions["atmospheric_pressure"],
@@ -166,7 +170,7 @@ def fit_families(paths: Mapping[tuple[int, int], PathData], conditions: Mapping[
             dzs[name] = dz
             r = float(np.sum(res.residual ** 2))
             rss, n, k = rss + r, n + res.ndata, k + res.nvarys
-            details[name] = {"C": C, "b": b, "m": m, "amplitudes_V": [float(a) for a in d.amplitudes],
+            details[name] = {"C": C, "b": b, "m": m, "C_scale": C0_of(start), "amplitudes_V": [float(a) for a in d.amplitudes],
                              "openings": [float(a) for a in openings], "dead_zone_V": dz}
         model = ISO6358Valve(build_opening(sides), conditions["supply_pressure"], conditions["atmospheric_pressure"],
                              conditions["supply_temperature"], command_range, paths=iso_paths)

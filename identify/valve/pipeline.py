@@ -65,7 +65,7 @@ class ValveFit:
 
 def _frames(logs: Sequence[Any], rig: Any, salvage: bool) -> tuple[list[pd.DataFrame], list[dict[str, Any]]]:
     from servopneu.identify.logs import read_log
-    from servopneu.datasets import sha256_file
+    from servopneu.plant.files import sha256_file
 
     frames, info = [], []
     rigfile = None
@@ -272,8 +272,7 @@ def write_valve_bundle(fit: ValveFit, path: str | os.PathLike[str]) -> Path:
     BundleError : an existing bundle that cannot be read, or whose rig disagrees with the logs' rig
     """
     logs = [{"path": e["path"], "sha256": e["sha256"]} for e in fit.logs]
-    try:
-        from servopneu.plant import write_bundle_section  # type: ignore[attr-defined]
-    except ImportError:  # the plant branch's section writer not merged yet
-        from .bundle_fallback import write_section as write_bundle_section
-    return Path(write_bundle_section(path, "valve", fit.model, rig=fit.rig, logs=logs))
+    from servopneu.plant import write_bundle_section
+
+    return Path(write_bundle_section(path, "valve", fit.model, rig=fit.rig, logs=[e for e in logs if e["sha256"]],
+                                     source="identify valve"))

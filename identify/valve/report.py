@@ -50,47 +50,106 @@ def path_fit_percent(points: pd.DataFrame) -> dict[str, float | None]:
     return out
 
 
+def _scaled_block(res: Any, prefix: str, scales: Mapping[str, tuple[str, float, str]]) -> tuple[dict, list, np.ndarray | None]:
+    """Parameters (renamed ``prefix.name``, in physical units) and covariance block of one path's adapter result.
+
+    scales : adapter name -> (record name, factor to the physical unit, unit)."""
+    params, names = {}, []
+    for p in res.parameters:
+        new, factor, unit = scales.get(p.name, (p.name, 1.0, p.unit))
+        params[f"{prefix}.{new}"] = {"value": p.value * factor,
+                                     "stderr": None if p.stderr is None else p.stderr * factor, "unit": unit}
+    cov = None
+    if res.covariance is not None:
+        f = np.array([scales.get(n, (n, 1.0, ""))[1] for n in res.names])
+        cov = np.asarray(res.covariance) * np.outer(f, f)
+        names = [f"{prefix}.{scales.get(n, (n, 1.0, ''))[0]}" for n in res.names]
+    return params, names, cov
+
+
+def family_statistics(fam: "FamilyFit", points: pd.DataFrame) -> dict[str, Any]:
+    """A family's statistics in the bundle's form: points, weighted residual RMS [1], pooled fit % vs measured, AIC, BIC."""
+    q = np.concatenate([fam.model.mass_flow(c, points.loc[points["chamber"] == c, "p"].to_numpy(),
+                                            points.loc[points["chamber"] == c, "u"].to_numpy()) for c in (1, 2)])
+    meas = np.concatenate([points.loc[points["chamber"] == c, "q_measured"].to_numpy() for c in (1, 2)])
+    return {"points": int(fam.n), "residual_rms": math.sqrt(fam.rss / fam.n), "residual_unit": "1 (residual / sigma_q)",
+            "fit_percent": fit_percent(meas, q), "aic": fam.aic, "bic": fam.bic}
+
+
 def fit_record(fam: "FamilyFit", families: Mapping[str, "FamilyFit"], logs: Sequence["LogData"],
                info: Sequence[Mapping[str, Any]], segments: Sequence[Mapping[str, Any]], points: pd.DataFrame,
                settings: "Settings", ps_source: str, separability: Mapping[str, Any], notes: Sequence[str]) -> dict[str, Any]:
-    """The fit record of the valve section: method, chosen family and both families' statistics,
-    per-path parameter records (adapter), differentiator, supply, separability, data used, settings."""
+    """The fit record of the valve section (servopneu.plant.FitRecord's schema): method; settings (the
+    identification settings, differentiator, supply, per-log clamp and noise, per-path details, model
+    selection, separability, dead zones); parameters of every path in physical units with stderr; the
+    block-diagonal covariance; statistics of the chosen family; both families' statistics; data used."""
+    from servopneu.plant import FitRecord
+
     fits = path_fit_percent(points)
     r = settings.polytropic_exponent
     diff = logs[0].differentiator
     method = ("clamped-piston valve steps: q = V/(r R T) dp/dt (paper eq. 2 at y' = 0), dp/dt by a centred "
-              f"Savitzky-Golay differentiator; {fam.family} map per path (chamber, sign of u), weighted least "
-              "squares (weights 1/sigma_q from the pressure noise)")
-    paths = {}
+              f"Savitzky-Golay differentiator; {fam.family} map per path (chamber, sign of u): branch and openings "
+              "jointly by weighted least squares (weights 1/sigma_q from the pressure noise, fitting adapter)")
+    parameters: dict[str, Any] = {}
+    cov_names: list[str] = []
+    blocks: list[np.ndarray] = []
+    path_info = {}
     for name in PATHS:
-        res = fam.paths[name]
-        unit_note = "1 (residual / sigma_q)"
-        paths[name] = res.to_record(method=f"{fam.family}, {name}: branch and openings jointly",
-                                    residual_unit=unit_note, fit_percent=fits[name])
-        paths[name]["model"] = fam.path_details[name]
+        res, det = fam.paths[name], fam.path_details[name]
+        amps = det["amplitudes_V"]
+        scales = {f"a_{i}": (f"opening_at_{u:g}V", 1.0, "1") for i, u in enumerate(amps)}
+        if fam.family == "perondi-guenther":
+            scales.update({f"c_{j}": (f"bernstein_{j}", det["coefficient_scale"], "kg/s")
+                           for j in range(det["degree"] + 1)})
+        else:
+            scales.update({"C": ("C", det["C_scale"], "m^3/(s Pa)"), "b": ("b", 1.0, "1"), "m": ("m", 1.0, "1")})
+        params, names, cov = _scaled_block(res, name, scales)
+        parameters.update(params)
+        if cov is not None:
+            cov_names += names
+            blocks.append(cov)
+        path_info[name] = {**{k: v for k, v in det.items() if k not in ("coefficient_scale", "C_scale")},
+                           "fit_percent_vs_measured": fits[name], "points": int(res.ndata),
+                           "adapter_warnings": list(res.warnings)}
+    covariance = None
+    if blocks and len(blocks) == len(PATHS):
+        n = sum(b.shape[0] for b in blocks)
+        m = np.zeros((n, n))
+        i = 0
+        for b in blocks:
+            m[i:i + b.shape[0], i:i + b.shape[0]] = b
+            i += b.shape[0]
+        covariance = {"parameters": cov_names, "matrix": m.tolist()}
     data = []
+    log_info = []
     for log, entry in zip(logs, info):
-        data.append({"path": entry["path"], "sha256": entry["sha256"], "clamp_position_m": log.clamp["y_clamp"],
-                     "position_noise_m": log.clamp["y_noise"], "chamber_volumes_m3": list(log.volumes),
-                     "pressure_noise_Pa": log.pressure_noise, "supply_median_Pa": log.supply,
-                     "segments": [dict(s) for s in segments if s["log"] == entry["path"]]})
-    record = {
-        "method": method,
+        log_info.append({"path": entry["path"], "clamp_position_m": log.clamp["y_clamp"],
+                         "position_noise_m": log.clamp["y_noise"], "chamber_volumes_m3": list(log.volumes),
+                         "pressure_noise_Pa": log.pressure_noise, "supply_median_Pa": log.supply,
+                         "timing": entry.get("timing")})
+        if entry.get("sha256"):
+            data.append({"path": entry["path"], "sha256": entry["sha256"],
+                         "segments": [dict(s) for s in segments if s["log"] == entry["path"]]})
+    stats = {name: family_statistics(f, points) for name, f in families.items()}
+    details = {
+        "identification": settings.to_dict(),
+        "model_selection": "least BIC of both families" if len(families) > 1 else "given (--model)",
         "family": fam.family,
-        "selection": "least BIC of both families" if len(families) > 1 else "given (--model)",
-        "families": {name: f.statistics() for name, f in families.items()},
-        "paths": paths,
-        "fit_percent_vs_measured": fits,
-        "dead_zone_V": dict(fam.dead_zones),
         "differentiator": diff.to_dict(),
         "polytropic_exponent": r if r is not None else "rig heat_capacity_ratio",
         "supply_pressure": {"value_Pa": fam.model.supply_pressure, "source": ps_source},
+        "logs": log_info,
+        "paths": path_info,
+        "dead_zone_V": dict(fam.dead_zones),
         "separability": dict(separability),
-        "data": data,
-        "settings": settings.to_dict(),
-        "warnings": list(notes),
     }
-    return _clean(record)
+    if not data:  # frames given directly: no files to hash; keep the segments with the settings
+        details["segments"] = [dict(s) for s in segments]
+    record = FitRecord(method=method, settings=_clean(details), parameters=_clean(parameters),
+                       covariance=_clean(covariance), statistics=_clean(stats[fam.family]), data=tuple(_clean(data)),
+                       families=_clean(stats), warnings=tuple(notes))
+    return record.to_dict()
 
 
 def summary_text(fit: "ValveFit") -> str:
@@ -100,27 +159,29 @@ def summary_text(fit: "ValveFit") -> str:
     used = sum(1 for s in fit.segments if s["used"])
     lines = [f"valve map from {len(fit.logs)} clamped-piston log(s): {used} of {len(fit.segments)} steps used, "
              f"{len(fit.points)} flow points"]
-    for d in rec["data"]:
+    for d in rec["settings"]["logs"]:
         lines.append(f"  {d['path']}: clamp at {d['clamp_position_m'] * 1e3:.1f} mm, pressure noise "
                      f"{d['pressure_noise_Pa']['p1']:.0f}/{d['pressure_noise_Pa']['p2']:.0f} Pa")
-    diff = rec["differentiator"]
+    det = rec["settings"]
+    diff = det["differentiator"]
     lines.append(f"  dp/dt: Savitzky-Golay, window {diff['window_samples']} samples ({diff['window_s'] * 1e3:.3g} ms), "
                  f"order {diff['polyorder']}, no lag, noise gain {diff['noise_gain_per_s']:.4g} /s")
-    lines.append(f"  supply pressure {rec['supply_pressure']['value_Pa'] / 1e5:.4f} bar ({rec['supply_pressure']['source']})")
-    lines.append("family            AIC           BIC       params")
+    lines.append(f"  supply pressure {det['supply_pressure']['value_Pa'] / 1e5:.4f} bar ({det['supply_pressure']['source']})")
+    lines.append("family              fit %          AIC          BIC  params")
     for name, st in rec["families"].items():
         mark = "  <- chosen" if name == fit.family else ""
-        lines.append(f"  {name:<16}{st['aic']:>12.1f}  {st['bic']:>12.1f}  {st['parameters']:>5}{mark}")
+        lines.append(f"  {name:<16}{st['fit_percent']:>7.2f}  {st['aic']:>11.1f}  {st['bic']:>11.1f}  "
+                     f"{fit.families[name].k:>6}{mark}")
     lines.append("path                    fit %   dead zone [V]  rank-1 %   model")
     for name in PATHS:
         sep = fit.separability.get(name, {}).get("share_percent")
-        det = rec["paths"][name]["model"]
+        pd_ = det["paths"][name]
         if fit.family == "perondi-guenther":
-            what = f"P of degree {det['degree']}"
+            what = f"P of degree {pd_['degree']}"
         else:
-            what = f"C = {det['C']:.3e} m^3/(s Pa), b = {det['b']:.3f}"
-        fp = rec["fit_percent_vs_measured"][name]
-        lines.append(f"  {name:<21}{'-' if fp is None else f'{fp:6.2f}':>7}   {rec['dead_zone_V'][name]:>10.3f}  "
+            what = f"C = {pd_['C']:.3e} m^3/(s Pa), b = {pd_['b']:.3f}"
+        fp = pd_["fit_percent_vs_measured"]
+        lines.append(f"  {name:<21}{'-' if fp is None else f'{fp:6.2f}':>7}   {det['dead_zone_V'][name]:>10.3f}  "
                      f"{'-' if sep is None else f'{sep:8.3f}':>8}   {what}")
     op = fit.model.opening
     lines.append(f"opening knots [V]: {', '.join(f'{u:g}' for u in op.u)}")
