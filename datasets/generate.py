@@ -55,7 +55,7 @@ FULL_SETTINGS: Mapping[str, Mapping[str, Any]] = MappingProxyType({
 })
 #: settings of the quick data set (the embedded default): a few seconds to generate
 QUICK_SETTINGS: Mapping[str, Mapping[str, Any]] = MappingProxyType({
-    "valve": MappingProxyType({"amplitudes": (0.7, 1.5, 5.0), "margin": 0.1}),
+    "valve": MappingProxyType({"amplitudes": (0.6, 0.9, 1.5, 2.5, 5.0), "margin": 0.1}),
     "motion": MappingProxyType({"speeds": (0.015, 0.05, 0.15, 0.4), "cruise_time": 2.0, "lag_distance": 0.03,
                                 "hold": 0.5, "lead": 0.3}),
     "presliding": MappingProxyType({"amplitudes": (0.01,), "frequencies": (0.5,), "cycles": 2.0, "lead": 0.5}),
