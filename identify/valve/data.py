@@ -39,7 +39,7 @@ class Settings:
     in pressure, this far apart [Pa] (a settling tail holds many samples at nearly one pressure,
     where the differentiator's bias is largest; even spacing keeps it from dominating the fit);
     separability_threshold : warn when a rank-1 map
-    explains less than this share [%] of the binned flow table's energy.
+    explains less than this share [%] of the binned flow table (separability.py: 100 (1 - ||T - T1|| / ||T||)).
     """
 
     window: float = 0.021
@@ -50,7 +50,7 @@ class Settings:
     degrees: tuple[int, ...] = tuple(range(1, 9))
     iso_m: float = 0.5
     fit_iso_m: bool = False
-    separability_threshold: float = 99.0
+    separability_threshold: float = 97.0
     pressure_spacing: float = 2000.0
 
     def to_dict(self) -> dict[str, Any]:

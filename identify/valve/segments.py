@@ -70,22 +70,23 @@ def check_clamped(t: np.ndarray, y: np.ndarray, stroke: float, where: str, *, sm
     levels = np.unique(y[: min(y.size, 2000)])
     lsb = float(np.min(np.diff(levels))) if levels.size > 1 else 0.0
     tol = max(noise_factor * sigma, 2.0 * lsb, 1e-6)
-    centre = float(np.median(y))
+    # reference: where the log starts (so the message says when the piston left it)
+    start = float(np.median(y[: max(smooth_samples, min(200, y.size))]))
     w = max(1, min(smooth_samples, y.size))
     mean = np.convolve(y, np.ones(w) / w, mode="valid")
-    dev = np.abs(mean - centre)
+    dev = np.abs(mean - start)
     worst = float(dev.max()) if dev.size else 0.0
     if worst > tol:
-        k = int(np.argmax(dev > tol))
+        k = int(np.argmax(dev > tol)) + w - 1  # the window's last sample: when the departure is seen
         span = float(y.max() - y.min())
         if span > 0.05 * stroke:
             raise ValveDataError(f"{where}: the piston moves over {span * 1e3:.1f} mm (from t = {t[k]:.3f} s): this "
                                  f"is a motion log, not a clamped-piston valve-step log; 'identify valve' needs the "
                                  f"piston clamped")
-        raise ValveDataError(f"{where}: the piston is not clamped: y moves {worst * 1e3:.3f} mm from its median "
-                             f"{centre:.4f} m at t = {t[k]:.3f} s (tolerance {tol * 1e3:.3f} mm = "
+        raise ValveDataError(f"{where}: the piston is not clamped: y moves {worst * 1e3:.3f} mm from its initial "
+                             f"{start:.4f} m, first at t = {t[k]:.3f} s (tolerance {tol * 1e3:.3f} mm = "
                              f"{noise_factor:g} x the position noise {sigma * 1e3:.3f} mm)")
-    return {"y_clamp": centre, "y_noise": sigma, "y_tolerance": tol, "y_deviation": worst}
+    return {"y_clamp": float(np.median(y)), "y_noise": sigma, "y_tolerance": tol, "y_deviation": worst}
 
 
 def check_not_saturated(name: str, x: np.ndarray, t: np.ndarray, where: str, *, min_run: int = 15) -> None:

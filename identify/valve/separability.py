@@ -2,10 +2,14 @@
 a rank-1 map explains the data, e.g. singular values of the binned (p, u) -> q table").
 
 Per path the flow is binned on a pressure grid, one row per command amplitude; only pressure
-bins that every amplitude covers enter (an SVD needs a full table). The share of the table's
-energy in the first singular value is what a rank-1 map explains. Noise alone leaves a residual
-of about the cell means' noise energy, so the product form is called doubtful only when the
-share is below the threshold AND the rank-1 residual exceeds 3 times that noise energy.
+bins that every amplitude covers enter (an SVD needs a full table). What a rank-1 map explains
+is stated like a fit %: 100 (1 - ||T - T1|| / ||T||), T1 the best rank-1 table (Frobenius
+norms; sqrt of the energy outside the first singular value). A product map that misses 3 % of
+the table costs about 3 % of fit, the most the valve map may lose (issue 8: fit >= 97 %), so the
+default threshold is 97 % (the differentiator's bias near a branch's end, larger in fast steps,
+already costs separable truths up to 2 %); noise alone leaves a residual of about the cell means' noise, so the product
+form is called doubtful only when the share is below the threshold AND the rank-1 residual
+exceeds 3 times that noise.
 """
 
 from __future__ import annotations
@@ -49,7 +53,7 @@ def rank_one_share(data: PathData, bins: int = 20) -> dict[str, Any]:
     T = table[:, full]
     s = np.linalg.svd(T, compute_uv=False)
     energy = float(np.sum(s**2))
-    out["share_percent"] = 100.0 * float(s[0] ** 2) / energy if energy > 0 else 100.0
+    out["share_percent"] = 100.0 * (1.0 - float(np.sqrt(np.sum(s[1:] ** 2) / energy))) if energy > 0 else 100.0
     out["singular_values"] = [float(v) for v in s]
     out["residual_rms"] = float(np.sqrt(np.sum(s[1:] ** 2) / T.size))
     out["noise_rms"] = float(np.sqrt(np.mean(noise[:, full] ** 2)))

@@ -41,7 +41,7 @@ def test_a_clamped_piston_passes_and_a_moving_one_is_named():
     info = check_clamped(t, y, 1.0, "log a")
     assert info["y_clamp"] == pytest.approx(0.25, abs=2e-5)
     moved = y + np.where(t > 3.0, 0.5e-3, 0.0)  # slips 0.5 mm at t = 3 s
-    with pytest.raises(ValveDataError, match=r"log b: the piston is not clamped: y moves 0\.\d+ mm .* t = 2\.9\d\d s"):
+    with pytest.raises(ValveDataError, match=r"log b: the piston is not clamped: y moves 0\.\d+ mm from its initial 0\.25\d+ m, first at t = 3\.0\d\d s"):
         check_clamped(t, moved, 1.0, "log b")
     with pytest.raises(ValveDataError, match="motion log"):
         check_clamped(t, 0.1 + 0.1 * t, 1.0, "log c")
