@@ -10,6 +10,8 @@ scipy_baseline_realtime_factor the same loop with the plant integrated by scipy.
 speedup_vs_scipy               ratio of the two
 scipy_max_position_difference_mm  how far the baseline's trajectory is from ours (same model, same accuracy)
 log_read_*                     reading a 100 s, 1 kHz, six-topic ROS 2 MCAP log (scripts/bench_logs.py)
+valve_identify_s               wall time of `identify valve` (read, fit both families, summary) on the default
+                               data set's valve logs, in-process, after one warm-up run
 """
 
 from __future__ import annotations
@@ -118,12 +120,27 @@ def bench_logs(quick: bool) -> list[tuple[str, float]]:
     return bench_log_reading(duration_s=20.0 if quick else 100.0)
 
 
+def bench_valve(quick: bool) -> list[tuple[str, float]]:
+    """Wall time of ``identify valve`` on the default data set's valve-step logs (generated or cached)."""
+    import contextlib
+    import io
+
+    from servopneu.datasets import default_dataset
+    from servopneu.identify.cli import main as identify
+
+    logs = [str(p) for p in default_dataset().paths("valve-step")]
+    with contextlib.redirect_stdout(io.StringIO()):
+        identify(["valve", *logs])  # warm-up: imports, compiled kernels
+        seconds = best_of(lambda: identify(["valve", *logs]), 1 if quick else 3)
+    return [("valve_identify_s", seconds)]
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="shorter baselines")
-    parser.add_argument("--only", choices=["closed_loop", "logs"], help="run one group")
+    parser.add_argument("--only", choices=["closed_loop", "logs", "valve"], help="run one group")
     args = parser.parse_args(argv)
-    groups = {"closed_loop": bench_closed_loop, "logs": bench_logs}
+    groups = {"closed_loop": bench_closed_loop, "logs": bench_logs, "valve": bench_valve}
     for name, fn in groups.items():
         if args.only and name != args.only:
             continue

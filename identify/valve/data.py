@@ -15,6 +15,8 @@ from typing import Any, Sequence
 import numpy as np
 import pandas as pd
 
+from servopneu.plant.errors import InputError
+from servopneu.plant.parameters import check_number
 from servopneu.plant.rig import RigGeometry
 
 from .flow import Differentiator, mass_flow_from_pressure
@@ -52,6 +54,24 @@ class Settings:
     fit_iso_m: bool = False
     separability_threshold: float = 97.0
     pressure_spacing: float = 2000.0
+
+    def __post_init__(self) -> None:
+        # bad settings are refused, never repaired
+        check_number("valve setting window", self.window, "s", lower=0.0, lower_open=True, upper=1.0)
+        if isinstance(self.polyorder, bool) or not isinstance(self.polyorder, int) or not 1 <= self.polyorder <= 6:
+            raise InputError(f"valve setting polyorder: expected an integer in 1..6, found {self.polyorder!r}")
+        check_number("valve setting response", self.response, "s", lower=0.0, upper=1.0)
+        check_number("valve setting settle_factor", self.settle_factor, "1", lower=0.0, lower_open=True)
+        if self.polytropic_exponent is not None:
+            check_number("polytropic_exponent", self.polytropic_exponent, "1", lower=1.0, upper=2.0)
+        degrees = tuple(self.degrees)
+        if not degrees or any(isinstance(d, bool) or not isinstance(d, int) or not 1 <= d <= 12 for d in degrees):
+            raise InputError(f"valve setting degrees: expected integers in 1..12, found {list(degrees)}")
+        object.__setattr__(self, "degrees", degrees)
+        check_number("valve setting iso_m", self.iso_m, "1", lower=0.2, upper=1.5)
+        check_number("valve setting separability_threshold", self.separability_threshold, "%", lower=0.0,
+                     lower_open=True, upper=100.0)
+        check_number("valve setting pressure_spacing", self.pressure_spacing, "Pa", lower=0.0)
 
     def to_dict(self) -> dict[str, Any]:
         return {"window_s": self.window, "polyorder": self.polyorder, "response_s": self.response,

@@ -94,6 +94,20 @@ def dead_zone_from_openings(amplitudes: np.ndarray, openings: np.ndarray) -> flo
     return float(min(max(dz, 0.0), u1 * (1 - 1e-6)))
 
 
+def dead_zone_stderr(amplitudes: np.ndarray, openings: np.ndarray, names: Sequence[str],
+                     covariance: np.ndarray | None) -> float | None:
+    """Standard error [V] of :func:`dead_zone_from_openings`, propagated (first order) from the
+    covariance of the openings a_0, a_1 (adapter names ``a_0``, ``a_1``; the largest amplitude's is
+    fixed at 1). None without a covariance or with fewer than two amplitudes."""
+    if covariance is None or amplitudes.size < 2 or openings[1] <= openings[0]:
+        return None
+    (u1, u2), (a1, a2) = amplitudes[:2], openings[:2]
+    grad = {"a_0": -(u2 - u1) * a2 / (a2 - a1) ** 2, "a_1": a1 * (u2 - u1) / (a2 - a1) ** 2}
+    g = np.array([grad.get(n, 0.0) for n in names])
+    var = float(g @ np.asarray(covariance) @ g)
+    return float(np.sqrt(var)) if var >= 0 else None
+
+
 def build_opening(sides: dict[tuple[int, int], tuple[float, np.ndarray, np.ndarray]]) -> Opening:
     """The plant's :class:`Opening` from per-path (dead zone [V], amplitudes [V], openings [-]).
 

@@ -142,6 +142,25 @@ def _geometry(frames: Sequence[pd.DataFrame], info: Sequence[dict[str, Any]], ri
     return geos[0]
 
 
+def _cross_check(experiment: Any, log: LogData) -> str | None:
+    """The workbench's experiment record, where a log carries one, against what the signals say
+    (a cross-check only: nothing above depends on it)."""
+    if not isinstance(experiment, dict) or experiment.get("kind") != "valve-step":
+        return None
+    recorded = experiment.get("clamp_position")
+    if isinstance(recorded, (int, float)) and abs(recorded - log.clamp["y_clamp"]) > 1e-3:
+        return (f"log {log.name}: its experiment record says clamped at {recorded:.4f} m, the position signal "
+                f"{log.clamp['y_clamp']:.4f} m; the volumes use the signal")
+    amps = experiment.get("amplitudes")
+    if isinstance(amps, list) and amps:
+        found = {round(abs(s.u), 2) for s in log.steps if s.used}
+        missing = [a for a in amps if isinstance(a, (int, float)) and round(float(a), 2) not in found]
+        if missing:
+            return (f"log {log.name}: its experiment record lists amplitudes {amps} V; no usable step found at "
+                    f"{missing} V")
+    return None
+
+
 def _check_signs(points: pd.DataFrame, names: Sequence[str]) -> None:
     signs = set(points["sign"].unique()) if len(points) else set()
     label = ", ".join(names) if len(names) <= 3 else f"{names[0]} and {len(names) - 1} more"
@@ -192,10 +211,7 @@ def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
         raise InputError("logs: expected at least one clamped-piston log, found none")
     settings = settings or Settings()
     if polytropic_exponent is not None:
-        from servopneu.plant.parameters import check_number
-
-        r = check_number("polytropic_exponent", polytropic_exponent, "1", lower=1.0, upper=2.0)
-        settings = replace(settings, polytropic_exponent=r)
+        settings = replace(settings, polytropic_exponent=polytropic_exponent)  # checked by Settings
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         frames, info = _frames(list(logs), rig, salvage)
@@ -205,7 +221,9 @@ def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
     extracted = [extract_log(f, i, names[i], geo, settings) for i, f in enumerate(frames)]
     points = pd.concat([e.points for e in extracted], ignore_index=True)
     _check_signs(points, names)
+    cross_check = [m for f, e in zip(frames, extracted) if (m := _cross_check(f.attrs.get("experiment"), e))]
     ps, ps_source, notes = supply_pressure(extracted, geo)
+    notes += cross_check
     pa, T = geo.atmospheric_pressure, geo.temperature
     paths: dict[tuple[int, int], PathData] = {}
     for (chamber, sign) in PATH_OF:

@@ -172,7 +172,7 @@ def summary_text(fit: "ValveFit") -> str:
         mark = "  <- chosen" if name == fit.family else ""
         lines.append(f"  {name:<16}{st['fit_percent']:>7.2f}  {st['aic']:>11.1f}  {st['bic']:>11.1f}  "
                      f"{fit.families[name].k:>6}{mark}")
-    lines.append("path                    fit %   dead zone [V]  rank-1 %   model")
+    lines.append("path                    fit %     dead zone [V]  rank-1 %   model")
     for name in PATHS:
         sep = fit.separability.get(name, {}).get("share_percent")
         pd_ = det["paths"][name]
@@ -181,7 +181,9 @@ def summary_text(fit: "ValveFit") -> str:
         else:
             what = f"C = {pd_['C']:.3e} m^3/(s Pa), b = {pd_['b']:.3f}"
         fp = pd_["fit_percent_vs_measured"]
-        lines.append(f"  {name:<21}{'-' if fp is None else f'{fp:6.2f}':>7}   {det['dead_zone_V'][name]:>10.3f}  "
+        se = pd_.get("dead_zone_stderr_V")
+        dz = f"{det['dead_zone_V'][name]:.3f}" + ("" if se is None else f" +- {se:.3f}")
+        lines.append(f"  {name:<21}{'-' if fp is None else f'{fp:6.2f}':>7}   {dz:>14}  "
                      f"{'-' if sep is None else f'{sep:8.3f}':>8}   {what}")
     op = fit.model.opening
     lines.append(f"opening knots [V]: {', '.join(f'{u:g}' for u in op.u)}")

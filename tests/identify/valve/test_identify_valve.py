@@ -127,3 +127,12 @@ def test_tracking_with_the_identified_map(paper_fit, truths):
     true_rms, identified_rms, wrong_rms = errors
     assert 0 < identified_rms <= (1 + TRACKING_TOL) * true_rms, errors
     assert wrong_rms > (1 + TRACKING_TOL) * true_rms, errors
+
+
+def test_experiment_record_is_only_a_cross_check(valve_runs, truths):
+    # a record that contradicts the signals changes nothing but a warning: the signals decide
+    frames = frames_of(valve_runs["unseen"][:1] + valve_runs["unseen"][1:], truths["unseen"].geometry)
+    frames[0].attrs["experiment"] = {"kind": "valve-step", "clamp_position": 0.5}
+    with pytest.warns(UserWarning, match=r"experiment record says clamped at 0\.5000 m, the position signal 0\.2400 m"):
+        fit = identify_valve(frames)
+    assert fit.record["settings"]["logs"][0]["clamp_position_m"] == pytest.approx(0.24, abs=1e-4)
