@@ -8,7 +8,6 @@ and turn dp/dt into q = V/(r R T) dp/dt with V from the clamp position and dead 
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
@@ -130,9 +129,10 @@ def extract_log(frame: pd.DataFrame, index: int, name: str, rig: RigGeometry, se
         raise ValveDataError(f"{where}: {t.size} samples: too short to differentiate (the {diff.window}-sample "
                              f"differentiator needs at least {3 * diff.window})")
     clamp = check_clamped(t, frame["y"].to_numpy(dtype=float), rig.stroke, where)
-    for sig in ("p1", "p2", "ps"):
-        if sig in frame:
-            check_not_saturated(sig, frame[sig].to_numpy(dtype=float), t, where)
+    supply = float(np.median(frame["ps"])) if "ps" in frame else rig.supply_pressure
+    for sig in ("p1", "p2"):
+        check_not_saturated(sig, frame[sig].to_numpy(dtype=float), t, where,
+                            ends=(rig.atmospheric_pressure, supply))
     y = clamp["y_clamp"]
     if not 0.0 <= y <= rig.stroke:
         raise ValveDataError(f"{where}: the clamp position {y:.4f} m is outside the stroke [0, {rig.stroke:g}] m")
@@ -244,8 +244,3 @@ def path_data(points: pd.DataFrame, chamber: int, sign: int, ps: float, pa: floa
     amps, labels = group_amplitudes(np.abs(sel["u"].to_numpy()), tolerance)
     return PathData(chamber, sign, sel["p"].to_numpy(float), sel["q_measured"].to_numpy(float),
                     sel["sigma_q"].to_numpy(float), labels, amps, ps, pa, T)
-
-
-def warn_all(messages: Sequence[str]) -> None:
-    for m in messages:
-        warnings.warn(ValveWarning(m), stacklevel=3)

@@ -9,7 +9,7 @@ largest amplitude, the branch B carries the flow at full opening.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Sequence
 
 import numpy as np
 
@@ -137,8 +137,3 @@ def build_opening(sides: dict[tuple[int, int], tuple[float, np.ndarray, np.ndarr
             a[idx] = np.maximum.accumulate(a[idx])
         values[chamber] = a
     return Opening(tuple(u), tuple(values[1]), tuple(values[2]))
-
-
-def evaluate_groups(values: Any, group: np.ndarray) -> np.ndarray:
-    """values[group] as float array."""
-    return np.asarray(values, dtype=float)[group]

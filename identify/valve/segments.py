@@ -89,16 +89,29 @@ def check_clamped(t: np.ndarray, y: np.ndarray, stroke: float, where: str, *, sm
     return {"y_clamp": float(np.median(y)), "y_noise": sigma, "y_tolerance": tol, "y_deviation": worst}
 
 
-def check_not_saturated(name: str, x: np.ndarray, t: np.ndarray, where: str, *, min_run: int = 15) -> None:
+def check_not_saturated(name: str, x: np.ndarray, t: np.ndarray, where: str, *, min_run: int = 15,
+                        ends: tuple[float, float] | None = None, end_tolerance: float = 2000.0) -> None:
     """A sensor pinned at its extreme: ``min_run`` or more consecutive identical readings at the
     signal's maximum or minimum (white noise of a few ADC steps makes such runs vanishingly rare).
+
+    A chamber that settled at its physical end (atmosphere or supply) may read constant on a coarse
+    or quiet sensor; that is no saturation, so a flat extreme within ``end_tolerance`` [Pa] of
+    ``ends`` = (p_atm, ps) [Pa] is accepted.
+
+    Parameters
+    ----------
+    name : the signal; x : its samples [Pa]; t : time [s]; where : the log, for messages;
+    min_run : consecutive equal samples that count as pinned; ends : (p_atm, ps) [Pa] or None
 
     Raises
     ------
     ValveDataError : names the signal, the value [bar], where and how long it stays there
     """
     x = np.asarray(x, dtype=float)
-    for label, extreme in (("maximum", x.max()), ("minimum", x.min())):
+    for label, extreme, end in (("maximum", x.max(), None if ends is None else ends[1]),
+                                ("minimum", x.min(), None if ends is None else ends[0])):
+        if end is not None and abs(extreme - end) <= end_tolerance:
+            continue
         at = x == extreme
         if at.sum() < min_run:
             continue

@@ -9,14 +9,10 @@ opening, chambers 15 % apart).
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pandas as pd
-import pytest
 
-from servopneu.datasets import SensorModel, SyntheticRig, generate, get_rig, valve_steps
-from servopneu.datasets.logformat import write_log
+from servopneu.datasets import SensorModel, SyntheticRig
 from servopneu.plant import Bundle, Opening, PerondiGuenther, RigGeometry
 
 #: command amplitudes of the test experiments [V]: the two smallest lie on every truth's first

@@ -54,3 +54,12 @@ def test_a_pinned_pressure_sensor_is_saturated():
     check_not_saturated("p1", p, t, "log a")   # noisy: never 15 equal readings at the top
     with pytest.raises(ValveDataError, match=r"p1 is saturated: it stays at its maximum 6\.0000 bar"):
         check_not_saturated("p1", np.minimum(p, 6e5), t, "log a")
+
+
+def test_a_chamber_settled_at_supply_on_a_coarse_sensor_is_not_saturated():
+    # a 0.01 bar sensor reads exactly 7.00 bar for seconds once the chamber has filled: physics, not a pinned sensor
+    t = np.arange(3000) * 1e-3
+    p = np.round(np.minimum(1e5 + 1e6 * t, 7e5) / 1e3) * 1e3
+    check_not_saturated("p1", p, t, "log a", ends=(101325.0, 7e5))
+    with pytest.raises(ValveDataError, match="saturated"):
+        check_not_saturated("p1", np.minimum(p, 6e5), t, "log a", ends=(101325.0, 7e5))
