@@ -9,12 +9,13 @@ families (both families through the fitting adapter), separability, report, plot
 
 from __future__ import annotations
 
+from types import MappingProxyType
 from typing import Any
 
 __all__ = ["identify_valve", "write_valve_bundle", "ValveFit", "Settings", "ValveDataError", "ValveWarning"]
 
-_WHERE = {"identify_valve": "pipeline", "write_valve_bundle": "pipeline", "ValveFit": "pipeline",
-          "Settings": "data", "ValveWarning": "data", "ValveDataError": "segments"}
+_WHERE = MappingProxyType({"identify_valve": "pipeline", "write_valve_bundle": "pipeline", "ValveFit": "pipeline",
+          "Settings": "data", "ValveWarning": "data", "ValveDataError": "segments"})
 
 
 def __getattr__(name: str) -> Any:

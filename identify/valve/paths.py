@@ -9,14 +9,15 @@ largest amplitude, the branch B carries the flow at full opening.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from types import MappingProxyType
+from typing import Mapping, Sequence
 
 import numpy as np
 
 from servopneu.plant.valve import PATHS, Opening
 
 #: path index of (chamber, sign of u), plant/valve_flow.py's chamber_path
-PATH_OF = {(1, 1): 0, (1, -1): 1, (2, -1): 2, (2, 1): 3}
+PATH_OF: Mapping[tuple[int, int], int] = MappingProxyType({(1, 1): 0, (1, -1): 1, (2, -1): 2, (2, 1): 3})
 
 
 def path_name(chamber: int, sign: int) -> str:

@@ -20,7 +20,8 @@ from scipy.optimize import nnls
 
 from .paths import PathData
 
-_GRID = np.linspace(0.0, 1.0, 201)
+_GRID = np.linspace(0.0, 1.0, 201)  # the plant's non-negativity grid (valve.py)
+_GRID.setflags(write=False)
 
 
 def bernstein(x: np.ndarray, degree: int) -> np.ndarray:

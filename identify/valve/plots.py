@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from types import MappingProxyType
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -17,7 +18,7 @@ from .paths import PATH_OF
 if TYPE_CHECKING:  # pragma: no cover
     from .pipeline import ValveFit
 
-_KEY = {PATHS[i]: key for key, i in PATH_OF.items()}
+_KEY = MappingProxyType({PATHS[i]: key for key, i in PATH_OF.items()})
 
 
 def write_plots(fit: "ValveFit", directory: str | os.PathLike[str]) -> list[Path]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from types import MappingProxyType
 from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
@@ -18,7 +19,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from .families import FamilyFit
     from .pipeline import ValveFit
 
-_PATH_KEY = {PATHS[i]: key for key, i in PATH_OF.items()}
+_PATH_KEY = MappingProxyType({PATHS[i]: key for key, i in PATH_OF.items()})
 
 
 def _clean(obj: Any) -> Any:

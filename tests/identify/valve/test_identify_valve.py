@@ -136,3 +136,22 @@ def test_experiment_record_is_only_a_cross_check(valve_runs, truths):
     with pytest.warns(UserWarning, match=r"experiment record says clamped at 0\.5000 m, the position signal 0\.2400 m"):
         fit = identify_valve(frames)
     assert fit.record["settings"]["logs"][0]["clamp_position_m"] == pytest.approx(0.24, abs=1e-4)
+
+
+def test_supply_pressure_as_logged(valve_runs, truths):
+    # the rig file says 7 bar, the logged ps 6 bar (the unseen truth): the map and the bundle's rig use 6 bar
+    geo = truths["unseen"].geometry
+    wrong = dataclasses.replace(geo, supply_pressure=7.0e5)
+    frames = frames_of(valve_runs["unseen"], wrong)
+    with pytest.warns(UserWarning, match=r"logged supply pressure 6\.0000 bar differs from the rig's supply_pressure "
+                                         r"7\.0000 bar"):
+        fit = identify_valve(frames)
+    assert fit.model.supply_pressure == pytest.approx(6.0e5, abs=100.0)
+    assert fit.rig.supply_pressure == fit.model.supply_pressure
+    # without a ps signal the rig's supply is the fallback
+    bare = [f.drop(columns="ps") for f in frames_of(valve_runs["unseen"], geo)]
+    for f in bare:
+        f.attrs.update(rig=geo.to_dict())
+    fit = identify_valve(bare)
+    assert fit.model.supply_pressure == 6.0e5
+    assert "no ps logged" in fit.record["settings"]["supply_pressure"]["source"]
