@@ -57,15 +57,15 @@ def write_plots(fit: "ValveFit", directory: str | os.PathLike[str]) -> list[Path
     fig, ax = plt.subplots(figsize=(8, 5))
     u = np.linspace(*model.command_range, 801)
     op = model.opening
-    for chamber in (1, 2):
-        ax.plot(u, op(chamber, u), label=f"chamber {chamber}")
-        ax.plot(op.u, op.chamber_1 if chamber == 1 else op.chamber_2, "o", ms=4)
+    for chamber, colour, style in ((1, "C0", "-"), (2, "C1", "--")):
+        ax.plot(u, op(chamber, u), style, color=colour, label=f"chamber {chamber}")
+        ax.plot(op.u, op.chamber_1 if chamber == 1 else op.chamber_2, "o", color=colour, ms=4)
     for name, dz in fit.dead_zones.items():
         sign = _KEY[name][1]
         ax.axvline(sign * dz, color="grey", lw=0.6, ls=":")
     ax.set_xlabel("command u [V]")
     ax.set_ylabel("normalised opening a(u) [-]")
-    ax.set_title("opening functions (knots dotted: dead zones " +
+    ax.set_title("opening functions, knots as dots (dotted: dead zones " +
                  ", ".join(f"{v:.3f}" for v in fit.dead_zones.values()) + " V)")
     ax.legend()
     fig.tight_layout()

@@ -186,6 +186,8 @@ def summary_text(fit: "ValveFit") -> str:
         dz = f"{det['dead_zone_V'][name]:.3f}" + ("" if se is None else f" +- {se:.3f}")
         lines.append(f"  {name:<21}{'-' if fp is None else f'{fp:6.2f}':>7}   {dz:>14}  "
                      f"{'-' if sep is None else f'{sep:8.3f}':>8}   {what}")
+    lines.append("  (fit % = 100 (1 - NRMSE) against the measured, noisy flow; rank-1 % = what a product map "
+                 "a(u) B(p) explains of the binned flow)")
     op = fit.model.opening
     lines.append(f"opening knots [V]: {', '.join(f'{u:g}' for u in op.u)}")
     for w in fit.warnings:
