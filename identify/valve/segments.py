@@ -153,7 +153,8 @@ class Step:
 
 
 def find_steps(t: np.ndarray, u: np.ndarray, log: int, *, min_samples: int = 5) -> tuple[list[Step], float]:
-    """Stretches of constant command (a change beyond the command's own noise starts a new one).
+    """Stretches of constant command (a change beyond the command's own noise starts a new one,
+    and so does a gap in the time stamps longer than 1.5 sample periods).
 
     The tolerance is max(10 sigma_u, 0.01 V): sigma_u the robust noise of u's first differences,
     so a logged command with noise or quantisation still splits only at real changes.
@@ -164,7 +165,11 @@ def find_steps(t: np.ndarray, u: np.ndarray, log: int, *, min_samples: int = 5) 
     """
     u = np.asarray(u, dtype=float)
     tol = max(10.0 * first_difference_std(u), 0.01)
-    cuts = np.flatnonzero(np.abs(np.diff(u)) > tol) + 1
+    dt = np.diff(np.asarray(t, dtype=float))
+    # a gap in the samples (rows the reader dropped) also ends a stretch: the differentiator
+    # assumes evenly spaced samples
+    gaps = dt > 1.5 * float(np.median(dt)) if dt.size else np.zeros(0, dtype=bool)
+    cuts = np.flatnonzero((np.abs(np.diff(u)) > tol) | gaps) + 1
     bounds = np.concatenate([[0], cuts, [u.size]])
     steps = []
     for a, b in zip(bounds[:-1], bounds[1:]):

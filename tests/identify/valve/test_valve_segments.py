@@ -32,6 +32,12 @@ def test_steps_split_only_at_real_changes_of_a_noisy_quantised_command():
     assert [round(s.u, 2) for s in steps] == levels
     assert [s.i0 for s in steps] == [0, 400, 800, 1200, 1600]
     assert tol < 0.1
+    # 30 dropped samples inside the third stretch split it in two (no derivative across a gap)
+    keep = np.ones(u.size, dtype=bool)
+    keep[1000:1030] = False
+    steps, _ = find_steps(t[keep], u[keep], 0)
+    assert [round(s.u, 2) for s in steps] == [0.0, -5.0, 0.7, 0.7, 5.0, -0.7]
+    assert steps[3].t0 == pytest.approx(1.030)
 
 
 def test_a_clamped_piston_passes_and_a_moving_one_is_named():
