@@ -20,7 +20,7 @@ from servopneu.plant.valve import PATHS, ISO6358Valve, PerondiGuenther, ValveMod
 
 from ..fitting import FitResult, fit_least_squares
 from . import iso, perondi
-from .paths import PATH_OF, PathData, build_opening, dead_zone_from_openings, dead_zone_stderr
+from .paths import PATH_OF, PathData, build_opening, dead_zone_from_openings, dead_zone_stderr, opening_curvature
 
 FAMILIES = ("perondi-guenther", "iso6358")
 
@@ -150,7 +150,8 @@ def fit_families(paths: Mapping[tuple[int, int], PathData], conditions: Mapping[
                              "coefficient_scale": scale,
                              "amplitudes_V": [float(a) for a in d.amplitudes],
                              "openings": [float(a) for a in openings], "dead_zone_V": dz,
-                             "dead_zone_stderr_V": dead_zone_stderr(d.amplitudes, openings, res.names, res.covariance)}
+                             "dead_zone_stderr_V": dead_zone_stderr(d.amplitudes, openings, res.names, res.covariance),
+                             "opening_curvature_percent": opening_curvature(d.amplitudes, openings)}
         model = PerondiGuenther(build_opening(sides), conditions["supply_pressure"], conditions["atmospheric_pressure"],
                                 conditions["supply_temperature"], command_range, branches=tuple(branches))
         out["perondi-guenther"] = FamilyFit("perondi-guenther", model, results, details, rss, n, k, dzs)
@@ -173,7 +174,8 @@ def fit_families(paths: Mapping[tuple[int, int], PathData], conditions: Mapping[
             rss, n, k = rss + r, n + res.ndata, k + res.nvarys
             details[name] = {"C": C, "b": b, "m": m, "C_scale": C0_of(start), "amplitudes_V": [float(a) for a in d.amplitudes],
                              "openings": [float(a) for a in openings], "dead_zone_V": dz,
-                             "dead_zone_stderr_V": dead_zone_stderr(d.amplitudes, openings, res.names, res.covariance)}
+                             "dead_zone_stderr_V": dead_zone_stderr(d.amplitudes, openings, res.names, res.covariance),
+                             "opening_curvature_percent": opening_curvature(d.amplitudes, openings)}
         model = ISO6358Valve(build_opening(sides), conditions["supply_pressure"], conditions["atmospheric_pressure"],
                              conditions["supply_temperature"], command_range, paths=iso_paths)
         out["iso6358"] = FamilyFit("iso6358", model, results, details, rss, n, k, dzs)

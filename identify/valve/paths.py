@@ -95,6 +95,18 @@ def dead_zone_from_openings(amplitudes: np.ndarray, openings: np.ndarray) -> flo
     return float(min(max(dz, 0.0), u1 * (1 - 1e-6)))
 
 
+def opening_curvature(amplitudes: np.ndarray, openings: np.ndarray) -> float | None:
+    """How far the third smallest amplitude's opening lies off the line through the two smallest,
+    relative to it [%]: 0 for an opening linear from the dead zone on (then the extrapolated dead
+    zone is exact); large when the opening bends, and then the dead zone is exact only if the bend
+    lies beyond the second amplitude. None with fewer than three amplitudes."""
+    if amplitudes.size < 3 or openings[1] <= openings[0] or openings[2] <= 0:
+        return None
+    (u1, u2, u3), (a1, a2, a3) = amplitudes[:3], openings[:3]
+    predicted = a2 + (a2 - a1) / (u2 - u1) * (u3 - u2)
+    return float(100.0 * (a3 - predicted) / a3)
+
+
 def dead_zone_stderr(amplitudes: np.ndarray, openings: np.ndarray, names: Sequence[str],
                      covariance: np.ndarray | None) -> float | None:
     """Standard error [V] of :func:`dead_zone_from_openings`, propagated (first order) from the

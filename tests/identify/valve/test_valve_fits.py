@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from servopneu.identify.valve import iso, perondi
-from servopneu.identify.valve.paths import PathData, build_opening, dead_zone_from_openings
+from servopneu.identify.valve.paths import PathData, build_opening, dead_zone_from_openings, opening_curvature
 from servopneu.identify.valve.separability import doubtful, rank_one_share
 
 PS, PA, T = 7e5, 101325.0, 293.15
@@ -58,6 +58,8 @@ def test_dead_zone_is_the_zero_of_the_line_through_the_two_smallest_openings():
     # opening (u - 0.35) / 4.65 sampled at 0.8 and 1.6 V: the line meets zero at 0.35 V
     amps = np.array([0.8, 1.6, 5.0])
     assert dead_zone_from_openings(amps, (amps - 0.35) / 4.65) == pytest.approx(0.35, abs=1e-12)
+    assert opening_curvature(amps, (amps - 0.35) / 4.65) == pytest.approx(0.0, abs=1e-9)
+    assert opening_curvature(amps, ((amps - 0.35) / 4.65) ** 1.5) > 20.0
     op = build_opening({(1, 1): (0.35, amps, (amps - 0.35) / 4.65), (1, -1): (0.2, amps, (amps - 0.2) / 4.8),
                         (2, 1): (0.3, amps, (amps - 0.3) / 4.7), (2, -1): (0.25, amps, (amps - 0.25) / 4.75)})
     assert op(1, 0.35) == 0.0 and op(1, 0.36) > 0.0 and op(1, -0.2) == 0.0
