@@ -8,7 +8,16 @@ from servopneu.plant.errors import InputError
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``identify valve``."""
+    """Arguments of ``identify valve``.
+
+    Parameters
+    ----------
+    parser : the subcommand's parser
+
+    Returns
+    -------
+    None
+    """
     from servopneu.identify.cli import add_log_arguments
 
     add_log_arguments(parser)
@@ -22,7 +31,20 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Fit, print the summary, write the bundle section and the figures; 0 on success."""
+    """Fit, print the summary, write the figures and the bundle section.
+
+    Parameters
+    ----------
+    args : the parsed arguments (logs, rig, output, model, plots, polytropic_exponent, salvage)
+
+    Returns
+    -------
+    int : 0 on success
+
+    Raises
+    ------
+    InputError : bad logs, a bundle that cannot be written or whose rig differs (exit 2)
+    """
     import warnings
 
     from .data import ValveWarning

@@ -196,8 +196,18 @@ def extract_log(frame: pd.DataFrame, index: int, name: str, rig: RigGeometry, se
 
 
 def even_in_pressure(p_smooth: np.ndarray, idx: np.ndarray, spacing: float) -> np.ndarray:
-    """The samples of ``idx`` at which the smoothed pressure [Pa] has travelled another ``spacing``
-    [Pa] since the last one taken (the first always); ``spacing`` <= 0 keeps all."""
+    """The samples of ``idx`` at which the smoothed pressure has travelled another ``spacing`` since
+    the last one taken (the first always).
+
+    Parameters
+    ----------
+    p_smooth : smoothed pressure of the whole log [Pa]; idx : candidate sample indices (ascending);
+    spacing : pressure travel between kept samples [Pa] (<= 0 keeps all)
+
+    Returns
+    -------
+    ndarray : the kept indices
+    """
     if spacing <= 0 or idx.size < 2:
         return idx
     travel = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(p_smooth[idx])))])
@@ -207,8 +217,19 @@ def even_in_pressure(p_smooth: np.ndarray, idx: np.ndarray, spacing: float) -> n
 
 
 def supply_pressure(logs: Sequence[LogData], rig: RigGeometry) -> tuple[float, str, list[str]]:
-    """The supply pressure of the fit [Pa]: the median logged ps over the used steps where logged,
-    else the rig file's; a disagreement beyond sensor noise is a warning. Returns (ps, source, warnings)."""
+    """The supply pressure of the fit: the median logged ps over the used steps where ps is
+    logged, else the rig's; a logged value within 3 x its sensor noise (at least 200 Pa) of the
+    rig's is the same pressure, and the rig's value is kept (so the bundle's rig and valve agree).
+
+    Parameters
+    ----------
+    logs : the extracted logs; rig : the rig geometry (its supply_pressure [Pa])
+
+    Returns
+    -------
+    (ps [Pa], where it came from, warnings) : a disagreement beyond noise, or a supply that varies
+    between steps by more than 6 x its noise (at least 1 kPa), is a warning
+    """
     values = [s.ps for log in logs for s in log.steps if s.used and s.ps is not None]
     if not values:
         return rig.supply_pressure, "rig supply_pressure (no ps logged)", []
@@ -237,7 +258,18 @@ def supply_pressure(logs: Sequence[LogData], rig: RigGeometry) -> tuple[float, s
 
 def path_data(points: pd.DataFrame, chamber: int, sign: int, ps: float, pa: float, T: float,
               tolerance: float = 0.02) -> PathData | None:
-    """The points of one path grouped by amplitude (None when the path has none)."""
+    """The points of one path (chamber and sign of u) grouped by command amplitude.
+
+    Parameters
+    ----------
+    points : the flow points of all logs; chamber : 1 or 2; sign : +1 or -1; ps, pa : supply and
+    atmospheric pressure [Pa]; T : supply temperature [K]; tolerance : amplitudes closer than this
+    are one [V]
+
+    Returns
+    -------
+    PathData or None : None when the path has no points
+    """
     sel = points[(points["chamber"] == chamber) & (points["sign"] == sign)]
     if sel.empty:
         return None

@@ -59,9 +59,19 @@ def _openings_from(values: Mapping[str, float], prefix: str, G: int) -> np.ndarr
 
 
 def refine_pg(data: PathData, start: perondi.PGPathFit) -> tuple[FitResult, np.ndarray, np.ndarray, float]:
-    """Joint weighted least squares of one path's Bernstein coefficients and openings (from the ALS
-    solution). Returns the adapter's result (coefficients in units of the returned scale [kg/s]),
-    the Bernstein coefficients [kg/s], the openings and the scale."""
+    """Joint weighted least squares of one path's Bernstein coefficients and openings through the
+    fitting adapter, from the alternating solution (for stderr and covariance).
+
+    Parameters
+    ----------
+    data : the path's points; start : the alternating least-squares fit
+
+    Returns
+    -------
+    (FitResult, Bernstein coefficients [kg/s], openings [-], scale [kg/s]) : the adapter's result
+    (coefficients in units of ``scale``); the coefficients fall back to ``start``'s if the joint
+    solution's branch turns negative
+    """
     G = data.amplitudes.size
     Phi = perondi.branch_design(data.x, start.degree, data.charging)
     w, y = data.weights, data.signed_q
@@ -85,8 +95,18 @@ def refine_pg(data: PathData, start: perondi.PGPathFit) -> tuple[FitResult, np.n
 
 
 def refine_iso(data: PathData, start: iso.ISOPathFit, fit_m: bool) -> tuple[FitResult, float, float, float, np.ndarray]:
-    """Joint weighted least squares of one path's C, b (m) and openings. Returns the adapter's result,
-    C [m^3/(s Pa)], b, m and the openings."""
+    """Joint weighted least squares of one path's C, b (m when ``fit_m``) and openings through the
+    fitting adapter, from the per-b closed-form solution.
+
+    Parameters
+    ----------
+    data : the path's points; start : the scalar-search fit; fit_m : vary the subsonic index m
+
+    Returns
+    -------
+    (FitResult, C [m^3/(s Pa)], b [-], m [-], openings [-]) : the adapter's result has C relative to
+    ``C0_of(start)``
+    """
     G = data.amplitudes.size
     w, y = data.weights, data.signed_q
     C0 = C0_of(start)
@@ -105,7 +125,16 @@ def refine_iso(data: PathData, start: iso.ISOPathFit, fit_m: bool) -> tuple[FitR
 
 
 def C0_of(start: iso.ISOPathFit) -> float:
-    """The scale of the adapter's relative conductance (refine_iso): the per-path starting C."""
+    """The scale of the adapter's relative conductance in :func:`refine_iso`.
+
+    Parameters
+    ----------
+    start : the scalar-search fit
+
+    Returns
+    -------
+    float : the starting C [m^3/(s Pa)] (1e-9 if it is not positive)
+    """
     return start.C if start.C > 0 else 1e-9
 
 

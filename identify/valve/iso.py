@@ -24,7 +24,16 @@ M_BOUNDS = (0.2, 1.5)
 
 
 def psi(r: np.ndarray, b: float, m: float) -> np.ndarray:
-    """ISO 6358 normalised flow psi(r) [-], vectorised (plant/valve_flow.py's iso6358_psi)."""
+    """ISO 6358 normalised flow psi(r) [-], vectorised (plant/valve_flow.py's iso6358_psi; NOTES.md).
+
+    Parameters
+    ----------
+    r : pressure ratio p_down / p_up [-]; b : critical ratio [-]; m : subsonic index [-]
+
+    Returns
+    -------
+    ndarray : 1 for r <= b, [1 - ((r - b)/(1 - b))^2]^m up to 0.999, linear to 0 at r = 1
+    """
     r = np.asarray(r, dtype=float)
     s = np.clip((np.minimum(r, LAMINAR_RATIO) - b) / (1.0 - b), 0.0, 1.0)
     out = (1.0 - s * s) ** m
@@ -35,8 +44,17 @@ def psi(r: np.ndarray, b: float, m: float) -> np.ndarray:
 
 
 def unit_flow(data: PathData, b: float, m: float) -> np.ndarray:
-    """Signed path flow per unit conductance [kg/s per m^3/(s Pa)] at the data's pressures
-    (positive along the path; reverses when the chamber is beyond its end pressure)."""
+    """Signed path flow per unit sonic conductance at the data's pressures (positive along the path,
+    reversed when the chamber is beyond its end pressure), q / C = rho0 p_up sqrt(T0/T) psi.
+
+    Parameters
+    ----------
+    data : the path's points (pressures, supply, atmosphere, temperature); b, m : ISO 6358 b and m [-]
+
+    Returns
+    -------
+    ndarray : [kg/s per m^3/(s Pa)]
+    """
     if data.charging:
         up, down = np.full(data.p.size, data.ps), data.p
     else:

@@ -21,12 +21,30 @@ PATH_OF: Mapping[tuple[int, int], int] = MappingProxyType({(1, 1): 0, (1, -1): 1
 
 
 def path_name(chamber: int, sign: int) -> str:
-    """The plant's name of the path feeding ``chamber`` for a command of ``sign``."""
+    """The plant's name of the path feeding ``chamber`` for a command of ``sign``.
+
+    Parameters
+    ----------
+    chamber : 1 or 2; sign : +1 (u > 0) or -1 (u < 0)
+
+    Returns
+    -------
+    str : one of ``servopneu.plant.valve.PATHS``
+    """
     return PATHS[PATH_OF[(chamber, sign)]]
 
 
 def charging(chamber: int, sign: int) -> bool:
-    """True for the supply -> chamber paths."""
+    """Whether the path is a supply -> chamber one.
+
+    Parameters
+    ----------
+    chamber : 1 or 2; sign : +1 (u > 0) or -1 (u < 0)
+
+    Returns
+    -------
+    bool : True for supply -> chamber (chamber 1 at u > 0, chamber 2 at u < 0)
+    """
     return (chamber == 1) == (sign > 0)
 
 
@@ -70,7 +88,16 @@ class PathData:
 
 
 def group_amplitudes(u_abs: Sequence[float], tolerance: float) -> tuple[np.ndarray, np.ndarray]:
-    """Cluster command amplitudes [V] closer than ``tolerance``: (amplitude per cluster, cluster of each)."""
+    """Cluster command amplitudes closer than ``tolerance``.
+
+    Parameters
+    ----------
+    u_abs : |u| of each point [V]; tolerance : largest gap inside a cluster [V]
+
+    Returns
+    -------
+    (amplitudes [V], label of each point) : the clusters' medians, ascending
+    """
     u_abs = np.asarray(u_abs, dtype=float)
     order = np.argsort(u_abs)
     labels = np.empty(u_abs.size, dtype=int)
@@ -85,8 +112,18 @@ def group_amplitudes(u_abs: Sequence[float], tolerance: float) -> tuple[np.ndarr
 
 
 def dead_zone_from_openings(amplitudes: np.ndarray, openings: np.ndarray) -> float:
-    """Dead zone [V]: the line through the openings of the two smallest amplitudes, extrapolated
-    to zero opening; clipped to [0, smallest amplitude). 0 if fewer than two amplitudes."""
+    """Dead zone: the line through the openings of the two smallest amplitudes, extrapolated to zero
+    opening. Exact when the opening is linear from the dead zone to the second amplitude
+    (:func:`opening_curvature` tells how far the third departs from that line).
+
+    Parameters
+    ----------
+    amplitudes : ascending [V]; openings : at them [-]
+
+    Returns
+    -------
+    float : dead zone [V], clipped to [0, smallest amplitude); 0 with fewer than two amplitudes
+    """
     if amplitudes.size < 2 or openings[1] <= openings[0]:
         return 0.0
     u1, u2 = amplitudes[:2]
@@ -96,10 +133,20 @@ def dead_zone_from_openings(amplitudes: np.ndarray, openings: np.ndarray) -> flo
 
 
 def opening_curvature(amplitudes: np.ndarray, openings: np.ndarray) -> float | None:
-    """How far the third smallest amplitude's opening lies off the line through the two smallest,
-    relative to it [%]: 0 for an opening linear from the dead zone on (then the extrapolated dead
-    zone is exact); large when the opening bends, and then the dead zone is exact only if the bend
-    lies beyond the second amplitude. None with fewer than three amplitudes."""
+    """How far the third smallest amplitude's opening lies off the line through the two smallest.
+
+    0 for an opening linear from the dead zone on (the extrapolated dead zone is then exact); large
+    when the opening bends, and then the dead zone is exact only if the bend lies beyond the second
+    amplitude.
+
+    Parameters
+    ----------
+    amplitudes : ascending [V]; openings : at them [-]
+
+    Returns
+    -------
+    float or None : (a3 - line) / a3 [%]; None with fewer than three amplitudes
+    """
     if amplitudes.size < 3 or openings[1] <= openings[0] or openings[2] <= 0:
         return None
     (u1, u2, u3), (a1, a2, a3) = amplitudes[:3], openings[:3]
@@ -109,9 +156,18 @@ def opening_curvature(amplitudes: np.ndarray, openings: np.ndarray) -> float | N
 
 def dead_zone_stderr(amplitudes: np.ndarray, openings: np.ndarray, names: Sequence[str],
                      covariance: np.ndarray | None) -> float | None:
-    """Standard error [V] of :func:`dead_zone_from_openings`, propagated (first order) from the
-    covariance of the openings a_0, a_1 (adapter names ``a_0``, ``a_1``; the largest amplitude's is
-    fixed at 1). None without a covariance or with fewer than two amplitudes."""
+    """Standard error of :func:`dead_zone_from_openings`, propagated to first order from the
+    covariance of the openings (the largest amplitude's is fixed at 1, not a parameter).
+
+    Parameters
+    ----------
+    amplitudes : ascending [V]; openings : at them [-]; names : the covariance's parameter names
+    (the openings are ``a_0``, ``a_1``, ...); covariance : their covariance or None
+
+    Returns
+    -------
+    float or None : [V]; None without a covariance or with fewer than two amplitudes
+    """
     if covariance is None or amplitudes.size < 2 or openings[1] <= openings[0]:
         return None
     (u1, u2), (a1, a2) = amplitudes[:2], openings[:2]
@@ -122,11 +178,19 @@ def dead_zone_stderr(amplitudes: np.ndarray, openings: np.ndarray, names: Sequen
 
 
 def build_opening(sides: dict[tuple[int, int], tuple[float, np.ndarray, np.ndarray]]) -> Opening:
-    """The plant's :class:`Opening` from per-path (dead zone [V], amplitudes [V], openings [-]).
+    """The plant's :class:`Opening` from per-path dead zones and openings.
 
     One knot vector: +-dead zones and +-amplitudes of every path; each chamber's opening at a knot
     is its own piecewise-linear curve through (dead zone, 0) and (amplitude, opening), made
     monotone in |u| (a running maximum) and clipped to [0, 1].
+
+    Parameters
+    ----------
+    sides : (chamber, sign) -> (dead zone [V], amplitudes [V], openings [-])
+
+    Returns
+    -------
+    Opening
     """
     knots = {0.0}
     for (chamber, sign), (dz, amps, _) in sides.items():

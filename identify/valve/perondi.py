@@ -25,7 +25,16 @@ _GRID.setflags(write=False)
 
 
 def bernstein(x: np.ndarray, degree: int) -> np.ndarray:
-    """Bernstein basis b_{j,d}(x) = C(d, j) x^j (1 - x)^(d - j), shape (len(x), d + 1); x clipped to [0, 1]."""
+    """Bernstein basis b_{j,d}(x) = C(d, j) x^j (1 - x)^(d - j).
+
+    Parameters
+    ----------
+    x : normalised pressure [-] (clipped to [0, 1]); degree : d
+
+    Returns
+    -------
+    ndarray : shape (len(x), d + 1)
+    """
     xc = np.clip(np.asarray(x, dtype=float), 0.0, 1.0)
     j = np.arange(degree + 1)
     binom = np.array([math.comb(degree, k) for k in j], dtype=float)
@@ -33,7 +42,16 @@ def bernstein(x: np.ndarray, degree: int) -> np.ndarray:
 
 
 def bernstein_to_power(b: Sequence[float]) -> np.ndarray:
-    """Power-basis coefficients (ascending) of sum_j b_j b_{j,d}(x)."""
+    """Power-basis coefficients of sum_j b_j b_{j,d}(x) (exact conversion).
+
+    Parameters
+    ----------
+    b : Bernstein coefficients [kg/s]
+
+    Returns
+    -------
+    ndarray : ascending power coefficients [kg/s] (the plant's PerondiGuenther layout)
+    """
     d = len(b) - 1
     out = np.zeros(d + 1)
     P = np.polynomial.polynomial
@@ -44,8 +62,17 @@ def bernstein_to_power(b: Sequence[float]) -> np.ndarray:
 
 
 def branch_design(x: np.ndarray, degree: int, is_charging: bool) -> np.ndarray:
-    """Columns of the branch B(x) per Bernstein coefficient: (1 - x) b_j(x) or x b_j(x) (x unclipped
-    in the factor, as the plant continues the branch linearly outside [0, 1])."""
+    """Design matrix of the branch B(x): (1 - x) b_j(x) charging, x b_j(x) discharging. The factor uses
+    x unclipped, as the plant continues the branch linearly outside [0, 1].
+
+    Parameters
+    ----------
+    x : normalised pressure [-]; degree : of P; is_charging : supply -> chamber path
+
+    Returns
+    -------
+    ndarray : shape (len(x), degree + 1)
+    """
     factor = (1.0 - x) if is_charging else x
     return factor[:, None] * bernstein(x, degree)
 
@@ -76,7 +103,16 @@ class PGPathFit:
 
 
 def information(rss: float, n: int, k: int) -> tuple[float, float]:
-    """(AIC, BIC) of a Gaussian least-squares fit: n ln(RSS/n) + 2k, n ln(RSS/n) + k ln n."""
+    """AIC and BIC of a Gaussian least-squares fit.
+
+    Parameters
+    ----------
+    rss : (weighted) residual sum of squares; n : points; k : free parameters
+
+    Returns
+    -------
+    (AIC, BIC) : n ln(RSS/n) + 2k, n ln(RSS/n) + k ln n
+    """
     base = n * math.log(max(rss, 1e-300) / n)
     return base + 2 * k, base + k * math.log(n)
 
@@ -96,8 +132,18 @@ def _solve_branch(gram: np.ndarray, rhs: np.ndarray, grid_design: np.ndarray) ->
 
 
 def fit_degree(data: PathData, degree: int, *, iterations: int = 500, rtol: float = 1e-10) -> PGPathFit:
-    """Alternating weighted least squares for one degree of P (on per-amplitude Gram matrices, so
-    each sweep costs O(G d^2) whatever the number of points)."""
+    """Alternating weighted least squares for one degree of P, on per-amplitude Gram matrices (each
+    sweep costs O(G d^2) whatever the number of points); a(u_max) = 1 after each sweep.
+
+    Parameters
+    ----------
+    data : the path's points; degree : of P; iterations : at most; rtol : relative change of the
+    residual that ends the iterations
+
+    Returns
+    -------
+    PGPathFit
+    """
     x, w, y = data.x, data.weights, data.signed_q
     G = data.amplitudes.size
     Phi = branch_design(x, degree, data.charging) * w[:, None]

@@ -22,7 +22,17 @@ _KEY = MappingProxyType({PATHS[i]: key for key, i in PATH_OF.items()})
 
 
 def write_plots(fit: "ValveFit", directory: str | os.PathLike[str]) -> list[Path]:
-    """Write flow.png, opening.png, residuals.png into ``directory`` (created); returns their paths."""
+    """Write the figures of a valve fit: flow.png (q against p per path, measured and fitted),
+    opening.png (the opening functions and dead zones), residuals.png (against p and u).
+
+    Parameters
+    ----------
+    fit : the result of :func:`identify_valve`; directory : where (created)
+
+    Returns
+    -------
+    list of Path : the files written
+    """
     import matplotlib
 
     matplotlib.use("Agg")

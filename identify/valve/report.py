@@ -40,7 +40,16 @@ def _clean(obj: Any) -> Any:
 
 
 def path_fit_percent(points: pd.DataFrame) -> dict[str, float | None]:
-    """Fit [%] of the fitted map against the measured flow, per path."""
+    """Fit of the fitted map against the measured flow, per path.
+
+    Parameters
+    ----------
+    points : the fitted points (q_measured, q_fit)
+
+    Returns
+    -------
+    dict : path name -> 100 (1 - NRMSE) [%] (None for a path without variation)
+    """
     out: dict[str, float | None] = {}
     for name, (chamber, sign) in _PATH_KEY.items():
         sel = points[(points["chamber"] == chamber) & (points["sign"] == sign)]
@@ -69,7 +78,17 @@ def _scaled_block(res: Any, prefix: str, scales: Mapping[str, tuple[str, float, 
 
 
 def family_statistics(fam: "FamilyFit", points: pd.DataFrame) -> dict[str, Any]:
-    """A family's statistics in the bundle's form: points, weighted residual RMS [1], pooled fit % vs measured, AIC, BIC."""
+    """A family's statistics in the bundle's form.
+
+    Parameters
+    ----------
+    fam : the family's fit; points : the fitted points
+
+    Returns
+    -------
+    dict : points, residual_rms [1] (weighted), residual_unit, fit_percent (pooled, against the
+    measured flow) [%], aic, bic
+    """
     q = np.concatenate([fam.model.mass_flow(c, points.loc[points["chamber"] == c, "p"].to_numpy(),
                                             points.loc[points["chamber"] == c, "u"].to_numpy()) for c in (1, 2)])
     meas = np.concatenate([points.loc[points["chamber"] == c, "q_measured"].to_numpy() for c in (1, 2)])
@@ -80,10 +99,23 @@ def family_statistics(fam: "FamilyFit", points: pd.DataFrame) -> dict[str, Any]:
 def fit_record(fam: "FamilyFit", families: Mapping[str, "FamilyFit"], logs: Sequence["LogData"],
                info: Sequence[Mapping[str, Any]], segments: Sequence[Mapping[str, Any]], points: pd.DataFrame,
                settings: "Settings", ps_source: str, separability: Mapping[str, Any], notes: Sequence[str]) -> dict[str, Any]:
-    """The fit record of the valve section (servopneu.plant.FitRecord's schema): method; settings (the
-    identification settings, differentiator, supply, per-log clamp and noise, per-path details, model
-    selection, separability, dead zones); parameters of every path in physical units with stderr; the
-    block-diagonal covariance; statistics of the chosen family; both families' statistics; data used."""
+    """The fit record of the valve section, in :class:`servopneu.plant.FitRecord`'s schema.
+
+    settings holds the identification settings and what the fit found beyond parameters
+    (differentiator, supply and its source, per-log clamp and noise, per-path details and fit %,
+    model selection, separability, dead zones); parameters every path's, in physical units with
+    stderr; covariance block-diagonal over the paths; statistics the chosen family's; families both.
+
+    Parameters
+    ----------
+    fam : the chosen family; families : all fitted; logs : the extracted logs; info : per log path,
+    sha256, timing note; segments : the steps; points : fitted points; settings : the settings;
+    ps_source : where the supply came from; separability : per path; notes : warnings
+
+    Returns
+    -------
+    dict : the validated record (``FitRecord.to_dict()``)
+    """
     from servopneu.plant import FitRecord
 
     fits = path_fit_percent(points)
@@ -154,8 +186,17 @@ def fit_record(fam: "FamilyFit", families: Mapping[str, "FamilyFit"], logs: Sequ
 
 
 def summary_text(fit: "ValveFit") -> str:
-    """The one-screen summary: logs and steps, the chosen family and both criteria, per-path fit and
-    dead zone, supply pressure, separability, warnings."""
+    """The one-screen summary: logs and steps, differentiator, supply, both families' fit and
+    criteria, per-path fit, dead zone, separability and branch, the knots, the warnings.
+
+    Parameters
+    ----------
+    fit : the result of :func:`identify_valve`
+
+    Returns
+    -------
+    str
+    """
     rec = fit.record
     used = sum(1 for s in fit.segments if s["used"])
     lines = [f"valve map from {len(fit.logs)} clamped-piston log(s): {used} of {len(fit.segments)} steps used, "

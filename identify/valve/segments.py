@@ -25,10 +25,18 @@ class ValveDataError(InputError):
 
 
 def noise_std(x: np.ndarray) -> float:
-    """Robust white-noise std of a signal [its unit]: MAD of second differences / sqrt(6).
+    """Robust white-noise std of a signal: MAD of second differences / sqrt(6).
 
-    Second differences cancel a locally linear trend, so a pressure that ramps does not inflate
-    the estimate; the median ignores the few samples at a step's corner.
+    Second differences cancel a locally linear trend, so a ramping pressure does not inflate the
+    estimate; the median ignores the few samples at a step's corner.
+
+    Parameters
+    ----------
+    x : samples [any unit]
+
+    Returns
+    -------
+    float : std [unit of x] (0 for fewer than 5 samples)
     """
     x = np.asarray(x, dtype=float)
     if x.size < 5:
@@ -38,7 +46,16 @@ def noise_std(x: np.ndarray) -> float:
 
 
 def first_difference_std(x: np.ndarray) -> float:
-    """Robust std of a constant signal's noise [its unit]: MAD of first differences / sqrt(2)."""
+    """Robust std of a constant signal's noise: MAD of first differences / sqrt(2).
+
+    Parameters
+    ----------
+    x : samples [any unit]
+
+    Returns
+    -------
+    float : std [unit of x]
+    """
     d = np.diff(np.asarray(x, dtype=float))
     if d.size < 2:
         return 0.0
@@ -159,6 +176,11 @@ def find_steps(t: np.ndarray, u: np.ndarray, log: int, *, min_samples: int = 5) 
     The tolerance is max(10 sigma_u, 0.01 V): sigma_u the robust noise of u's first differences,
     so a logged command with noise or quantisation still splits only at real changes.
 
+    Parameters
+    ----------
+    t : time [s]; u : command [V]; log : the log's index (stored in each step); min_samples :
+    shorter stretches are dropped
+
     Returns
     -------
     (steps, tolerance [V]) : the stretches of at least ``min_samples`` samples, and the tolerance
@@ -180,8 +202,17 @@ def find_steps(t: np.ndarray, u: np.ndarray, log: int, *, min_samples: int = 5) 
 
 
 def active_range(dp_dt_smooth: np.ndarray, start: int, stop: int, threshold: float) -> tuple[int, int] | None:
-    """The samples [start, k) of a step before the pressure settles: k is one past the last sample
-    whose smoothed |dp/dt| [Pa/s] exceeds ``threshold``; None if none does."""
+    """The samples of a step before the pressure settles.
+
+    Parameters
+    ----------
+    dp_dt_smooth : smoothed dp/dt of the log [Pa/s]; start, stop : the step's usable samples;
+    threshold : |dp/dt| below which the chamber counts as settled [Pa/s]
+
+    Returns
+    -------
+    (start, k) or None : k one past the last sample above the threshold; None if none is
+    """
     seg = np.abs(dp_dt_smooth[start:stop]) > threshold
     if not seg.any():
         return None
@@ -190,6 +221,15 @@ def active_range(dp_dt_smooth: np.ndarray, start: int, stop: int, threshold: flo
 
 
 def steps_table(steps: list[Step], names: list[str]) -> pd.DataFrame:
-    """One row per step: log, t0, t1, u, used, reason."""
+    """One row per step.
+
+    Parameters
+    ----------
+    steps : the steps; names : log names by index
+
+    Returns
+    -------
+    DataFrame : log, t0, t1 [s], u [V], used, reason
+    """
     return pd.DataFrame([{"log": names[s.log], "t0": s.t0, "t1": s.t1, "u": s.u, "used": s.used, "reason": s.reason}
                          for s in steps])

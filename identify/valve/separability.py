@@ -61,7 +61,16 @@ def rank_one_share(data: PathData, bins: int = 20) -> dict[str, Any]:
 
 
 def doubtful(result: dict[str, Any], threshold: float) -> bool:
-    """True when the rank-1 share is below ``threshold`` [%] and its residual is beyond 3x the noise."""
+    """Whether the product form is doubtful for one path.
+
+    Parameters
+    ----------
+    result : :func:`rank_one_share`'s result; threshold : [%]
+
+    Returns
+    -------
+    bool : True when the rank-1 share is below ``threshold`` and its residual beyond 3x the noise
+    """
     share = result.get("share_percent")
     if share is None:
         return False
