@@ -64,15 +64,17 @@ class ValveFit:
 
 
 def _frames(logs: Sequence[Any], rig: Any, salvage: bool) -> tuple[list[pd.DataFrame], list[dict[str, Any]]]:
-    from servopneu.identify.logs import read_log
+    from servopneu.identify import RigFile, load_rig_file, read_log
     from servopneu.plant.files import sha256_file
 
     frames, info = [], []
     rigfile = None
-    if rig is not None and not isinstance(rig, RigGeometry):
-        from servopneu.identify.logs import as_rig_file
-
-        rigfile = as_rig_file(rig)
+    if isinstance(rig, RigFile):
+        rigfile = rig
+    elif isinstance(rig, (str, os.PathLike)):
+        rigfile = load_rig_file(rig)
+    elif rig is not None and not isinstance(rig, RigGeometry):
+        raise InputError(f"rig: expected a rig file (path or RigFile) or a RigGeometry, found {type(rig).__name__}")
     for i, item in enumerate(logs):
         if isinstance(item, pd.DataFrame):
             frame = item
@@ -97,8 +99,7 @@ def _sample_times(frame: pd.DataFrame, path: Any, rigfile: Any, salvage: bool) -
     messages have a ``header.stamp``; otherwise the log stays as read (the note says so)."""
     import dataclasses
 
-    from servopneu.identify.errors import LogError
-    from servopneu.identify.logs import read_log
+    from servopneu.identify import LogError, read_log
 
     if rigfile is None or not rigfile.signals:
         return frame, None
