@@ -14,7 +14,6 @@ import argparse
 import sys
 import traceback
 import warnings
-from importlib import import_module
 from collections.abc import Callable, Mapping, Sequence
 from types import MappingProxyType
 from typing import NamedTuple
@@ -87,8 +86,8 @@ SUBCOMMANDS: Mapping[str, Subcommand] = MappingProxyType({
     "simulate": Subcommand("write a synthetic data set (known truth) and summarise its runs",
                            _configure_simulate, _run_simulate),
     "valve": Subcommand("fit the valve maps from clamped-piston logs",
-                        lambda p: import_module("servopneu.identify.valve.command").configure(p),
-                        lambda a: import_module("servopneu.identify.valve.command").run(a)),
+                        lambda p: __import__("servopneu.identify.valve.command", fromlist=["_"]).configure(p),
+                        lambda a: __import__("servopneu.identify.valve.command", fromlist=["_"]).run(a)),
 })
 
 

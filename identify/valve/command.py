@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import argparse
 
-from servopneu.plant.errors import InputError
-
 
 def configure(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``identify valve``.
@@ -46,6 +44,8 @@ def run(args: argparse.Namespace) -> int:
     InputError : bad logs, a bundle that cannot be written or whose rig differs (exit 2)
     """
     import warnings
+
+    from servopneu.plant.errors import InputError
 
     from .data import ValveWarning
     from .pipeline import identify_valve, write_valve_bundle
