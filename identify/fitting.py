@@ -11,6 +11,17 @@ bound, no covariance — is returned in :attr:`FitResult.warnings` instead of be
 Standard errors are lmfit's: the covariance is ``(JᵀJ)⁻¹`` at the solution scaled by the reduced
 chi-square (``scale_covar=True``), the convention of NIST StRD's certified standard deviations;
 those of expression parameters are propagated through the covariance (lmfit, ``uncertainties``).
+
+Example: a steady-state friction curve with ``Fs >= Fc`` as an expression::
+
+    pars = [Parameter("Fc", 30.0, "N", bounds=POSITIVE), Parameter("Fs_excess", 5.0, "N", bounds=POSITIVE),
+            Parameter("Fs", 35.0, "N", bounds=POSITIVE), Parameter("vs", 0.01, "m/s", bounds=Bounds(1e-4, 1.0)),
+            Parameter("sigma2", 50.0, "N s/m", bounds=POSITIVE)]
+    def residual(p):   # N
+        return p["Fc"] + (p["Fs"] - p["Fc"]) * np.exp(-(v / p["vs"]) ** 2) + p["sigma2"] * v - force
+    fit = fit_least_squares(residual, pars, expressions={"Fs": "Fc + Fs_excess"}, x_scale="jac")
+    fit["Fs"].value, fit["Fs"].stderr, fit.warnings
+    record = fit.to_record(method="lugre steady state, least_squares", residual_unit="N", fit_percent=...)
 """
 
 from __future__ import annotations
@@ -71,7 +82,12 @@ class FitResult:
     expressions: Mapping[str, str] = field(default_factory=dict)
 
     def values(self) -> dict[str, float]:
-        """Fitted values of all parameters, ``{name: value}``."""
+        """Fitted values of all parameters.
+
+        Returns
+        -------
+        dict[str, float] : ``{name: value}`` [each parameter's unit], in the order given
+        """
         return {p.name: p.value for p in self.parameters}
 
     def correlation(self) -> np.ndarray | None:
@@ -89,6 +105,7 @@ class FitResult:
         return self.covariance / np.outer(sd, sd)
 
     def __getitem__(self, name: str) -> Parameter:
+        """The fitted parameter ``name``; KeyError naming the closest name when there is none."""
         for p in self.parameters:
             if p.name == name:
                 return p
@@ -239,8 +256,9 @@ class _Residual:
                 raise FitError(f"expressions[{name!r}] = {self.expressions[name]!r}: evaluated to {values[name]!r} "
                                f"at {_values_text(values)}")
         out = np.asarray(self.residual(values))
-        if out.ndim != 1 or out.size == 0 or not np.issubdtype(out.dtype, np.number):
-            raise FitError(f"residual: expected a non-empty 1-D array of numbers, found shape {out.shape} "
+        real = np.issubdtype(out.dtype, np.floating) or np.issubdtype(out.dtype, np.integer)
+        if out.ndim != 1 or out.size == 0 or not real:
+            raise FitError(f"residual: expected a non-empty 1-D array of real numbers, found shape {out.shape} "
                            f"dtype {out.dtype} at {_values_text(values)}")
         if self.size is None:
             self.size = out.size
@@ -250,7 +268,7 @@ class _Residual:
         bad = ~np.isfinite(out)
         if bad.any():
             raise FitError(f"residual: {int(bad.sum())} non-finite value(s) (first at index {int(np.argmax(bad))}: "
-                           f"{out[bad][0]!r}) at {_values_text(values)}")
+                           f"{float(out[bad][0])!r}) at {_values_text(values)}")
         return out.astype(float, copy=False)
 
 
@@ -287,7 +305,9 @@ def fit_least_squares(residual: Callable[[dict[str, float]], np.ndarray], parame
         ``"leastsq"`` (MINPACK Levenberg–Marquardt, bounds by lmfit's variable transformation)
     max_nfev : maximum number of residual calls (lmfit's default, ``2000 (nvarys + 1)``, if None);
         reaching it is reported in ``warnings``, not raised
-    **kws : solver options passed through (scipy ``least_squares``: ``x_scale="jac"``, ``ftol``, ``xtol``,
+    **kws : ``scale_covar`` (default True: covariance scaled by the reduced chi-square, the NIST StRD
+        convention; False when the residual is weighted by known absolute standard deviations), and
+        solver options passed through (scipy ``least_squares``: ``x_scale="jac"``, ``ftol``, ``xtol``,
         ``gtol`` (lmfit's default 1e-8 each), ``loss``, ``diff_step`` (here default :data:`DIFF_STEP`,
         relative to each parameter's magnitude)...)
 
@@ -303,6 +323,8 @@ def fit_least_squares(residual: Callable[[dict[str, float]], np.ndarray], parame
         residual returning NaN/inf or an array of the wrong shape, fewer residual values than varied
         parameters, an unknown method, or a derived parameter ending outside its bounds.
     """
+    if isinstance(fixed, str):
+        raise FitError(f"fixed: expected a sequence of parameter names, found the string {fixed!r}")
     expressions = dict(expressions or {})
     fixed = tuple(fixed)
     by_name = _check_parameters(parameters, fixed, expressions)
@@ -325,7 +347,8 @@ def fit_least_squares(residual: Callable[[dict[str, float]], np.ndarray], parame
 
     if method == "least_squares":
         kws.setdefault("diff_step", DIFF_STEP)
-    out = lmfit.minimize(wrapped, params, method=method, max_nfev=max_nfev, scale_covar=True, **kws)
+    scale_covar = bool(kws.pop("scale_covar", True))
+    out = lmfit.minimize(wrapped, params, method=method, max_nfev=max_nfev, scale_covar=scale_covar, **kws)
 
     values = {name: float(par.value) for name, par in out.params.items()}
     warnings = []
@@ -338,10 +361,14 @@ def fit_least_squares(residual: Callable[[dict[str, float]], np.ndarray], parame
     covariance = getattr(out, "covar", None)
     if covariance is not None:
         covariance = np.array(covariance, dtype=float)
+        covariance = 0.5 * (covariance + covariance.T)     # inv(JᵀJ) is symmetric only up to rounding
         if covariance.shape != (len(varied), len(varied)) or not np.all(np.isfinite(covariance)) \
                 or not np.all(np.diag(covariance) >= 0):
             covariance = None
-    if covariance is None:
+    if covariance is not None and ndata == len(varied):
+        covariance = None                    # zero degrees of freedom: redchi, hence every stderr, is meaningless
+        warnings.append(f"as many residual values as varied parameters ({ndata}): no standard errors")
+    elif covariance is None:
         warnings.append("covariance not estimable (singular or unavailable Jacobian at the solution): "
                         "no standard errors")
 

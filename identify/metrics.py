@@ -4,7 +4,7 @@ errors at holds, fit percentage (100 (1 - NRMSE)), and the residual whiteness te
 Pure functions of numpy arrays (SI units in, SI units out). Bad input (mismatched lengths,
 non-finite samples, an empty window) raises :class:`MetricsError`; nothing is dropped silently.
 The tracking error is ``y - y_ref`` [m], the sign of
-:func:`servopneu.controller.closed_loop.tracking_error` and of the paper's ỹ = y − y_d.
+:func:`servopneu.controller.loop.tracking_error` and of the paper's ỹ = y − y_d.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ def _array(name: str, x: Any, n: int | None = None) -> np.ndarray:
     bad = ~np.isfinite(a)
     if bad.any():
         i = int(np.argmax(bad))
-        raise MetricsError(f"{name}: expected finite values, found {a[i]!r} at index {i} ({int(bad.sum())} in all)")
+        raise MetricsError(f"{name}: expected finite values, found {float(a[i])!r} at index {i} ({int(bad.sum())} in all)")
     return a
 
 
@@ -86,7 +86,7 @@ def nrmse(measured: Any, predicted: Any) -> float:
     yhat = _array("predicted", predicted, y.size)
     spread = float(np.linalg.norm(y - y.mean()))
     if not spread > 0.0:
-        raise MetricsError(f"measured: expected a signal that varies, found all {y.size} samples equal to {y[0]!r}")
+        raise MetricsError(f"measured: expected a signal that varies, found all {y.size} samples equal to {float(y[0])!r}")
     return float(np.linalg.norm(y - yhat)) / spread
 
 
@@ -206,6 +206,9 @@ def _constant_runs(r: np.ndarray, tolerance: float) -> list[tuple[int, int]]:
     step_ok = np.abs(np.diff(r)) <= tolerance
     edges = np.flatnonzero(np.diff(np.concatenate(([0], step_ok.astype(np.int8), [0]))))
     for a, b in zip(edges[::2], edges[1::2]):   # samples a..b have small steps between them
+        if np.ptp(r[a:b + 1]) <= tolerance:      # the usual case: one hold, no sample loop
+            runs.append((int(a), int(b)))
+            continue
         i = a
         lo = hi = r[i]
         for k in range(a + 1, b + 1):
@@ -249,7 +252,7 @@ def steady_state_errors(t: Any, y: Any, y_ref: Any, *, min_hold: float = 0.5, se
     check_number("tolerance", tolerance, "m", lower=0.0, error=MetricsError)
     if t.size > 1 and not np.all(np.diff(t) > 0):
         i = int(np.argmax(np.diff(t) <= 0))
-        raise MetricsError(f"t: expected increasing sample times, found t[{i + 1}] = {t[i + 1]!r} after {t[i]!r}")
+        raise MetricsError(f"t: expected increasing sample times, found t[{i + 1}] = {float(t[i + 1])!r} after {float(t[i])!r}")
     holds = []
     for i, j in _constant_runs(r, tolerance):
         if t[j] - t[i] < min_hold - TIME_TOL:

@@ -12,12 +12,17 @@ scipy_max_position_difference_mm  how far the baseline's trajectory is from ours
 log_read_*                     reading a 100 s, 1 kHz, six-topic ROS 2 MCAP log (scripts/bench_logs.py)
 valve_identify_s               wall time of `identify valve` (read, fit both families, summary) on the default
                                data set's valve logs, in-process, after one warm-up run
+startup_help_s                 wall time of `identify --help` (median of runs interleaved with the baseline's)
+startup_baseline_s             wall time of `python -c "import numpy, pandas, mcap.reader"` (the same way)
+startup_ratio                  their ratio (target <= 1.5)
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import statistics
+import subprocess
 import sys
 import time
 import warnings
@@ -65,9 +70,8 @@ def scipy_closed_loop(bundle: Bundle, controller: CascadeController, t_end: floa
 
     n = int(round(t_end / dt))
     ref = PaperPolynomial().evaluate(np.arange(n) * dt)
-    ctrl = controller.to_array()
-    fr_n = controller.bundle.friction.as_array()
-    k = controller.bundle.valve.kernel
+    ctrl = controller.kernel_params()[0]  # the controller's record, fields by name
+    nominal_valve = controller.bundle.valve.kernel
     p_mid = 0.5 * (rig.supply_pressure + rig.atmospheric_pressure)
     x = np.array([ref[0, 0], 0.0, p_mid, p_mid, 0.0])
     alpha = dt / (controller.velocity_filter_tau + dt)
@@ -77,9 +81,11 @@ def scipy_closed_loop(bundle: Bundle, controller: CascadeController, t_end: floa
         ys[i] = x[0]
         v_hat += alpha * ((x[0] - y_prev) / dt - v_hat)
         y_prev = x[0]
-        u, _, _, s, m, g, _ = ck.cascade_law(x[0], x[2], x[3], v_hat, z_hat, ref[0, i], ref[1, i], ref[2, i], ref[3, i],
-                                          ctrl, fr_n, k.kind, k.knots, k.opening, k.coef, k.cond, k.u_min, k.u_max)
-        z_hat = ck.observer_update(z_hat, m * fr_n[0] / g, v_hat - fr_n[0] * ctrl[3] * s, dt)
+        law = ck.cascade_law(x[0], x[2], x[3], v_hat, z_hat, ref[0, i], ref[1, i], ref[2, i], ref[3, i], ctrl,
+                             nominal_valve)
+        u = law.u
+        sigma0 = ctrl["sigma0"]
+        z_hat = ck.observer_update(z_hat, law.m * sigma0 / law.g, v_hat - sigma0 * ctrl["K"] * law.s, dt)
         sol = solve_ivp(rhs, (0.0, dt), x, method="RK45", args=(u,), rtol=1e-6,
                         atol=[1e-8, 1e-7, 1.0, 1.0, 1e-10])
         x = sol.y[:, -1]
@@ -133,14 +139,33 @@ def bench_valve(quick: bool) -> list[tuple[str, float]]:
         identify(["valve", *logs])  # warm-up: imports, compiled kernels
         seconds = best_of(lambda: identify(["valve", *logs]), 1 if quick else 3)
     return [("valve_identify_s", seconds)]
+def bench_startup(quick: bool) -> list[tuple[str, float]]:
+    """``identify --help`` against importing what any subcommand needs (numpy, pandas, mcap),
+    each a fresh interpreter, runs interleaved so both see the same machine load."""
+    script = Path(sys.executable).with_name("identify")
+    help_cmd = [str(script), "--help"] if script.exists() else [sys.executable, "-m", "servopneu.identify", "--help"]
+    base_cmd = [sys.executable, "-c", "import numpy, pandas, mcap.reader"]
+
+    def wall(cmd: list[str]) -> float:
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+        return time.perf_counter() - t0
+
+    wall(help_cmd), wall(base_cmd)  # warm the file cache and the .pyc files
+    helps, bases = [], []
+    for _ in range(3 if quick else 5):
+        helps.append(wall(help_cmd))
+        bases.append(wall(base_cmd))
+    help_s, base_s = statistics.median(helps), statistics.median(bases)
+    return [("startup_help_s", help_s), ("startup_baseline_s", base_s), ("startup_ratio", help_s / base_s)]
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="shorter baselines")
-    parser.add_argument("--only", choices=["closed_loop", "logs", "valve"], help="run one group")
+    parser.add_argument("--only", choices=["closed_loop", "logs", "startup", "valve"], help="run one group")
     args = parser.parse_args(argv)
-    groups = {"closed_loop": bench_closed_loop, "logs": bench_logs, "valve": bench_valve}
+    groups = {"closed_loop": bench_closed_loop, "logs": bench_logs, "startup": bench_startup, "valve": bench_valve}
     for name, fn in groups.items():
         if args.only and name != args.only:
             continue

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import math
+import struct
 from collections.abc import Mapping
 from operator import itemgetter
 from types import MappingProxyType
@@ -26,7 +27,14 @@ import numpy as np
 from servopneu.plant.errors import InputError
 
 from .fieldpath import FieldPath, FieldPathError, list_fields
-from .mcap_fast import Channel, McapData, Schema, take
+from .container import Channel, McapData, Schema, take
+
+
+#: what the generic decoders (``json.loads``, ``mcap_ros2``'s CDR reader) raise on a damaged
+#: or mismatched message: the CDR reader raises struct.error / IndexError past the data and
+#: RuntimeError on a bad seek; JSON raises ValueError (and UnicodeDecodeError, a ValueError).
+#: Anything else (AttributeError, TypeError, ...) is a bug and propagates.
+DECODER_ERRORS: tuple[type[Exception], ...] = (struct.error, ValueError, IndexError, KeyError, EOFError, RuntimeError)
 
 
 class DecodeError(InputError):
@@ -169,7 +177,24 @@ def _stamp_ns(value: Any, path: FieldPath) -> int:
 
 
 def make_decoder(channel: Channel, schema: Schema | None) -> Callable[[bytes], Any]:
-    """The generic decoder for a channel: ``json.loads`` or ``mcap_ros2``'s CDR decoder."""
+    """The generic decoder for a channel: ``json.loads`` or ``mcap_ros2``'s CDR decoder.
+
+    Parameters
+    ----------
+    channel : the channel (its message encoding).
+    schema : its schema, or None.
+
+    Returns
+    -------
+    callable
+        Message data (bytes) -> decoded message; it raises one of :data:`DECODER_ERRORS`
+        on a damaged message.
+
+    Raises
+    ------
+    DecodeError
+        The encoding is not supported or the ROS 2 schema cannot be parsed.
+    """
     if channel.message_encoding == "json":
         return json.loads
     if channel.message_encoding == "cdr" and schema is not None and schema.encoding == "ros2msg":
@@ -208,12 +233,18 @@ class ChannelDecoder:
         return decoder
 
     def decode_one(self, channel_id: int, k: int) -> Any:
-        """Message ``k`` of a channel through the generic decoder."""
+        """Message ``k`` (file order) of a channel through the generic decoder.
+
+        Raises
+        ------
+        DecodeError
+            The message does not decode (names the message and its log time [ns]).
+        """
         try:
             return self._decoder(channel_id)(self.data.payload(channel_id, k))
         except DecodeError:
             raise
-        except Exception as exc:  # CDR/JSON decoders raise anything from struct.error to UnicodeError
+        except DECODER_ERRORS as exc:
             t = self.data.messages[channel_id].log_time[k]
             raise DecodeError(f"message {k} (log time {t} ns) cannot be decoded as {self.describe(channel_id)} ({exc})") from None
 
@@ -278,14 +309,47 @@ class ChannelDecoder:
         return self._compact[channel_id]
 
     def values(self, channel_id: int, path: FieldPath) -> np.ndarray:
-        """The field ``path`` of every message of a channel as float64 (raw units)."""
+        """The field ``path`` of every message of a channel.
+
+        Parameters
+        ----------
+        channel_id : the channel.
+        path : the field.
+
+        Returns
+        -------
+        numpy.ndarray
+            float64, raw (logged) units, file order.
+
+        Raises
+        ------
+        DecodeError, FieldPathError
+            A message does not decode, lacks the field, or its value is not a number.
+        """
         values = self._fast(channel_id, path)
         if values is not None:
             return values.astype(np.float64, copy=False)
         return _as_float(_extract(self.objects(channel_id), path), path)
 
     def stamps(self, channel_id: int, time: str, path: FieldPath | None) -> np.ndarray:
-        """Time stamps [ns] of every message: ``log_time``, ``publish_time`` or a stamp field."""
+        """Time stamps of every message of a channel.
+
+        Parameters
+        ----------
+        channel_id : the channel.
+        time : ``"log_time"``, ``"publish_time"``, or the text of a stamp field path.
+        path : the parsed stamp field path (None for log or publish time).
+
+        Returns
+        -------
+        numpy.ndarray
+            int64 [ns], file order.
+
+        Raises
+        ------
+        DecodeError, FieldPathError
+            A message does not decode or its stamp is not ``{sec, nanosec}``.
+        """
         m = self.data.messages[channel_id]
         if path is None:
             return self.data.publish_time(channel_id) if time == "publish_time" else m.log_time

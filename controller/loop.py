@@ -8,7 +8,6 @@ the controller works from its own (nominal) bundle.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -18,7 +17,8 @@ import pandas as pd
 from servopneu.plant import Bundle
 from servopneu.plant.errors import InputError
 from servopneu.plant.friction import bristle_rate, friction_force
-from servopneu.plant.simulate import DEFAULT_MAX_STEP, check_finite, check_pressure_pair, substeps_for
+from servopneu.plant.parameters import check_number
+from servopneu.plant.simulator import DEFAULT_MAX_STEP, check_pressure_pair, substeps_for
 
 from . import _kernel
 from .cascade import CascadeController
@@ -31,8 +31,21 @@ OUTPUT_COLUMNS = _kernel.OUTPUT_COLUMNS
 class SensorNoise:
     """Sensor model: white Gaussian noise and quantisation.
 
-    position_std [m], pressure_std [Pa] : noise standard deviations; position_lsb [m],
-    pressure_lsb [Pa] : quantisation steps (0 = none).
+    Parameters
+    ----------
+    position_std : float
+        Standard deviation of the position noise [m], >= 0.
+    pressure_std : float
+        Standard deviation of the pressure noise [Pa], >= 0.
+    position_lsb : float
+        Position quantisation step [m], >= 0 (0 = none).
+    pressure_lsb : float
+        Pressure quantisation step [Pa], >= 0 (0 = none).
+
+    Raises
+    ------
+    InputError
+        A value that is not a non-negative finite number, named ``noise.<field>``.
     """
 
     position_std: float = 0.0
@@ -41,15 +54,24 @@ class SensorNoise:
     pressure_lsb: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("position_std", "pressure_std", "position_lsb", "pressure_lsb"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-                raise InputError(f"noise.{name}: expected a non-negative finite number, found {value!r}")
+        for name, unit in (("position_std", "m"), ("pressure_std", "Pa"), ("position_lsb", "m"),
+                           ("pressure_lsb", "Pa")):
+            object.__setattr__(self, name, check_number(f"noise.{name}", getattr(self, name), unit, lower=0.0))
 
     @classmethod
     def typical(cls, stroke: float = 1.0) -> "SensorNoise":
         """A potentiometer on a 16-bit ADC over the stroke, piezoresistive pressure sensors
-        (0-10 bar, 16-bit, 0.05 % noise): what the paper's dSPACE rig would log."""
+        (0-10 bar, 16-bit, 0.05 % noise): what the paper's dSPACE rig would log.
+
+        Parameters
+        ----------
+        stroke : float
+            The position sensor's range [m].
+
+        Returns
+        -------
+        SensorNoise
+        """
         return cls(position_std=2e-5, pressure_std=300.0, position_lsb=stroke / 2**16, pressure_lsb=1e6 / 2**16)
 
 
@@ -70,23 +92,57 @@ def closed_loop(
 ) -> pd.DataFrame:
     """Run ``controller`` on the plant ``bundle`` tracking ``reference`` for t_end [s].
 
-    reference : "paper-polynomial", "paper-sine", a Reference or a callable t -> (y_d, dy_d, ddy_d, dddy_d);
-    dt : control period [s]; noise : sensor model (None = perfect sensors); seed : noise RNG seed;
-    y0 : initial position [m] (default y_d(0)); p0 : initial (p1, p2) [Pa] (default both at the
-    mean of supply and atmosphere); max_step : plant internal step [s]; sensor_offsets : optional
-    (3, N) slow offsets added to the readings of y [m], p1, p2 [Pa] before quantisation (sensor
-    drift the controller sees, as on a real rig).
+    Parameters
+    ----------
+    bundle : Bundle
+        The simulated (true) rig; the controller works from its own ``controller.bundle``.
+    controller : CascadeController
+        The controller, sampling every dt.
+    reference : str, Reference or callable
+        ``"paper-polynomial"``, ``"paper-sine"``, a Reference, or a callable
+        t -> (y_d [m], dy_d [m/s], ddy_d [m/s^2], dddy_d [m/s^3]).
+    t_end : float
+        Duration [s], at least one dt.
+    dt : float
+        Control period [s].
+    noise : SensorNoise, optional
+        Sensor model (None = perfect sensors).
+    seed : int
+        Seed of the noise RNG.
+    y0 : float, optional
+        Initial position [m] in [0, stroke] (default y_d(0)).
+    p0 : (float, float), optional
+        Initial (p1, p2) [Pa] (default both at the mean of supply and atmosphere).
+    max_step : float
+        Plant internal step [s].
+    check_stability : bool
+        Warn (StabilityWarning) when the reference's speed breaks eqs 46-48.
+    sensor_offsets : array_like, optional
+        (3, N) slow offsets added to the readings of y [m], p1, p2 [Pa] before quantisation
+        (sensor drift the controller sees, as on a real rig).
 
-    Returns a DataFrame: t, y_ref, v_ref, y, v, p1, p2, u, z, z_hat, F_hat, v_hat, y_meas,
-    p1_meas, p2_meas, p_delta_d, friction (row k: the state at t_k and the command computed from it).
+    Returns
+    -------
+    pandas.DataFrame
+        Columns t, y_ref, v_ref, y, v, p1, p2, z, u, z_hat, F_hat, v_hat, y_meas, p1_meas,
+        p2_meas, p_delta_d, friction (row k: the state at t_k and the command computed from it);
+        ``attrs`` holds dt, reference, friction_compensation and seed.
+
+    Raises
+    ------
+    InputError
+        A bad argument, named (``t_end``, ``dt``, ``max_step``, ``y0``, ``p0``, ``sensor_offsets``,
+        ``bundle``, ``controller``).
     """
     if not isinstance(bundle, Bundle):
         raise InputError(f"bundle: expected a servopneu.plant.Bundle, found {type(bundle).__name__}")
     if not isinstance(controller, CascadeController):
         raise InputError(f"controller: expected a CascadeController, found {type(controller).__name__}")
-    for name, value in (("t_end", t_end), ("dt", dt), ("max_step", max_step)):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-            raise InputError(f"{name}: expected a positive number of seconds, found {value!r}")
+    bundle.require("valve", "to simulate the closed loop")
+    bundle.require("friction", "to simulate the closed loop")
+    t_end = check_number("t_end", t_end, "s", lower=0.0, lower_open=True)
+    dt = check_number("dt", dt, "s", lower=0.0, lower_open=True)
+    max_step = check_number("max_step", max_step, "s", lower=0.0, lower_open=True)
     n = int(round(t_end / dt))
     if n < 1:
         raise InputError(f"t_end: expected at least one control period dt = {dt:g} s, found {t_end!r}")
@@ -96,9 +152,7 @@ def closed_loop(
     if check_stability:
         controller.warn_stability(float(np.max(np.abs(ref_samples[1]))))
     rig = bundle.rig
-    y0 = float(ref_samples[0, 0]) if y0 is None else check_finite("y0", y0, "m")
-    if not 0.0 <= y0 <= rig.stroke:
-        raise InputError(f"y0: expected a position in [0, {rig.stroke:g}] m, found {y0!r}")
+    y0 = float(ref_samples[0, 0]) if y0 is None else check_number("y0", y0, "m", lower=0.0, upper=rig.stroke)
     if p0 is None:
         p_mid = 0.5 * (rig.supply_pressure + rig.atmospheric_pressure)
         p0 = (p_mid, p_mid)
@@ -116,19 +170,17 @@ def closed_loop(
             raise InputError(f"sensor_offsets: expected finite offsets of shape (3, {n}) for y, p1, p2, "
                              f"found shape {offsets.shape}")
         noise_samples += offsets
-    nv = controller.bundle.valve.kernel
-    pv = bundle.valve.kernel
     x0 = np.array([y0, 0.0, float(p0[0]), float(p0[1]), 0.0])
-    out = _kernel.closed_loop_kernel(
-        ref_samples, noise_samples, float(noise.position_lsb), float(noise.pressure_lsb), float(dt),
-        substeps_for(dt, max_step), x0, controller.to_array(), controller.bundle.friction.as_array(),
-        nv.kind, nv.knots, nv.opening, nv.coef, nv.cond, nv.u_min, nv.u_max,
-        bundle.rig_array(), bundle.friction.as_array(), pv.kind, pv.knots, pv.opening, pv.coef, pv.cond,
-    )
+    loop = _kernel.LoopSettings(dt=dt, nsub=substeps_for(dt, max_step), q_y=noise.position_lsb,
+                                q_p=noise.pressure_lsb)
+    plant = _kernel.PlantArgs(rig=bundle.rig_array(), friction=bundle.friction.as_array(), valve=bundle.valve.kernel)
+    out = _kernel.closed_loop_kernel(ref_samples, noise_samples, x0, loop, controller.kernel_params(),
+                                     controller.bundle.valve.kernel, plant)
     fr = bundle.friction
-    z, v = out[:, 7], out[:, 4]
+    z, v = out[:, _kernel.COL_Z], out[:, _kernel.COL_V]
     # eq. 7 with eq. 8, vectorised here: computing it inside the compiled loop slowed the loop by a third
-    out[:, 16] = friction_force(z, bristle_rate(z, v, fr.sigma0, fr.g(v)), v, fr.sigma0, fr.sigma1, fr.sigma2)
+    out[:, _kernel.COL_FRICTION] = friction_force(z, bristle_rate(z, v, fr.sigma0, fr.g(v)), v, fr.sigma0, fr.sigma1,
+                                                  fr.sigma2)
     frame = pd.DataFrame(out, columns=list(_kernel.OUTPUT_COLUMNS), copy=False)
     frame.attrs.update({"dt": dt, "reference": ref.name, "friction_compensation": controller.friction_compensation,
                         "seed": seed})
