@@ -89,9 +89,11 @@ def refine_pg(data: PathData, start: perondi.PGPathFit) -> tuple[FitResult, np.n
     result = fit_least_squares(residual, params, x_scale="jac")
     v = result.values()
     coef = np.array([v[f"c_{j}"] for j in range(start.degree + 1)]) * scale
+    openings = _openings_from(v, "", G)
     if not np.all(perondi.branch_design(np.linspace(0, 1, 201), start.degree, data.charging)[1:-1] @ coef >= 0):
-        coef = start.bernstein  # keep the non-negative ALS branch
-    return result, coef, _openings_from(v, "", G), scale
+        # keep the non-negative alternating solution (the record's values and stderr stay the joint fit's)
+        coef, openings = start.bernstein, start.openings
+    return result, coef, openings, scale
 
 
 def refine_iso(data: PathData, start: iso.ISOPathFit, fit_m: bool) -> tuple[FitResult, float, float, float, np.ndarray]:
@@ -173,7 +175,9 @@ def fit_families(paths: Mapping[tuple[int, int], PathData], conditions: Mapping[
             dzs[name] = dz
             r = float(np.sum(res.residual ** 2))
             rss, n, k = rss + r, n + res.ndata, k + res.nvarys
-            details[name] = {"degree": start.degree, "bic_by_degree": {str(a): b for a, b in start.bic_by_degree.items()},
+            details[name] = {"degree": start.degree,
+                             "joint_refinement_used": not np.array_equal(coef, start.bernstein),
+                             "bic_by_degree": {str(a): b for a, b in start.bic_by_degree.items()},
                              "nonnegative_bernstein_constraint": start.constrained,
                              "bernstein_coefficients": [float(c) for c in coef],
                              "coefficient_scale": scale,
