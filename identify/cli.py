@@ -102,6 +102,9 @@ SUBCOMMANDS: Mapping[str, Subcommand] = MappingProxyType({
     "inspect": Subcommand("what is in the logs, and which signals map", _configure_inspect, _run_inspect),
     "simulate": Subcommand("write a synthetic data set (known truth) and summarise its runs",
                            _configure_simulate, _run_simulate),
+    "valve": Subcommand("fit the valve maps from clamped-piston logs",
+                        lambda p: __import__("servopneu.identify.valve.command", fromlist=["_"]).configure(p),
+                        lambda a: __import__("servopneu.identify.valve.command", fromlist=["_"]).run(a)),
 })
 
 
