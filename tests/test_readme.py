@@ -195,10 +195,23 @@ def _run_command(command: str) -> tuple[int, str]:
     return status, buffer.getvalue()
 
 
+@pytest.fixture(scope="module")
+def block_dirs(tmp_path_factory):
+    """One working directory per console block: a block's commands run in order, like a shell
+    session (a later command reads what an earlier one wrote)."""
+    return {}
+
+
 @pytest.mark.parametrize("index", range(len(CONSOLE)))
-def test_readme_command_prints_what_the_readme_shows(index, tmp_path, monkeypatch):
+def test_readme_command_prints_what_the_readme_shows(index, block_dirs, tmp_path_factory, monkeypatch):
     block, command, shown = CONSOLE[index]
-    monkeypatch.chdir(tmp_path)
+    if block.line not in block_dirs:
+        block_dirs[block.line] = tmp_path_factory.mktemp(f"console-{block.line}")
+        monkeypatch.chdir(block_dirs[block.line])
+        # run alone (-k): the block's earlier commands first, as the reader would have
+        for earlier in [c for b, c, _ in CONSOLE[:index] if b is block]:
+            assert _run_command(earlier)[0] == 0, f"README.md console block at line {block.line}: $ {earlier}"
+    monkeypatch.chdir(block_dirs[block.line])
     status, printed = _run_command(command)
     where = f"README.md console block at line {block.line}: $ {command}"
     assert status == 0, f"{where}: exit status {status}"
