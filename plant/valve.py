@@ -1,10 +1,10 @@
 """Valve mass-flow models behind one interface.
 
-``PerondiGuenther`` — the separable map q_mi = f_pi(p_i, sign u) f_ui(u) with
-polynomial pressure branches (the paper's "Perondi and Guenther (2003)" method;
-NOTES.md). ``ISO6358Valve`` — sonic conductance C(u) = C_path a(u) and critical
-ratio b per path (ISO 6358; NOTES.md). Both share :class:`Opening`, the dead zone
-and saturation of the spool. The compiled model functions are in ``valve_flow``.
+``PerondiGuenther`` — the separable map q_mi = f_pi(p_i, sign u) f_ui(u) with polynomial pressure
+branches (the paper's "Perondi and Guenther (2003)" method; NOTES.md). ``ISO6358Valve`` — sonic
+conductance C(u) = C_path a(u) and critical ratio b per path (ISO 6358; NOTES.md). Both share
+:class:`Opening`, the dead zone and saturation of the spool. The compiled model functions are in
+``valve_flow``.
 """
 
 from __future__ import annotations
@@ -58,9 +58,8 @@ def _finite_list(name: str, values: Any) -> tuple[float, ...]:
 class Opening:
     """Normalised opening a_i(u) [-] of each chamber's path, piecewise linear in u [V].
 
-    u : strictly ascending knots [V]; chamber_1, chamber_2 : opening at the knots in [0, 1],
-    zero at the null (u = 0), non-decreasing in |u| (monotone away from the null).
-    Flat beyond the outer knots (saturation).
+    u : strictly ascending knots [V]; chamber_1, chamber_2 : opening at the knots in [0, 1], zero at the null
+    (u = 0), non-decreasing in |u| (monotone away from the null). Flat beyond the outer knots (saturation).
     """
 
     u: tuple[float, ...]
@@ -113,12 +112,25 @@ class Opening:
         return np.interp(u, self.u, self.chamber_1 if check_chamber(chamber) == 1 else self.chamber_2)
 
     def to_dict(self) -> dict[str, Any]:
-        """The ``valve.opening`` object: ``{"unit": "V", "u", "chamber_1", "chamber_2"}``."""
+        """The ``valve.opening`` object.
+
+        Returns
+        -------
+        dict : ``{"unit": "V", "u", "chamber_1", "chamber_2"}``
+        """
         return {"unit": "V", "u": list(self.u), "chamber_1": list(self.chamber_1), "chamber_2": list(self.chamber_2)}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], where: str = "valve.opening") -> "Opening":
         """Read a ``valve.opening`` object.
+
+        Parameters
+        ----------
+        data : the object; where : its key path, for messages
+
+        Returns
+        -------
+        Opening
 
         Raises
         ------
@@ -192,12 +204,30 @@ class ValveModel:
         raise TypeError(f"{type(self).__name__} does not define its kernel arrays")
 
     def to_dict(self) -> dict[str, Any]:
-        """The bundle's ``valve`` section."""
+        """The bundle's ``valve`` section.
+
+        Returns
+        -------
+        dict : the section of this model (SI units)
+        """
         raise TypeError(f"{type(self).__name__} does not define its bundle section")
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], where: str = "valve") -> "ValveModel":
-        """Read the bundle's ``valve`` section of this model."""
+        """Read the bundle's ``valve`` section of this model.
+
+        Parameters
+        ----------
+        data : the section; where : its key path, for messages
+
+        Returns
+        -------
+        ValveModel : of this class
+
+        Raises
+        ------
+        BundleError : an unknown or missing key or a bad value (named by key).
+        """
         raise TypeError(f"{cls.__name__} does not define how to read its bundle section")
 
     def _kernel_with(self, kind: int, coef: np.ndarray) -> ValveKernel:
@@ -220,8 +250,7 @@ class ValveModel:
 
         Parameters
         ----------
-        chamber : 1 or 2
-        p : chamber pressure [Pa absolute]
+        chamber : 1 or 2; p : chamber pressure [Pa absolute]
         u : valve command [V] relative to the null
 
         Returns
@@ -243,10 +272,8 @@ class ValveModel:
 
         Parameters
         ----------
-        p1, p2 : chamber pressures [Pa absolute]
-        V1, V2 : chamber volumes [m^3]
-        u : valve command [V]
-        rRT : r R T [J/kg]
+        p1, p2 : chamber pressures [Pa absolute]; V1, V2 : chamber volumes [m^3]
+        u : valve command [V]; rRT : r R T [J/kg]
 
         Returns
         -------
@@ -261,10 +288,8 @@ class ValveModel:
 
         Parameters
         ----------
-        p1, p2 : chamber pressures [Pa absolute]
-        V1, V2 : chamber volumes [m^3]
-        u_hat : the wanted u_hat [Pa/s]
-        rRT : r R T [J/kg]
+        p1, p2 : chamber pressures [Pa absolute]; V1, V2 : chamber volumes [m^3]
+        u_hat : the wanted u_hat [Pa/s]; rRT : r R T [J/kg]
 
         Returns
         -------
@@ -314,9 +339,8 @@ def _command_range(data: Mapping[str, Any], where: str) -> tuple[float, float]:
 class PerondiGuenther(ValveModel):
     """Separable valve map q_mi = f_pi(p_i, sign u) f_ui(u) (Perondi and Guenther 2003; NOTES.md).
 
-    branches : for each path of ``PATHS``, polynomial coefficients c_k [kg/s] of P(x),
-    x = (p - p_atm)/(ps - p_atm); the charging branch is (1 - x) P(x), the
-    discharging branch x P(x), so each vanishes at its physical end.
+    branches : for each path of ``PATHS``, polynomial coefficients c_k [kg/s] of P(x), x = (p - p_atm)/(ps - p_atm);
+    the charging branch is (1 - x) P(x), the discharging branch x P(x), so each vanishes at its physical end.
     """
 
     branches: tuple[tuple[float, ...], ...] = ()
@@ -356,11 +380,9 @@ class PerondiGuenther(ValveModel):
         Parameters
         ----------
         iso : the ISO 6358 valve to match
-        order : degree of each branch polynomial P
-        samples : pressure samples on [p_atm, ps]
-        anchor_pressure : a chamber pressure [Pa] at which the charging branches must reproduce the
-            ISO flow (weighted 1000x), e.g. the nominal-flow point ps - 1 bar, so that the map keeps
-            the valve's rated nominal flow; None for none
+        order : degree of each branch polynomial P; samples : pressure samples on [p_atm, ps]
+        anchor_pressure : chamber pressure [Pa] where the charging branches must reproduce the ISO flow (weighted
+            1000x), e.g. the nominal-flow point ps - 1 bar, so the map keeps the rated nominal flow; None for none
 
         Returns
         -------
@@ -401,6 +423,10 @@ class PerondiGuenther(ValveModel):
         The pressure branches are least-squares fits (P of degree 5) to ``ISO6358Valve.paper()``, held
         to its flow at the nominal-flow point (7 bar abs supply, 6 bar abs chamber), so the map
         passes 420 L/min there.
+
+        Returns
+        -------
+        PerondiGuenther
         """
         iso = ISO6358Valve.paper()
         return cls.from_iso6358(iso, order=5, anchor_pressure=iso.supply_pressure - 1.0e5)
@@ -495,7 +521,16 @@ class ISO6358Valve(ValveModel):
     @classmethod
     def paper(cls, b: float = 0.3, m: float = 0.5) -> "ISO6358Valve":
         """ISO 6358 valve with the paper's 420 L/min nominal flow (at 6 bar gauge, 1 bar drop) on every
-        path, critical ratio b (assumed 0.3), 4 % dead zone, 7 bar absolute supply."""
+        path, critical ratio b (assumed 0.3), 4 % dead zone, 7 bar absolute supply.
+
+        Parameters
+        ----------
+        b : critical pressure ratio [-] (default 0.3); m : subsonic index [-] (default 0.5)
+
+        Returns
+        -------
+        ISO6358Valve
+        """
         C = sonic_conductance_from_nominal_flow(PAPER_NOMINAL_FLOW, b, m)
         path = {"C": C, "b": b, "m": m}
         return cls(Opening.linear(), PAPER_SUPPLY_PRESSURE, P_ATM, 293.15, PAPER_COMMAND_RANGE,
