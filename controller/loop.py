@@ -188,6 +188,15 @@ def closed_loop(
 
 
 def tracking_error(frame: pd.DataFrame) -> np.ndarray:
-    """y - y_ref [m] of a closed-loop result."""
+    """y - y_ref [m] of a closed-loop result.
+
+    Parameters
+    ----------
+    frame : a :func:`closed_loop` result with columns ``y`` and ``y_ref`` [m]
+
+    Returns
+    -------
+    numpy.ndarray : the tracking error y - y_ref [m] per sample
+    """
     return frame["y"].to_numpy() - frame["y_ref"].to_numpy()
 

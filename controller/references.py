@@ -50,7 +50,16 @@ class Reference:
     name = "reference"
 
     def evaluate(self, t: Any) -> np.ndarray:  # pragma: no cover - interface
-        """y_d and its first three derivatives at times t [s], shape (4, N)."""
+        """y_d and its first three derivatives at times t [s].
+
+        Parameters
+        ----------
+        t : times [s], scalar or array of N
+
+        Returns
+        -------
+        numpy.ndarray : shape (4, N), rows y_d [m], dy_d [m/s], ddy_d [m/s^2], dddy_d [m/s^3]
+        """
         raise TypeError(f"{type(self).__name__} does not implement evaluate(t)")
 
 
@@ -159,6 +168,20 @@ class CallableReference(Reference):
     name: str = "callable"
 
     def evaluate(self, t: Any) -> np.ndarray:
+        """The wrapped function's y_d and first three derivatives at times t [s].
+
+        Parameters
+        ----------
+        t : times [s], scalar or array of N
+
+        Returns
+        -------
+        numpy.ndarray : shape (4, N), rows y_d [m], dy_d [m/s], ddy_d [m/s^2], dddy_d [m/s^3]
+
+        Raises
+        ------
+        InputError : the callable raised, or returned another shape than (4, N).
+        """
         t = np.atleast_1d(np.asarray(t, dtype=float))
         try:
             out = np.asarray(self.function(t), dtype=float)

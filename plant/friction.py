@@ -204,11 +204,29 @@ class LuGre:
         return np.array([self.sigma0, self.sigma1, self.sigma2, self.Fc, self.Fs, self.vs])
 
     def g(self, v):
-        """g(v) [N] (eq. 9) at velocity v [m/s]; see :func:`stribeck`."""
+        """g(v) [N] (eq. 9) at velocity v [m/s]; see :func:`stribeck`.
+
+        Parameters
+        ----------
+        v : velocity [m/s]
+
+        Returns
+        -------
+        g(v) [N], shaped like v
+        """
         return stribeck(v, self.Fc, self.Fs, self.vs)
 
     def steady_state(self, v):
-        """F_ss(v) [N] at constant velocity v [m/s]; see :func:`steady_state_friction`."""
+        """F_ss(v) [N] at constant velocity v [m/s]; see :func:`steady_state_friction`.
+
+        Parameters
+        ----------
+        v : velocity [m/s]
+
+        Returns
+        -------
+        F_ss [N], shaped like v (0 at v = 0)
+        """
         return steady_state_friction(v, self.Fc, self.Fs, self.vs, self.sigma2)
 
     def is_passive(self) -> bool:
@@ -238,15 +256,25 @@ class LuGre:
             )
 
     def parameters(self) -> dict[str, Parameter]:
-        """The parameters as :class:`Parameter` objects (value, unit, stderr), by name."""
+        """The parameters as :class:`Parameter` objects (value, unit, stderr), by name.
+
+        Returns
+        -------
+        dict : name -> :class:`Parameter`
+        """
         return {
             name: Parameter(name, getattr(self, name), _UNITS[name], stderr=self.stderr.get(name))
             for name in _UNITS
         }
 
     def to_dict(self) -> dict[str, Any]:
-        """The bundle's ``friction`` section: ``{"model": "lugre", "parameters": {name: {value, stderr,
-        unit}}, "fit": {...}}`` (``fit`` a :class:`~servopneu.plant.FitRecord` dict or a free-form note)."""
+        """The bundle's ``friction`` section.
+
+        Returns
+        -------
+        dict : ``{"model": "lugre", "parameters": {name: {value, stderr, unit}}, "fit": {...}}`` (``fit`` a
+            :class:`~servopneu.plant.FitRecord` dict or a free-form note)
+        """
         return {
             "model": "lugre",
             "parameters": {name: p.to_dict() for name, p in self.parameters().items()},

@@ -64,7 +64,12 @@ class Parameter:
         object.__setattr__(self, "value", value)
 
     def to_dict(self) -> dict[str, Any]:
-        """``{"value", "stderr", "unit"}`` as a bundle stores a parameter (stderr None when not fitted)."""
+        """The parameter as a bundle stores it.
+
+        Returns
+        -------
+        dict : ``{"value", "stderr", "unit"}`` (stderr None when not fitted)
+        """
         return {"value": self.value, "stderr": self.stderr, "unit": self.unit}
 
     @classmethod

@@ -103,7 +103,12 @@ class RigGeometry:
         )
 
     def to_dict(self) -> dict[str, float]:
-        """The bundle's ``rig`` section: every field by name [SI units of :attr:`units`]."""
+        """The bundle's ``rig`` section.
+
+        Returns
+        -------
+        dict : every field by name [SI units of :attr:`units`]
+        """
         return asdict(self)
 
     @classmethod
