@@ -75,7 +75,16 @@ def _jsonable(value: Any) -> Any:
 
 
 def sha256_file(path: str | os.PathLike[str]) -> str:
-    """Hex sha256 of a file's bytes."""
+    """Hex sha256 of a file's bytes.
+
+    Parameters
+    ----------
+    path : the file
+
+    Returns
+    -------
+    str : 64 lowercase hex digits
+    """
     digest = hashlib.sha256()
     with open(path, "rb") as fh:
         for block in iter(lambda: fh.read(1 << 20), b""):
@@ -100,6 +109,13 @@ class DatasetFile:
     experiment_file_sha256: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
+        """The file's entry in ``manifest.json``.
+
+        Returns
+        -------
+        dict : path, kind, sha256, bytes, duration [s], samples; with the rig and experiment file and
+            their sha256 for a ROS 2 log
+        """
         d: dict[str, Any] = {"path": self.path, "kind": self.kind, "sha256": self.sha256, "bytes": self.bytes,
                              "duration": self.duration, "samples": self.samples}
         if self.rig_file is not None:
@@ -108,7 +124,12 @@ class DatasetFile:
         return d
 
     def sidecars(self) -> list[tuple[str, str]]:
-        """(path, sha256) of the files beside a ROS 2 log: its rig file and experiment record."""
+        """The files beside a ROS 2 log: its rig file and experiment record.
+
+        Returns
+        -------
+        list of (path, sha256) : empty for a workbench log
+        """
         pairs = [(self.rig_file, self.rig_file_sha256), (self.experiment_file, self.experiment_file_sha256)]
         return [(p, h) for p, h in pairs if p is not None and h is not None]
 
@@ -145,7 +166,16 @@ class DatasetManifest:
         object.__setattr__(self, "files", tuple(self.files))
 
     def paths(self, kind: str | None = None) -> list[Path]:
-        """Absolute paths of the logs, optionally of one kind ("valve-step", "motion", ...)."""
+        """Absolute paths of the logs, optionally of one kind.
+
+        Parameters
+        ----------
+        kind : only logs of this kind ("valve-step", "motion", ...); None (default) for all
+
+        Returns
+        -------
+        list of pathlib.Path : in manifest order
+        """
         return [self.directory / f.path for f in self.files if kind is None or f.kind == kind]
 
     @property
@@ -162,23 +192,53 @@ class DatasetManifest:
         return sum(f.duration for f in self.files)
 
     def header(self) -> dict[str, Any]:
-        """The fields that decide the content (what a cached copy must match)."""
+        """The fields that decide the content (what a cached copy must match).
+
+        Returns
+        -------
+        dict : format, software, generator, rig, seed, experiments, log_format, quick, settings
+        """
         return {"format": MANIFEST_FORMAT, "software": self.software, "generator": self.generator, "rig": self.rig,
                 "seed": self.seed, "experiments": list(self.experiments), "log_format": self.log_format,
                 "quick": self.quick, "settings": _jsonable(self.settings)}
 
     def to_dict(self) -> dict[str, Any]:
+        """The content of ``manifest.json``.
+
+        Returns
+        -------
+        dict : :meth:`header`, truth (path, sha256) and files (:meth:`DatasetFile.to_dict`)
+        """
         return {**self.header(), "truth": {"path": self.truth, "sha256": self.truth_sha256},
                 "files": [f.to_dict() for f in self.files]}
 
     def save(self) -> Path:
+        """Write ``directory/manifest.json`` (atomically).
+
+        Returns
+        -------
+        pathlib.Path : the manifest file
+        """
         path = self.directory / "manifest.json"
         atomic_write_text(path, json.dumps(self.to_dict(), indent=2, allow_nan=False) + "\n")
         return path
 
     @classmethod
     def load(cls, directory: str | os.PathLike[str]) -> "DatasetManifest":
-        """Read ``directory/manifest.json``; a missing or malformed one is an :class:`InputError`."""
+        """Read ``directory/manifest.json``.
+
+        Parameters
+        ----------
+        directory : the data set directory
+
+        Returns
+        -------
+        DatasetManifest : with ``elapsed`` None
+
+        Raises
+        ------
+        InputError : a missing or malformed manifest, or another manifest format.
+        """
         directory = Path(directory)
         path = directory / "manifest.json"
         try:
@@ -197,7 +257,12 @@ class DatasetManifest:
             raise InputError(f"{path}: not a valid data set manifest ({type(exc).__name__}: {exc})") from None
 
     def verify(self) -> list[str]:
-        """Problems with the files on disk (missing, or sha256 differs); empty if intact."""
+        """Check the logs, the truth file and the sidecars on disk against the manifest.
+
+        Returns
+        -------
+        list of str : one line per problem (missing, or sha256 differs); empty if intact
+        """
         problems = []
         entries = [(f.path, f.sha256) for f in self.files] + [(self.truth, self.truth_sha256)]
         entries += [pair for f in self.files for pair in f.sidecars()]
@@ -258,12 +323,25 @@ def generate(
 ) -> DatasetManifest:
     """Simulate the experiments on a synthetic rig and write the data set to ``out_dir``.
 
-    rig_name : a :data:`RIGS` name; experiments : names of :data:`EXPERIMENTS` (or a
-    comma-separated string); seed : master seed, given to every experiment (each run's noise is
-    the stream named by its log name, :func:`~servopneu.datasets.experiments.stream_seed`);
-    fmt : "workbench" (the workbench MCAP layout) or "ros2" (ROS 2 rig logs + rig files);
-    quick : :data:`QUICK_SETTINGS` instead of :data:`FULL_SETTINGS`; progress : called with
-    one line per written log. Returns the manifest (also written as ``manifest.json``).
+    Parameters
+    ----------
+    rig_name : a :data:`RIGS` name (default "paper")
+    out_dir : the data set directory, created if missing (default "dataset")
+    experiments : names of :data:`EXPERIMENTS` (or a comma-separated string); default all
+    seed : master seed, given to every experiment (each run's noise is the stream named by its log
+        name, :func:`~servopneu.datasets.experiments.stream_seed`); default 0
+    fmt : "workbench" (the workbench MCAP layout, default) or "ros2" (ROS 2 rig logs + rig files)
+    quick : :data:`QUICK_SETTINGS` instead of :data:`FULL_SETTINGS`
+    progress : called with one line per written log
+
+    Returns
+    -------
+    DatasetManifest : the manifest (also written as ``manifest.json``), with ``elapsed`` [s]
+
+    Raises
+    ------
+    InputError : an unknown rig, experiment or format, no or a repeated experiment, a seed that is
+        not a non-negative integer, or two experiments writing the same log.
     """
     started = time.perf_counter()
     rig = get_rig(rig_name)
@@ -295,15 +373,29 @@ def generate(
 
 
 def cache_dir() -> Path:
-    """Where the default data set is cached: ``$XDG_CACHE_HOME/servopneu`` or ``~/.cache/servopneu``."""
+    """Where the default data set is cached.
+
+    Returns
+    -------
+    pathlib.Path : ``$XDG_CACHE_HOME/servopneu`` or ``~/.cache/servopneu``
+    """
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     return Path(base) / "servopneu"
 
 
 def default_dataset(out_dir: str | os.PathLike[str] | None = None) -> DatasetManifest:
     """The embedded default data set: the paper's rig, all experiments, quick settings, seed 0,
-    workbench format. Written to ``out_dir`` (default ``cache_dir()/default-<version>``) unless a
-    data set with the same manifest header and intact files (sha256) is already there."""
+    workbench format.
+
+    Parameters
+    ----------
+    out_dir : where it is written (default ``cache_dir()/default-<version>``), unless a data set with
+        the same manifest header and intact files (sha256) is already there
+
+    Returns
+    -------
+    DatasetManifest : the cached one, or the one just generated
+    """
     from servopneu import __version__
 
     directory = Path(out_dir) if out_dir is not None else cache_dir() / f"default-{__version__}"

@@ -172,8 +172,13 @@ class RampReference(Reference):
                                  f"= {self.speed * self.accel_time:g} m")
 
     def segments(self) -> list[dict[str, float]]:
-        """Per move: direction (+1/-1), speed [m/s], y_from, y_to [m], t_start, t_cruise_start,
-        t_cruise_end, t_end [s] (the constant-velocity part is [t_cruise_start, t_cruise_end])."""
+        """The timing of each move.
+
+        Returns
+        -------
+        list of dict : per move, direction (+1/-1), speed [m/s], y_from, y_to [m], t_start, t_cruise_start,
+            t_cruise_end, t_end [s] (the constant-velocity part is [t_cruise_start, t_cruise_end])
+        """
         out, t = [], self.lead
         V, Ta = self.speed, self.accel_time
         for a, b in zip(self.waypoints, self.waypoints[1:]):
@@ -276,15 +281,29 @@ def valve_steps(
 ) -> list[Run]:
     """Blocked-piston valve steps, one log per clamp position [m] (kind ``"valve-step"``).
 
-    For each amplitude [V] (all beyond the 0.2 V dead zone), ascending, and each sign: a reset
-    step to -sign * reset_amplitude [V], then the step to sign * amplitude. Each is held, as an
-    automated test bench does, until both chamber pressures are within ``settle_tolerance``
-    (relative) of where that command drives them (supply for the charging chamber, atmosphere
-    for the discharging one), then ``margin`` [s] more; at least ``min_hold`` [s], at most
-    ``max_hold`` [s] (a step that does not settle is recorded with ``t_settled = None``). The
-    log starts with ``lead`` [s] at u = 0 with both chambers at the mean of supply and atmosphere.
-    ``experiment["steps"]`` lists every command: u [V], role ("reset"/"step"), t_start, t_end,
-    t_settled [s] and the end pressures p1_target, p2_target [Pa].
+    For each amplitude, ascending, and each sign: a reset step to -sign * reset_amplitude [V], then the step
+    to sign * amplitude. Each is held, as an automated test bench does, until both chamber pressures are
+    within ``settle_tolerance`` (relative) of where that command drives them (supply for the charging
+    chamber, atmosphere for the discharging one), then ``margin`` [s] more; at least ``min_hold`` [s], at
+    most ``max_hold`` [s] (a step that does not settle is recorded with ``t_settled = None``). The log
+    starts with ``lead`` [s] at u = 0 with both chambers at the mean of supply and atmosphere.
+
+    Parameters
+    ----------
+    rig : a :class:`SyntheticRig` or a ``RIGS`` name; seed : master seed (noise stream per log name)
+    clamp_positions : piston positions [m], inside the stroke; amplitudes : step amplitudes [V], all
+        beyond the 0.2 V dead zone, within the command range; reset_amplitude : [V]
+    settle_tolerance : relative [-]; margin, min_hold, max_hold, lead : [s]
+
+    Returns
+    -------
+    list of Run : ``experiment["steps"]`` lists every command: u [V], role ("reset"/"step"), t_start,
+        t_end, t_settled [s] and the end pressures p1_target, p2_target [Pa]
+
+    Raises
+    ------
+    InputError : an unknown rig, a bad seed, amplitude or clamp position, or two clamp positions
+        that give the same log name.
     """
     rig = get_rig(rig)
     _check_seed(seed)
@@ -395,6 +414,22 @@ def motion_runs(
     nominal on average (tests/datasets/test_experiments.py). The friction still carries
     whatever the piston does (stick-slip where the rig has it): identification should
     check for steady velocity itself.
+
+    Parameters
+    ----------
+    rig : a :class:`SyntheticRig` or a ``RIGS`` name; seed : master seed (noise stream per log name)
+    speeds : nominal speeds [m/s], positive; span : [low, high] [m] within the stroke
+    cruise_time : [s]; lag_distance : margin [m]; max_accel : [m/s^2]; min_accel_time : [s]
+    hold, lead : rest at each waypoint and before the first move [s] (:class:`RampReference`)
+
+    Returns
+    -------
+    list of Run : one per speed, ``experiment["segments"]`` as above
+
+    Raises
+    ------
+    InputError : an unknown rig, a bad seed, span or speed, a span too short to accelerate and brake,
+        or two speeds that give the same log name.
     """
     rig = get_rig(rig)
     _check_seed(seed)
@@ -447,6 +482,21 @@ def presliding_runs(
     the piston only tens of micrometres (1-3 ADC steps), too little for sigma0. Sub-millimetre
     amplitudes leave the friction below the
     pressure sensors' resolution (A * 300 Pa = 0.13 N). The true friction is in ``Run.truth``.
+
+    Parameters
+    ----------
+    rig : a :class:`SyntheticRig` or a ``RIGS`` name; seed : master seed (noise stream per log name)
+    amplitudes : [m], positive; frequencies : [Hz], positive; centre : [m]
+    cycles : periods per run [-]; lead : rest before the sine [s]
+
+    Returns
+    -------
+    list of Run : one per (amplitude, frequency) pair
+
+    Raises
+    ------
+    InputError : an unknown rig, a bad seed, amplitude or frequency, or two pairs that give the same
+        log name.
     """
     rig = get_rig(rig)
     _check_seed(seed)
@@ -471,13 +521,24 @@ def tracking_runs(
 ) -> list[Run]:
     """The paper's closed-loop tracking runs (kind ``"tracking"``), one log per reference and setting.
 
+    Parameters
+    ----------
+    rig : a :class:`SyntheticRig` or a ``RIGS`` name; seed : master seed (noise stream per log name)
     references : "paper-polynomial" (eqs 55-56, normalised to 0.05 -> 0.95 m) and/or "paper-sine"
-    (0.45 m at 2 rad/s about mid-stroke); compensation : friction compensation off/on;
-    duration [s]. ``experiment["controller"]`` holds ``controller.settings()`` (KD, lambda, Kp,
+        (0.45 m at 2 rad/s about mid-stroke)
+    compensation : friction compensation off/on; duration : [s]
+
+    Returns
+    -------
+    list of Run : ``experiment["controller"]`` holds ``controller.settings()`` (KD, lambda, Kp,
     K, kv, velocity_filter_tau, friction_compensation) and ``controller_model`` the bundle the
     controller ran on, so that validation can replay the run; ``stability`` the paper's
     conditions 46-48 at the reference's peak speed (the paper's gains do not satisfy them all:
     that is recorded, not warned).
+
+    Raises
+    ------
+    InputError : an unknown rig or reference, a bad seed or duration, or a repeated combination.
     """
     rig = get_rig(rig)
     _check_seed(seed)
