@@ -92,8 +92,20 @@ class SensorModel:
     def typical(cls, stroke: float = 1.0, **changes: Any) -> "SensorModel":
         """A potentiometer on a 16-bit ADC over the stroke [m] (20 um noise), 0-10 bar absolute
         16-bit pressure sensors (300 Pa noise, 0.03 % of span) — the values of
-        :meth:`servopneu.controller.SensorNoise.typical` — and a 500 Pa supply sensor; ``changes``
-        override fields."""
+        :meth:`servopneu.controller.SensorNoise.typical` — and a 500 Pa supply sensor.
+
+        Parameters
+        ----------
+        stroke : position full scale [m]; changes : fields to override
+
+        Returns
+        -------
+        SensorModel
+
+        Raises
+        ------
+        InputError : a field out of range (named ``sensors.<field>``).
+        """
         return cls(position_full_scale=float(stroke), **changes)
 
     @property
@@ -111,16 +123,29 @@ class SensorModel:
 
         The slow offset goes in through ``closed_loop(..., sensor_offsets=...)`` (see
         :meth:`closed_loop_offsets`), so the controller reads the drifting sensors as on a real rig.
+
+        Returns
+        -------
+        SensorNoise : position and pressure std and ADC steps
         """
         return SensorNoise(position_std=self.position_std, pressure_std=self.pressure_std,
                            position_lsb=self.position_lsb, pressure_lsb=self.pressure_lsb)
 
     def pressure_offsets(self, t: np.ndarray, rng: np.random.Generator, sensors: int = 3) -> np.ndarray:
-        """Slow offsets [Pa] of ``sensors`` pressure sensors at times t [s], shape (sensors, N).
+        """Slow offsets [Pa] of ``sensors`` pressure sensors at times t [s].
 
         Exact discretisation of the Gauss-Markov process db = -b/tau dt + sigma sqrt(2/tau) dW:
         b[k+1] = a b[k] + sqrt(1 - a^2) sigma w[k], a = exp(-dt/tau), b[0] ~ N(0, sigma^2).
         Zeros (and no random draws) when ``pressure_offset_std`` is 0.
+
+        Parameters
+        ----------
+        t : sample times [s], N of them (dt their median step); rng : the run's generator
+        sensors : how many pressure sensors (default 3: p1, p2, ps)
+
+        Returns
+        -------
+        numpy.ndarray : offsets [Pa], shape (sensors, N)
         """
         t = np.asarray(t, dtype=float)
         if self.pressure_offset_std == 0.0 or t.size == 0:
@@ -134,11 +159,19 @@ class SensorModel:
     def apply(self, frame: pd.DataFrame, rng: np.random.Generator) -> pd.DataFrame:
         """Logged signals from true ones: noise, offset and quantisation on y, p1, p2, ps.
 
-        frame : true signals, column ``t`` [s] and any of ``y`` [m], ``p1``, ``p2``, ``ps``
-        [Pa absolute]; other columns (``u``, ``y_ref``, ...) pass unchanged (a command and a
-        reference are numbers in the controller, not measurements). rng : the run's generator.
         Draws in a fixed order (y, then p1 and p2, then ps, then the offsets), so a seed
         gives the same log whatever columns follow.
+
+        Parameters
+        ----------
+        frame : true signals, column ``t`` [s] and any of ``y`` [m], ``p1``, ``p2``, ``ps``
+            [Pa absolute]; other columns (``u``, ``y_ref``, ...) pass unchanged (a command and a
+            reference are numbers in the controller, not measurements)
+        rng : the run's generator
+
+        Returns
+        -------
+        pandas.DataFrame : a copy of ``frame`` with the measured y [m], p1, p2, ps [Pa absolute]
         """
         out = frame.copy()
         n = len(out)
@@ -158,8 +191,17 @@ class SensorModel:
         return out
 
     def closed_loop_offsets(self, t: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-        """Slow sensor offsets of a closed-loop run: ((3, N) for y, p1, p2 — what
-        ``closed_loop(sensor_offsets=...)`` takes — and (N,) for the logged ps) [m, Pa]."""
+        """Slow sensor offsets of a closed-loop run.
+
+        Parameters
+        ----------
+        t : sample times [s], N of them; rng : the run's generator
+
+        Returns
+        -------
+        tuple of numpy.ndarray : (3, N) for y, p1, p2 — what ``closed_loop(sensor_offsets=...)`` takes —
+            and (N,) for the logged ps [m, Pa]
+        """
         offsets = self.pressure_offsets(np.asarray(t, dtype=float), rng)
         return np.vstack([np.zeros(offsets.shape[1]), offsets[0], offsets[1]]), offsets[2]
 
@@ -167,11 +209,17 @@ class SensorModel:
                         supply_offset: np.ndarray | None = None) -> pd.DataFrame:
         """The logged frame of a closed-loop run: what the controller read, as a recorder logs it.
 
+        Parameters
+        ----------
         result : :func:`servopneu.controller.closed_loop` output run with :meth:`closed_loop_noise`
-        (and :meth:`closed_loop_offsets`); its ``y_meas``, ``p1_meas``, ``p2_meas`` are the readings
-        the controller used, so they are logged as they are; supply_pressure : true ps [Pa];
-        rng : the run's generator (supply noise); supply_offset : the ps sensor's slow offset [Pa].
-        Returns columns t, y, p1, p2, ps, u, y_ref.
+            (and :meth:`closed_loop_offsets`); its ``y_meas``, ``p1_meas``, ``p2_meas`` are the readings
+            the controller used, so they are logged as they are
+        supply_pressure : true ps [Pa]; rng : the run's generator (supply noise)
+        supply_offset : the ps sensor's slow offset [Pa], shape (N,); None for none
+
+        Returns
+        -------
+        pandas.DataFrame : columns t, y, p1, p2, ps, u, y_ref
         """
         t = result["t"].to_numpy(dtype=float)
         n = t.size
@@ -187,7 +235,12 @@ class SensorModel:
         return pd.DataFrame(columns)
 
     def to_dict(self) -> dict[str, Any]:
-        """The settings, with the derived ADC steps (for the experiment record)."""
+        """The settings, with the derived ADC steps (for the experiment record).
+
+        Returns
+        -------
+        dict : every field by name and position_lsb [m], pressure_lsb [Pa]
+        """
         return {
             "position_std": self.position_std, "position_full_scale": self.position_full_scale,
             "position_bits": self.position_bits, "position_lsb": self.position_lsb,
@@ -239,13 +292,28 @@ class SyntheticRig:
 
     def apply(self, frame: pd.DataFrame, rng: np.random.Generator) -> pd.DataFrame:
         """Logged signals from true ones (:meth:`SensorModel.apply`); adds the true supply
-        pressure ``ps`` [Pa] (constant: an ideal regulator) if the frame lacks it."""
+        pressure ``ps`` [Pa] (constant: an ideal regulator) if the frame lacks it.
+
+        Parameters
+        ----------
+        frame : true signals, column ``t`` [s] and any of y [m], p1, p2, ps [Pa absolute]
+        rng : the run's generator
+
+        Returns
+        -------
+        pandas.DataFrame : the logged signals, with ``ps``
+        """
         if "ps" not in frame:
             frame = frame.assign(ps=self.truth.rig.supply_pressure)
         return self.sensors.apply(frame, rng)
 
     def to_dict(self) -> dict[str, Any]:
-        """Name, description, sensors and truth (without provenance) for the experiment record."""
+        """The rig for the experiment record.
+
+        Returns
+        -------
+        dict : name, description, sensors (:meth:`SensorModel.to_dict`) and truth (without provenance)
+        """
         truth = self.truth.to_dict()
         truth.pop("provenance", None)
         return {"name": self.name, "description": self.description, "sensors": self.sensors.to_dict(),
@@ -253,7 +321,12 @@ class SyntheticRig:
 
 
 def paper_rig() -> SyntheticRig:
-    """The paper's rig as the truth (``Bundle.paper()``), typical sensors, no pressure offset."""
+    """The paper's rig as the truth (``Bundle.paper()``), typical sensors, no pressure offset.
+
+    Returns
+    -------
+    SyntheticRig : named "paper"
+    """
     truth = _truth(Bundle.paper(), "servopneu.datasets.rigs.paper_rig()")
     return SyntheticRig("paper", truth, SensorModel.typical(truth.rig.stroke),
                         description="the paper's rig: truth = Bundle.paper()")
@@ -263,7 +336,12 @@ def iso_valve_rig() -> SyntheticRig:
     """The paper's cylinder and friction with a different valve: ISO 6358 with critical ratio
     b = 0.4 (the paper's bundle is a Perondi-Guenther fit to b = 0.3), the paper's 420 L/min
     nominal flow (NOTES.md, ISO 6358), and asymmetric sonic conductances: supply -> chamber 1
-    and chamber 2 -> exhaust +10 %, chamber 1 -> exhaust and supply -> chamber 2 -10 %."""
+    and chamber 2 -> exhaust +10 %, chamber 1 -> exhaust and supply -> chamber 2 -10 %.
+
+    Returns
+    -------
+    SyntheticRig : named "iso-valve"
+    """
     paper = Bundle.paper()
     b, m = 0.4, 0.5
     C = sonic_conductance_from_nominal_flow(PAPER_NOMINAL_FLOW, b, m)
@@ -287,7 +365,12 @@ def sticky_rig() -> SyntheticRig:
     uncompensated cascade loop the piston sticks and slips at 3-15 mm/s, as real pneumatic
     rigs do; the paper's rig does not. Its pressure sensors drift: a slow offset of 1 kPa std
     with a 60 s correlation time. The lab knows the mass (it weighed the carriage), so its
-    controller has the true geometry with the nominal valve and friction."""
+    controller has the true geometry with the nominal valve and friction.
+
+    Returns
+    -------
+    SyntheticRig : named "sticky"
+    """
     paper = Bundle.paper()
     f = paper.friction
     friction = LuGre(sigma0=1.0e5, sigma1=f.sigma1, sigma2=round(1.3 * f.sigma2, 9), Fc=round(1.3 * f.Fc, 9),
@@ -307,7 +390,20 @@ RIGS: Mapping[str, Callable[[], SyntheticRig]] = MappingProxyType(
 
 
 def get_rig(rig: str | SyntheticRig) -> SyntheticRig:
-    """A rig by name (``RIGS``), or the rig itself; an unknown name lists the known ones."""
+    """A rig by name (``RIGS``), or the rig itself.
+
+    Parameters
+    ----------
+    rig : a ``RIGS`` name ("paper", "iso-valve", "sticky") or a :class:`SyntheticRig`
+
+    Returns
+    -------
+    SyntheticRig : a fresh one for a name
+
+    Raises
+    ------
+    InputError : an unknown name (the message lists the known ones).
+    """
     if isinstance(rig, SyntheticRig):
         return rig
     if rig not in RIGS:
