@@ -61,7 +61,16 @@ class SignalSpec:
         object.__setattr__(self, "time_path", None if self.time in TIME_SOURCES else FieldPath.parse(self.time))
 
     def to_si(self, raw: Any) -> Any:
-        """Raw logged values -> SI (numbers or numpy arrays)."""
+        """Raw logged values -> SI: raw * ``scale`` + ``offset``.
+
+        Parameters
+        ----------
+        raw : logged values in the log's unit (a number or numpy array)
+
+        Returns
+        -------
+        number or numpy.ndarray : the values in SI units (``raw`` itself for scale 1, offset 0)
+        """
         if self.scale == 1.0 and self.offset == 0.0:
             return raw
         return raw * self.scale + self.offset
