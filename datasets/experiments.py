@@ -531,10 +531,10 @@ def tracking_runs(
     Returns
     -------
     list of Run : ``experiment["controller"]`` holds ``controller.settings()`` (KD, lambda, Kp,
-    K, kv, velocity_filter_tau, friction_compensation) and ``controller_model`` the bundle the
-    controller ran on, so that validation can replay the run; ``stability`` the paper's
-    conditions 46-48 at the reference's peak speed (the paper's gains do not satisfy them all:
-    that is recorded, not warned).
+        K, kv, velocity_filter_tau, friction_compensation) and ``controller_model`` the bundle the
+        controller ran on, so that validation can replay the run; ``stability`` the paper's
+        conditions 46-48 at the reference's peak speed (the paper's gains do not satisfy them all:
+        that is recorded, not warned).
 
     Raises
     ------
