@@ -1,9 +1,10 @@
 """Public callables carry numpydoc sections (issue 7 item 13).
 
 Every function exported in a package's ``__all__`` (or, for a module without ``__all__``, every
-public function it defines) and every public method, classmethod and staticmethod defined on an
-exported class that takes parameters besides ``self``/``cls`` needs a numpydoc ``Parameters``
-section; one whose return annotation is not ``None`` needs ``Returns`` (or ``Yields``).
+public function and class it defines) and every public method, classmethod and staticmethod defined
+on an exported class that takes parameters besides ``self``/``cls`` needs a numpydoc ``Parameters``
+section; one whose return annotation is not ``None`` (a missing annotation counts as returning
+something) needs ``Returns`` (or ``Yields``).
 Property getters and compiled numba functions are exempt. An override without a docstring of its
 own is read with its base class's docstring, as ``help()`` (``inspect.getdoc``) and Sphinx show it.
 """
