@@ -26,6 +26,7 @@ MODULES = (
     "servopneu.identify",
     "servopneu.identify.fitting",
     "servopneu.identify.metrics",
+    "servopneu.identify.valve",
 )
 
 

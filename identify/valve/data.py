@@ -73,6 +73,13 @@ class Settings:
         check_number("valve setting pressure_spacing", self.pressure_spacing, "Pa", lower=0.0)
 
     def to_dict(self) -> dict[str, Any]:
+        """The settings as the fit record stores them.
+
+        Returns
+        -------
+        dict
+            Keys with their units in the name (``window_s``, ``response_s``, ``pressure_spacing_Pa``).
+        """
         return {"window_s": self.window, "polyorder": self.polyorder, "response_s": self.response,
                 "settle_factor": self.settle_factor, "polytropic_exponent": self.polytropic_exponent,
                 "degrees": list(self.degrees), "iso_m": self.iso_m, "fit_iso_m": self.fit_iso_m,

@@ -53,11 +53,24 @@ class ValveFit:
     dead_zones: dict[str, float] = field(default_factory=dict)
 
     def to_pandas(self) -> pd.DataFrame:
-        """The points fitted: t [s], log, chamber, p [Pa], u [V], q_measured, q_fit [kg/s] (and step, sigma_q)."""
+        """The points fitted, one row per flow sample.
+
+        Returns
+        -------
+        pandas.DataFrame
+            t [s], log, chamber, p [Pa], u [V], q_measured, q_fit [kg/s] (and step, sigma_q [kg/s]); a copy.
+        """
         return self.points.copy()
 
     def summary(self) -> str:
-        """The one-screen text the ``identify valve`` command prints."""
+        """The one-screen text the ``identify valve`` command prints.
+
+        Returns
+        -------
+        str
+            Logs and steps used, the differentiator, the supply, both families' statistics, per path
+            fit %, dead zone and rank-1 %, and the opening knots.
+        """
         from .report import summary_text
 
         return summary_text(self)
