@@ -6,9 +6,10 @@ part (errors, geometry, parameters) does not compile the simulator's numba kerne
 
 from __future__ import annotations
 
-import importlib
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any
+
+from servopneu._lazy import lazy_namespace
+from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # static checkers and IDEs see the eager imports
     from .cascade import PAPER_GAINS, CascadeController, StabilityReport, smoothing_m  # noqa: F401
@@ -35,14 +36,4 @@ _LAZY = MappingProxyType({
 })
 
 __all__ = sorted(_LAZY)
-
-
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(module, __name__), name)
-
-
-def __dir__() -> list[str]:
-    return sorted(_LAZY)
+__getattr__, __dir__ = lazy_namespace(__name__, _LAZY)

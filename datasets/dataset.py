@@ -17,7 +17,6 @@ alone (the manifest is what the data set is).
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import time
@@ -31,7 +30,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from servopneu.plant.bundle import software_version
-from servopneu.plant.files import atomic_write_text
+from servopneu.plant.files import atomic_write_text, sha256_file
 from servopneu.plant.errors import InputError
 
 from . import logformat
@@ -72,24 +71,6 @@ def _jsonable(value: Any) -> Any:
     if isinstance(value, np.generic):
         return value.item()
     return value
-
-
-def sha256_file(path: str | os.PathLike[str]) -> str:
-    """Hex sha256 of a file's bytes.
-
-    Parameters
-    ----------
-    path : the file
-
-    Returns
-    -------
-    str : 64 lowercase hex digits
-    """
-    digest = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 @dataclass(frozen=True)

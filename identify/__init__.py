@@ -11,9 +11,9 @@ plant, which the command's help does not.
 
 from __future__ import annotations
 
-import importlib
 from types import MappingProxyType
-from typing import Any
+
+from servopneu._lazy import lazy_namespace
 
 # public name -> module (relative to this package) that defines it
 _LAZY = MappingProxyType({
@@ -25,14 +25,4 @@ _LAZY = MappingProxyType({
 })
 
 __all__ = sorted(_LAZY)
-
-
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(module, __name__), name)
-
-
-def __dir__() -> list[str]:
-    return sorted(_LAZY)
+__getattr__, __dir__ = lazy_namespace(__name__, _LAZY)
