@@ -9,6 +9,9 @@ from __future__ import annotations
 #: chunk compressions this reader decodes ("" is none)
 COMPRESSIONS: tuple[str, ...] = ("", "lz4", "zstd")
 
+#: the least bytes decompressed in one piece [byte] (pieces grow with the compressed size)
+_PIECE = 1 << 20
+
 
 class DecompressError(ValueError):
     """Compressed chunk data that does not decode (damaged data, not a bug)."""
@@ -45,7 +48,9 @@ def decompress(compression: str, data: bytes | memoryview, size: int, partial: b
     Returns
     -------
     bytes
-        The chunk's records.
+        The chunk's records. Never more than ``size + 1`` bytes are decompressed (a longer
+        result means ``size`` is wrong, which the caller reports), and memory is allocated
+        as the data decodes, not from the claimed size.
 
     Raises
     ------
@@ -57,22 +62,61 @@ def decompress(compression: str, data: bytes | memoryview, size: int, partial: b
     """
     if compression == "":
         return bytes(data)
-    if compression == "zstd":
-        import zstandard
-
-        try:
-            if partial:
-                return zstandard.ZstdDecompressor().decompressobj().decompress(bytes(data))
-            return zstandard.ZstdDecompressor().decompress(data, max_output_size=max(size, 1))
-        except zstandard.ZstdError as exc:
-            raise DecompressError(str(exc)) from None
-    if compression == "lz4":
-        import lz4.frame
-
-        try:
-            if partial:
-                return lz4.frame.LZ4FrameDecompressor().decompress(bytes(data))
-            return lz4.frame.decompress(bytes(data))
-        except RuntimeError as exc:  # lz4.frame's only error type for bad frames
-            raise DecompressError(str(exc)) from None
+    try:
+        if compression == "zstd":
+            return _zstd(data, size, partial)
+        if compression == "lz4":
+            return _lz4(data, size, partial)
+    except MemoryError:
+        # a damaged frame header can claim any size: say so instead of "()"
+        raise DecompressError(f"its data claims more memory than is available (chunk header: {size} bytes "
+                              f"uncompressed)") from None
     raise ValueError(unsupported_compression(compression))
+
+
+def _pieces(size: int, compressed: int) -> int:
+    # never allocate from a claimed size at once: a damaged header may claim exabytes
+    return min(size + 1, max(_PIECE, 64 * compressed))
+
+
+def _zstd(data: bytes | memoryview, size: int, partial: bool) -> bytes:
+    import zstandard
+
+    parts: list[bytes] = []
+    total = 0
+    try:
+        # read at most size + 1 bytes: one more than claimed is enough to say the size is wrong,
+        # and the memory used stays within what the chunk header claims (or _PIECE)
+        reader = zstandard.ZstdDecompressor().stream_reader(bytes(data) if partial else data, read_across_frames=True)
+        while total <= size:
+            part = reader.read(_pieces(size - total, len(data)))
+            if not part:
+                break
+            parts.append(part)
+            total += len(part)
+    except zstandard.ZstdError as exc:
+        if not partial:
+            raise DecompressError(str(exc) or type(exc).__name__) from None
+    return parts[0] if len(parts) == 1 else b"".join(parts)
+
+
+def _lz4(data: bytes | memoryview, size: int, partial: bool) -> bytes:
+    import lz4.frame
+
+    parts: list[bytes] = []
+    total = 0
+    decoder = lz4.frame.LZ4FrameDecompressor()
+    try:
+        part = decoder.decompress(bytes(data), max_length=_pieces(size, len(data)))
+        while True:
+            parts.append(part)
+            total += len(part)
+            if decoder.eof or total > size or not part:
+                break
+            part = decoder.decompress(b"", max_length=_pieces(size - total, len(data)))
+    except RuntimeError as exc:  # lz4.frame's only error type for bad frames
+        if not partial:
+            raise DecompressError(str(exc) or type(exc).__name__) from None
+    if not decoder.eof and not partial and total <= size:
+        raise DecompressError("the lz4 frame ends early")
+    return parts[0] if len(parts) == 1 else b"".join(parts)

@@ -305,12 +305,15 @@ class _Scan:
         offs = entries["offset"]
         if len(offs) > 1 and not np.all(offs[1:] > offs[:-1]):
             offs = np.sort(offs, kind="stable")  # per-channel runs: timsort merges them
-        if offs[0] < 0 or offs[-1] + 31 > n:
+        if offs[0] < 0 or offs[-1] > n - 31:  # (offs + 31 could wrap)
             raise _Corrupt(0, "the message index points outside the chunk")
         arr = np.frombuffer(raw, np.uint8)
         length = take(arr, offs + 1, "<u8")
+        # compare as u64 first: a length of 2**63 or more wraps negative as int64
+        if np.any(arr[offs] != OP_MESSAGE) or np.any(length < 22) or np.any(length > n):
+            raise _Corrupt(0, "the message index does not point at Message records")
         ends = offs + 9 + length.astype(np.int64)
-        if np.any(arr[offs] != OP_MESSAGE) or np.any(length < 22) or ends[-1] > n:
+        if ends.max() > n:
             raise _Corrupt(0, "the message index does not point at Message records")
         # Every byte between indexed messages must be other records (schemas, channels):
         # walk those holes, which also finds any message the index missed.
@@ -396,7 +399,11 @@ def read_mcap(path: str | os.PathLike[str]) -> McapData:
                 pos = next_pos
                 continue
             if op == OP_MESSAGE:
-                scan.top_messages.append(pos)
+                if length < 22:  # its framing is intact: skip the record, lose no other
+                    out.damage.append(Damage("bad-record", pos, f"a Message record at byte {pos} has {length} "
+                                             f"bytes, shorter than its 22-byte header", 1))
+                else:
+                    scan.top_messages.append(pos)
             elif op == OP_SCHEMA:
                 rec = parse_schema(body)
                 out.schemas[rec.id] = rec

@@ -24,7 +24,7 @@ from .fieldpath import list_fields
 from .reader import PathLike, as_rig_file, damage_summary, embedded_layout, embedded_rig, read_log
 from .summary_check import check_summary
 from .container import read_mcap
-from .summary import Overview, first_payload, overview_of, read_overview
+from .summary import ChunkDamage, Overview, first_payload, overview_of, read_overview
 from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, RigFile, SignalSpec
 
 _OPTIONAL_FALLBACK = MappingProxyType({
@@ -59,6 +59,8 @@ def _field_status(overview: Overview, spec: SignalSpec) -> str:
         if payload is None:
             return f"ok? ({topic.count} messages; field not checked: no index)"
         message = make_decoder(topic.channel, topic.schema)(payload)
+    except ChunkDamage:
+        raise  # the file is damaged, not the signal: inspect_log scans it
     except InputError as exc:  # the report already names the log
         return f"UNREADABLE: {str(exc).removeprefix(f'log {overview.path}: ')}"
     except DECODER_ERRORS as exc:  # a decoder failing on the first message is what we report here
@@ -168,9 +170,21 @@ def inspect_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvag
         ``rig`` names a rig file that is not valid.
     """
     path = Path(path)
-    where = f"log {path}"
     rigfile = as_rig_file(rig)
     overview, inconsistent = _overview(path)
+    try:
+        return _inspect(path, overview, inconsistent, rigfile, salvage, check)
+    except ChunkDamage as exc:
+        if overview.data is not None:
+            raise  # cannot happen: a scanned overview reads no chunk again
+        # the summary pointed at a damaged chunk: the full scan says what is damaged and readable
+        reason = str(exc).removeprefix(f"log {path}: ")
+        return _inspect(path, overview_of(read_mcap(path)), reason, rigfile, salvage, check)
+
+
+def _inspect(path: Path, overview: Overview, inconsistent: str, rigfile: RigFile | None, salvage: bool,
+             check: bool) -> Report:
+    where = f"log {path}"
     if overview.data is not None:
         problem = damage_summary(overview.data, where)
         if problem and not salvage:

@@ -27,6 +27,7 @@ from .container import (
     OP_CHUNK_INDEX,
     OP_FOOTER,
     OP_HEADER,
+    OP_MESSAGE,
     OP_MESSAGE_INDEX,
     OP_METADATA,
     OP_METADATA_INDEX,
@@ -54,6 +55,12 @@ FOOTER_SIZE = 1 + 8 + 20
 
 class SummaryDamage(ValueError):
     """A summary section whose records cannot be parsed (damaged data, not a bug)."""
+
+
+class ChunkDamage(LogError):
+    """A chunk (or its message index) found damaged while reading one message from the
+    summary's pointers: the file is damaged, not the signal (``identify inspect`` then scans
+    the whole file, which says what is readable)."""
 
 
 @dataclass(frozen=True)
@@ -360,8 +367,10 @@ def first_payload(overview: Overview, channel_id: int) -> bytes | None:
 
     Raises
     ------
+    ChunkDamage
+        The chunk or index holding the message is damaged.
     LogError
-        The chunk or index holding the message is damaged, or uses an unsupported compression.
+        The chunk uses an unsupported compression.
     """
     if overview.data is not None:
         m = overview.data.messages.get(channel_id)
@@ -375,7 +384,7 @@ def first_payload(overview: Overview, channel_id: int) -> bytes | None:
             try:
                 return _first_in_chunk(fh, overview.file_size, chunk, at, where)
             except (struct.error, DecompressError) as exc:
-                raise LogError(f"{where} or its message index is damaged ({exc}); --check reads the whole file") from None
+                raise ChunkDamage(f"{where} or its message index is damaged ({exc})") from None
     return None
 
 
@@ -400,7 +409,13 @@ def _first_in_chunk(fh: BinaryIO, size: int, chunk: ChunkIndex, at: int, where: 
     if unsupported:
         raise LogError(f"{where}: {unsupported}")
     raw = decompress(info.compression, record[info.data_offset:info.data_offset + info.data_size], info.uncompressed_size)
+    if len(raw) != info.uncompressed_size:
+        raise struct.error(f"it decompresses to {len(raw)} bytes, its header says {info.uncompressed_size}")
+    if info.crc and zlib.crc32(raw) != info.crc:
+        raise struct.error("its CRC does not match the data")
     if not 0 <= offset <= len(raw) - 31:
         raise struct.error(f"the message index points outside the chunk (byte {offset})")
     record_length = U64.unpack_from(raw, offset + 1)[0]
+    if raw[offset] != OP_MESSAGE or not 22 <= record_length <= len(raw) - offset - 9:
+        raise struct.error(f"the message index points at no Message record (byte {offset} of the chunk)")
     return bytes(raw[offset + 31:offset + 9 + record_length])

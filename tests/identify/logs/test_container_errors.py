@@ -112,8 +112,8 @@ def test_a_damaged_summary_falls_back_to_a_scan(tmp_path, lz4_log):
 
 
 def test_inspect_names_a_damaged_chunk_behind_a_sound_summary(tmp_path, lz4_log, capsys):
-    """The summary is sound but the first chunk's data is not: the signals it holds are
-    UNREADABLE with the chunk named (not "does not decode", not a crash); exit 2."""
+    """The summary is sound but the first chunk's data is not: inspect blames the chunk (one
+    line, exit 2; issue 11), not the signals it holds; --salvage reports the rest."""
     log, rig = lz4_log
     first = read_overview(log).chunks[0]
     data = bytearray(log.read_bytes())
@@ -123,6 +123,38 @@ def test_inspect_names_a_damaged_chunk_behind_a_sound_summary(tmp_path, lz4_log,
     bad = tmp_path / "bad.mcap"
     bad.write_bytes(bytes(data))
     assert cli.main(["inspect", str(bad), "--rig", str(rig)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"chunk at byte {first.offset}" in err and "is corrupt" in err, err
+    assert "--salvage" in err
+    assert cli.main(["inspect", str(bad), "--rig", str(rig), "--salvage"]) == 0
     out = capsys.readouterr().out
-    y = next(line for line in out.splitlines() if line.strip().startswith("y "))
-    assert f"UNREADABLE: the chunk at byte {first.offset} or its message index is damaged" in y
+    assert f"DAMAGED: chunk at byte {first.offset}" in out and "UNREADABLE" not in out
+
+
+def test_absurd_uncompressed_size_blames_the_chunk(tmp_path, frame, capsys):
+    """A zstd chunk header claiming 2**62 bytes: no MemoryError, no blame on the signals: the
+    chunk, by byte offset, in one line (exit 2)."""
+    log = write_json_streams(tmp_path / "z.mcap", frame_streams(frame), compression=CompressionType.ZSTD)
+    rig = rig_toml(tmp_path, json_rig_text())
+    first = read_overview(log).chunks[0]
+    data = bytearray(log.read_bytes())
+    data[first.offset + 9 + 16:first.offset + 9 + 24] = (1 << 62).to_bytes(8, "little")
+    bad = tmp_path / "absurd.mcap"
+    bad.write_bytes(bytes(data))
+    assert cli.main(["inspect", str(bad), "--rig", str(rig)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"chunk at byte {first.offset}" in err, err
+    assert f"expected {1 << 62}" in err
+    with pytest.raises(LogError, match=rf"chunk at byte {first.offset} .*expected {1 << 62}"):
+        read_logs(bad, rig)
+
+
+def test_memory_error_while_decompressing_says_so(monkeypatch):
+    from servopneu.identify.logs import compression
+
+    def greedy(*_):
+        raise MemoryError
+
+    monkeypatch.setattr(compression, "_zstd", greedy)
+    with pytest.raises(DecompressError, match=r"claims more memory than is available \(chunk header: 123 bytes"):
+        decompress("zstd", b"x", 123)

@@ -1,0 +1,151 @@
+"""Fuzzing the MCAP reader (issue 11 item 2): seeded truncations, bit flips and length fields
+set to extremes, on small files of several writer variants. Each case must give the right
+messages, or salvage (a damaged file read with salvage) only messages of the original file, or
+fail with a one-line LogError: never another exception, a hang, or memory beyond a small
+multiple of the file size."""
+
+from __future__ import annotations
+
+import io
+import json
+import signal
+import tracemalloc
+import warnings
+from contextlib import contextmanager
+from collections.abc import Iterator
+
+import pytest
+from mcap.reader import NonSeekingReader
+from mcap.writer import CompressionType, IndexType, Writer
+
+from servopneu.identify.logs import LogError, LogWarning, inspect_log, read_log
+from servopneu.identify.logs.container import read_mcap
+
+from conftest import rig_toml
+from fuzzing import mutations
+
+TOPICS = {"/x/y": 0.4, "/x/p1": 3.0e5, "/x/p2": 2.5e5, "/x/u": 0.5}
+RIG = "".join(f'[signals.{t[3:]}]\ntopic = "{t}"\nfield = "v"\n' for t in TOPICS)
+# (name, writer options, covered by CRCs: salvaged messages must be the original's)
+VARIANTS = [
+    ("zstd", dict(compression=CompressionType.ZSTD), True),
+    ("lz4-unindexed", dict(compression=CompressionType.LZ4, index_types=IndexType.NONE), True),
+    ("plain-nocrc", dict(compression=CompressionType.NONE, enable_crcs=False), False),
+    ("unchunked", dict(use_chunking=False), False),
+]
+CASES_PER_VARIANT = 90
+BUDGET_S = 5.0
+
+
+def small_log(**options) -> bytes:
+    fh = io.BytesIO()
+    writer = Writer(fh, chunk_size=700, **options)
+    writer.start("fuzz", "servopneu tests")
+    ids = {topic: writer.register_channel(topic, "json", writer.register_schema(topic[3:], "jsonschema", b"{}"))
+           for topic in TOPICS}
+    for k in range(25):
+        for topic, value in TOPICS.items():
+            t = 1_000_000_000 + k * 10_000_000
+            writer.add_message(ids[topic], t, json.dumps({"v": value * (1 + 0.01 * k)}).encode(), t, sequence=k)
+    writer.add_metadata("note", {"k": "v"})
+    writer.finish()
+    return fh.getvalue()
+
+
+def reference(data: bytes) -> list[tuple[int, int, int, bytes]] | None:
+    """(channel id, log time, publish time, data) of every message per mcap's own reader;
+    None if it raises."""
+    try:
+        return [(m.channel_id, m.log_time, m.publish_time, m.data)
+                for _, _, m in NonSeekingReader(io.BytesIO(data), validate_crcs=True).iter_messages()]
+    except Exception:  # whatever mcap raises on damage: no reference then
+        return None
+
+
+def ours(path) -> tuple[list[tuple[int, int, int, bytes]], bool]:
+    data = read_mcap(path)
+    out = []
+    for cid, m in data.messages.items():
+        pub = data.publish_time(cid)
+        out += [(cid, int(m.log_time[k]), int(pub[k]), data.payload(cid, k)) for k in range(len(m))]
+    return out, bool(data.damage)
+
+
+class _Hang(Exception):
+    pass
+
+
+@contextmanager
+def guard(limit_bytes: int) -> Iterator[None]:
+    """Fail a case that runs longer than BUDGET_S or allocates more than ``limit_bytes``."""
+    def alarm(*_):
+        raise _Hang(f"over {BUDGET_S} s")
+
+    previous = signal.signal(signal.SIGALRM, alarm)
+    signal.setitimer(signal.ITIMER_REAL, BUDGET_S)
+    tracemalloc.start()
+    try:
+        yield
+        peak = tracemalloc.get_traced_memory()[1]
+        assert peak <= limit_bytes, f"peak memory {peak} bytes > {limit_bytes}"
+    finally:
+        tracemalloc.stop()
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def one_line(exc: BaseException) -> None:
+    text = str(exc)
+    assert "\n" not in text and text.startswith("log "), text
+
+
+@pytest.mark.parametrize("name,options,crc", VARIANTS, ids=[v[0] for v in VARIANTS])
+def test_fuzzed_files_never_crash(tmp_path, name, options, crc):
+    original = small_log(**options)
+    expected = reference(original)
+    assert expected is not None and len(expected) == 100
+    assert sorted(ours_bytes(tmp_path, original)[0]) == sorted(expected)
+    rig = rig_toml(tmp_path, RIG)
+    known = set(expected)
+    outcomes = {"exact": 0, "salvaged": 0, "error": 0}
+    for k, (what, data) in enumerate(mutations(original, seed=len(name), count=CASES_PER_VARIANT)):
+        path = tmp_path / f"case{k}.mcap"
+        path.write_bytes(data)
+        where = f"{name} case {k} ({what})"
+        with guard(64 * len(original) + (8 << 20)):
+            try:
+                got, damaged = ours(path)
+            except LogError as exc:
+                one_line(exc)
+                outcomes["error"] += 1
+                got = None
+            if got is not None:
+                if damaged:
+                    outcomes["salvaged"] += 1
+                    if crc:
+                        assert set(got) <= known, where
+                else:
+                    ref = reference(data)
+                    if ref is not None:
+                        assert sorted(got) == sorted(ref), where
+                    elif crc:
+                        assert set(got) <= known, where
+                    outcomes["exact"] += 1
+            for salvage in (False, True):  # the command's paths: inspect and the full read
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", LogWarning)
+                    for call in (lambda: inspect_log(path, rig, salvage=salvage),
+                                 lambda: read_log(path, rig, salvage=salvage)):
+                        try:
+                            call()
+                        except LogError as exc:
+                            one_line(exc)
+                            outcomes["error"] += 1
+    # the mutations reach every outcome, so the test exercises salvage and errors alike
+    assert outcomes["error"] and outcomes["salvaged"], outcomes
+
+
+def ours_bytes(tmp_path, data: bytes):
+    path = tmp_path / "original.mcap"
+    path.write_bytes(data)
+    return ours(path)
