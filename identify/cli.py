@@ -47,7 +47,7 @@ def add_log_arguments(parser: argparse.ArgumentParser, *, rig_required: bool = F
     parser : the subcommand's parser.
     rig_required : whether ``--rig`` must be given.
     """
-    parser.add_argument("logs", nargs="+", metavar="LOGS", help="MCAP log files")
+    parser.add_argument("logs", nargs="+", metavar="LOGS", help="MCAP log files or ROS 2 bag folders (metadata.yaml + .mcap splits)")
     parser.add_argument("--rig", metavar="RIG", required=rig_required,
                         help="rig file (TOML): rig geometry and where each signal lives in the logs")
     parser.add_argument("--salvage", action="store_true",
@@ -58,13 +58,18 @@ def _configure_inspect(parser: argparse.ArgumentParser) -> None:
     add_log_arguments(parser)
     parser.add_argument("--check", action="store_true",
                         help="also read every log in full and report rows, rate, gaps or the error")
+    parser.add_argument("--json", action="store_true",
+                        help="print one JSON document (format servopneu.inspect/1) instead of the report")
 
 
 def _run_inspect(args: argparse.Namespace) -> int:
+    import json
+
     from .logs.inspection import inspect_logs
 
-    report = inspect_logs(args.logs, args.rig, salvage=args.salvage, check=args.check)
-    print(report)
+    # --json: every log gets an entry, a log that cannot be read one with its error as problem
+    report = inspect_logs(args.logs, args.rig, salvage=args.salvage, check=args.check, keep_going=args.json)
+    print(json.dumps(report.document(), indent=2) if args.json else report)
     if report.problems:
         # the report is on stdout; the exit status lets scripts stop on an unusable log
         print(f"{PROG}: error: {report.problems[0]}"

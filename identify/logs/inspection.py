@@ -15,6 +15,7 @@ import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from types import MappingProxyType
+from typing import Any
 
 from servopneu.plant.errors import InputError
 
@@ -23,7 +24,7 @@ from .errors import LogError, LogWarning
 from .fieldpath import list_fields
 from .reader import PathLike, as_rig_file, damage_summary, embedded_layout, embedded_rig, read_log
 from .summary_check import check_summary
-from .container import read_mcap
+from .sources import read_source
 from .summary import ChunkDamage, Overview, first_payload, overview_of, read_overview
 from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, RigFile, SignalSpec
 
@@ -111,17 +112,67 @@ def _experiment_summary(experiment: dict) -> str:
     return ", ".join(parts)
 
 
+#: the ``format`` of the ``identify inspect --json`` document (DESIGN.md)
+JSON_FORMAT = "servopneu.inspect/1"
+
+
 class Report(str):
     """An inspection report: the text, plus ``problems`` — what stops the log from being used
-    (required signals that do not map, a failed ``--check``); the command exits 2 if any."""
+    (required signals that do not map, a failed ``--check``); the command exits 2 if any —
+    and ``logs``, the per-log entries of the ``--json`` document (:meth:`document`)."""
 
     problems: tuple[str, ...] = ()
+    logs: tuple[dict[str, Any], ...] = ()
 
     @classmethod
-    def of(cls, lines: list[str], problems: list[str]) -> "Report":
+    def of(cls, lines: list[str], problems: list[str], logs: Sequence[dict[str, Any]] = ()) -> "Report":
         report = cls("\n".join(lines))
         report.problems = tuple(problems)
+        report.logs = tuple(logs)
         return report
+
+    def document(self) -> dict[str, Any]:
+        """The ``identify inspect --json`` document.
+
+        Returns
+        -------
+        dict
+            ``{"format": "servopneu.inspect/1", "logs": [{"path", "size", "messages",
+            "topics": [{"topic", "schema", "schema_encoding", "message_encoding",
+            "messages", "first_log_time", "last_log_time"}], "signals", "problems"}]}``:
+            times are the file's integer log times [ns], ``schema`` is None (null) for a
+            schemaless channel, ``path`` as given.
+        """
+        return {"format": JSON_FORMAT, "logs": [dict(log) for log in self.logs]}
+
+
+def _topics_json(overview: Overview) -> list[dict[str, Any]]:
+    return [{"topic": t.channel.topic,
+             "schema": t.schema.name if t.schema is not None else None,
+             "schema_encoding": t.schema.encoding if t.schema is not None else None,
+             "message_encoding": t.channel.message_encoding,
+             "messages": t.count, "first_log_time": t.first_ns, "last_log_time": t.last_ns}
+            for t in sorted(overview.topics, key=lambda t: (t.channel.topic, t.channel.id))]
+
+
+def failed_log_json(path: PathLike, error: str) -> dict[str, Any]:
+    """The ``--json`` entry of a log that cannot be inspected at all.
+
+    Parameters
+    ----------
+    path : the log, as given.
+    error : the one-line error.
+
+    Returns
+    -------
+    dict
+        ``messages`` None, no topics or signals, ``problems`` ``[error]``.
+    """
+    try:
+        size: int | None = os.path.getsize(path)
+    except OSError:
+        size = None
+    return {"path": str(path), "size": size, "messages": None, "topics": [], "signals": {}, "problems": [error]}
 
 
 def _overview(path: Path) -> tuple[Overview, str]:
@@ -140,7 +191,7 @@ def _overview(path: Path) -> tuple[Overview, str]:
         if not found:
             return overview, ""
     more = f" (and {len(found) - 2} more)" if len(found) > 2 else ""
-    return overview_of(read_mcap(path)), "; ".join(found[:2]) + more
+    return overview_of(read_source(path)), "; ".join(found[:2]) + more
 
 
 def inspect_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: bool = False,
@@ -169,22 +220,25 @@ def inspect_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvag
     RigFileError
         ``rig`` names a rig file that is not valid.
     """
+    given = str(path)
     path = Path(path)
     rigfile = as_rig_file(rig)
     overview, inconsistent = _overview(path)
     try:
-        return _inspect(path, overview, inconsistent, rigfile, salvage, check)
+        return _inspect(given, path, overview, inconsistent, rigfile, salvage, check)
     except ChunkDamage as exc:
         if overview.data is not None:
             raise  # cannot happen: a scanned overview reads no chunk again
         # the summary pointed at a damaged chunk: the full scan says what is damaged and readable
         reason = str(exc).removeprefix(f"log {path}: ")
-        return _inspect(path, overview_of(read_mcap(path)), reason, rigfile, salvage, check)
+        return _inspect(given, path, overview_of(read_source(path)), reason, rigfile, salvage, check)
 
 
-def _inspect(path: Path, overview: Overview, inconsistent: str, rigfile: RigFile | None, salvage: bool,
+def _inspect(given: str, path: Path, overview: Overview, inconsistent: str, rigfile: RigFile | None, salvage: bool,
              check: bool) -> Report:
     where = f"log {path}"
+    entry: dict[str, Any] = {"path": given, "size": overview.file_size, "messages": overview.message_count,
+                             "topics": _topics_json(overview), "signals": {}, "problems": []}
     if overview.data is not None:
         problem = damage_summary(overview.data, where)
         if problem and not salvage:
@@ -212,7 +266,7 @@ def _inspect(path: Path, overview: Overview, inconsistent: str, rigfile: RigFile
 
     if signals is None:
         lines.append("  signals: no mapping: the log has no servopneu.layout metadata; pass --rig RIG.toml with [signals.*]")
-        return Report.of(lines, [])  # listing the topics to write a rig file from is what inspect is for
+        return Report.of(lines, [], [entry])  # listing the topics to write a rig file from is what inspect is for
     lines.append(f"  signals (mapped by {source}):")
     rows, missing = [], []
     for name in SIGNAL_NAMES:
@@ -221,6 +275,8 @@ def _inspect(path: Path, overview: Overview, inconsistent: str, rigfile: RigFile
             status = "required, NOT MAPPED" if name in REQUIRED_SIGNALS else \
                 f"not mapped (optional{'; ' + _OPTIONAL_FALLBACK[name] if name in _OPTIONAL_FALLBACK else ''})"
             rows.append([name, "-", "", status])
+            entry["signals"][name] = {"topic": None, "field": None, "required": name in REQUIRED_SIGNALS,
+                                      "ok": name not in REQUIRED_SIGNALS, "status": status}
             if name in REQUIRED_SIGNALS:
                 missing.append(f"{name} (not mapped)")
             continue
@@ -231,6 +287,9 @@ def _inspect(path: Path, overview: Overview, inconsistent: str, rigfile: RigFile
             # one rig file serves every log of its rig: e.g. no y_ref in a valve test
             status = f"not in this log ({status.split(': ', 1)[1]}; optional)"
         rows.append([name, spec.topic, f"{spec.field}{units}{time}", status])
+        entry["signals"][name] = {"topic": spec.topic, "field": spec.field, "scale": spec.scale, "offset": spec.offset,
+                                  "time": spec.time, "required": name in REQUIRED_SIGNALS,
+                                  "ok": status.startswith(("ok", "not in this log")), "status": status}
         if not status.startswith(("ok", "not in this log")):
             missing.append(f"{name} ({status.split(':')[0].lower()})")
     lines += _table(rows, indent="    ")
@@ -245,7 +304,8 @@ def _inspect(path: Path, overview: Overview, inconsistent: str, rigfile: RigFile
         lines.append("  " + result)
         if result.startswith("check: FAILED"):
             problems.append(f"{where}: {result}")
-    return Report.of(lines, problems)
+    entry["problems"] = list(problems)
+    return Report.of(lines, problems, [entry])
 
 
 def _check(path: Path, rigfile: RigFile | None, salvage: bool) -> str:
@@ -264,29 +324,41 @@ def _check(path: Path, rigfile: RigFile | None, salvage: bool) -> str:
 
 
 def inspect_logs(paths: PathLike | Sequence[PathLike], rig: RigFile | PathLike | None = None, *,
-                 salvage: bool = False, check: bool = False) -> Report:
+                 salvage: bool = False, check: bool = False, keep_going: bool = False) -> Report:
     """The reports of several logs, separated by blank lines (``identify inspect``).
 
     Parameters
     ----------
     paths : one MCAP log or a sequence of them.
     rig, salvage, check : as for :func:`inspect_log` (the rig file is loaded once).
+    keep_going : a log that cannot be inspected (a :class:`LogError`) becomes a report with
+        that one line as its problem instead of raising (``--json``: every log gets an entry).
 
     Returns
     -------
     Report
-        All reports; ``problems`` collects theirs.
+        All reports; ``problems`` collects theirs; :meth:`Report.document` is the ``--json``
+        document.
 
     Raises
     ------
     LogError, RigFileError
-        As :func:`inspect_log`, for the first file that fails.
+        As :func:`inspect_log`, for the first file that fails (a LogError only without
+        ``keep_going``).
     """
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
     rigfile = as_rig_file(rig)
-    reports = [inspect_log(p, rigfile, salvage=salvage, check=check) for p in paths]
-    return Report.of(["\n\n".join(reports)], [p for r in reports for p in r.problems])
+    reports = []
+    for p in paths:
+        try:
+            reports.append(inspect_log(p, rigfile, salvage=salvage, check=check))
+        except LogError as exc:
+            if not keep_going:
+                raise
+            reports.append(Report.of([str(exc)], [str(exc)], [failed_log_json(p, str(exc))]))
+    return Report.of(["\n\n".join(reports)], [p for r in reports for p in r.problems],
+                     [log for r in reports for log in r.logs])
 
 
-__all__ = ["Report", "inspect_log", "inspect_logs"]
+__all__ = ["JSON_FORMAT", "Report", "failed_log_json", "inspect_log", "inspect_logs"]

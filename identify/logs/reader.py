@@ -33,7 +33,8 @@ from . import signal_checks
 from .align import Aligned, Stream, align, choose_base
 from .decode import ChannelDecoder
 from .errors import LogError, LogWarning
-from .container import McapData, read_mcap
+from .container import McapData
+from .sources import read_source
 from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, RigFile, SignalSpec, load_rig_file
 
 PathLike = str | os.PathLike[str]
@@ -361,7 +362,7 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
     unknown = [s for s in require if s not in SIGNAL_NAMES]
     if unknown:
         raise InputError(f"require: unknown signal {unknown[0]!r}; expected any of {', '.join(SIGNAL_NAMES)}")
-    data = read_mcap(path)
+    data = read_source(path)
     problem = damage_summary(data, where)
     if problem:
         if data.message_count == 0:

@@ -230,7 +230,7 @@ def read_overview(path: str | os.PathLike[str]) -> Overview:
 
     Parameters
     ----------
-    path : the MCAP file.
+    path : the MCAP file, or a ROS 2 bag folder (always scanned).
 
     Returns
     -------
@@ -243,6 +243,10 @@ def read_overview(path: str | os.PathLike[str]) -> Overview:
         The file is not a readable MCAP log (from the full scan, :func:`~.container.read_mcap`).
     """
     path = Path(path)
+    if path.is_dir():  # a ROS 2 bag folder: its splits are scanned and joined
+        from .sources import read_source
+
+        return overview_of(read_source(path))
     try:
         return _from_summary(path)
     except (_NoSummary, SummaryDamage, struct.error, OSError):
@@ -297,7 +301,7 @@ def _from_summary(path: Path) -> Overview:
 
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
-        counts: dict[int, int] | None = None
+        stats: Statistics | None = None
         chunks: list[ChunkIndex] = []
         meta_index: list[tuple[int, int]] = []
         for op, body, _ in summary_records(section.blob, section.start):
@@ -308,17 +312,26 @@ def _from_summary(path: Path) -> Overview:
                 rec = parse_channel(body)
                 channels[rec.id] = rec
             elif op == OP_STATISTICS:
-                counts = parse_statistics(body).channel_counts
+                stats = parse_statistics(body)
             elif op == OP_CHUNK_INDEX:
                 chunks.append(parse_chunk_index(body))
             elif op == OP_METADATA_INDEX:
                 meta_index.append(parse_metadata_index(body))
-        if not channels:
-            raise _NoSummary("the summary repeats no channels")
+        # Report from the summary only what it fully holds (else scan): the Statistics say
+        # how many messages there are; the message indexes of every chunk must hold them all
+        # (per-topic spans come from them, and no message may be outside a chunk); every
+        # channel with messages and every schema they name must be repeated in the summary.
+        if stats is None:
+            raise _NoSummary("no statistics: the summary does not say how many messages there are")
+        if stats.chunk_count != len(chunks) or not all(c.message_index_offsets for c in chunks):
+            raise _NoSummary("not every chunk is indexed with its message indexes")
+        if any(n and cid not in channels for cid, n in stats.channel_counts.items()):
+            raise _NoSummary("a channel with messages is not repeated in the summary")
+        if any(c.schema_id and c.schema_id not in schemas for c in channels.values()):
+            raise _NoSummary("a channel's schema is not repeated in the summary")
 
         times: dict[int, list[np.ndarray]] = {cid: [] for cid in channels}
-        indexed = bool(chunks) and all(c.message_index_offsets for c in chunks)
-        for chunk in chunks if indexed else ():
+        for chunk in chunks:
             at = chunk.offset + chunk.length
             if at + chunk.message_index_length > section.start:
                 raise _NoSummary("message indexes past the data section")
@@ -328,8 +341,9 @@ def _from_summary(path: Path) -> Overview:
                     cid, n = U16.unpack_from(body, 0)[0], U32.unpack_from(body, 2)[0]
                     if n % 16 or 6 + n > len(body):
                         raise _NoSummary("a message index of a bad length")
-                    if cid in times:
-                        times[cid].append(np.frombuffer(body, "<i8", n // 8, 6)[0::2])
+                    if cid not in times:
+                        raise _NoSummary("a message index of a channel the summary does not repeat")
+                    times[cid].append(np.frombuffer(body, "<i8", n // 8, 6)[0::2])
         metadata = {}
         for offset, length in meta_index:
             if length < 9 or offset + length > section.start:
@@ -341,10 +355,12 @@ def _from_summary(path: Path) -> Overview:
             name, values = parse_metadata(memoryview(rec)[9:])
             metadata[name] = values
 
+    if sum(len(t) for ts in times.values() for t in ts) != stats.message_count:
+        raise _NoSummary("the message indexes do not hold every message the statistics count")
     topics = []
     for cid, channel in sorted(channels.items()):
         stamps = np.sort(np.concatenate(times[cid])) if times[cid] else np.zeros(0, np.int64)
-        count = counts.get(cid, 0) if counts is not None else len(stamps)
+        count = len(stamps)
         summary = TopicSummary(channel, schemas.get(channel.schema_id), count)
         if len(stamps):
             _fill_times(summary, stamps)

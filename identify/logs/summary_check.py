@@ -96,7 +96,7 @@ def _summary_problems(fh: BinaryIO, section: SummarySection) -> tuple[list[str],
                 problems.append(f"{where}: no message index of channel {cid} at byte {at}")
                 continue
             n = U32.unpack_from(head, 11)[0]
-            if n % 16 or U64.unpack_from(head, 1)[0] != 6 + n or at + 15 + n > index_end:
+            if n % 16 or U64.unpack_from(head, 1)[0] < 6 + n or at + 15 + n > index_end:  # records may grow: trailing bytes are fine
                 problems.append(f"the message index at byte {at} has a bad length")
                 continue
             indexed[cid] = indexed.get(cid, 0) + n // 16
