@@ -57,7 +57,7 @@ def reference(data: bytes) -> list[tuple[int, int, int, bytes]] | None:
     None if it raises."""
     try:
         return [(m.channel_id, m.log_time, m.publish_time, m.data)
-                for _, _, m in NonSeekingReader(io.BytesIO(data), validate_crcs=True).iter_messages()]
+                for _, _, m in NonSeekingReader(io.BytesIO(data), validate_crcs=True).iter_messages(log_time_order=False)]
     except Exception:  # whatever mcap raises on damage: no reference then
         return None
 
