@@ -1,0 +1,105 @@
+"""ROS 2 bag folders (issue 11 item 5): metadata.yaml + .mcap splits read as one log in time
+order, named by the folder; SQLite3 bags refused with the command that converts them."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import pandas as pd
+import pytest
+
+from servopneu.datasets.logformat import ros2_rig_toml, write_ros2_log
+from servopneu.identify import cli
+from servopneu.identify.logs import LogError, read_logs
+
+from conftest import SIGNALS
+
+METADATA = """rosbag2_bagfile_information:
+  version: 8
+  storage_identifier: {storage}
+  duration:
+    nanoseconds: 3000000000
+  message_count: 0
+  relative_file_paths:
+{files}
+"""
+
+
+def write_bag(folder, frame, cuts, *, listed=True, storage="mcap"):
+    """A bag of ``len(cuts) + 1`` splits of ``frame`` (no jitter: the same log times as one
+    file), listed in metadata.yaml out of time order (the reader sorts by time)."""
+    folder.mkdir()
+    bounds = [0, *cuts, len(frame)]
+    names = []
+    for k, (lo, hi) in enumerate(zip(bounds[:-1], bounds[1:])):
+        name = f"{folder.name}_{k}.mcap"
+        write_ros2_log(folder / name, frame.iloc[lo:hi].reset_index(drop=True), jitter_s=0.0, chunk_size=64 * 1024)
+        names.append(name)
+    if listed:
+        files = "\n".join(f"    - {n}" for n in reversed(names))
+        (folder / "metadata.yaml").write_text(METADATA.format(storage=storage, files=files))
+    return folder
+
+
+@pytest.fixture()
+def rig(tmp_path):
+    path = tmp_path / "rig.toml"
+    path.write_text(ros2_rig_toml(SIGNALS))
+    return path
+
+
+@pytest.mark.parametrize("listed", [True, False], ids=["metadata", "no-metadata"])
+def test_bag_folder_reads_as_the_one_file(tmp_path, frame, rig, listed, capsys):
+    single = write_ros2_log(tmp_path / "single.mcap", frame, jitter_s=0.0, chunk_size=64 * 1024)
+    bag = write_bag(tmp_path / "my_bag", frame, [1000, 2200], listed=listed)
+    one, joined = read_logs(single, rig), read_logs(bag, rig)
+    assert joined.attrs["source"] == str(bag)
+    pd.testing.assert_frame_equal(joined, one)
+    assert joined.attrs["t0_ns"] == one.attrs["t0_ns"] and joined.attrs["gaps"] == one.attrs["gaps"]
+    assert cli.main(["inspect", str(bag), "--rig", str(rig), "--json"]) == 0
+    log = json.loads(capsys.readouterr().out)["logs"][0]
+    assert cli.main(["inspect", str(single), "--rig", str(rig), "--json"]) == 0
+    ref = json.loads(capsys.readouterr().out)["logs"][0]
+    assert log["path"] == str(bag) and log["topics"] == ref["topics"] and log["messages"] == ref["messages"]
+    assert all(s["ok"] for s in log["signals"].values())
+
+
+def test_sqlite_bag_is_refused_with_the_conversion(tmp_path, frame, rig):
+    bag = tmp_path / "old_bag"
+    bag.mkdir()
+    (bag / "old_bag_0.db3").write_bytes(b"SQLite format 3\x00" + bytes(100))
+    (bag / "metadata.yaml").write_text(METADATA.format(storage="sqlite3", files="    - old_bag_0.db3"))
+    for target in (bag, bag / "old_bag_0.db3"):
+        with pytest.raises(LogError, match=r"SQLite3 storage \(\.db3\).*ros2 bag convert") as info:
+            read_logs(target, rig)
+        assert "\n" not in str(info.value)
+    (bag / "metadata.yaml").unlink()
+    with pytest.raises(LogError, match="ros2 bag convert"):
+        read_logs(bag, rig)
+
+
+def test_bag_folder_problems_are_one_line(tmp_path, frame, rig):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(LogError, match=r"log .*empty: is a directory without \.mcap files"):
+        read_logs(empty, rig)
+    bag = write_bag(tmp_path / "bag", frame, [1500])
+    (bag / "bag_1.mcap").unlink()
+    with pytest.raises(LogError, match=r"metadata\.yaml lists the split bag_1\.mcap, which is not in the folder"):
+        read_logs(bag, rig)
+    (bag / "metadata.yaml").write_text("rosbag2_bagfile_information: [unclosed")
+    with pytest.raises(LogError, match=r"metadata\.yaml is not readable YAML"):
+        read_logs(bag, rig)
+
+
+def test_damaged_split_is_named(tmp_path, frame, rig):
+    bag = write_bag(tmp_path / "cut", frame, [1500])
+    split = bag / "cut_1.mcap"
+    data = split.read_bytes()
+    split.write_bytes(data[:len(data) * 6 // 10])  # into the data section: messages lost
+    with pytest.raises(LogError, match=r"log .*cut: .*split cut_1\.mcap"):
+        read_logs(bag, rig)
+    with pytest.warns(UserWarning, match="split cut_1.mcap"):
+        salvaged = read_logs(bag, rig, salvage=True)
+    assert 1500 < len(salvaged) < len(frame)
