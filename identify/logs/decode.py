@@ -165,19 +165,40 @@ def _stamp_ns(value: Any, path: FieldPath) -> int:
         return value[name] if isinstance(value, dict) else getattr(value, name)
 
     try:
-        sec = get("sec")
-        try:
-            nsec = get("nanosec")
-        except (KeyError, AttributeError):
-            nsec = get("nsec")
-        return int(sec) * 1_000_000_000 + int(nsec)
+        # ROS 2 sec/nanosec, ROS 1 secs/nsecs, protobuf Timestamp seconds/nanos
+        for sec_name, nsec_names in (("sec", ("nanosec", "nsec")), ("secs", ("nsecs",)), ("seconds", ("nanos",))):
+            try:
+                sec = get(sec_name)
+            except (KeyError, AttributeError):
+                continue
+            for name in nsec_names:
+                try:
+                    return int(sec) * 1_000_000_000 + int(get(name))
+                except (KeyError, AttributeError):
+                    continue
+        raise KeyError("sec")
     except (KeyError, AttributeError, TypeError, ValueError):
-        raise DecodeError(f"time {path.text!r}: expected a stamp with sec and nanosec (or nsec), "
+        raise DecodeError(f"time {path.text!r}: expected a stamp with sec and nanosec (or secs and nsecs, or "
+                          f"seconds and nanos), "
                           f"found {str(value)[:60]}") from None
 
 
+#: the ``mcap`` decoder factories tried for encodings other than JSON: (module, what it
+#: decodes), in order; a factory whose package is not installed is skipped
+DECODER_FACTORIES: tuple[tuple[str, str], ...] = (
+    ("mcap_ros2.decoder", "'cdr' with a 'ros2msg' schema"),
+    ("mcap_ros1.decoder", "'ros1' with a 'ros1msg' schema"),
+    ("mcap_protobuf.decoder", "'protobuf' with a 'protobuf' schema"),
+)
+
+
 def make_decoder(channel: Channel, schema: Schema | None) -> Callable[[bytes], Any]:
-    """The generic decoder for a channel: ``json.loads`` or ``mcap_ros2``'s CDR decoder.
+    """The generic decoder for a channel: ``json.loads``, else the first ``mcap`` decoder
+    factory (:data:`DECODER_FACTORIES`) that decodes its encoding.
+
+    Decoded protobuf messages become plain dicts and lists (every field, defaults included),
+    so field paths read them as they read JSON; ROS 1 and ROS 2 messages are objects whose
+    attributes are their fields.
 
     Parameters
     ----------
@@ -193,22 +214,77 @@ def make_decoder(channel: Channel, schema: Schema | None) -> Callable[[bytes], A
     Raises
     ------
     DecodeError
-        The encoding is not supported or the ROS 2 schema cannot be parsed.
+        No factory decodes the encoding, or the schema cannot be parsed.
     """
     if channel.message_encoding == "json":
         return json.loads
-    if channel.message_encoding == "cdr" and schema is not None and schema.encoding == "ros2msg":
-        from mcap.records import Schema as McapSchema
-        from mcap_ros2.decoder import DecoderFactory
+    import importlib
 
+    from mcap.records import Schema as McapSchema
+
+    record = None if schema is None else McapSchema(id=schema.id, data=schema.data, encoding=schema.encoding, name=schema.name)
+    for module, _ in DECODER_FACTORIES:
         try:
-            decoder = DecoderFactory().decoder_for("cdr", McapSchema(schema.id, schema.data, schema.encoding, schema.name))
-        except Exception as exc:  # the ROS 2 msgdef parser raises assorted errors
-            raise DecodeError(f"schema {schema.name!r} cannot be parsed as a ROS 2 message definition ({exc})") from None
+            factory = importlib.import_module(module).DecoderFactory()
+        except ImportError:  # that encoding's package is not installed
+            continue
+        try:
+            decoder = factory.decoder_for(channel.message_encoding, record)
+        except Exception as exc:  # the schema parsers raise assorted errors
+            raise DecodeError(f"schema {schema.name if schema else None!r} ({schema.encoding if schema else 'none'}) "
+                              f"cannot be parsed ({type(exc).__name__}: {exc})") from None
         if decoder is not None:
-            return decoder
+            return _guarded(decoder, module == "mcap_protobuf.decoder")
     found = f"{channel.message_encoding!r}" + (f" with schema encoding {schema.encoding!r}" if schema else " without a schema")
-    raise DecodeError(f"message encoding {found} is not supported; expected 'json', or 'cdr' with a 'ros2msg' schema")
+    expected = ", ".join(what for _, what in DECODER_FACTORIES)
+    raise DecodeError(f"message encoding {found} is not supported; expected 'json', {expected}")
+
+
+def _guarded(decoder: Callable[[bytes], Any], protobuf: bool) -> Callable[[bytes], Any]:
+    """``decoder`` raising ValueError for damaged data (the factories' own error types vary)."""
+    if not protobuf:
+        def decode(data: bytes) -> Any:
+            try:
+                return decoder(data)
+            except DECODER_ERRORS:
+                raise
+            except Exception as exc:  # genpy's DeserializationError and kin: a damaged message
+                if type(exc).__module__.split(".")[0] in ("builtins",):
+                    raise  # TypeError, AttributeError, ...: a bug
+                raise ValueError(f"{type(exc).__name__}: {exc}") from None
+        return decode
+    from google.protobuf.message import DecodeError as ProtobufDecodeError
+
+    def decode_protobuf(data: bytes) -> Any:
+        try:
+            return _proto_plain(decoder(data))
+        except ProtobufDecodeError as exc:
+            raise ValueError(f"protobuf: {exc}") from None
+
+    return decode_protobuf
+
+
+def _proto_plain(message: Any) -> Any:
+    """A protobuf message as dicts and lists, every field present (proto3 omits defaults on
+    the wire: a 0.0 is still a value)."""
+    out = {}
+    for fd in message.DESCRIPTOR.fields:
+        value = getattr(message, fd.name)
+        if fd.message_type is not None:
+            if fd.message_type.GetOptions().map_entry:
+                out[fd.name] = {k: _proto_plain(v) if hasattr(v, "DESCRIPTOR") else v for k, v in value.items()}
+            elif _is_repeated(fd):
+                out[fd.name] = [_proto_plain(v) for v in value]
+            else:
+                out[fd.name] = _proto_plain(value)
+        else:
+            out[fd.name] = list(value) if _is_repeated(fd) else value
+    return out
+
+
+def _is_repeated(fd: Any) -> bool:
+    repeated = getattr(fd, "is_repeated", None)  # protobuf >= 5.x; label is deprecated there
+    return bool(repeated) if repeated is not None else fd.label == fd.LABEL_REPEATED
 
 
 class ChannelDecoder:

@@ -228,16 +228,22 @@ def test_no_overlap_in_time(tmp_path, frame):
     assert "the signals never overlap in time" in error_of(log, rig_toml(tmp_path, json_rig_text()))
 
 
-def test_unsupported_encoding(tmp_path, frame):
-    path = tmp_path / "proto.mcap"
+@pytest.mark.parametrize("encoding,schema_data,expected", [
+    ("flatbuffer", b"\x00", "message encoding 'flatbuffer' with schema encoding 'flatbuffer' is not supported; "
+                             "expected 'json', 'cdr' with a 'ros2msg' schema, 'ros1' with a 'ros1msg' schema, "
+                             "'protobuf' with a 'protobuf' schema"),
+    ("protobuf", b"\x00", "schema 'rig.Float' (protobuf) cannot be parsed"),
+])
+def test_unsupported_encoding(tmp_path, frame, encoding, schema_data, expected):
+    path = tmp_path / "other.mcap"
     with open(path, "wb") as fh:
         writer = Writer(fh)
         writer.start()
-        schema = writer.register_schema("rig.Float", "protobuf", b"\x00")
-        channels = {n: writer.register_channel(f"/x/{n}", "protobuf", schema) for n in ("y", "p1", "p2", "u")}
+        schema = writer.register_schema("rig.Float", encoding, schema_data)
+        channels = {n: writer.register_channel(f"/x/{n}", encoding, schema) for n in ("y", "p1", "p2", "u")}
         for k in range(10):
             for cid in channels.values():
                 writer.add_message(cid, DEFAULT_START_NS + k * 10**6, b"\x09" + bytes(8), DEFAULT_START_NS + k * 10**6)
         writer.finish()
     message = error_of(path, rig_toml(tmp_path, json_rig_text(("y", "p1", "p2", "u"))))
-    assert "y on /x/y (rig.Float): message encoding 'protobuf' with schema encoding 'protobuf' is not supported" in message
+    assert f"y on /x/y (rig.Float): {expected}" in message
