@@ -377,6 +377,7 @@ def read_mcap(path: str | os.PathLike[str]) -> McapData:
     out = scan.out
     n = len(data)
     pos = 8
+    prev_message: list[int] = []  # the previous record, if it was a Message: [its offset]
     while pos < n:
         if pos + 9 > n:
             out.damage.append(Damage("truncated", pos, f"the file ends inside a record header at byte {n}"))
@@ -384,6 +385,15 @@ def read_mcap(path: str | os.PathLike[str]) -> McapData:
         op = data[pos]
         length = U64.unpack_from(data, pos + 1)[0]
         end = pos + 9 + length
+        if end > n and op not in OPCODE_NAMES and op < 0x80 and prev_message and prev_message == scan.top_messages[-1:]:
+            # no record starts here (a reserved opcode whose length runs past the file): the
+            # framing broke, so the Message record before, whose length led here, is suspect
+            lost = scan.top_messages.pop()
+            out.damage.append(Damage("bad-record", lost, f"the record framing breaks at byte {pos} (opcode 0x{op:02x}, "
+                                     f"{length} bytes): the Message record at byte {lost} before it has a wrong "
+                                     f"length", 1))
+            break
+        prev_message = [pos] if op == OP_MESSAGE else []
         if end > n:
             name = OPCODE_NAMES.get(op, f"opcode 0x{op:02x}")
             if op == OP_CHUNK:

@@ -122,7 +122,7 @@ def test_fuzzed_files_never_crash(tmp_path, name, options, crc):
             if got is not None:
                 if damaged:
                     outcomes["salvaged"] += 1
-                    if crc:
+                    if crc or not what.startswith("bits"):
                         assert set(got) <= known, where
                 else:
                     ref = reference(data)
