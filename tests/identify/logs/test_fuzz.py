@@ -149,3 +149,43 @@ def ours_bytes(tmp_path, data: bytes):
     path = tmp_path / "original.mcap"
     path.write_bytes(data)
     return ours(path)
+
+
+def test_fuzzed_ros2_cdr_never_crashes(tmp_path, monkeypatch):
+    """ROS 2 CDR payloads without CRCs or compression, so flips reach the decoders: the fast
+    paths and the generic decoder either both fail with one line or give the same frame."""
+    import mcap_ros2.writer
+    import pandas as pd
+
+    from servopneu.datasets.logformat import example_frame, ros2_rig_toml, write_ros2_log
+
+    class Plain(mcap_ros2.writer.Writer):
+        def __init__(self, output, chunk_size=1 << 20, **_):
+            super().__init__(output, chunk_size=800, compression=CompressionType.NONE, enable_crcs=False)
+
+    monkeypatch.setattr(mcap_ros2.writer, "Writer", Plain)
+    original = write_ros2_log(tmp_path / "cdr.mcap", example_frame(0.2, 100.0, seed=1), seed=1).read_bytes()
+    rig = rig_toml(tmp_path, ros2_rig_toml(("y", "p1", "p2", "u", "ps", "y_ref")))
+    both = 0
+    for k, (what, data) in enumerate(mutations(original, seed=7, count=50)):
+        path = tmp_path / f"cdr{k}.mcap"
+        path.write_bytes(data)
+        frames = []
+        with guard(64 * len(original) + (8 << 20)), warnings.catch_warnings():
+            warnings.simplefilter("ignore", LogWarning)
+            for fast in (True, False):
+                try:
+                    frames.append(read_log(path, rig, salvage=True, fast=fast))
+                except LogError as exc:
+                    one_line(exc)
+                    frames.append(None)
+            try:
+                inspect_log(path, rig, salvage=True)
+            except LogError as exc:
+                one_line(exc)
+        if frames[0] is not None and frames[1] is not None:
+            pd.testing.assert_frame_equal(frames[0], frames[1], obj=f"case {k} ({what})")
+            both += 1
+        else:
+            assert frames[0] is None and frames[1] is None, f"case {k} ({what}): fast and generic disagree"
+    assert both > 10
