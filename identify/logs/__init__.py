@@ -11,6 +11,8 @@ The data flow, one module per step:
 - :mod:`.decode` decodes a signal's field of every message (fast paths for known layouts);
 - :mod:`.signal_checks` checks time stamps, finiteness and the plausibility of units;
 - :mod:`.align` puts every signal on one time base;
+- :mod:`.sources` names what a LOGS argument is: an MCAP file or a ROS 2 bag folder (its
+  splits joined into one log);
 - :mod:`.reader` does all of it for a log (:func:`read_logs`); :mod:`.inspection` reports
   what is in logs and how their signals map (``identify inspect``).
 

@@ -200,7 +200,7 @@ def inspect_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvag
 
     Parameters
     ----------
-    path : the MCAP log.
+    path : the MCAP log, or a ROS 2 bag folder (its splits read as one log).
     rig : a :class:`RigFile` or its path (maps the signals of logs the workbench did not write).
     salvage : report the readable part of a damaged file instead of raising.
     check : also read the log in full (:func:`~.reader.read_log`) and report rows, rate, gaps
@@ -329,7 +329,7 @@ def inspect_logs(paths: PathLike | Sequence[PathLike], rig: RigFile | PathLike |
 
     Parameters
     ----------
-    paths : one MCAP log or a sequence of them.
+    paths : one MCAP log (or ROS 2 bag folder) or a sequence of them.
     rig, salvage, check : as for :func:`inspect_log` (the rig file is loaded once).
     keep_going : a log that cannot be inspected (a :class:`LogError`) becomes a report with
         that one line as its problem instead of raising (``--json``: every log gets an entry).

@@ -324,7 +324,7 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
 
     Parameters
     ----------
-    path : the MCAP log.
+    path : the MCAP log, or a ROS 2 bag folder (metadata.yaml + .mcap splits, read as one log in time order, named by the folder).
     rig : a :class:`RigFile` or its path; its ``[signals.*]`` map the topics (needed unless
         the log was written by the workbench) and its ``[rig]`` wins over embedded metadata.
     salvage : read the readable part of a damaged file (with a :class:`LogWarning`) instead
@@ -437,7 +437,7 @@ def read_log_set(paths: Sequence[PathLike], rig: RigFile | PathLike | None = Non
 
     Parameters
     ----------
-    paths : the MCAP logs (a single path is taken as a list of one).
+    paths : the MCAP logs or bag folders (a single path is taken as a list of one).
     rig, salvage, require, fast : as for :func:`read_log`.
 
     Returns
@@ -471,7 +471,7 @@ def read_logs(path_or_paths: PathLike | Sequence[PathLike], rig: RigFile | PathL
 
     Parameters
     ----------
-    path_or_paths : one MCAP log, or a sequence of them.
+    path_or_paths : one MCAP log or bag folder, or a sequence of them.
     rig, salvage, require, fast : as for :func:`read_log`.
 
     Returns

@@ -76,20 +76,25 @@ class _Hang(Exception):
 
 
 @contextmanager
-def guard(limit_bytes: int) -> Iterator[None]:
-    """Fail a case that runs longer than BUDGET_S or allocates more than ``limit_bytes``."""
+def guard(limit_bytes: int | None = None) -> Iterator[None]:
+    """Fail a case that runs longer than BUDGET_S or (if ``limit_bytes``) allocates more than
+    that (tracemalloc sees numpy's and the decompressors' Python-side buffers; it slows the
+    code, so only the container read, where the claimed sizes are, is traced)."""
     def alarm(*_):
         raise _Hang(f"over {BUDGET_S} s")
 
     previous = signal.signal(signal.SIGALRM, alarm)
     signal.setitimer(signal.ITIMER_REAL, BUDGET_S)
-    tracemalloc.start()
+    if limit_bytes is not None:
+        tracemalloc.start()
     try:
         yield
-        peak = tracemalloc.get_traced_memory()[1]
-        assert peak <= limit_bytes, f"peak memory {peak} bytes > {limit_bytes}"
+        if limit_bytes is not None:
+            peak = tracemalloc.get_traced_memory()[1]
+            assert peak <= limit_bytes, f"peak memory {peak} bytes > {limit_bytes}"
     finally:
-        tracemalloc.stop()
+        if limit_bytes is not None:
+            tracemalloc.stop()
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, previous)
 
@@ -119,6 +124,7 @@ def test_fuzzed_files_never_crash(tmp_path, name, options, crc):
                 one_line(exc)
                 outcomes["error"] += 1
                 got = None
+        with guard():
             if got is not None:
                 if damaged:
                     outcomes["salvaged"] += 1
@@ -171,7 +177,7 @@ def test_fuzzed_ros2_cdr_never_crashes(tmp_path, monkeypatch):
         path = tmp_path / f"cdr{k}.mcap"
         path.write_bytes(data)
         frames = []
-        with guard(64 * len(original) + (8 << 20)), warnings.catch_warnings():
+        with guard(), warnings.catch_warnings():
             warnings.simplefilter("ignore", LogWarning)
             for fast in (True, False):
                 try:
