@@ -74,11 +74,12 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
 
 
 def sha256_file(path: str | os.PathLike[str]) -> str:
-    """Hex SHA-256 digest of a file's bytes (read in 1 MiB blocks).
+    """Hex SHA-256 digest of a file's bytes (read in 1 MiB blocks); of a folder (a ROS 2 bag:
+    metadata.yaml and .mcap splits), the digest of its files' names and digests in name order.
 
     Parameters
     ----------
-    path : the file
+    path : the file or folder
 
     Returns
     -------
@@ -89,6 +90,12 @@ def sha256_file(path: str | os.PathLike[str]) -> str:
     OSError : when the file cannot be read.
     """
     digest = hashlib.sha256()
+    if os.path.isdir(path):  # a log may be a bag folder (servopneu.identify.logs.sources)
+        for name in sorted(os.listdir(path)):
+            child = os.path.join(path, name)
+            if os.path.isfile(child):
+                digest.update(name.encode() + b"\0" + bytes.fromhex(sha256_file(child)))
+        return digest.hexdigest()
     with open(path, "rb") as fh:
         for block in iter(lambda: fh.read(1 << 20), b""):
             digest.update(block)

@@ -103,3 +103,17 @@ def test_damaged_split_is_named(tmp_path, frame, rig):
     with pytest.warns(UserWarning, match="split cut_1.mcap"):
         salvaged = read_logs(bag, rig, salvage=True)
     assert 1500 < len(salvaged) < len(frame)
+
+
+def test_bag_folder_has_a_digest(tmp_path, frame):
+    """Bundles record each log's SHA-256 (identify valve): a bag folder's covers its splits."""
+    from servopneu.plant.files import sha256_file
+
+    bag = write_bag(tmp_path / "d", frame, [1500])
+    digest = sha256_file(bag)
+    assert len(digest) == 64 and digest == sha256_file(bag)
+    split = bag / "d_1.mcap"
+    data = bytearray(split.read_bytes())
+    data[-100] ^= 1
+    split.write_bytes(bytes(data))
+    assert sha256_file(bag) != digest
