@@ -458,9 +458,9 @@ def _read_file(path: Path) -> bytes:
         raise LogError(f"log {path}: the file is empty (0 bytes); expected an MCAP log")
     if data[:8] != MAGIC:
         if data.startswith(b"SQLite format 3\0"):
-            raise LogError(f"log {path}: a ROS 2 bag file in the SQLite3 storage (.db3), which this reader does not "
-                           f"read; convert its bag folder to MCAP first: ros2 bag convert -i BAG -o out.yaml "
-                           f"(out.yaml: 'output_bags: [{{uri: BAG_mcap, storage_id: mcap}}]')")
+            raise LogError(f"log {path}: a ROS 2 bag file in the SQLite3 storage (.db3): pass its bag folder "
+                           f"(with metadata.yaml) instead, or convert the bag to MCAP: ros2 bag convert -i BAG "
+                           f"-o out.yaml (out.yaml: 'output_bags: [{{uri: BAG_mcap, storage_id: mcap}}]')")
         if len(data) < 8 and MAGIC.startswith(data):
             raise LogError(f"log {path}: only {len(data)} bytes, cut inside the 8-byte MCAP magic")
         raise LogError(f"log {path}: not an MCAP file: expected the MCAP magic {MAGIC!r} at byte 0, found {data[:8]!r}")

@@ -3,8 +3,7 @@ mcap``: ``metadata.yaml`` and one or more ``.mcap`` split files), read as one lo
 
 The splits of a bag are read one by one (:func:`~.container.read_mcap`) and joined in time
 order: channels and schemas are matched by content (topic, encodings, schema), since each
-split numbers its own; the joined log is named by the folder. Bags in the SQLite3 storage
-(``.db3``) are refused with the command that converts them.
+split numbers its own; the joined log is named by the folder.
 """
 
 from __future__ import annotations
@@ -18,11 +17,14 @@ import numpy as np
 
 from .container import Channel, ChannelMessages, Damage, McapData, Schema, read_mcap
 from .errors import LogError
+from .rosbag_sqlite import read_sqlite_bag
 
 BAG_METADATA = "metadata.yaml"
 
-_CONVERT = ("convert it to MCAP first: ros2 bag convert -i {bag} -o out.yaml, with out.yaml holding "
-            "'output_bags: [{{uri: {bag}_mcap, storage_id: mcap}}]'")
+
+
+class _Sqlite(Exception):
+    """Internal: the folder is a bag in the SQLite3 storage."""
 
 
 def read_source(path: str | os.PathLike[str]) -> McapData:
@@ -41,8 +43,8 @@ def read_source(path: str | os.PathLike[str]) -> McapData:
     Raises
     ------
     LogError
-        As :func:`~.container.read_mcap`; a folder that is no MCAP bag (no ``.mcap`` split,
-        a split listed in ``metadata.yaml`` missing, SQLite3 storage).
+        As :func:`~.container.read_mcap`; a folder that is no bag (no ``.mcap`` split, a split
+        listed in ``metadata.yaml`` missing), a SQLite3 bag that ``rosbags`` cannot read.
     """
     path = Path(path)
     if not path.is_dir():
@@ -65,7 +67,9 @@ def bag_splits(folder: Path) -> list[Path]:
     Raises
     ------
     LogError
-        SQLite3 storage, a listed split missing, no split at all, unreadable metadata.
+        A listed split missing, no split at all, unreadable metadata.
+    _Sqlite
+        The bag is in the SQLite3 storage (:func:`read_bag` reads it through ``rosbags``).
     """
     where = f"log {folder}"
     meta_path = folder / BAG_METADATA
@@ -84,8 +88,7 @@ def bag_splits(folder: Path) -> list[Path]:
     storage = str(info.get("storage_identifier", ""))
     listed = [str(p) for p in info.get("relative_file_paths") or []]
     if storage == "sqlite3" or any(p.endswith(".db3") for p in listed) or (not listed and any(folder.glob("*.db3"))):
-        raise LogError(f"{where}: a ROS 2 bag in the SQLite3 storage (.db3), which this reader does not read; "
-                       + _CONVERT.format(bag=folder))
+        raise _Sqlite()
     if storage and storage != "mcap":
         raise LogError(f"{where}: {BAG_METADATA}: storage_identifier {storage!r}; expected 'mcap'")
     if listed:
@@ -119,7 +122,11 @@ def read_bag(folder: str | os.PathLike[str]) -> McapData:
         See :func:`bag_splits` and :func:`~.container.read_mcap`.
     """
     folder = Path(folder)
-    parts = [read_mcap(p) for p in bag_splits(folder)]
+    try:
+        splits = bag_splits(folder)
+    except _Sqlite:
+        return read_sqlite_bag(folder)
+    parts = [read_mcap(p) for p in splits]
     # time order: splits by their first message (empty splits last, as listed)
     parts.sort(key=lambda d: (d.start_ns() is None, d.start_ns() or 0))
     out = McapData(path=folder, file_size=sum(d.file_size for d in parts), profile=parts[0].profile,

@@ -65,18 +65,45 @@ def test_bag_folder_reads_as_the_one_file(tmp_path, frame, rig, listed, capsys):
     assert all(s["ok"] for s in log["signals"].values())
 
 
-def test_sqlite_bag_is_refused_with_the_conversion(tmp_path, frame, rig):
-    bag = tmp_path / "old_bag"
-    bag.mkdir()
-    (bag / "old_bag_0.db3").write_bytes(b"SQLite format 3\x00" + bytes(100))
-    (bag / "metadata.yaml").write_text(METADATA.format(storage="sqlite3", files="    - old_bag_0.db3"))
-    for target in (bag, bag / "old_bag_0.db3"):
-        with pytest.raises(LogError, match=r"SQLite3 storage \(\.db3\).*ros2 bag convert") as info:
-            read_logs(target, rig)
-        assert "\n" not in str(info.value)
-    (bag / "metadata.yaml").unlink()
-    with pytest.raises(LogError, match="ros2 bag convert"):
+def write_db3_bag(folder, mcap_path):
+    """The messages of an MCAP file (raw CDR, log times) as a ROS 2 SQLite3 bag, written by
+    rosbags (the storage older ROS 2 releases record)."""
+    from mcap.reader import make_reader
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    typestore = get_typestore(Stores.ROS2_HUMBLE)
+    with open(mcap_path, "rb") as fh, Writer(folder, version=8, storage_plugin=StoragePlugin.SQLITE3) as writer:
+        connections = {}
+        for schema, channel, message in make_reader(fh).iter_messages(log_time_order=False):
+            if channel.topic not in connections:
+                connections[channel.topic] = writer.add_connection(channel.topic, schema.name, typestore=typestore)
+            writer.write(connections[channel.topic], message.log_time, message.data)
+    return folder
+
+
+def test_sqlite_bag_reads_as_the_mcap_file(tmp_path, frame, rig, capsys):
+    single = write_ros2_log(tmp_path / "single.mcap", frame, seed=3)
+    bag = write_db3_bag(tmp_path / "old_bag", single)
+    assert sorted(p.suffix for p in bag.iterdir()) == [".db3", ".yaml"]
+    pd.testing.assert_frame_equal(read_logs(bag, rig), read_logs(single, rig))
+    assert cli.main(["inspect", str(bag), "--rig", str(rig), "--json"]) == 0
+    log = json.loads(capsys.readouterr().out)["logs"][0]
+    assert log["messages"] == 6 * len(frame) and all(s["ok"] for s in log["signals"].values())
+    assert {t["schema"] for t in log["topics"]} >= {"sensor_msgs/msg/JointState", "std_msgs/msg/Float64"}
+
+
+def test_sqlite_bag_without_rosbags_says_how_to_convert(tmp_path, frame, rig, monkeypatch):
+    import sys
+
+    bag = write_db3_bag(tmp_path / "old_bag", write_ros2_log(tmp_path / "single.mcap", frame.iloc[:50]))
+    monkeypatch.setitem(sys.modules, "rosbags.rosbag2", None)  # as if rosbags were not installed
+    with pytest.raises(LogError, match=r"SQLite3 storage \(\.db3\), which needs the rosbags package.*ros2 bag convert") as info:
         read_logs(bag, rig)
+    assert "\n" not in str(info.value)
+    db3 = next(bag.glob("*.db3"))  # the .db3 file itself: pass the folder, or convert
+    with pytest.raises(LogError, match=r"SQLite3 storage \(\.db3\): pass its bag folder .*ros2 bag convert"):
+        read_logs(db3, rig)
 
 
 def test_bag_folder_problems_are_one_line(tmp_path, frame, rig):
