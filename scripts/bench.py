@@ -10,6 +10,8 @@ scipy_baseline_realtime_factor the same loop with the plant integrated by scipy.
 speedup_vs_scipy               ratio of the two
 scipy_max_position_difference_mm  how far the baseline's trajectory is from ours (same model, same accuracy)
 log_read_*                     reading a 100 s, 1 kHz, six-topic ROS 2 MCAP log (scripts/bench_logs.py)
+log_inspect_json_seconds       `identify inspect --json` of that log (from its summary), same script
+log_read_bag_seconds           reading it as a ROS 2 bag folder of three .mcap splits, same script
 valve_identify_s               wall time of `identify valve` (read, fit both families, summary) on the default
                                data set's valve logs, in-process, after one warm-up run
 startup_help_s                 wall time of `identify --help` (median of runs interleaved with the baseline's)

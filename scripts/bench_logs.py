@@ -16,6 +16,7 @@ from mcap_ros2.decoder import DecoderFactory
 
 from servopneu.datasets.logformat import example_frame, ros2_rig_toml, write_ros2_log
 from servopneu.identify import read_logs
+from servopneu.identify.logs import inspect_logs
 
 SIGNALS = ("y", "p1", "p2", "ps", "u", "y_ref")
 
@@ -31,10 +32,13 @@ def _generic_loop(path: Path) -> int:
 def bench_log_reading(duration_s: float = 100.0) -> list[tuple[str, float]]:
     """Write the log to a temporary directory, time both readers on it.
 
-    Returns [("log_read_seconds", t_fast [s]), ("log_read_speedup_vs_mcap_ros2", t_generic / t_fast)].
+    Returns [("log_read_seconds", t_fast [s]), ("log_read_speedup_vs_mcap_ros2", t_generic / t_fast),
+    ("log_inspect_json_seconds", the ``inspect --json`` document from the summary [s]),
+    ("log_read_bag_seconds", the same log as a ROS 2 bag folder of three splits [s])].
     """
     with tempfile.TemporaryDirectory() as tmp:
-        log = write_ros2_log(Path(tmp) / "rig.mcap", example_frame(duration_s, 1000.0, seed=1), seed=1)
+        frame = example_frame(duration_s, 1000.0, seed=1)
+        log = write_ros2_log(Path(tmp) / "rig.mcap", frame, seed=1)
         rig = Path(tmp) / "rig.toml"
         rig.write_text(ros2_rig_toml(SIGNALS))
         read_logs(log, rig)  # warm up imports and caches outside the timing
@@ -43,7 +47,16 @@ def bench_log_reading(duration_s: float = 100.0) -> list[tuple[str, float]]:
         count = _generic_loop(log)
         t_generic = time.perf_counter() - start
         assert count == 6 * round(duration_s * 1000.0), count
-    return [("log_read_seconds", t_fast), ("log_read_speedup_vs_mcap_ros2", t_generic / t_fast)]
+        t_inspect = min(_timed(lambda: inspect_logs(log, rig).document()) for _ in range(3))
+        bag = Path(tmp) / "bag"
+        bag.mkdir()
+        third = len(frame) // 3
+        for k, lo in enumerate(range(0, 3 * third, third)):
+            part = frame.iloc[lo:lo + third if k < 2 else len(frame)].reset_index(drop=True)
+            write_ros2_log(bag / f"bag_{k}.mcap", part, seed=1)
+        t_bag = min(_timed(lambda: read_logs(bag, rig)) for _ in range(3))
+    return [("log_read_seconds", t_fast), ("log_read_speedup_vs_mcap_ros2", t_generic / t_fast),
+            ("log_inspect_json_seconds", t_inspect), ("log_read_bag_seconds", t_bag)]
 
 
 def _timed(fn) -> float:
