@@ -14,6 +14,7 @@ import warnings
 from contextlib import contextmanager
 from collections.abc import Iterator
 
+import numpy as np
 import pytest
 from mcap.reader import NonSeekingReader
 from mcap.writer import CompressionType, IndexType, Writer
@@ -195,3 +196,77 @@ def test_fuzzed_ros2_cdr_never_crashes(tmp_path, monkeypatch):
         else:
             assert frames[0] is None and frames[1] is None, f"case {k} ({what}): fast and generic disagree"
     assert both > 10
+
+
+def _plain_log(encoding: str, garbage: int | None = None) -> bytes:
+    """The four rig signals as ROS 1 or protobuf messages (field ``v``), without CRCs or
+    compression, so mutations reach the decoder factories; ``garbage``: a seed to replace one
+    message in ten by 1-12 random bytes."""
+    rng = np.random.default_rng(garbage)
+    fh = io.BytesIO()
+    writer = Writer(fh, chunk_size=700, compression=CompressionType.NONE, enable_crcs=False)
+    writer.start()
+    if encoding == "ros1":
+        from mcap_ros1._vendor.genpy import dynamic
+
+        Sample = dynamic.generate_dynamic("servopneu_test/Sample", "float64 v\n")["servopneu_test/Sample"]
+        sid = writer.register_schema("servopneu_test/Sample", "ros1msg", b"float64 v\n")
+
+        def encode(v: float) -> bytes:
+            buf = io.BytesIO()
+            Sample(v=v).serialize(buf)
+            return buf.getvalue()
+    else:
+        from mcap_protobuf.schema import build_file_descriptor_set
+
+        from test_encodings import proto_classes
+
+        Sample, _ = proto_classes()
+        sid = writer.register_schema("servopneu_test.Sample", "protobuf",
+                                     build_file_descriptor_set(Sample).SerializeToString())
+
+        def encode(v: float) -> bytes:
+            return Sample(v=v).SerializeToString()
+    ids = {topic: writer.register_channel(topic, encoding, sid) for topic in TOPICS}
+    for k in range(25):
+        for topic, value in TOPICS.items():
+            t = 1_000_000_000 + k * 10_000_000
+            data = encode(value * (1 + 0.01 * k))
+            if garbage is not None and rng.random() < 0.1:
+                data = rng.integers(0, 256, size=int(rng.integers(1, 13)), dtype=np.uint8).tobytes()
+            writer.add_message(ids[topic], t, data, t, sequence=k)
+    writer.finish()
+    return fh.getvalue()
+
+
+@pytest.mark.parametrize("encoding", ["ros1", "protobuf"])
+def test_fuzzed_factory_encodings_never_crash(tmp_path, encoding):
+    """Damaged ROS 1 and protobuf payloads: one line (their libraries' own error types are
+    turned into the decoder errors), never a traceback."""
+    original = _plain_log(encoding)
+    path = tmp_path / "original.mcap"
+    path.write_bytes(original)
+    rig = rig_toml(tmp_path, RIG)
+    assert len(read_log(path, rig)) == 25
+    read = 0
+    for k, (what, data) in enumerate(mutations(original, seed=11, count=40)):
+        path.write_bytes(data)
+        with guard(), warnings.catch_warnings():
+            warnings.simplefilter("ignore", LogWarning)
+            for call in (lambda: inspect_log(path, rig, salvage=True), lambda: read_log(path, rig, salvage=True)):
+                try:
+                    call()
+                    read += 1
+                except LogError as exc:
+                    one_line(exc)
+    assert read > 20
+    undecodable = 0
+    for seed in range(12):  # random payloads: the libraries' own errors become one line
+        path.write_bytes(_plain_log(encoding, garbage=seed))
+        with guard():
+            try:
+                read_log(path, rig)
+            except LogError as exc:
+                one_line(exc)
+                undecodable += "cannot be decoded" in str(exc)
+    assert undecodable >= 6
