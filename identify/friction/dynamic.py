@@ -1,0 +1,194 @@
+"""Dynamic LuGre parameters by simulation error (paper eq. 12 with eqs 7-9).
+
+Each *window* is a short stretch of one log (a reversal, a stick, a slip, a presliding swing):
+the mechanical subsystem alone, ``M y'' = A (p1 - p2)(t) - F_a`` (F_e = 0), is simulated by
+:func:`servopneu.plant.simulate_mechanics` driven by the measured pneumatic force, from the
+state the data give at the window's start, and compared with the measured position. Windows
+are short because the free mass driven by a measured force drifts: a force error integrates
+twice, and sliding in the Stribeck region is unstable open-loop (the closed loop that ran on the
+rig is not simulated). Windows of several logs are fitted jointly with shared parameters.
+
+Initial bristle state, from the force balance at the window's start (eqs 7-8 solved for z):
+``F_a = sigma0 z + sigma1 (v - sigma0 |v| z / g(v)) + sigma2 v``
+``=> z0 = (F_a - (sigma1 + sigma2) v) / (sigma0 (1 - sigma1 |v| / g(v)))``, bounded to
+``|z0| <= g(v)/sigma0`` (eqs 10-11).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+from scipy.signal import savgol_filter
+
+from servopneu.plant import LuGre, _kernels, simulate_mechanics
+from servopneu.plant.simulate import default_mechanics_step, substeps_for
+from servopneu.plant.friction import stribeck
+
+from .segments import END_STOP_MARGIN, Signals
+
+#: window length [s] of one simulation-error window
+WINDOW = 0.3
+#: at most this many windows per log (evenly spread over the candidates), and in all
+MAX_WINDOWS_PER_LOG = 40
+MAX_WINDOWS = 400
+
+
+@dataclass(frozen=True)
+class Window:
+    """One simulation window: samples [i0, i1) of log ``log``; kind "reversal", "stick-slip",
+    "presliding" or "low-speed"; the measured force [N] and position [m] over it, the measured
+    start state (y0 [m], v0 [m/s], friction0 [N])."""
+
+    log: str
+    kind: str
+    t0: float
+    t1: float
+    force: np.ndarray
+    y: np.ndarray
+    y0: float
+    v0: float
+    friction0: float
+    dt: float
+
+    def to_dict(self) -> dict:
+        return {"log": self.log, "kind": self.kind, "t0": round(self.t0, 6), "t1": round(self.t1, 6)}
+
+
+def initial_bristle(friction0: float, v0: float, lugre: LuGre) -> float:
+    """Bristle deflection z0 [m] from the measured friction [N] and velocity [m/s] (force balance,
+    module docstring), bounded by g(v0)/sigma0 (paper eqs 10-11)."""
+    g = float(stribeck(v0, lugre.Fc, lugre.Fs, lugre.vs))
+    den = lugre.sigma0 * max(1.0 - lugre.sigma1 * abs(v0) / g, 0.05)
+    z = (friction0 - (lugre.sigma1 + lugre.sigma2) * v0) / den
+    bound = g / lugre.sigma0
+    return min(max(z, -bound), bound)
+
+
+def find_windows(sig: Signals, *, v_slow: float, kind_hint: str | None = None, window: float = WINDOW,
+                 max_windows: int = MAX_WINDOWS_PER_LOG, y_noise: float = 2e-5) -> list[Window]:
+    """Candidate windows of one log: stretches of ``window`` [s] that reach |v| < v_slow [m/s]
+    (rest, reversal, stick, slow slip), move the piston measurably (more than 5 position-noise
+    steps ``y_noise`` [m]) or change the force, and stay clear of the end stops.
+
+    kind_hint : "presliding" for logs that never leave presliding (their windows are named so).
+    At most ``max_windows``, evenly spread over the candidates.
+    """
+    n = int(round(window / sig.dt))
+    if sig.t.size < n + 2:
+        return []
+    y_s = savgol_filter(sig.y, min(51, (sig.y.size // 2) * 2 - 1), 3, mode="interp")
+    out: list[tuple[int, str]] = []
+    force_noise = 2.0 * float(np.median(np.abs(np.diff(sig.force)))) + 1e-9
+    for i0 in range(0, sig.t.size - n, n):
+        i1 = i0 + n
+        seg_y = sig.y[i0:i1]
+        if seg_y.min() < END_STOP_MARGIN or seg_y.max() > sig.stroke - END_STOP_MARGIN:
+            continue
+        v = sig.v[i0:i1]
+        slow = np.abs(v) < v_slow
+        if not slow.any():
+            continue
+        moved = np.ptp(seg_y) > 5 * y_noise
+        pushed = np.ptp(sig.force[i0:i1]) > 10 * force_noise
+        if not (moved or pushed):
+            continue
+        if kind_hint:
+            kind = kind_hint
+        elif np.any(np.sign(v[~slow]) > 0) and np.any(np.sign(v[~slow]) < 0):
+            kind = "reversal"
+        elif slow.all():
+            kind = "stick"
+        else:
+            kind = "slip"
+        out.append((i0, kind))
+    if len(out) > max_windows:
+        pick = np.unique(np.linspace(0, len(out) - 1, max_windows).round().astype(int))
+        out = [out[k] for k in pick]
+    return [Window(sig.name, kind, float(sig.t[i0]), float(sig.t[i0 + n - 1]),
+                   np.ascontiguousarray(sig.force[i0:i0 + n]), np.ascontiguousarray(sig.y[i0:i0 + n]),
+                   float(y_s[i0]), float(sig.v[i0]), float(sig.friction[i0]), sig.dt)
+            for i0, kind in out]
+
+
+def simulate_window(win: Window, lugre: LuGre, mass: float, *, v0: float | None = None,
+                    frame: bool = False) -> np.ndarray:
+    """Simulated position [m] over a window, driven by its measured force (eq. 12, F_e = 0), from
+    the window's measured start state (``v0`` [m/s] overrides the start velocity).
+
+    The same computation as :func:`servopneu.plant.simulate_mechanics` (its compiled kernel, called
+    directly: a fit simulates hundreds of windows per evaluation and the DataFrame it builds would
+    cost more than the simulation; ``frame=True`` goes through the public function, which the tests
+    compare against).
+    """
+    v0 = win.v0 if v0 is None else v0
+    z0 = initial_bristle(win.friction0, v0, lugre)
+    t_end = (win.y.size - 1) * win.dt
+    if frame:
+        out = simulate_mechanics(lugre, mass, win.force, t_end, win.dt, win.y0, v0, z0=z0)
+        return out["y"].to_numpy()
+    nsub = substeps_for(win.dt, default_mechanics_step(lugre, mass, win.dt))
+    out = _kernels.mechanics_kernel(win.force, win.dt, nsub, win.y0, v0, z0, mass, lugre.as_array())
+    return out[:, 0]
+
+
+#: velocity step [m/s] for the start-velocity sensitivity of a window
+_DV0 = 1e-4
+
+
+def window_error(win: Window, lugre: LuGre, mass: float) -> np.ndarray:
+    """Simulated minus measured position [m] over one window, with the start position and start
+    velocity eliminated as nuisance parameters (variable projection).
+
+    The start position is exact to eliminate (the free mass is invariant under a shift of y: remove
+    the mean error); the start velocity, measured with a few 0.1 mm/s of noise that a 0.3 s window
+    turns into tens of micrometres, is eliminated to first order: the error is projected off the
+    window's sensitivity dy/dv0 (computed by a second simulation).
+    """
+    y = simulate_window(win, lugre, mass)
+    e = y - win.y
+    e = e - e.mean()
+    s = (simulate_window(win, lugre, mass, v0=win.v0 + _DV0) - y) / _DV0
+    s = s - s.mean()
+    ss = float(np.dot(s, s))
+    if ss > 0 and np.isfinite(ss):
+        e = e - s * (float(np.dot(s, e)) / ss)
+    return e
+
+
+def window_residual(windows: Sequence[Window], mass: float, scale: float) -> Callable[[LuGre], np.ndarray]:
+    """r(lugre) = (y_sim - y_meas)/scale over all windows, concatenated [-]; a window whose simulation
+    runs away (non-finite) counts as a large constant error rather than failing the fit."""
+    def residual(lugre: LuGre) -> np.ndarray:
+        parts = []
+        for win in windows:
+            try:
+                r = window_error(win, lugre, mass) / scale
+            except ValueError:
+                r = np.full(win.y.size, np.nan)
+            parts.append(np.where(np.isfinite(r), r, 1e3))
+        return np.concatenate(parts) if parts else np.zeros(0)
+    return residual
+
+
+def integrated_correlation_time(residual: np.ndarray, lengths: Sequence[int]) -> float:
+    """Integrated autocorrelation time [samples] of a residual made of pieces of ``lengths``:
+    1 + 2 sum of the pooled autocorrelation up to its first negative value. Least-squares
+    covariances assume independent samples; stderr are scaled by its square root."""
+    pieces, start = [], 0
+    for n in lengths:
+        pieces.append(residual[start:start + n] - residual[start:start + n].mean())
+        start += n
+    var = sum(float(np.dot(p, p)) for p in pieces)
+    if var <= 0:
+        return 1.0
+    tau = 1.0
+    max_lag = max(1, min(lengths) // 2) if lengths else 1
+    for lag in range(1, max_lag):
+        c = sum(float(np.dot(p[:-lag], p[lag:])) for p in pieces if p.size > lag) / var
+        if c <= 0:
+            break
+        tau += 2.0 * c
+    return tau
