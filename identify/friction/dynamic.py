@@ -114,7 +114,7 @@ def find_windows(sig: Signals, *, v_slow: float, kind_hint: str | None = None, w
 
 
 def simulate_window(win: Window, lugre: LuGre, mass: float, *, v0: float | None = None,
-                    frame: bool = False) -> np.ndarray:
+                    frame: bool = False, nsub: int | None = None) -> np.ndarray:
     """Simulated position [m] over a window, driven by its measured force (eq. 12, F_e = 0), from
     the window's measured start state (``v0`` [m/s] overrides the start velocity).
 
@@ -129,7 +129,8 @@ def simulate_window(win: Window, lugre: LuGre, mass: float, *, v0: float | None 
     if frame:
         out = simulate_mechanics(lugre, mass, win.force, t_end, win.dt, win.y0, v0, z0=z0)
         return out["y"].to_numpy()
-    nsub = substeps_for(win.dt, default_mechanics_step(lugre, mass, win.dt))
+    if nsub is None:
+        nsub = substeps_for(win.dt, default_mechanics_step(lugre, mass, win.dt))
     out = _kernels.mechanics_kernel(win.force, win.dt, nsub, win.y0, v0, z0, mass, lugre.as_array())
     return out[:, 0]
 
@@ -138,7 +139,7 @@ def simulate_window(win: Window, lugre: LuGre, mass: float, *, v0: float | None 
 _DV0 = 1e-4
 
 
-def window_error(win: Window, lugre: LuGre, mass: float) -> np.ndarray:
+def window_error(win: Window, lugre: LuGre, mass: float, nsub: int | None = None) -> np.ndarray:
     """Simulated minus measured position [m] over one window, with the start position and start
     velocity eliminated as nuisance parameters (variable projection).
 
@@ -147,10 +148,10 @@ def window_error(win: Window, lugre: LuGre, mass: float) -> np.ndarray:
     turns into tens of micrometres, is eliminated to first order: the error is projected off the
     window's sensitivity dy/dv0 (computed by a second simulation).
     """
-    y = simulate_window(win, lugre, mass)
+    y = simulate_window(win, lugre, mass, nsub=nsub)
     e = y - win.y
     e = e - e.mean()
-    s = (simulate_window(win, lugre, mass, v0=win.v0 + _DV0) - y) / _DV0
+    s = (simulate_window(win, lugre, mass, v0=win.v0 + _DV0, nsub=nsub) - y) / _DV0
     s = s - s.mean()
     ss = float(np.dot(s, s))
     if ss > 0 and np.isfinite(ss):
@@ -158,14 +159,15 @@ def window_error(win: Window, lugre: LuGre, mass: float) -> np.ndarray:
     return e
 
 
-def window_residual(windows: Sequence[Window], mass: float, scale: float) -> Callable[[LuGre], np.ndarray]:
+def window_residual(windows: Sequence[Window], mass: float, scale: float,
+                    nsub: int | None = None) -> Callable[[LuGre], np.ndarray]:
     """r(lugre) = (y_sim - y_meas)/scale over all windows, concatenated [-]; a window whose simulation
     runs away (non-finite) counts as a large constant error rather than failing the fit."""
     def residual(lugre: LuGre) -> np.ndarray:
         parts = []
         for win in windows:
             try:
-                r = window_error(win, lugre, mass) / scale
+                r = window_error(win, lugre, mass, nsub) / scale
             except ValueError:
                 r = np.full(win.y.size, np.nan)
             parts.append(np.where(np.isfinite(r), r, 1e3))
@@ -192,3 +194,12 @@ def integrated_correlation_time(residual: np.ndarray, lengths: Sequence[int]) ->
             break
         tau += 2.0 * c
     return tau
+
+
+def fixed_substeps(lugre: LuGre, mass: float, dt: float, margin: float = 3.0) -> int:
+    """Substeps per sample for a whole fit: those of :func:`default_mechanics_step` for bristles
+    ``margin`` times stiffer and more damped than ``lugre``, held fixed so that the residual is a
+    smooth function of the parameters (a step count that changed with sigma0 would make it jump)."""
+    stiff = LuGre(lugre.sigma0 * margin, lugre.sigma1 * margin, lugre.sigma2 * margin, lugre.Fc,
+                  lugre.Fs, lugre.vs)
+    return substeps_for(dt, default_mechanics_step(stiff, mass, dt))

@@ -1,0 +1,410 @@
+"""``identify_friction``: the six LuGre parameters from motion logs (paper eqs 7-9 and 12, NOTES.md).
+
+Stages (each on signals alone; a log's workbench metadata is never needed):
+
+1. signals: Savitzky-Golay velocity and acceleration (centred, no lag), measured friction
+   ``F_a = A (p1 - p2) - M a`` (eq. 12, F_e = 0) — :mod:`.segments`;
+2. segments: steady sliding, stick-slip, end stops; the friction-velocity map of the steady ones
+   gives Fc, Fs, vs, sigma2 — :mod:`.static`;
+3. simulation-error windows (reversals, sticks, slips, presliding swings) give sigma0 and sigma1
+   with the map held — :mod:`.dynamic`; a coarse sigma0 grid first (the cost is far from
+   quadratic across decades of stiffness);
+4. the steady segments are re-cut with the bristle transient known (5 g/sigma0 of travel skipped)
+   and the map refitted;
+5. a joint refinement of all six on the windows and the map together (each part weighted by its
+   own residual RMS), with cluster-robust standard errors (:mod:`.uncertainty`).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+import tomllib
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+import pandas as pd
+
+from servopneu.plant import Bounds, LuGre, Parameter, RigGeometry
+from servopneu.plant.errors import InputError
+from servopneu.plant.files import sha256_file
+from servopneu.plant.parameters import check_number
+
+from ..fitting import fit_least_squares
+from ..logs import read_logs
+from ..rigfile import RigFile, load_rig_file
+from .dynamic import MAX_WINDOWS, MAX_WINDOWS_PER_LOG, Window, find_windows, fixed_substeps, window_error, window_residual
+from .result import NAMES, FrictionFit
+from .segments import Segment, Signals, find_segments, signals_from_frame
+from .static import StaticFit, fit_static, friction_points, static_residual
+from .uncertainty import cluster_covariance, jacobian
+
+#: plausible moving mass [kg] of a pneumatic positioning rig (carriage and payload)
+MASS_RANGE = (0.05, 500.0)
+#: a log whose smoothed position spans less than this [m] has no motion (a clamped piston)
+MIN_MOTION = 2e-4
+#: bristle transient skipped at the start of a steady plateau, in units of g/sigma0 of travel
+TRANSIENT_LENGTHS = 5.0
+#: default relative calibration uncertainty of the sensors [-] (0.1 %: a calibrated pressure transducer's gain)
+CALIBRATION = 1e-3
+#: sigma0 grid [N/m] of stage 3 (seals to soft bristles)
+SIGMA0_GRID = tuple(float(x) for x in np.geomspace(1e3, 3e5, 11))
+
+Progress = Callable[[str], None]
+
+
+def _quiet(_: str) -> None:
+    pass
+
+
+def _rig_file_mass(rig: Any) -> bool | None:
+    """Whether a rig file names ``[rig] moving_mass`` (None if ``rig`` is not a rig file path)."""
+    path = rig.path if isinstance(rig, RigFile) else Path(rig) if isinstance(rig, (str, os.PathLike)) else None
+    if path is None or not path.is_file():
+        return None
+    try:
+        data = tomllib.loads(path.read_text("utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return None  # load_rig_file reports it
+    return "moving_mass" in data.get("rig", {})
+
+
+def _load(logs: Sequence[Any], rig: Any) -> list[tuple[str, pd.DataFrame, RigGeometry, dict[str, Any]]]:
+    """(name, frame, geometry, log record) per log; paths are read with :func:`read_logs`."""
+    if isinstance(logs, (str, os.PathLike, pd.DataFrame)):
+        logs = [logs]
+    if not logs:
+        raise InputError("logs: expected one or more motion logs, found none")
+    geometry = rig if isinstance(rig, RigGeometry) else None
+    rigfile = None if rig is None or geometry is not None else (rig if isinstance(rig, RigFile) else load_rig_file(rig))
+    named_mass = None if rigfile is None else _rig_file_mass(rigfile)
+    out = []
+    for k, item in enumerate(logs):
+        if isinstance(item, pd.DataFrame):
+            name = str(item.attrs.get("source", f"log[{k}]"))
+            frame, record = item, {"path": name}
+        elif isinstance(item, (str, os.PathLike)):
+            frame = read_logs(item, rigfile)
+            name = str(item)
+            record = {"path": name, "sha256": sha256_file(item)}
+        else:
+            raise InputError(f"logs[{k}]: expected a log path or a DataFrame, found {type(item).__name__}")
+        if geometry is not None:
+            geo = geometry
+        elif rigfile is not None and "rig" in rigfile.sections:
+            if named_mass is False and not str(frame.attrs.get("mapping", "")).startswith("layout"):
+                raise InputError(f"rig file {rigfile.path}: [rig] has no moving_mass: friction needs the moving "
+                                 f"mass M [kg] (eq. 12, F_a = A (p1 - p2) - M y''); weigh the carriage and payload")
+            geo = rigfile.rig
+        elif frame.attrs.get("rig"):
+            geo = RigGeometry.from_dict(frame.attrs["rig"], where=f"log {name}: rig")
+        else:
+            raise InputError(f"log {name}: no rig geometry: pass rig= (a RigGeometry or a rig file with "
+                             f"[rig] piston_area and moving_mass)")
+        check_number(f"log {name}: rig moving_mass", geo.moving_mass, "kg", lower=MASS_RANGE[0], upper=MASS_RANGE[1])
+        out.append((name, frame, geo, record))
+    return out
+
+
+def _joint_parameters(lugre: LuGre) -> list[Parameter]:
+    inf = math.inf
+    return [Parameter("sigma0", lugre.sigma0, "N/m", bounds=Bounds(1.0, 1e9)),
+            Parameter("sigma1", max(lugre.sigma1, 1e-3), "N s/m", bounds=Bounds(0.0, 1e7)),
+            Parameter("sigma2", lugre.sigma2, "N s/m", bounds=Bounds(0.0, inf)),
+            Parameter("Fc", lugre.Fc, "N", bounds=Bounds(1e-6, inf)),
+            Parameter("Fs_excess", max(lugre.Fs - lugre.Fc, 1e-6), "N", bounds=Bounds(0.0, inf)),
+            Parameter("vs", lugre.vs, "m/s", bounds=Bounds(1e-5, 10.0)),
+            Parameter("Fs", lugre.Fs, "N", bounds=Bounds(0.0, inf))]
+
+
+def _lugre(values: dict[str, float]) -> LuGre:
+    Fs = values["Fc"] + values["Fs_excess"] if "Fs_excess" in values else values["Fs"]
+    return LuGre(values["sigma0"], values["sigma1"], values["sigma2"], values["Fc"], max(Fs, values["Fc"]),
+                 values["vs"])
+
+
+def _segments(signals: Sequence[Signals], moving: Sequence[bool], skip: float | None) -> list[Segment]:
+    out: list[Segment] = []
+    for sig, moves in zip(signals, moving):
+        if not moves:
+            out.append(Segment(sig.name, "rest", float(sig.t[0]), float(sig.t[-1]), False,
+                               "no motion (a clamped piston or a log at rest)"))
+        else:
+            out += find_segments(sig, skip_distance=skip)
+    return out
+
+
+def _windows(signals: Sequence[Signals], moving: Sequence[bool], v_slow: float, max_windows: int) -> list[Window]:
+    per_log = max(4, min(MAX_WINDOWS_PER_LOG, max_windows // max(1, sum(moving))))
+    out: list[Window] = []
+    for sig, moves in zip(signals, moving):
+        if moves:
+            out += find_windows(sig, v_slow=v_slow, max_windows=per_log)
+    if len(out) > max_windows:
+        pick = np.unique(np.linspace(0, len(out) - 1, max_windows).round().astype(int))
+        out = [out[k] for k in pick]
+    return out
+
+
+def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | str | os.PathLike[str] | None = None,
+                      *, asymmetric: bool = False, max_windows: int = MAX_WINDOWS,
+                      calibration: float = CALIBRATION, progress: Progress | None = None) -> FrictionFit:
+    """Identify the six LuGre parameters (sigma0, sigma1, sigma2, Fc, Fs, vs) from motion logs.
+
+    Parameters
+    ----------
+    logs : log paths (MCAP files or ROS 2 bag folders, read with :func:`servopneu.identify.read_logs`)
+        or frames with columns t [s], y [m], p1, p2 [Pa absolute]; constant-velocity runs at several
+        speeds, presliding and stick-slip data help (module docstring)
+    rig : the rig's geometry (RigGeometry), or a rig file (path or RigFile) — needed for logs that do not
+        carry their rig; its ``[rig]`` must name ``moving_mass``
+    asymmetric : also fit the friction-velocity map per direction (reported in ``static`` and the fit
+        record; the bundle's LuGre model is symmetric and takes the joint fit of both directions)
+    max_windows : at most this many simulation-error windows in all (cost grows linearly)
+    calibration : relative calibration uncertainty of the sensors (pressure and position gain) [-], added
+        in quadrature to every relative stderr: the data cannot average it away
+    progress : called with one line per stage and per fit iteration block (the CLI prints them)
+
+    Returns
+    -------
+    FrictionFit
+
+    Raises
+    ------
+    InputError : an unreadable log, no rig geometry, a missing or implausible moving mass, logs without
+        motion (e.g. a clamped-piston valve log), too few steady segments for the map, no data for the
+        dynamic parameters.
+    """
+    say = progress or _quiet
+    clock = time.perf_counter()
+    timings: dict[str, float] = {}
+    loaded = _load(logs, rig)
+    signals = [signals_from_frame(frame, geo, name) for name, frame, geo, _ in loaded]
+    spans = [float(np.ptp(np.convolve(s.y, np.ones(51) / 51, mode="valid"))) if s.y.size > 51 else 0.0
+             for s in signals]
+    moving = [span > MIN_MOTION for span in spans]
+    if not any(moving):
+        raise InputError(f"{loaded[0][0]}: no motion: the piston moves at most {1e3 * max(spans):.3g} mm in "
+                         f"{'any of the ' + str(len(loaded)) + ' logs' if len(loaded) > 1 else 'the log'}; friction "
+                         f"needs motion logs (constant-velocity runs), not clamped-piston or resting logs")
+    masses = {s.mass for s in signals}
+    if len(masses) > 1:
+        raise InputError(f"logs: expected one rig, found moving masses {sorted(masses)} kg")
+    mass = signals[0].mass
+    timings["signals"] = time.perf_counter() - clock
+    say(f"friction: {len(loaded)} logs, {sum(s.t.size for s in signals)} samples, M = {mass:g} kg")
+
+    # stage 2: the friction-velocity map, transient skipped by half of each plateau until sigma0 is known
+    segments = _segments(signals, moving, None)
+    static = fit_static(friction_points(segments), "logs")
+    say(f"friction: map from {len(static.points)} steady segments: Fc {static.values['Fc']:.4g} N, "
+        f"Fs {static.values['Fs']:.4g} N, vs {1e3 * static.values['vs']:.3g} mm/s, "
+        f"sigma2 {static.values['sigma2']:.4g} N s/m")
+    timings["static"] = time.perf_counter() - clock
+
+    # stage 3: sigma0, sigma1 by simulation error on the slow windows
+    v_slow = max(2.0 * static.values["vs"], 2e-3)
+    windows = _windows(signals, moving, v_slow, max_windows)
+    if not windows:
+        raise InputError("logs: no reversal, stick or slow-motion window for the dynamic parameters sigma0, sigma1: "
+                         "record motion runs that reverse or stop (or presliding runs)")
+    scale = 2e-5
+    base = {**static.values}
+    best = None
+    for s0 in SIGMA0_GRID:
+        trial = LuGre(s0, math.sqrt(s0 * mass), base["sigma2"], base["Fc"], base["Fs"], base["vs"])
+        ns = fixed_substeps(trial, mass, signals[0].dt, 1.0)
+        rms = np.sort([float(np.mean(window_error(w, trial, mass, ns) ** 2)) for w in windows])
+        cost = float(np.mean(rms[: max(1, (2 * rms.size) // 3)]))   # trimmed: chaotic windows do not decide
+        if best is None or cost < best[0]:
+            best = (cost, trial)
+    start = best[1]
+    all_windows = windows
+    counter = {"n": 0}
+    say(f"friction: {len(all_windows)} candidate simulation windows; sigma0 grid best {start.sigma0:.4g} N/m")
+    selected: list[int] = []
+    for _ in range(3):   # fit, re-select the coherent windows at the new estimate, until the selection holds
+        nsub = fixed_substeps(start, mass, signals[0].dt)
+        windows, dropped = _coherent(all_windows, start, mass, nsub)
+        ids = [id(w) for w in windows]
+        if ids == selected:
+            break
+        selected = ids
+        dyn_res = window_residual(windows, mass, scale, nsub)
+
+        def dynamic_residual(values: dict[str, float], dyn_res=dyn_res) -> np.ndarray:
+            counter["n"] += 1
+            if counter["n"] % 20 == 0:
+                say(f"friction: simulation-error fit, {counter['n']} evaluations")
+            return dyn_res(_lugre(values))
+
+        stage3 = fit_least_squares(dynamic_residual, _joint_parameters(start),
+                                   fixed=("sigma2", "Fc", "Fs_excess", "vs"), expressions={"Fs": "Fc + Fs_excess"},
+                                   x_scale="jac", diff_step=1e-4)
+        start = _lugre(stage3.values())
+        say(f"friction: sigma0 {start.sigma0:.4g} N/m, sigma1 {start.sigma1:.4g} N s/m on {len(windows)} windows "
+            f"({dropped} chaotic ones left out)")
+    dyn = start
+    timings["dynamic"] = time.perf_counter() - clock
+
+    # stage 4: the map again, the bristle transient now known
+    skip = TRANSIENT_LENGTHS * dyn.Fs / dyn.sigma0
+    segments = _segments(signals, moving, skip)
+    try:
+        static = fit_static(friction_points(segments), "logs")
+    except InputError:
+        segments = _segments(signals, moving, None)   # too little left after the skip: keep pass 1
+    static_dirs = {"both": _static_record(static)}
+    if asymmetric:
+        pts = static.points
+        for label, sel in (("positive", pts["v"] > 0), ("negative", pts["v"] < 0)):
+            part = pts[sel].copy()
+            part["v"], part["friction"] = part["v"].abs(), part["friction"].abs()
+            static_dirs[label] = _static_record(fit_static(part.reset_index(drop=True), f"logs ({label} direction)"))
+
+    # stage 5: joint refinement of all six
+    nsub = fixed_substeps(dyn, mass, signals[0].dt)
+    windows, dropped = _coherent(all_windows, dyn, mass, nsub)
+    dyn_res = window_residual(windows, mass, scale, nsub)
+    rms_d = max(float(np.sqrt(np.mean(dyn_res(dyn) ** 2))), 1e-12)
+    rms_s = max(float(np.sqrt(np.mean(static.residual(static.values) ** 2))), 1e-9)
+    points = static.points
+
+    def joint_residual(values: dict[str, float]) -> np.ndarray:
+        counter["n"] += 1
+        if counter["n"] % 20 == 0:
+            say(f"friction: joint fit, {counter['n']} evaluations")
+        lugre = _lugre(values)
+        sv = {"Fc": lugre.Fc, "Fs": lugre.Fs, "vs": lugre.vs, "sigma2": lugre.sigma2}
+        return np.concatenate([dyn_res(lugre) / rms_d, static_residual(points, sv) / rms_s])
+
+    init = LuGre(dyn.sigma0, dyn.sigma1, static.values["sigma2"], static.values["Fc"], static.values["Fs"],
+                 static.values["vs"])
+    joint = fit_least_squares(joint_residual, _joint_parameters(init), expressions={"Fs": "Fc + Fs_excess"},
+                              x_scale="jac", diff_step=1e-4, ftol=1e-7, xtol=1e-7)
+    final = _lugre(joint.values())
+    timings["joint"] = time.perf_counter() - clock
+
+    # uncertainty: cluster-robust covariance, clusters = windows and map points
+    order = ("sigma0", "sigma1", "sigma2", "Fc", "Fs_excess", "vs")
+    x = np.array([joint.values()[n] for n in order])
+
+    def vec_residual(xv: np.ndarray) -> np.ndarray:
+        return joint_residual(dict(zip(order, xv)))
+
+    r = vec_residual(x)
+    J = jacobian(vec_residual, x)
+    clusters, start_i = [], 0
+    for w in windows:
+        clusters.append(slice(start_i, start_i + w.y.size))
+        start_i += w.y.size
+    clusters += [slice(start_i + k, start_i + k + 1) for k in range(len(points))]
+    cov_x = cluster_covariance(J, r, clusters)
+    T = np.eye(6)
+    T[4, 3] = 1.0     # Fs = Fc + Fs_excess
+    cov = T @ cov_x @ T.T
+    check_number("calibration", calibration, "-", lower=0.0, upper=0.5)
+    values = np.array([getattr(final, n) for n in NAMES])
+    cov = cov + np.diag((calibration * values) ** 2)
+    stderr = {n: float(math.sqrt(max(cov[i, i], 0.0))) for i, n in enumerate(NAMES)}
+    timings["covariance"] = time.perf_counter() - clock
+
+    warnings = list(static.warnings) + [f"joint fit: {w}" for w in joint.warnings]
+    warnings += _identifiability(final, stderr, cov, static, windows, segments)
+    if not final.is_passive():
+        warnings.append(f"not passive: sigma2 = {final.sigma2:.4g} N s/m, expected > sigma1 (Fs - Fc)/Fc = "
+                        f"{final.sigma1 * (final.Fs - final.Fc) / final.Fc:.4g} N s/m (Astrom & Canudas de Wit 2008)")
+    curves = _curves(signals, windows, final, static, nsub, mass)
+    record = joint.to_record(
+        method="LuGre: steady-state map + simulation error of the mechanics (eq. 12) on short windows, joint "
+               "least squares (lmfit least_squares); stderr cluster-robust over windows and map points",
+        residual_unit="1", data=[{**rec, "segments": [s.to_dict() for s in segments if s.log == name and s.used]}
+                                 for name, _, _, rec in loaded],
+        settings={"asymmetric": bool(asymmetric), "calibration": calibration, "windows_left_out": dropped, "window_s": windows[0].y.size * windows[0].dt,
+                  "windows": len(windows), "v_slow": v_slow, "transient_skip_m": skip,
+                  "weights": {"dynamic_rms_m": rms_d * scale, "static_rms_N": rms_s},
+                  "static": static_dirs, "lmfit_stderr": {p.name: p.stderr for p in joint.parameters}})
+    record["parameters"] = {n: {"value": getattr(final, n), "stderr": stderr[n], "unit": _unit(n)} for n in NAMES}
+    record["covariance"] = {"parameters": list(NAMES), "matrix": [[float(v) for v in row] for row in cov]}
+    record["warnings"] = list(dict.fromkeys(warnings))
+    friction = LuGre(final.sigma0, final.sigma1, final.sigma2, final.Fc, final.Fs, final.vs, stderr=stderr, fit=record)
+    say(f"friction: done in {time.perf_counter() - clock:.1f} s")
+    return FrictionFit(friction, NAMES, cov, tuple(segments), tuple(w.to_dict() for w in windows),
+                       tuple(dict.fromkeys(warnings)), curves, static_dirs, tuple(rec for *_, rec in loaded), timings)
+
+
+#: a window whose error RMS exceeds this multiple of the median window's is chaotic (see _coherent)
+CHAOTIC = 4.0
+
+
+def _coherent(windows: Sequence[Window], lugre: LuGre, mass: float, nsub: int) -> tuple[list[Window], int]:
+    """The windows whose simulation follows the data, and how many were left out.
+
+    Near break-away the friction peak is flat in time while the force rises slowly, so a tiny force
+    or start-state error moves the simulated slip by many milliseconds and the position error by
+    millimetres: such windows carry timing, not parameter information, and would dominate a least-
+    squares cost. A window whose error RMS exceeds CHAOTIC times the median (at the current
+    estimate) is left out; at most a third of them.
+    """
+    rms = np.array([float(np.sqrt(np.mean(window_error(w, lugre, mass, nsub) ** 2))) for w in windows])
+    rms = np.where(np.isfinite(rms), rms, np.inf)
+    limit = max(CHAOTIC * float(np.median(rms)), float(np.quantile(rms, 2 / 3)))
+    keep = [w for w, r in zip(windows, rms) if r <= limit]
+    return keep, len(windows) - len(keep)
+
+
+def _unit(name: str) -> str:
+    return {"sigma0": "N/m", "sigma1": "N s/m", "sigma2": "N s/m", "Fc": "N", "Fs": "N", "vs": "m/s"}[name]
+
+
+def _static_record(fit: StaticFit) -> dict[str, Any]:
+    return {n: {"value": fit.values[n], "stderr": fit.result[n].stderr} for n in ("Fc", "Fs", "vs", "sigma2")} | \
+        {"points": len(fit.points)}
+
+
+def _identifiability(lugre: LuGre, stderr: dict[str, float], cov: np.ndarray, static: StaticFit,
+                     windows: Sequence[Window], segments: Sequence[Segment]) -> list[str]:
+    """Honest statements where the data leave a parameter poorly determined, and the experiment that fixes it."""
+    out = []
+    fix = {"sigma0": "presliding runs (slow sub-Fs force swings) or motion runs that reverse and stop",
+           "sigma1": "presliding runs with some piston oscillation, or more reversals",
+           "sigma2": "constant-velocity runs at higher speeds",
+           "Fc": "constant-velocity runs at several speeds above a few vs",
+           "Fs": "constant-velocity runs below vs, or runs that stick",
+           "vs": "constant-velocity runs from vs/2 to a few vs"}
+    for name in NAMES:
+        value = getattr(lugre, name)
+        if value > 0 and stderr[name] > 0.3 * value:
+            out.append(f"{name} is poorly identifiable from these logs (stderr {100 * stderr[name] / value:.0f} % of "
+                       f"its value); add {fix[name]}")
+    sd = np.sqrt(np.diag(cov))
+    i, j = NAMES.index("Fs"), NAMES.index("vs")
+    if sd[i] > 0 and sd[j] > 0:
+        rho = cov[i, j] / (sd[i] * sd[j])
+        if abs(rho) > 0.9:
+            out.append(f"Fs and vs are strongly correlated ({rho:+.2f}): the Stribeck bump is seen only below "
+                       f"~2 vs; add {fix['vs']}")
+    if not any(w.kind in ("stick", "reversal") for w in windows):
+        out.append("no stick or reversal window: sigma0 rests on slow slips only; add presliding runs")
+    return out
+
+
+def _curves(signals: Sequence[Signals], windows: Sequence[Window], lugre: LuGre, static: StaticFit,
+            nsub: int, mass: float) -> dict[str, pd.DataFrame]:
+    pts = static.points.copy()
+    vmax = float(np.abs(pts["v"]).max()) if len(pts) else 0.5
+    v = np.concatenate([-np.geomspace(vmax * 1.2, 1e-4, 200), np.geomspace(1e-4, vmax * 1.2, 200)])
+    fit_map = pd.DataFrame({"v": v, "friction": lugre.steady_state(v),
+                            "friction_static": static_residual(pd.DataFrame({"v": v, "friction": 0.0}),
+                                                               static.values)})
+    rows = []
+    for k, w in enumerate(windows):
+        e = window_error(w, lugre, mass, nsub)
+        rows.append(pd.DataFrame({"log": w.log, "window": k, "kind": w.kind,
+                                  "t": w.t0 + np.arange(w.y.size) * w.dt, "y_measured": w.y,
+                                  "y_simulated": w.y + e}))
+    dynamic = pd.concat(rows, ignore_index=True) if rows else pd.DataFrame(
+        columns=["log", "window", "kind", "t", "y_measured", "y_simulated"])
+    return {"map_points": pts, "map_fit": fit_map, "dynamic": dynamic}

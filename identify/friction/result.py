@@ -1,0 +1,96 @@
+"""The result of a friction identification: :class:`FrictionFit`."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+import pandas as pd
+
+from servopneu.plant import LuGre
+
+from .segments import Segment
+from .static import UNITS
+
+NAMES = ("sigma0", "sigma1", "sigma2", "Fc", "Fs", "vs")
+_SHOW = {"sigma0": ("N/m", 1.0), "sigma1": ("N s/m", 1.0), "sigma2": ("N s/m", 1.0), "Fc": ("N", 1.0),
+         "Fs": ("N", 1.0), "vs": ("mm/s", 1e3)}
+
+
+@dataclass(frozen=True, eq=False)
+class FrictionFit:
+    """Identified LuGre friction with its uncertainty and the data behind it.
+
+    friction : the LuGre parameters (``stderr`` by name; ``fit`` the bundle's fit record);
+    names : parameter order of ``covariance`` (sigma0, sigma1, sigma2, Fc, Fs, vs);
+    covariance : (6, 6) cluster-robust covariance [SI units of the names];
+    segments : per log, what each stretch is and whether/why it was used;
+    windows : the simulation-error windows (log, kind, t0, t1);
+    warnings : identifiability, passivity, fit problems (one line each);
+    curves : DataFrames ``map_points`` (log, t0, t1, v [m/s], friction [N], samples), ``map_fit``
+      (v, friction of the fitted map and of the dynamic fit), ``dynamic`` (log, window, t [s],
+      y_measured, y_simulated [m], start-state nuisances removed), ``presliding`` (log, window, y [m],
+      friction_measured, friction_simulated [N]);
+    static : the map-only estimates (``{"both": {...}}``, or per direction ``positive``/``negative``
+      with ``asymmetric``), values and stderr;
+    logs : the logs used (``path``, ``sha256`` where read from a file).
+    """
+
+    friction: LuGre
+    names: tuple[str, ...]
+    covariance: np.ndarray
+    segments: tuple[Segment, ...]
+    windows: tuple[Mapping[str, Any], ...]
+    warnings: tuple[str, ...]
+    curves: Mapping[str, pd.DataFrame]
+    static: Mapping[str, Mapping[str, Any]]
+    logs: tuple[Mapping[str, Any], ...] = ()
+    timings: Mapping[str, float] = field(default_factory=dict)
+
+    def correlation(self) -> np.ndarray:
+        """Correlation matrix of the parameters (``names`` order)."""
+        sd = np.sqrt(np.diag(self.covariance))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return self.covariance / np.outer(sd, sd)
+
+    @property
+    def stderr(self) -> dict[str, float]:
+        return dict(self.friction.stderr)
+
+    def summary(self) -> str:
+        """A few lines for the terminal: the parameters with stderr, the strongest correlations, the
+        segments and windows used, the warnings."""
+        lines = ["LuGre friction (paper eqs 7-9), value +- stderr (cluster-robust):"]
+        for name in NAMES:
+            unit, k = _SHOW[name]
+            value = getattr(self.friction, name) * k
+            se = self.friction.stderr.get(name, math.nan) * k
+            rel = f"({100 * se / value:.2g} %)" if value else ""
+            lines.append(f"  {name:<7} {value:12.5g} +- {se:<10.3g} {unit:<6} {rel}")
+        corr = self.correlation()
+        pairs = sorted(((abs(corr[i, j]), i, j) for i in range(6) for j in range(i + 1, 6)
+                        if np.isfinite(corr[i, j])), reverse=True)[:3]
+        if pairs:
+            lines.append("  strongest correlations: " + ", ".join(
+                f"{self.names[i]}-{self.names[j]} {corr[i, j]:+.2f}" for _, i, j in pairs))
+        used = [s for s in self.segments if s.used]
+        kinds: dict[str, int] = {}
+        for s in self.segments:
+            kinds[s.kind] = kinds.get(s.kind, 0) + 1
+        lines.append(f"  segments: {len(used)} steady used for the map; "
+                     + ", ".join(f"{n} {k}" for k, n in sorted(kinds.items())))
+        wk: dict[str, int] = {}
+        for w in self.windows:
+            wk[w["kind"]] = wk.get(w["kind"], 0) + 1
+        lines.append(f"  simulation windows: {len(self.windows)} (" + ", ".join(f"{n} {k}" for k, n in sorted(wk.items()))
+                     + f") from {len({w['log'] for w in self.windows})} logs")
+        lines.append(f"  passive (sigma2 > sigma1 (Fs - Fc)/Fc): {'yes' if self.friction.is_passive() else 'NO'}")
+        for w in self.warnings:
+            lines.append(f"  warning: {w}")
+        return "\n".join(lines)
+
+
+def units_of(names: tuple[str, ...]) -> dict[str, str]:
+    return {n: UNITS[n] for n in names}

@@ -1,0 +1,112 @@
+"""Static LuGre parameters from the friction-velocity map (NOTES.md, "LuGre friction").
+
+At constant velocity the LuGre model (paper eqs 7-9) gives ``F_ss(v) = g(v) sign v + sigma2 v``,
+``g(v) = Fc + (Fs - Fc) exp(-(v/vs)^2)``; each steady segment of a motion log gives one point
+(mean velocity, mean measured friction). ``Fs >= Fc`` is enforced through ``Fs = Fc + Fs_excess``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+import pandas as pd
+
+from servopneu.plant import Bounds, Parameter
+from servopneu.plant.errors import InputError
+from servopneu.plant.friction import steady_state_friction
+
+from ..fitting import FitResult, fit_least_squares
+from .segments import Segment
+
+STATIC_NAMES = ("Fc", "Fs_excess", "vs", "sigma2")
+UNITS = {"sigma0": "N/m", "sigma1": "N s/m", "sigma2": "N s/m", "Fc": "N", "Fs": "N", "Fs_excess": "N",
+         "vs": "m/s"}
+
+
+def friction_points(segments: Sequence[Segment]) -> pd.DataFrame:
+    """The friction-velocity points of the steady segments used: one row per segment with log, t0, t1 [s],
+    v [m/s], friction [N], friction_std [N], samples."""
+    rows = [{"log": s.log, "t0": s.t0, "t1": s.t1, "v": s.v_mean, "friction": s.friction_mean,
+             "friction_std": s.friction_std, "samples": s.samples} for s in segments if s.used]
+    return pd.DataFrame(rows, columns=["log", "t0", "t1", "v", "friction", "friction_std", "samples"])
+
+
+@dataclass(frozen=True)
+class StaticFit:
+    """A steady-state map fit: ``values`` (Fc, Fs, vs, sigma2), the adapter's ``result`` (None when the
+    direction was not fitted), the ``points`` used, ``warnings`` (identifiability)."""
+
+    values: dict[str, float]
+    result: FitResult
+    points: pd.DataFrame
+    warnings: tuple[str, ...]
+
+    def residual(self, values: dict[str, float]) -> np.ndarray:
+        """Measured minus model friction at the points [N] for ``values`` (Fc, Fs, vs, sigma2)."""
+        return static_residual(self.points, values)
+
+
+def static_residual(points: pd.DataFrame, values: dict[str, float]) -> np.ndarray:
+    """F_ss(v) - F_measured [N] at each point (NOTES.md map), for values Fc, Fs, vs, sigma2."""
+    v = points["v"].to_numpy(dtype=float)
+    model = steady_state_friction(v, values["Fc"], values["Fs"], values["vs"], values["sigma2"])
+    return model - points["friction"].to_numpy(dtype=float)
+
+
+def static_parameters(Fc: float, Fs_excess: float, vs: float, sigma2: float) -> list[Parameter]:
+    """The adapter's parameters for the map: bounds that only exclude the unphysical."""
+    return [Parameter("Fc", Fc, "N", bounds=Bounds(0.0, math.inf)),
+            Parameter("Fs_excess", Fs_excess, "N", bounds=Bounds(0.0, math.inf)),
+            Parameter("vs", vs, "m/s", bounds=Bounds(1e-5, 10.0)),
+            Parameter("sigma2", sigma2, "N s/m", bounds=Bounds(0.0, math.inf)),
+            Parameter("Fs", Fc + Fs_excess, "N", bounds=Bounds(0.0, math.inf))]
+
+
+def fit_static(points: pd.DataFrame, where: str = "logs") -> StaticFit:
+    """Fit Fc, Fs, vs, sigma2 to friction-velocity points (both directions, symmetric map).
+
+    Parameters
+    ----------
+    points : :func:`friction_points` rows (v [m/s], friction [N]); v of either sign
+    where : what the points came from, for messages
+
+    Returns
+    -------
+    StaticFit
+
+    Raises
+    ------
+    InputError : fewer than 5 points or fewer than 3 distinct speeds (the map has 4 parameters).
+    """
+    speeds = np.abs(points["v"].to_numpy(dtype=float))
+    distinct = np.unique(np.round(np.log(speeds[speeds > 0]), 1)) if speeds.size else np.array([])
+    if len(points) < 5 or distinct.size < 3:
+        raise InputError(f"{where}: expected steady constant-velocity motion at 3 or more speeds (5 or more "
+                         f"segments) for the friction-velocity map, found {len(points)} segments at "
+                         f"{distinct.size} speeds")
+    F = np.abs(points["friction"].to_numpy(dtype=float))
+    # initial values: a line through the faster half of the map (sigma2, Fc), Fs from the slowest points
+    order = np.argsort(speeds)
+    fast = order[len(order) // 2:]
+    if np.ptp(speeds[fast]) > 0:
+        sigma2, Fc = np.polyfit(speeds[fast], F[fast], 1)
+    else:
+        sigma2, Fc = 0.0, float(F.mean())
+    sigma2 = max(float(sigma2), 0.0)
+    Fc = max(float(Fc), 1e-3)
+    slow = order[:2]
+    Fs_excess = max(float(F[slow].mean() - Fc - sigma2 * speeds[slow].mean()), 0.05 * Fc)
+    vs = float(np.sqrt(speeds.min() * np.median(speeds)))
+    warnings: list[str] = []
+    result = fit_least_squares(lambda p: static_residual(points, p), static_parameters(Fc, Fs_excess, vs, sigma2),
+                               expressions={"Fs": "Fc + Fs_excess"}, x_scale="jac")
+    warnings += [f"static map: {w}" for w in result.warnings]
+    values = {k: result[k].value for k in ("Fc", "Fs", "vs", "sigma2")}
+    if speeds.min() > 2.0 * values["vs"]:
+        warnings.append(f"vs and Fs are poorly determined by the map: no steady segment below 2 vs = "
+                        f"{2e3 * values['vs']:.3g} mm/s (slowest {1e3 * speeds.min():.3g} mm/s); record "
+                        f"constant-velocity runs down to about vs/2")
+    return StaticFit(values, result, points, tuple(warnings))

@@ -1,0 +1,45 @@
+"""Standard errors that survive correlated residuals: the cluster-robust (sandwich) covariance.
+
+A least-squares covariance ``s^2 (J^T J)^-1`` assumes independent residuals. Simulation errors are
+correlated within a window (a wrong start state or a slow force error bends the whole window), and
+the map's points carry slow sensor drift. The sandwich ``B^-1 (sum_c g_c g_c^T) B^-1`` with
+``B = J^T J`` and ``g_c = J_c^T r_c`` summed over independent clusters c (a window, a map point) is
+valid whatever the correlation inside a cluster (Liang & Zeger 1986; White 1980).
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Sequence
+
+import numpy as np
+
+
+def jacobian(residual: Callable[[np.ndarray], np.ndarray], x: np.ndarray, rel_step: float = 1e-4) -> np.ndarray:
+    """Central-difference Jacobian d residual / d x at x (steps rel_step |x|)."""
+    x = np.asarray(x, dtype=float)
+    cols = []
+    for i in range(x.size):
+        h = rel_step * max(abs(x[i]), 1e-12)
+        xp, xm = x.copy(), x.copy()
+        xp[i] += h
+        xm[i] -= h
+        cols.append((residual(xp) - residual(xm)) / (2 * h))
+    return np.column_stack(cols)
+
+
+def cluster_covariance(J: np.ndarray, r: np.ndarray, clusters: Sequence[slice]) -> np.ndarray:
+    """Cluster-robust covariance of least-squares estimates (module docstring), with the small-sample
+    factor G/(G - 1) for G clusters.
+
+    J : (n, p) Jacobian of the residual at the solution; r : (n,) residual there; clusters : slices of
+    the residual that are independent of each other (together covering it).
+    """
+    B = J.T @ J
+    Binv = np.linalg.pinv(B)
+    meat = np.zeros_like(B)
+    for c in clusters:
+        g = J[c].T @ r[c]
+        meat += np.outer(g, g)
+    G = len(clusters)
+    cov = Binv @ meat @ Binv * (G / max(G - 1, 1))
+    return 0.5 * (cov + cov.T)
