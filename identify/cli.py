@@ -81,10 +81,18 @@ def _run_simulate(args: argparse.Namespace) -> int:
     return run(args)
 
 
+def _friction_command():
+    from .friction import command  # lazy: keeps `identify --help` fast
+
+    return command
+
+
 SUBCOMMANDS: Mapping[str, Subcommand] = MappingProxyType({
     "inspect": Subcommand("what is in the logs, and which signals map", _configure_inspect, _run_inspect),
     "simulate": Subcommand("write a synthetic data set (known truth) and summarise its runs",
                            _configure_simulate, _run_simulate),
+    "friction": Subcommand("fit the six LuGre parameters (with stderr) from motion logs",
+                           lambda p: _friction_command().configure(p), lambda a: _friction_command().run(a)),
 })
 
 

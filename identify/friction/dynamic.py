@@ -203,3 +203,4 @@ def fixed_substeps(lugre: LuGre, mass: float, dt: float, margin: float = 3.0) ->
     stiff = LuGre(lugre.sigma0 * margin, lugre.sigma1 * margin, lugre.sigma2 * margin, lugre.Fc,
                   lugre.Fs, lugre.vs)
     return substeps_for(dt, default_mechanics_step(stiff, mass, dt))
+

@@ -71,7 +71,7 @@ def _rig_file_mass(rig: Any) -> bool | None:
     return "moving_mass" in data.get("rig", {})
 
 
-def _load(logs: Sequence[Any], rig: Any) -> list[tuple[str, pd.DataFrame, RigGeometry, dict[str, Any]]]:
+def _load(logs: Sequence[Any], rig: Any, salvage: bool) -> list[tuple[str, pd.DataFrame, RigGeometry, dict[str, Any]]]:
     """(name, frame, geometry, log record) per log; paths are read with :func:`read_logs`."""
     if isinstance(logs, (str, os.PathLike, pd.DataFrame)):
         logs = [logs]
@@ -86,18 +86,19 @@ def _load(logs: Sequence[Any], rig: Any) -> list[tuple[str, pd.DataFrame, RigGeo
             name = str(item.attrs.get("source", f"log[{k}]"))
             frame, record = item, {"path": name}
         elif isinstance(item, (str, os.PathLike)):
-            frame = read_logs(item, rigfile)
+            frame = read_logs(item, rigfile, salvage=salvage)
             name = str(item)
-            record = {"path": name, "sha256": sha256_file(item)}
+            record = {"path": name, "sha256": sha256_file(item)} if Path(item).is_file() else {"path": name}
         else:
             raise InputError(f"logs[{k}]: expected a log path or a DataFrame, found {type(item).__name__}")
+        from_file = rigfile is not None and ("rig" in rigfile.sections
+                                             or not str(frame.attrs.get("mapping", "")).startswith("layout"))
+        if from_file and named_mass is False:
+            # the rig file's geometry would fall back to the paper's 2.9 kg: never guess a mass
+            raise InputError(f"rig file {rigfile.path}: [rig] has no moving_mass: friction needs the moving mass "
+                             f"M [kg] (eq. 12, F_a = A (p1 - p2) - M y''); weigh the carriage and payload")
         if geometry is not None:
             geo = geometry
-        elif rigfile is not None and "rig" in rigfile.sections:
-            if named_mass is False and not str(frame.attrs.get("mapping", "")).startswith("layout"):
-                raise InputError(f"rig file {rigfile.path}: [rig] has no moving_mass: friction needs the moving "
-                                 f"mass M [kg] (eq. 12, F_a = A (p1 - p2) - M y''); weigh the carriage and payload")
-            geo = rigfile.rig
         elif frame.attrs.get("rig"):
             geo = RigGeometry.from_dict(frame.attrs["rig"], where=f"log {name}: rig")
         else:
@@ -150,7 +151,8 @@ def _windows(signals: Sequence[Signals], moving: Sequence[bool], v_slow: float, 
 
 def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | str | os.PathLike[str] | None = None,
                       *, asymmetric: bool = False, max_windows: int = MAX_WINDOWS,
-                      calibration: float = CALIBRATION, progress: Progress | None = None) -> FrictionFit:
+                      calibration: float = CALIBRATION, salvage: bool = False,
+                      progress: Progress | None = None) -> FrictionFit:
     """Identify the six LuGre parameters (sigma0, sigma1, sigma2, Fc, Fs, vs) from motion logs.
 
     Parameters
@@ -165,6 +167,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     max_windows : at most this many simulation-error windows in all (cost grows linearly)
     calibration : relative calibration uncertainty of the sensors (pressure and position gain) [-], added
         in quadrature to every relative stderr: the data cannot average it away
+    salvage : use the readable part of damaged logs (see :func:`servopneu.identify.read_log`)
     progress : called with one line per stage and per fit iteration block (the CLI prints them)
 
     Returns
@@ -180,7 +183,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     say = progress or _quiet
     clock = time.perf_counter()
     timings: dict[str, float] = {}
-    loaded = _load(logs, rig)
+    loaded = _load(logs, rig, salvage)
     signals = [signals_from_frame(frame, geo, name) for name, frame, geo, _ in loaded]
     spans = [float(np.ptp(np.convolve(s.y, np.ones(51) / 51, mode="valid"))) if s.y.size > 51 else 0.0
              for s in signals]
@@ -225,7 +228,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     counter = {"n": 0}
     say(f"friction: {len(all_windows)} candidate simulation windows; sigma0 grid best {start.sigma0:.4g} N/m")
     selected: list[int] = []
-    for _ in range(3):   # fit, re-select the coherent windows at the new estimate, until the selection holds
+    for round_ in range(2):   # fit, re-select the coherent windows at the new estimate, until the selection holds
         nsub = fixed_substeps(start, mass, signals[0].dt)
         windows, dropped = _coherent(all_windows, start, mass, nsub)
         ids = [id(w) for w in windows]
@@ -242,7 +245,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
 
         stage3 = fit_least_squares(dynamic_residual, _joint_parameters(start),
                                    fixed=("sigma2", "Fc", "Fs_excess", "vs"), expressions={"Fs": "Fc + Fs_excess"},
-                                   x_scale="jac", diff_step=1e-4)
+                                   x_scale="jac", diff_step=1e-4, ftol=1e-4, xtol=1e-4)
         start = _lugre(stage3.values())
         say(f"friction: sigma0 {start.sigma0:.4g} N/m, sigma1 {start.sigma1:.4g} N s/m on {len(windows)} windows "
             f"({dropped} chaotic ones left out)")
@@ -296,12 +299,10 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
 
     r = vec_residual(x)
     J = jacobian(vec_residual, x)
-    clusters, start_i = [], 0
-    for w in windows:
-        clusters.append(slice(start_i, start_i + w.y.size))
-        start_i += w.y.size
-    clusters += [slice(start_i + k, start_i + k + 1) for k in range(len(points))]
-    cov_x = cluster_covariance(J, r, clusters)
+    # clusters are logs: a log's windows and map points share its slow sensor drift (pressure offsets
+    # wander over tens of seconds), so they are not independent of each other, while logs are
+    clusters = _log_clusters(windows, points, len(r))
+    cov_x = cluster_covariance(J, r, clusters, scale=x)
     T = np.eye(6)
     T[4, 3] = 1.0     # Fs = Fc + Fs_excess
     cov = T @ cov_x @ T.T
@@ -332,7 +333,8 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     friction = LuGre(final.sigma0, final.sigma1, final.sigma2, final.Fc, final.Fs, final.vs, stderr=stderr, fit=record)
     say(f"friction: done in {time.perf_counter() - clock:.1f} s")
     return FrictionFit(friction, NAMES, cov, tuple(segments), tuple(w.to_dict() for w in windows),
-                       tuple(dict.fromkeys(warnings)), curves, static_dirs, tuple(rec for *_, rec in loaded), timings)
+                       tuple(dict.fromkeys(warnings)), curves, static_dirs, loaded[0][2],
+                       tuple(rec for *_, rec in loaded), timings)
 
 
 #: a window whose error RMS exceeds this multiple of the median window's is chaotic (see _coherent)
@@ -353,6 +355,20 @@ def _coherent(windows: Sequence[Window], lugre: LuGre, mass: float, nsub: int) -
     limit = max(CHAOTIC * float(np.median(rms)), float(np.quantile(rms, 2 / 3)))
     keep = [w for w, r in zip(windows, rms) if r <= limit]
     return keep, len(windows) - len(keep)
+
+
+def _log_clusters(windows: Sequence[Window], points: pd.DataFrame, n: int) -> list[np.ndarray]:
+    """Residual indices per log: the log's window samples, then its map points (joint residual layout)."""
+    by_log: dict[str, list[np.ndarray]] = {}
+    start = 0
+    for w in windows:
+        by_log.setdefault(w.log, []).append(np.arange(start, start + w.y.size))
+        start += w.y.size
+    for k, log in enumerate(points["log"]):
+        by_log.setdefault(str(log), []).append(np.array([start + k]))
+    out = [np.concatenate(v) for v in by_log.values()]
+    assert sum(c.size for c in out) == n
+    return out
 
 
 def _unit(name: str) -> str:

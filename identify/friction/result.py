@@ -9,7 +9,7 @@ from typing import Any, Mapping
 import numpy as np
 import pandas as pd
 
-from servopneu.plant import LuGre
+from servopneu.plant import LuGre, RigGeometry
 
 from .segments import Segment
 from .static import UNITS
@@ -34,7 +34,7 @@ class FrictionFit:
       y_measured, y_simulated [m], start-state nuisances removed), ``presliding`` (log, window, y [m],
       friction_measured, friction_simulated [N]);
     static : the map-only estimates (``{"both": {...}}``, or per direction ``positive``/``negative``
-      with ``asymmetric``), values and stderr;
+      with ``asymmetric``), values and stderr; rig : the rig geometry the logs were read with;
     logs : the logs used (``path``, ``sha256`` where read from a file).
     """
 
@@ -46,6 +46,7 @@ class FrictionFit:
     warnings: tuple[str, ...]
     curves: Mapping[str, pd.DataFrame]
     static: Mapping[str, Mapping[str, Any]]
+    rig: RigGeometry
     logs: tuple[Mapping[str, Any], ...] = ()
     timings: Mapping[str, float] = field(default_factory=dict)
 

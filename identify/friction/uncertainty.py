@@ -27,13 +27,18 @@ def jacobian(residual: Callable[[np.ndarray], np.ndarray], x: np.ndarray, rel_st
     return np.column_stack(cols)
 
 
-def cluster_covariance(J: np.ndarray, r: np.ndarray, clusters: Sequence[slice]) -> np.ndarray:
+def cluster_covariance(J: np.ndarray, r: np.ndarray, clusters: Sequence[slice | np.ndarray],
+                       scale: np.ndarray | None = None) -> np.ndarray:
     """Cluster-robust covariance of least-squares estimates (module docstring), with the small-sample
     factor G/(G - 1) for G clusters.
 
-    J : (n, p) Jacobian of the residual at the solution; r : (n,) residual there; clusters : slices of
-    the residual that are independent of each other (together covering it).
+    J : (n, p) Jacobian of the residual at the solution; r : (n,) residual there; clusters : slices or index arrays of
+    the residual that are independent of each other (together covering it); scale : typical magnitude
+    of each parameter (the computation runs on J * scale, so that parameters of very different size,
+    sigma0 ~ 1e5 N/m beside vs ~ 1e-2 m/s, do not make J^T J numerically singular).
     """
+    s = np.ones(J.shape[1]) if scale is None else np.where(np.abs(scale) > 0, np.abs(scale), 1.0)
+    J = J * s
     B = J.T @ J
     Binv = np.linalg.pinv(B)
     meat = np.zeros_like(B)
@@ -41,5 +46,5 @@ def cluster_covariance(J: np.ndarray, r: np.ndarray, clusters: Sequence[slice]) 
         g = J[c].T @ r[c]
         meat += np.outer(g, g)
     G = len(clusters)
-    cov = Binv @ meat @ Binv * (G / max(G - 1, 1))
+    cov = Binv @ meat @ Binv * (G / max(G - 1, 1)) * np.outer(s, s)
     return 0.5 * (cov + cov.T)

@@ -1,0 +1,51 @@
+"""``identify friction LOGS... [--rig RIG] [-o BUNDLE] [--asymmetric] [--plots DIR]`` (DESIGN.md).
+
+Prints the fit summary on stdout and the progress of the simulation-error fit on stderr; with
+``-o`` writes (or replaces) only the bundle's ``friction`` section, atomically, after everything
+else has succeeded — bad input leaves an existing bundle untouched.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from pathlib import Path
+
+from servopneu.plant import write_bundle_section
+
+from ..cli import add_log_arguments
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``identify friction``."""
+    add_log_arguments(parser)
+    parser.add_argument("-o", "--output", metavar="BUNDLE",
+                        help="bundle file: created, or only its friction section replaced")
+    parser.add_argument("--asymmetric", action="store_true",
+                        help="also fit the friction-velocity map per direction (reported; the bundle stays symmetric)")
+    parser.add_argument("--plots", metavar="DIR", help="write figures (friction-velocity map, presliding, "
+                        "simulated vs measured position) into DIR")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``identify friction``; returns the exit status (InputError propagates: exit 2)."""
+    from .pipeline import identify_friction
+
+    progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+    fit = identify_friction(list(args.logs), args.rig, asymmetric=args.asymmetric, salvage=args.salvage,
+                            progress=progress)
+    print(fit.summary())
+    if args.plots:
+        from .plots import write_plots
+
+        for path in write_plots(fit, Path(args.plots)):
+            print(f"figure: {path}")
+    if args.output:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # passivity is in the summary already
+            write_bundle_section(args.output, "friction", fit.friction, rig=fit.rig,
+                                 logs=[dict(r) for r in fit.logs if "sha256" in r], source="identify friction")
+        print(f"bundle: {args.output} (friction section)")
+    return 0
