@@ -54,7 +54,7 @@ class Window:
     dt: float
 
     def to_dict(self) -> dict:
-        return {"log": self.log, "kind": self.kind, "t0": round(self.t0, 6), "t1": round(self.t1, 6)}
+        return {"log": self.log, "kind": self.kind, "t0": round(float(self.t0), 6), "t1": round(float(self.t1), 6)}
 
 
 def initial_bristle(friction0: float, v0: float, lugre: LuGre) -> float:
@@ -135,28 +135,18 @@ def simulate_window(win: Window, lugre: LuGre, mass: float, *, v0: float | None 
     return out[:, 0]
 
 
-#: velocity step [m/s] for the start-velocity sensitivity of a window
-_DV0 = 1e-4
-
-
 def window_error(win: Window, lugre: LuGre, mass: float, nsub: int | None = None) -> np.ndarray:
-    """Simulated minus measured position [m] over one window, with the start position and start
-    velocity eliminated as nuisance parameters (variable projection).
+    """Simulated minus measured position [m] over one window, the start position eliminated.
 
-    The start position is exact to eliminate (the free mass is invariant under a shift of y: remove
-    the mean error); the start velocity, measured with a few 0.1 mm/s of noise that a 0.3 s window
-    turns into tens of micrometres, is eliminated to first order: the error is projected off the
-    window's sensitivity dy/dv0 (computed by a second simulation).
+    The free mass is invariant under a shift of y, so the start position is a nuisance parameter
+    eliminated exactly by removing the mean error. The start velocity is the Savitzky-Golay
+    estimate (noise ~0.2 mm/s): its error dies out within the bristle or viscous time constant
+    (micrometres), and estimating it per window instead would absorb the bristle mode that
+    carries sigma1 (tried: sigma1 errors grew from ~20 % to ~70 % on a stiff-bristle truth).
     """
     y = simulate_window(win, lugre, mass, nsub=nsub)
     e = y - win.y
-    e = e - e.mean()
-    s = (simulate_window(win, lugre, mass, v0=win.v0 + _DV0, nsub=nsub) - y) / _DV0
-    s = s - s.mean()
-    ss = float(np.dot(s, s))
-    if ss > 0 and np.isfinite(ss):
-        e = e - s * (float(np.dot(s, e)) / ss)
-    return e
+    return e - e.mean()
 
 
 def window_residual(windows: Sequence[Window], mass: float, scale: float,

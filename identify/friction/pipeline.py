@@ -330,6 +330,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     record["parameters"] = {n: {"value": getattr(final, n), "stderr": stderr[n], "unit": _unit(n)} for n in NAMES}
     record["covariance"] = {"parameters": list(NAMES), "matrix": [[float(v) for v in row] for row in cov]}
     record["warnings"] = list(dict.fromkeys(warnings))
+    record = _plain(record)
     friction = LuGre(final.sigma0, final.sigma1, final.sigma2, final.Fc, final.Fs, final.vs, stderr=stderr, fit=record)
     say(f"friction: done in {time.perf_counter() - clock:.1f} s")
     return FrictionFit(friction, NAMES, cov, tuple(segments), tuple(w.to_dict() for w in windows),
@@ -369,6 +370,17 @@ def _log_clusters(windows: Sequence[Window], points: pd.DataFrame, n: int) -> li
     out = [np.concatenate(v) for v in by_log.values()]
     assert sum(c.size for c in out) == n
     return out
+
+
+def _plain(obj: Any) -> Any:
+    """JSON-ready copy: numpy scalars to Python numbers, tuples to lists."""
+    if isinstance(obj, dict):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return obj
 
 
 def _unit(name: str) -> str:

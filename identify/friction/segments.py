@@ -77,12 +77,13 @@ class Segment:
     samples: int = 0
 
     def to_dict(self) -> dict[str, Any]:
-        return {"log": self.log, "kind": self.kind, "t0": round(self.t0, 6), "t1": round(self.t1, 6),
-                "used": self.used, "reason": self.reason,
-                "v_mean": None if math.isnan(self.v_mean) else self.v_mean,
-                "friction_mean": None if math.isnan(self.friction_mean) else self.friction_mean,
-                "friction_std": None if math.isnan(self.friction_std) else self.friction_std,
-                "samples": self.samples}
+        def num(x: float) -> float | None:
+            return None if math.isnan(x) else float(x)
+
+        return {"log": self.log, "kind": self.kind, "t0": round(float(self.t0), 6), "t1": round(float(self.t1), 6),
+                "used": bool(self.used), "reason": self.reason, "v_mean": num(self.v_mean),
+                "friction_mean": num(self.friction_mean), "friction_std": num(self.friction_std),
+                "samples": int(self.samples)}
 
 
 def _odd(n: float, at_least: int) -> int:
@@ -90,20 +91,28 @@ def _odd(n: float, at_least: int) -> int:
     return k if k % 2 else k + 1
 
 
+#: a step between samples longer than this many sample periods is a gap, not jitter
+MAX_GAP = 5.0
+
+
 def uniform(t: np.ndarray, where: str) -> tuple[np.ndarray, float]:
-    """The sample period dt [s] of times t [s]; an InputError if they are not uniform within 10 %."""
+    """A uniform time base over t [s] (the median sample period dt [s]) for resampling a log whose
+    stamps jitter (ROS 2 recorders stamp on arrival); an InputError for non-increasing times or a gap
+    longer than MAX_GAP periods (interpolating over it would fake a motion)."""
     if t.size < 3:
         raise InputError(f"{where}: expected a motion log of at least 3 samples, found {t.size}")
     d = np.diff(t)
+    if np.any(d <= 0):
+        k = int(np.argmax(d <= 0))
+        raise InputError(f"{where}: t: expected strictly increasing times [s], found a step of {d[k]:g} s "
+                         f"at t = {t[k]:g} s")
     dt = float(np.median(d))
-    if not dt > 0 or np.any(d <= 0):
-        raise InputError(f"{where}: t: expected strictly increasing times [s], found a step <= 0")
-    if np.max(np.abs(d - dt)) > 0.1 * dt:
-        # aligned reader output is uniform; a gap would fake an acceleration: refuse, don't interpolate over it
-        k = int(np.argmax(np.abs(d - dt)))
-        raise InputError(f"{where}: t: expected a uniform sample period ({dt:g} s), found a step of {d[k]:g} s "
-                         f"at t = {t[k]:g} s (cut the log at the gap)")
-    return t, dt
+    if np.max(d) > MAX_GAP * dt:
+        k = int(np.argmax(d))
+        raise InputError(f"{where}: t: expected samples every {dt:g} s, found a gap of {d[k]:g} s at "
+                         f"t = {t[k]:g} s (cut the log at the gap)")
+    n = int(np.floor((t[-1] - t[0]) / dt)) + 1
+    return t[0] + dt * np.arange(n), dt
 
 
 def signals_from_frame(frame: pd.DataFrame, rig: RigGeometry, name: str) -> Signals:
@@ -115,13 +124,16 @@ def signals_from_frame(frame: pd.DataFrame, rig: RigGeometry, name: str) -> Sign
     rig : the rig's geometry (piston area, moving mass, stroke)
     name : the log's name, for messages
 
+    Samples are put on a uniform time base (linear interpolation, the median period) first:
+    Savitzky-Golay filters assume one.
+
     Returns
     -------
     Signals
 
     Raises
     ------
-    InputError : a missing or non-finite column, non-uniform times, a log too short to differentiate.
+    InputError : a missing or non-finite column, a gap in the times, a log too short to differentiate.
     """
     where = f"log {name}"
     for col in ("t", "y", "p1", "p2"):
@@ -130,8 +142,10 @@ def signals_from_frame(frame: pd.DataFrame, rig: RigGeometry, name: str) -> Sign
         bad = ~np.isfinite(frame[col].to_numpy(dtype=float))
         if bad.any():
             raise InputError(f"{where}: {col}: expected finite values, found {int(bad.sum())} non-finite")
-    t, dt = uniform(frame["t"].to_numpy(dtype=float), where)
-    y = frame["y"].to_numpy(dtype=float)
+    t_raw = frame["t"].to_numpy(dtype=float)
+    t, dt = uniform(t_raw, where)
+    column = {c: np.interp(t, t_raw, frame[c].to_numpy(dtype=float)) for c in ("y", "p1", "p2")}
+    y = column["y"]
     nv = _odd(VELOCITY_WINDOW / dt, 5)
     na = _odd(ACCEL_WINDOW / dt, 7)
     if y.size < na:
@@ -140,7 +154,7 @@ def signals_from_frame(frame: pd.DataFrame, rig: RigGeometry, name: str) -> Sign
     v = savgol_filter(y, nv, 3, deriv=1, delta=dt, mode="interp")
     a = savgol_filter(y, na, 3, deriv=2, delta=dt, mode="interp")
     # the same centred smoothing on the force keeps F_a = A pD - M a consistent in bandwidth
-    force = rig.piston_area * (frame["p1"].to_numpy(dtype=float) - frame["p2"].to_numpy(dtype=float))
+    force = rig.piston_area * (column["p1"] - column["p2"])
     friction = savgol_filter(force, na, 3, mode="interp") - rig.moving_mass * a
     return Signals(name, t, y, force, v, a, friction, dt, rig.moving_mass, rig.piston_area, rig.stroke,
                    {"velocity": nv * dt, "acceleration": na * dt})

@@ -1,0 +1,109 @@
+"""``identify friction`` end to end on ROS 2 logs with a rig file (no workbench metadata), against a
+friction truth set in tests/identify/friction/conftest.py, and its bad-input behaviour.
+
+The full acceptance (three truths, one stick-slipping, both log formats, more data) is
+``scripts/friction_acceptance.py``: minutes, too long for the suite.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from servopneu.datasets import valve_steps
+from servopneu.datasets.logformat import ros2_rig_toml, write_ros2_log
+from servopneu.identify.cli import main
+from servopneu.identify.friction import identify_friction
+from servopneu.plant import Bundle, LuGre, RigGeometry
+from servopneu.plant.errors import InputError
+
+from conftest import STIFF, TOLERANCE  # noqa: E402  (the package's conftest: truths set in the tests)
+
+
+@pytest.fixture(scope="session")
+def cli_run(stiff_ros2: dict, stiff_rig, tmp_path_factory: pytest.TempPathFactory) -> dict:
+    """One CLI run on all the stiff rig's ROS 2 logs into a bundle that already has a valve section."""
+    out = tmp_path_factory.mktemp("friction-cli")
+    bundle = out / "bundle.json"
+    Bundle(stiff_rig.truth.rig, valve=Bundle.paper().valve).save(bundle)
+    before = json.loads(bundle.read_text())
+    plots = out / "plots"
+    args = ["friction", *map(str, stiff_ros2["logs"]), "--rig", str(stiff_ros2["rig"]), "-o", str(bundle),
+            "--plots", str(plots), "--quiet"]
+    return {"status": main(args), "bundle": bundle, "before": before, "plots": plots}
+
+
+def test_cli_recovers_the_truth_within_the_issue_tolerances(cli_run: dict, capsys) -> None:
+    assert cli_run["status"] == 0
+    friction = Bundle.load(cli_run["bundle"]).friction
+    for name, tol in TOLERANCE.items():
+        value, true, se = getattr(friction, name), getattr(STIFF, name), friction.stderr[name]
+        assert abs(value / true - 1) < tol, f"{name} = {value:g}, truth {true:g}"
+        assert abs(value - true) < 3 * se, f"{name} = {value:g} +- {se:g}, truth {true:g}"
+
+
+def test_cli_keeps_the_valve_section_and_records_the_fit(cli_run: dict) -> None:
+    after = json.loads(cli_run["bundle"].read_text())
+    assert after["valve"] == cli_run["before"]["valve"] and after["rig"] == cli_run["before"]["rig"]
+    fit = after["friction"]["fit"]
+    assert fit["covariance"]["parameters"] == ["sigma0", "sigma1", "sigma2", "Fc", "Fs", "vs"]
+    assert len(fit["data"]) == 9 and all(len(d["sha256"]) == 64 for d in fit["data"])
+    assert any(d["segments"] for d in fit["data"])
+    assert sorted(p.name for p in cli_run["plots"].iterdir()) == [
+        "friction_dynamic.png", "friction_map.png", "friction_presliding.png"]
+
+
+def _bad_cli(args: list[str], bundle: Path, capsys) -> str:
+    before = bundle.read_bytes() if bundle.exists() else None
+    status = main(["friction", *args, "-o", str(bundle), "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert status == 2
+    assert len(err.splitlines()) == 1 and err.startswith("identify: error: ")
+    assert (bundle.read_bytes() if bundle.exists() else None) == before
+    return err
+
+
+def test_missing_mass_in_the_rig_file_is_an_error(stiff_ros2: dict, tmp_path: Path, capsys) -> None:
+    text = "\n".join(line for line in stiff_ros2["rig"].read_text().splitlines()
+                     if not line.startswith("moving_mass"))
+    rig = tmp_path / "rig.toml"
+    rig.write_text(text)
+    bundle = tmp_path / "bundle.json"
+    Bundle(RigGeometry.paper(), valve=Bundle.paper().valve).save(bundle)
+    err = _bad_cli([str(stiff_ros2["logs"][0]), "--rig", str(rig)], bundle, capsys)
+    assert "moving_mass" in err and str(rig) in err
+
+
+def test_implausible_mass_is_an_error(stiff_ros2: dict, tmp_path: Path, capsys) -> None:
+    text = stiff_ros2["rig"].read_text()
+    rig = tmp_path / "rig.toml"
+    rig.write_text("\n".join("moving_mass = 2900.0" if line.startswith("moving_mass") else line
+                             for line in text.splitlines()))
+    err = _bad_cli([str(stiff_ros2["logs"][0]), "--rig", str(rig)], tmp_path / "new.json", capsys)
+    assert "moving_mass" in err and "2900" in err
+
+
+def test_a_clamped_piston_log_is_refused(stiff_rig, tmp_path: Path, capsys) -> None:
+    run = valve_steps(stiff_rig, clamp_positions=(0.5,), amplitudes=(2.0,), seed=2, max_hold=1.0)[0]
+    log = write_ros2_log(tmp_path / "valve.mcap", run.frame, seed=1)
+    rig = tmp_path / "rig.toml"
+    rig.write_text(ros2_rig_toml(tuple(c for c in run.frame.columns if c != "t"), rig=stiff_rig.truth.rig))
+    bundle = tmp_path / "bundle.json"
+    Bundle(stiff_rig.truth.rig, valve=Bundle.paper().valve).save(bundle)
+    err = _bad_cli([str(log), "--rig", str(rig)], bundle, capsys)
+    assert "no motion" in err and "clamped" in err
+
+
+def test_logs_at_rest_are_refused_from_python() -> None:
+    rng = np.random.default_rng(4)
+    t = np.arange(0, 5, 1e-3)
+    frame = pd.DataFrame({"t": t, "y": 0.3 + 2e-5 * rng.normal(size=t.size), "p1": 4e5 + 300 * rng.normal(size=t.size),
+                          "p2": 4e5 + 300 * rng.normal(size=t.size)})
+    with pytest.raises(InputError, match="no motion"):
+        identify_friction([frame], RigGeometry.paper())
+    with pytest.raises(InputError, match="moving_mass"):
+        identify_friction([frame], RigGeometry(moving_mass=0.001))
