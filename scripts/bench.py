@@ -9,6 +9,7 @@ scipy_baseline_realtime_factor the same loop with the plant integrated by scipy.
                                between the 1 kHz control ticks (the plain SciPy way)
 speedup_vs_scipy               ratio of the two
 scipy_max_position_difference_mm  how far the baseline's trajectory is from ours (same model, same accuracy)
+friction_identify_s            identify_friction on ~2.5 min of 1 kHz paper-rig logs, reading included (target < 60 s)
 log_read_*                     reading a 100 s, 1 kHz, six-topic ROS 2 MCAP log (scripts/bench_logs.py)
 """
 
@@ -118,12 +119,35 @@ def bench_logs(quick: bool) -> list[tuple[str, float]]:
     return bench_log_reading(duration_s=20.0 if quick else 100.0)
 
 
+def bench_friction(quick: bool) -> list[tuple[str, float]]:
+    """A full friction calibration (``identify_friction``, reading included) on about 2.5 minutes of
+    1 kHz workbench logs of the paper's rig: motion runs at 7 speeds and one presliding run."""
+    import tempfile
+
+    from servopneu.datasets import motion_runs, paper_rig, presliding_runs
+    from servopneu.datasets.logformat import write_log
+    from servopneu.identify.friction import identify_friction
+
+    rig = paper_rig()
+    runs = motion_runs(rig, (0.008, 0.016, 0.03, 0.06, 0.12, 0.24, 0.45), 5, cruise_time=2.0, hold=0.5, lead=0.3)
+    runs += presliding_runs(rig, amplitudes=(0.01,), frequencies=(0.25,), seed=5, cycles=1.5)
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = [write_log(Path(tmp) / f"{r.name}.mcap", r.frame, rig.geometry, r.experiment) for r in runs]
+        t0 = time.perf_counter()
+        fit = identify_friction(paths)
+        elapsed = time.perf_counter() - t0
+    truth = rig.truth.friction
+    worst = max(abs(getattr(fit.friction, n) / getattr(truth, n) - 1) for n in fit.names)
+    return [("friction_identify_s", elapsed), ("friction_log_seconds", sum(r.duration for r in runs)),
+            ("friction_windows", float(len(fit.windows))), ("friction_worst_relative_error", worst)]
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="shorter baselines")
-    parser.add_argument("--only", choices=["closed_loop", "logs"], help="run one group")
+    parser.add_argument("--only", choices=["closed_loop", "logs", "friction"], help="run one group")
     args = parser.parse_args(argv)
-    groups = {"closed_loop": bench_closed_loop, "logs": bench_logs}
+    groups = {"closed_loop": bench_closed_loop, "logs": bench_logs, "friction": bench_friction}
     for name, fn in groups.items():
         if args.only and name != args.only:
             continue

@@ -82,7 +82,11 @@ def find_windows(sig: Signals, *, v_slow: float, kind_hint: str | None = None, w
     y_s = savgol_filter(sig.y, min(51, (sig.y.size // 2) * 2 - 1), 3, mode="interp")
     out: list[tuple[int, str]] = []
     force_noise = 2.0 * float(np.median(np.abs(np.diff(sig.force)))) + 1e-9
-    for i0 in range(0, sig.t.size - n, n):
+    for tile in range(0, sig.t.size - n - n // 3, n):
+        # start where the piston is slowest in the tile's first third (in a stick rather than inside a
+        # slip): the centred SG velocity there is accurate, while a slip's narrow velocity peak is
+        # smoothed by the filter and would start the simulation with a wrong v0
+        i0 = tile + int(np.argmin(np.abs(sig.v[tile:tile + n // 3])))
         i1 = i0 + n
         seg_y = sig.y[i0:i1]
         if seg_y.min() < END_STOP_MARGIN or seg_y.max() > sig.stroke - END_STOP_MARGIN:
