@@ -314,9 +314,9 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
 
     warnings = list(static.warnings) + [f"joint fit: {w}" for w in joint.warnings]
     warnings += _identifiability(final, stderr, cov, static, windows, segments)
-    if not final.is_passive():
-        warnings.append(f"not passive: sigma2 = {final.sigma2:.4g} N s/m, expected > sigma1 (Fs - Fc)/Fc = "
-                        f"{final.sigma1 * (final.Fs - final.Fc) / final.Fc:.4g} N s/m (Astrom & Canudas de Wit 2008)")
+    passivity = passivity_warning(final)
+    if passivity:
+        warnings.append(passivity)
     curves = _curves(signals, windows, final, static, nsub, mass)
     record = joint.to_record(
         method="LuGre: steady-state map + simulation error of the mechanics (eq. 12) on short windows, joint "
@@ -370,6 +370,16 @@ def _log_clusters(windows: Sequence[Window], points: pd.DataFrame, n: int) -> li
     out = [np.concatenate(v) for v in by_log.values()]
     assert sum(c.size for c in out) == n
     return out
+
+
+def passivity_warning(lugre: LuGre) -> str | None:
+    """One line if the parameters violate the passivity condition sigma2 > sigma1 (Fs - Fc)/Fc
+    (NOTES.md; Astrom & Canudas de Wit 2008), else None."""
+    if lugre.is_passive():
+        return None
+    return (f"not passive: sigma2 = {lugre.sigma2:.4g} N s/m, expected > sigma1 (Fs - Fc)/Fc = "
+            f"{lugre.sigma1 * (lugre.Fs - lugre.Fc) / lugre.Fc:.4g} N s/m (Astrom & Canudas de Wit 2008); "
+            f"a controller using this model may inject energy at low speed")
 
 
 def _plain(obj: Any) -> Any:

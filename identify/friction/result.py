@@ -87,6 +87,12 @@ class FrictionFit:
             wk[w["kind"]] = wk.get(w["kind"], 0) + 1
         lines.append(f"  simulation windows: {len(self.windows)} (" + ", ".join(f"{n} {k}" for k, n in sorted(wk.items()))
                      + f") from {len({w['log'] for w in self.windows})} logs")
+        for direction in ("positive", "negative"):
+            if direction in self.static:
+                d = self.static[direction]
+                lines.append(f"  map, {direction} direction only: Fc {d['Fc']['value']:.5g} N, Fs {d['Fs']['value']:.5g} N, "
+                             f"vs {1e3 * d['vs']['value']:.4g} mm/s, sigma2 {d['sigma2']['value']:.5g} N s/m "
+                             f"({d['points']} points)")
         lines.append(f"  passive (sigma2 > sigma1 (Fs - Fc)/Fc): {'yes' if self.friction.is_passive() else 'NO'}")
         for w in self.warnings:
             lines.append(f"  warning: {w}")

@@ -18,6 +18,7 @@ from servopneu.datasets import valve_steps
 from servopneu.datasets.logformat import ros2_rig_toml, write_ros2_log
 from servopneu.identify.cli import main
 from servopneu.identify.friction import identify_friction
+from servopneu.identify.friction.pipeline import passivity_warning
 from servopneu.plant import Bundle, LuGre, RigGeometry
 from servopneu.plant.errors import InputError
 
@@ -33,7 +34,7 @@ def cli_run(stiff_ros2: dict, stiff_rig, tmp_path_factory: pytest.TempPathFactor
     before = json.loads(bundle.read_text())
     plots = out / "plots"
     args = ["friction", *map(str, stiff_ros2["logs"]), "--rig", str(stiff_ros2["rig"]), "-o", str(bundle),
-            "--plots", str(plots), "--quiet"]
+            "--plots", str(plots), "--asymmetric", "--quiet"]
     return {"status": main(args), "bundle": bundle, "before": before, "plots": plots}
 
 
@@ -55,6 +56,19 @@ def test_cli_keeps_the_valve_section_and_records_the_fit(cli_run: dict) -> None:
     assert any(d["segments"] for d in fit["data"])
     assert sorted(p.name for p in cli_run["plots"].iterdir()) == [
         "friction_dynamic.png", "friction_map.png", "friction_presliding.png"]
+
+
+def test_asymmetric_maps_each_direction(cli_run: dict) -> None:
+    static = json.loads(cli_run["bundle"].read_text())["friction"]["fit"]["settings"]["static"]
+    for direction in ("positive", "negative"):
+        assert static[direction]["Fc"]["value"] == pytest.approx(STIFF.Fc, rel=TOLERANCE["Fc"])
+        assert static[direction]["sigma2"]["value"] == pytest.approx(STIFF.sigma2, rel=TOLERANCE["sigma2"])
+
+
+def test_passivity_is_checked() -> None:
+    assert passivity_warning(STIFF) is None
+    message = passivity_warning(LuGre.canudas1995())      # the classic 1995 set is not passive (NOTES.md)
+    assert message.startswith("not passive: sigma2 = 0.4 N s/m")
 
 
 def _bad_cli(args: list[str], bundle: Path, capsys) -> str:
