@@ -46,6 +46,15 @@ def truths() -> dict[str, SyntheticRig]:
     return out
 
 
+def _sticks(run) -> bool:
+    """Whether the true piston sticks in the lab's measuring windows (cross-check from the metadata)."""
+    t, v = run.truth["t"].to_numpy(), np.abs(run.truth["v"].to_numpy())
+    inside = np.zeros(t.size, bool)
+    for seg in run.experiment["segments"]:
+        inside |= (t >= seg["t_measure_start"]) & (t <= seg["t_cruise_end"])
+    return bool(np.mean(v[inside] < 0.1 * run.experiment["speed"]) > 0.05)
+
+
 def check(name: str, fit, truth: LuGre) -> bool:
     ok = True
     for n in fit.names:
@@ -67,10 +76,9 @@ def main(argv: list[str] | None = None) -> int:
     formats = ("ros2",) if args.quick else ("workbench", "ros2")
     all_ok = True
     for name, rig in truths().items():
-        runs = motion_runs(rig, speeds, 7, cruise_time=4.0 if not args.quick else 2.0)
+        runs = motion_runs(rig, speeds, 7, cruise_time=10.0 if not args.quick else 4.0)
         runs += presliding_runs(rig, amplitudes=(0.01, 0.03), frequencies=(0.1, 0.25), seed=7)
-        stuck = [r.name for r in runs if r.experiment["kind"] == "motion"
-                 and np.mean(np.abs(r.truth["v"].to_numpy()) < 0.1 * r.experiment["speed"]) > 0.05]
+        stuck = [r.name for r in runs if r.experiment["kind"] == "motion" and _sticks(r)]
         for fmt in formats:
             with tempfile.TemporaryDirectory() as tmp:
                 paths = []

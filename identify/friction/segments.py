@@ -27,6 +27,8 @@ ACCEL_WINDOW = 0.101
 CLASSIFY_WINDOW = 0.5
 #: end-stop margin [m]: samples this close to 0 or the stroke are an end stop
 END_STOP_MARGIN = 0.005
+#: largest change of the mean friction between the halves of a steady part, relative [-]
+STATIONARY = 0.02
 #: stops shorter than this [s] inside a move of one direction are sticks of a stick-slip, not a reversal
 MERGE_GAP = 3.0
 #: running-mean window [s] on which a move's plateau is judged (shorter for short moves)
@@ -257,6 +259,14 @@ def find_segments(sig: Signals, *, v_min: float = 5e-4, max_scatter: float = 0.6
                                         med, samples=j1 - j0))
                 continue
             f = sig.friction[k0:j1]
+            half = f.size // 2
+            drift = float(np.mean(f[half:]) - np.mean(f[:half]))
+            if abs(drift) > STATIONARY * abs(float(np.mean(f))):
+                # the bristles are still relaxing (or the piston still catching up): not the steady map
+                segments.append(Segment(sig.name, "transient", sig.t[k0], sig.t[j1 - 1], False,
+                                        f"friction still changing ({drift:+.3g} N between halves)",
+                                        float(np.mean(sig.v[k0:j1])), samples=j1 - k0))
+                continue
             segments.append(Segment(sig.name, "steady", sig.t[k0], sig.t[j1 - 1], True, why,
                                     float(np.mean(sig.v[k0:j1])), float(np.mean(f)), float(np.std(f)), j1 - k0))
     if not any(s.kind in ("steady", "stick-slip") for s in segments) and n:

@@ -99,10 +99,15 @@ def fit_static(points: pd.DataFrame, where: str = "logs") -> StaticFit:
     Fc = max(float(Fc), 1e-3)
     slow = order[:2]
     Fs_excess = max(float(F[slow].mean() - Fc - sigma2 * speeds[slow].mean()), 0.05 * Fc)
-    vs = float(np.sqrt(speeds.min() * np.median(speeds)))
     warnings: list[str] = []
-    result = fit_least_squares(lambda p: static_residual(points, p), static_parameters(Fc, Fs_excess, vs, sigma2),
-                               expressions={"Fs": "Fc + Fs_excess"}, x_scale="jac")
+    result = None
+    # the map is not convex in vs: start from several Stribeck velocities across the measured speeds
+    for vs in np.geomspace(max(speeds.min(), 1e-4) / 2, max(np.median(speeds), 2e-4), 5):
+        trial = fit_least_squares(lambda p: static_residual(points, p),
+                                  static_parameters(Fc, Fs_excess, float(vs), sigma2),
+                                  expressions={"Fs": "Fc + Fs_excess"}, x_scale="jac")
+        if result is None or trial.chisqr < result.chisqr:
+            result = trial
     warnings += [f"static map: {w}" for w in result.warnings]
     values = {k: result[k].value for k in ("Fc", "Fs", "vs", "sigma2")}
     if speeds.min() > 2.0 * values["vs"]:
