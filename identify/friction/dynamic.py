@@ -52,6 +52,7 @@ class Window:
     v0: float
     friction0: float
     dt: float
+    friction: np.ndarray | None = None
 
     def to_dict(self) -> dict:
         return {"log": self.log, "kind": self.kind, "t0": round(float(self.t0), 6), "t1": round(float(self.t1), 6)}
@@ -113,19 +114,20 @@ def find_windows(sig: Signals, *, v_slow: float, kind_hint: str | None = None, w
         out = [out[k] for k in pick]
     return [Window(sig.name, kind, float(sig.t[i0]), float(sig.t[i0 + n - 1]),
                    np.ascontiguousarray(sig.force[i0:i0 + n]), np.ascontiguousarray(sig.y[i0:i0 + n]),
-                   float(y_s[i0]), float(sig.v[i0]), float(sig.friction[i0]), sig.dt)
+                   float(y_s[i0]), float(sig.v[i0]), float(sig.friction[i0]), sig.dt,
+                   np.ascontiguousarray(sig.friction[i0:i0 + n]))
             for i0, kind in out]
 
 
 def simulate_window(win: Window, lugre: LuGre, mass: float, *, v0: float | None = None,
-                    frame: bool = False, nsub: int | None = None) -> np.ndarray:
+                    frame: bool = False, nsub: int | None = None, with_friction: bool = False) -> np.ndarray:
     """Simulated position [m] over a window, driven by its measured force (eq. 12, F_e = 0), from
     the window's measured start state (``v0`` [m/s] overrides the start velocity).
 
     The same computation as :func:`servopneu.plant.simulate_mechanics` (its compiled kernel, called
     directly: a fit simulates hundreds of windows per evaluation and the DataFrame it builds would
     cost more than the simulation; ``frame=True`` goes through the public function, which the tests
-    compare against).
+    compare against). ``with_friction``: return (N, 2) columns y [m] and F_a [N].
     """
     v0 = win.v0 if v0 is None else v0
     z0 = initial_bristle(win.friction0, v0, lugre)
@@ -136,7 +138,7 @@ def simulate_window(win: Window, lugre: LuGre, mass: float, *, v0: float | None 
     if nsub is None:
         nsub = substeps_for(win.dt, default_mechanics_step(lugre, mass, win.dt))
     out = _kernels.mechanics_kernel(win.force, win.dt, nsub, win.y0, v0, z0, mass, lugre.as_array())
-    return out[:, 0]
+    return out[:, [0, 3]] if with_friction else out[:, 0]
 
 
 def window_error(win: Window, lugre: LuGre, mass: float, nsub: int | None = None) -> np.ndarray:

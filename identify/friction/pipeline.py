@@ -12,7 +12,8 @@ Stages (each on signals alone; a log's workbench metadata is never needed):
 4. the steady segments are re-cut with the bristle transient known (5 g/sigma0 of travel skipped)
    and the map refitted;
 5. a joint refinement of all six on the windows and the map together (each part weighted by its
-   own residual RMS), with cluster-robust standard errors (:mod:`.uncertainty`).
+   own residual RMS), with cluster-robust standard errors (:mod:`.uncertainty`; clusters are the
+   logs), never below the map-only stderr for Fc, Fs, vs, sigma2, plus a calibration floor.
 """
 
 from __future__ import annotations
@@ -35,7 +36,8 @@ from servopneu.plant.parameters import check_number
 from ..fitting import fit_least_squares
 from ..logs import read_logs
 from ..rigfile import RigFile, load_rig_file
-from .dynamic import MAX_WINDOWS, MAX_WINDOWS_PER_LOG, Window, find_windows, fixed_substeps, window_error, window_residual
+from .dynamic import (MAX_WINDOWS, MAX_WINDOWS_PER_LOG, Window, find_windows, fixed_substeps, simulate_window,
+                      window_error, window_residual)
 from .result import NAMES, FrictionFit
 from .segments import Segment, Signals, find_segments, signals_from_frame
 from .static import StaticFit, fit_static, friction_points, static_residual
@@ -181,6 +183,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
         dynamic parameters.
     """
     say = progress or _quiet
+    check_number("calibration", calibration, "-", lower=0.0, upper=0.5)
     clock = time.perf_counter()
     timings: dict[str, float] = {}
     loaded = _load(logs, rig, salvage)
@@ -306,9 +309,15 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     T = np.eye(6)
     T[4, 3] = 1.0     # Fs = Fc + Fs_excess
     cov = T @ cov_x @ T.T
-    check_number("calibration", calibration, "-", lower=0.0, upper=0.5)
     values = np.array([getattr(final, n) for n in NAMES])
     cov = cov + np.diag((calibration * values) ** 2)
+    # floor: the map's own stderr. Its scatter between segments measures the force-level errors
+    # (pressure offsets, slow drift) that the windows share but cannot see within themselves; the
+    # correlations are kept, the diagonal raised where the map alone is less certain
+    floor = np.array([static.result[n].stderr or 0.0 if n in ("sigma2", "Fc", "Fs", "vs") else 0.0 for n in NAMES])
+    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    factor = np.where((floor > sd) & (sd > 0), floor / np.where(sd > 0, sd, 1.0), 1.0)
+    cov = cov * np.outer(factor, factor)
     stderr = {n: float(math.sqrt(max(cov[i, i], 0.0))) for i, n in enumerate(NAMES)}
     timings["covariance"] = time.perf_counter() - clock
 
@@ -439,10 +448,13 @@ def _curves(signals: Sequence[Signals], windows: Sequence[Window], lugre: LuGre,
                                                                static.values)})
     rows = []
     for k, w in enumerate(windows):
-        e = window_error(w, lugre, mass, nsub)
+        sim = simulate_window(w, lugre, mass, nsub=nsub, with_friction=True)
+        shift = float(np.mean(w.y - sim[:, 0]))     # the start position, eliminated as in the fit
         rows.append(pd.DataFrame({"log": w.log, "window": k, "kind": w.kind,
                                   "t": w.t0 + np.arange(w.y.size) * w.dt, "y_measured": w.y,
-                                  "y_simulated": w.y + e}))
+                                  "y_simulated": sim[:, 0] + shift, "friction_measured": w.friction,
+                                  "friction_simulated": sim[:, 1]}))
     dynamic = pd.concat(rows, ignore_index=True) if rows else pd.DataFrame(
-        columns=["log", "window", "kind", "t", "y_measured", "y_simulated"])
+        columns=["log", "window", "kind", "t", "y_measured", "y_simulated", "friction_measured",
+                 "friction_simulated"])
     return {"map_points": pts, "map_fit": fit_map, "dynamic": dynamic}

@@ -49,12 +49,15 @@ def write_plots(fit: FrictionFit, directory: Path) -> list[Path]:
     dyn = fit.curves["dynamic"]
     fig, ax = plt.subplots(figsize=(7, 4.5))
     stick = dyn[dyn["kind"] == "stick"]
-    for _, part in list(stick.groupby("window"))[:30]:
-        ax.plot(1e3 * (part["y_measured"] - part["y_measured"].iloc[0]),
-                1e3 * (part["y_simulated"] - part["y_simulated"].iloc[0]), lw=0.8)
-    ax.set_xlabel("measured displacement in the window [mm]")
-    ax.set_ylabel("simulated displacement [mm]")
-    ax.set_title("presliding / stick windows: simulated against measured")
+    groups = list(stick.groupby("window"))
+    for n, (_, part) in enumerate(groups[:: max(1, len(groups) // 12)]):
+        x = 1e3 * (part["y_measured"] - part["y_measured"].iloc[0])
+        ax.plot(x, part["friction_measured"], ".", ms=1.5, color=f"C{n % 10}")
+        ax.plot(1e3 * (part["y_simulated"] - part["y_measured"].iloc[0]), part["friction_simulated"], "-",
+                lw=0.8, color=f"C{n % 10}")
+    ax.set_xlabel("displacement in the window [mm]")
+    ax.set_ylabel("friction F_a [N]")
+    ax.set_title("presliding hysteresis: measured (dots) and simulated (lines), stick windows")
     ax.grid(True, alpha=0.3)
     out.append(_save(fig, directory / "friction_presliding.png"))
 
