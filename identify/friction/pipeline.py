@@ -13,7 +13,8 @@ Stages (each on signals alone; a log's workbench metadata is never needed):
    and the map refitted;
 5. a joint refinement of all six on the windows and the map together (each part weighted by its
    own residual RMS), with cluster-robust standard errors (:mod:`.uncertainty`; clusters are the
-   logs), never below the map-only stderr for Fc, Fs, vs, sigma2, plus a calibration floor.
+   logs), never below the map-only stderr for Fc, Fs, vs, sigma2, plus Type B terms in quadrature:
+   the sensors' calibration (all six) and the method's own systematic error (sigma0, sigma1).
 """
 
 from __future__ import annotations
@@ -51,6 +52,11 @@ MIN_MOTION = 2e-4
 TRANSIENT_LENGTHS = 5.0
 #: default relative calibration uncertainty of the sensors [-] (0.1 %: a calibrated pressure transducer's gain)
 CALIBRATION = 1e-3
+#: Type B (systematic) relative uncertainty of the simulation-error method itself [-], added in quadrature:
+#: on synthetic truths (tests, scripts/friction_acceptance.py) sigma0 and sigma1 came out up to ~1 % and
+#: ~7 % off with cluster-robust stderr 3-4x smaller: the error is common to all logs (window start
+#: states, the left-out chaotic windows), so no scatter between logs can reveal it
+METHOD_UNCERTAINTY = {"sigma0": 0.01, "sigma1": 0.05}
 #: sigma0 grid [N/m] of stage 3 (seals to soft bristles)
 SIGMA0_GRID = tuple(float(x) for x in np.geomspace(1e3, 3e5, 11))
 
@@ -310,7 +316,8 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     T[4, 3] = 1.0     # Fs = Fc + Fs_excess
     cov = T @ cov_x @ T.T
     values = np.array([getattr(final, n) for n in NAMES])
-    cov = cov + np.diag((calibration * values) ** 2)
+    method = np.array([METHOD_UNCERTAINTY.get(n, 0.0) for n in NAMES])
+    cov = cov + np.diag((calibration * values) ** 2 + (method * values) ** 2)
     # floor: the map's own stderr. Its scatter between segments measures the force-level errors
     # (pressure offsets, slow drift) that the windows share but cannot see within themselves; the
     # correlations are kept, the diagonal raised where the map alone is less certain
@@ -332,7 +339,8 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
                "least squares (lmfit least_squares); stderr cluster-robust over windows and map points",
         residual_unit="1", data=[{**rec, "segments": [s.to_dict() for s in segments if s.log == name and s.used]}
                                  for name, _, _, rec in loaded],
-        settings={"asymmetric": bool(asymmetric), "calibration": calibration, "windows_left_out": dropped, "window_s": windows[0].y.size * windows[0].dt,
+        settings={"asymmetric": bool(asymmetric), "calibration": calibration, "method_uncertainty": dict(METHOD_UNCERTAINTY),
+                  "windows_left_out": dropped, "window_s": windows[0].y.size * windows[0].dt,
                   "windows": len(windows), "v_slow": v_slow, "transient_skip_m": skip,
                   "weights": {"dynamic_rms_m": rms_d * scale, "static_rms_N": rms_s},
                   "static": static_dirs, "lmfit_stderr": {p.name: p.stderr for p in joint.parameters}})
