@@ -190,6 +190,8 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     """
     say = progress or _quiet
     check_number("calibration", calibration, "-", lower=0.0, upper=0.5)
+    if isinstance(max_windows, bool) or not isinstance(max_windows, int) or max_windows < 1:
+        raise InputError(f"max_windows: expected a positive integer, found {max_windows!r}")
     clock = time.perf_counter()
     timings: dict[str, float] = {}
     loaded = _load(logs, rig, salvage)
@@ -322,6 +324,11 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     # (pressure offsets, slow drift) that the windows share but cannot see within themselves; the
     # correlations are kept, the diagonal raised where the map alone is less certain
     floor = np.array([static.result[n].stderr or 0.0 if n in ("sigma2", "Fc", "Fs", "vs") else 0.0 for n in NAMES])
+    peaks = [abs(s.friction_mean) for s in segments if s.kind == "break-away"]
+    if len(peaks) > 1:
+        # break-away falls with the loading rate (NOTES.md): the peaks' spread, not their mean's
+        # stderr, is how well they locate Fs
+        floor[NAMES.index("Fs")] = max(floor[NAMES.index("Fs")], float(np.std(peaks)))
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
     factor = np.where((floor > sd) & (sd > 0), floor / np.where(sd > 0, sd, 1.0), 1.0)
     cov = cov * np.outer(factor, factor)

@@ -29,6 +29,8 @@ CLASSIFY_WINDOW = 0.5
 END_STOP_MARGIN = 0.005
 #: largest change of the mean friction between the halves of a steady part, relative [-]
 STATIONARY = 0.02
+#: velocity [m/s] at which a break-away peak enters the map (F_ss(0+) = Fs; any v << vs)
+BREAK_AWAY_VELOCITY = 1e-5
 #: stops shorter than this [s] inside a move of one direction are sticks of a stick-slip, not a reversal
 MERGE_GAP = 3.0
 #: running-mean window [s] on which a move's plateau is judged (shorter for short moves)
@@ -62,7 +64,8 @@ class Signals:
 class Segment:
     """A stretch [t0, t1] [s] of one log and what it is.
 
-    kind : "steady" (near-constant velocity), "stick-slip", "rest", "end-stop", "transient";
+    kind : "steady" (near-constant velocity), "stick-slip", "break-away" (the friction peak before a
+    slip, a point of the map near Fs), "rest", "end-stop", "transient";
     used : whether the static map uses it; reason : why (not) in one phrase;
     v_mean [m/s], friction_mean [N], friction_std [N] (over the part used), samples.
     """
@@ -199,6 +202,38 @@ def _running_mean(x: np.ndarray, n: int) -> np.ndarray:
     return out
 
 
+def break_aways(sig: Signals, i0: int, i1: int, sign: float, *, lead: float = 0.3) -> list[Segment]:
+    """The break-away peaks of a stick-slipping move [i0, i1) in direction ``sign``: for each slip
+    (velocity rising above 60 % of the move's 95th percentile after at least 50 ms below 5 % of it
+    within the last 0.5 s), the largest friction in the ``lead`` [s] before the slip. A slowly loaded
+    LuGre contact breaks away at about Fs = F_ss(0+) (the bristles reach g(v)/sigma0 while v is
+    still a small creep; on test truths the peaks sat within 0.1 % of Fs, above F_ss at the creep
+    velocity), so each peak is a map point at v = +-BREAK_AWAY_VELOCITY (NOTES.md: the information
+    on Fs of a stick-slipping rig is in these peaks). The force is smoothed less here (21 samples) than for the
+    map, so that the peak is not rounded off.
+    """
+    v = sign * sig.v[i0:i1]
+    if v.size < 10:
+        return []
+    light = savgol_filter(sig.force[i0:i1], _odd(0.021 / sig.dt, 5), 3, mode="interp") - sig.mass * sig.a[i0:i1]
+    f = sign * light
+    vmax = float(np.percentile(v, 95))
+    hi, lo = v > 0.6 * vmax, v < 0.05 * vmax
+    back_n, lead_n, stick_n = int(round(0.5 / sig.dt)), int(round(lead / sig.dt)), int(round(0.05 / sig.dt))
+    out = []
+    for k in np.flatnonzero(hi[1:] & ~hi[:-1]) + 1:
+        back = max(0, k - back_n)
+        # a real stick (the piston nearly at rest for 50 ms) before the slip: a slip out of a slow
+        # glide breaks away below Fs
+        if int(lo[back:k].sum()) < stick_n or k - lead_n < 0:
+            continue
+        p = k - lead_n + int(np.argmax(f[k - lead_n:k]))
+        out.append(Segment(sig.name, "break-away", float(sig.t[i0 + p]), float(sig.t[i0 + k]), True,
+                           "friction peak before a slip: Fs", sign * BREAK_AWAY_VELOCITY,
+                           sign * float(f[p]), 0.0, 1))
+    return out
+
+
 def find_segments(sig: Signals, *, v_min: float = 5e-4, max_scatter: float = 0.6, stuck_fraction: float = 0.05,
                   skip_distance: float | None = None, min_duration: float = 0.3) -> list[Segment]:
     """Classify one log into segments from its signals alone.
@@ -252,7 +287,9 @@ def find_segments(sig: Signals, *, v_min: float = 5e-4, max_scatter: float = 0.6
             if stuck > stuck_fraction or scatter > max_scatter:
                 segments.append(Segment(sig.name, "stick-slip", sig.t[j0], sig.t[j1 - 1], False,
                                         f"stick-slip ({stuck:.0%} of samples at rest, velocity scatter "
-                                        f"{scatter:.0%}): dynamic fit only", med, samples=j1 - j0))
+                                        f"{scatter:.0%}): not a steady point; break-away peaks and "
+                                        f"simulation windows instead", med, samples=j1 - j0))
+                segments += break_aways(sig, i0, i1, sign)
                 continue
             if skip_distance is None:
                 k0 = j0 + (j1 - j0) // 2

@@ -82,7 +82,7 @@ def fit_static(points: pd.DataFrame, where: str = "logs") -> StaticFit:
     InputError : fewer than 5 points or fewer than 3 distinct speeds (the map has 4 parameters).
     """
     speeds = np.abs(points["v"].to_numpy(dtype=float))
-    distinct = np.unique(np.round(np.log(speeds[speeds > 0]), 1)) if speeds.size else np.array([])
+    distinct = np.unique(np.round(np.log(speeds[speeds > 1e-4]), 1)) if speeds.size else np.array([])
     if len(points) < 5 or distinct.size < 3:
         raise InputError(f"{where}: expected steady constant-velocity motion at 3 or more speeds (5 or more "
                          f"segments) for the friction-velocity map, found {len(points)} segments at "
@@ -102,7 +102,9 @@ def fit_static(points: pd.DataFrame, where: str = "logs") -> StaticFit:
     warnings: list[str] = []
     result = None
     # the map is not convex in vs: start from several Stribeck velocities across the measured speeds
-    for vs in np.geomspace(max(speeds.min(), 1e-4) / 2, max(np.median(speeds), 2e-4), 5):
+    moving = speeds[speeds > 1e-4]          # break-away points sit at v ~ 0: not a speed scale
+    lo_v = float(moving.min()) if moving.size else 1e-3
+    for vs in np.geomspace(lo_v / 4, max(float(np.median(moving)) if moving.size else 1e-2, lo_v), 6):
         trial = fit_least_squares(lambda p: static_residual(points, p),
                                   static_parameters(Fc, Fs_excess, float(vs), sigma2),
                                   expressions={"Fs": "Fc + Fs_excess"}, x_scale="jac")
@@ -110,8 +112,9 @@ def fit_static(points: pd.DataFrame, where: str = "logs") -> StaticFit:
             result = trial
     warnings += [f"static map: {w}" for w in result.warnings]
     values = {k: result[k].value for k in ("Fc", "Fs", "vs", "sigma2")}
-    if speeds.min() > 2.0 * values["vs"]:
+    slowest = float(speeds[speeds > 1e-4].min()) if (speeds > 1e-4).any() else math.inf
+    if slowest > 2.0 * values["vs"]:
         warnings.append(f"vs and Fs are poorly determined by the map: no steady segment below 2 vs = "
-                        f"{2e3 * values['vs']:.3g} mm/s (slowest {1e3 * speeds.min():.3g} mm/s); record "
+                        f"{2e3 * values['vs']:.3g} mm/s (slowest {1e3 * slowest:.3g} mm/s); record "
                         f"constant-velocity runs down to about vs/2")
     return StaticFit(values, result, points, tuple(warnings))
