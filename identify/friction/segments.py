@@ -29,6 +29,10 @@ CLASSIFY_WINDOW = 0.5
 END_STOP_MARGIN = 0.005
 #: largest change of the mean friction between the halves of a steady part, relative [-]
 STATIONARY = 0.02
+#: shortest stick-slip move [s] whose slips give break-away peaks (a constant-velocity run, not a swing)
+MIN_STICK_SLIP_MOVE = 5.0
+#: a slip drops the friction by at least this fraction of its break-away peak [-]
+SLIP_DROP = 0.03
 #: velocity [m/s] at which a break-away peak enters the map (F_ss(0+) = Fs; any v << vs)
 BREAK_AWAY_VELOCITY = 1e-5
 #: stops shorter than this [s] inside a move of one direction are sticks of a stick-slip, not a reversal
@@ -203,7 +207,8 @@ def _running_mean(x: np.ndarray, n: int) -> np.ndarray:
 
 
 def break_aways(sig: Signals, i0: int, i1: int, sign: float, *, lead: float = 0.3) -> list[Segment]:
-    """The break-away peaks of a stick-slipping move [i0, i1) in direction ``sign``: for each slip
+    """The break-away peaks of a stick-slipping move [i0, i1) in direction ``sign`` (at least
+    MIN_STICK_SLIP_MOVE long, its mean velocity steady over most of it): for each slip
     (velocity rising above 60 % of the move's 95th percentile after at least 50 ms below 5 % of it
     within the last 0.5 s), the largest friction in the ``lead`` [s] before the slip. A slowly loaded
     LuGre contact breaks away at about Fs = F_ss(0+) (the bristles reach g(v)/sigma0 while v is
@@ -213,14 +218,18 @@ def break_aways(sig: Signals, i0: int, i1: int, sign: float, *, lead: float = 0.
     map, so that the peak is not rounded off.
     """
     v = sign * sig.v[i0:i1]
-    if v.size < 10:
-        return []
+    if (i1 - i0) * sig.dt < MIN_STICK_SLIP_MOVE:
+        return []   # not a steady stick-slip (e.g. a presliding swing): its load varies from slip to slip
+    mean = _running_mean(v, max(3, int(round(PLATEAU_WINDOW / sig.dt))))
+    if np.mean(np.abs(mean - np.median(mean)) <= 0.5 * abs(float(np.median(mean)))) < 0.6:
+        return []   # the mean velocity is not steady over the move: a swing, not a driven stick-slip
     light = savgol_filter(sig.force[i0:i1], _odd(0.021 / sig.dt, 5), 3, mode="interp") - sig.mass * sig.a[i0:i1]
     f = sign * light
     vmax = float(np.percentile(v, 95))
     hi, lo = v > 0.6 * vmax, v < 0.05 * vmax
     back_n, lead_n, stick_n = int(round(0.5 / sig.dt)), int(round(lead / sig.dt)), int(round(0.05 / sig.dt))
-    out = []
+    out: list[Segment] = []
+    last_peak = -1
     for k in np.flatnonzero(hi[1:] & ~hi[:-1]) + 1:
         back = max(0, k - back_n)
         # a real stick (the piston nearly at rest for 50 ms) before the slip: a slip out of a slow
@@ -228,9 +237,20 @@ def break_aways(sig: Signals, i0: int, i1: int, sign: float, *, lead: float = 0.
         if int(lo[back:k].sum()) < stick_n or k - lead_n < 0:
             continue
         p = k - lead_n + int(np.argmax(f[k - lead_n:k]))
+        if p <= last_peak:
+            continue   # the same slip seen again (the velocity chattering about the threshold)
+        last_peak = p
+        after = f[k:k + lead_n]
+        if after.size == 0 or float(after.min()) > (1.0 - SLIP_DROP) * float(f[p]):
+            continue   # no drop after the peak: a glide speeding up (e.g. a presliding swing), not a slip
         out.append(Segment(sig.name, "break-away", float(sig.t[i0 + p]), float(sig.t[i0 + k]), True,
                            "friction peak before a slip: Fs", sign * BREAK_AWAY_VELOCITY,
                            sign * float(f[p]), 0.0, 1))
+    if out:
+        # slips of one steady stick-slip move break away at one level; an odd low one was a slip
+        # triggered early (a glide, a disturbance): keep the peaks within 5 % of the move's top decile
+        top = float(np.percentile([abs(s.friction_mean) for s in out], 90))
+        out = [s for s in out if abs(s.friction_mean) >= 0.95 * top]
     return out
 
 

@@ -8,6 +8,7 @@ At constant velocity the LuGre model (paper eqs 7-9) gives ``F_ss(v) = g(v) sign
 from __future__ import annotations
 
 import math
+import warnings as warnings_module
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -105,9 +106,12 @@ def fit_static(points: pd.DataFrame, where: str = "logs") -> StaticFit:
     moving = speeds[speeds > 1e-4]          # break-away points sit at v ~ 0: not a speed scale
     lo_v = float(moving.min()) if moving.size else 1e-3
     for vs in np.geomspace(lo_v / 4, max(float(np.median(moving)) if moving.size else 1e-2, lo_v), 6):
-        trial = fit_least_squares(lambda p: static_residual(points, p),
-                                  static_parameters(Fc, Fs_excess, float(vs), sigma2),
-                                  expressions={"Fs": "Fc + Fs_excess"}, x_scale="jac")
+        with warnings_module.catch_warnings():
+            # lmfit's sqrt of a degenerate covariance at an exploratory start: the kept fit reports it
+            warnings_module.simplefilter("ignore", RuntimeWarning)
+            trial = fit_least_squares(lambda p: static_residual(points, p),
+                                      static_parameters(Fc, Fs_excess, float(vs), sigma2),
+                                      expressions={"Fs": "Fc + Fs_excess"}, x_scale="jac")
         if result is None or trial.chisqr < result.chisqr:
             result = trial
     warnings += [f"static map: {w}" for w in result.warnings]
