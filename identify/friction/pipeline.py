@@ -57,6 +57,8 @@ CALIBRATION = 1e-3
 #: ~7 % off with cluster-robust stderr 3-4x smaller: the error is common to all logs (window start
 #: states, the left-out chaotic windows), so no scatter between logs can reveal it
 METHOD_UNCERTAINTY = {"sigma0": 0.01, "sigma1": 0.05}
+#: below sigma2/sigma0 of this many samples sigma1 is declared not identifiable (_identifiability)
+SIGMA1_SAMPLES = 3.0
 #: sigma0 grid [N/m] of stage 3 (seals to soft bristles)
 SIGMA0_GRID = tuple(float(x) for x in np.geomspace(1e3, 3e5, 11))
 
@@ -448,6 +450,15 @@ def _identifiability(lugre: LuGre, stderr: dict[str, float], cov: np.ndarray, st
         if abs(rho) > 0.9:
             out.append(f"Fs and vs are strongly correlated ({rho:+.2f}): the Stribeck bump is seen only below "
                        f"~2 vs; add {fix['vs']}")
+    dt = windows[0].dt if windows else 1e-3
+    if lugre.sigma2 / lugre.sigma0 < SIGMA1_SAMPLES * dt:
+        # sigma1 damps the bristle mode within ~ (sigma1 + sigma2)/sigma0; when even sigma2/sigma0 is a
+        # few samples, sigma1 moves the position by ~1 um (below the sensor noise and a simulator's
+        # own integration error): the fit cannot tell it, whatever its stderr says
+        out.append(f"sigma1 is not identifiable at this sample rate: the bristles are stiff (sigma2/sigma0 = "
+                   f"{1e3 * lugre.sigma2 / lugre.sigma0:.2g} ms < {SIGMA1_SAMPLES:g} samples of {1e3 * dt:g} ms), so "
+                   f"their damping changes the position by about a micrometre; log at a higher rate (>= 5 kHz) or "
+                   f"take sigma1 from a dedicated presliding step-response test")
     if not any(w.kind in ("stick", "reversal") for w in windows):
         out.append("no stick or reversal window: sigma0 rests on slow slips only; add presliding runs")
     return out
