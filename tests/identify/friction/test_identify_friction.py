@@ -1,5 +1,5 @@
 """``identify friction`` end to end on ROS 2 logs with a rig file (no workbench metadata), against a
-friction truth set in tests/identify/friction/conftest.py, and its bad-input behaviour.
+friction truth set in tests/identify/friction/friction_data.py, and its bad-input behaviour.
 
 The full acceptance (three truths, one stick-slipping, both log formats, more data) is
 ``scripts/friction_acceptance.py``: minutes, too long for the suite.
@@ -22,7 +22,7 @@ from servopneu.identify.friction.pipeline import passivity_warning
 from servopneu.plant import Bundle, LuGre, RigGeometry
 from servopneu.plant.errors import InputError
 
-from conftest import STIFF, TOLERANCE  # noqa: E402  (the package's conftest: truths set in the tests)
+from friction_data import STIFF, TOLERANCE, stiff_rig, stiff_ros2, stiff_runs  # noqa: F401  (fixtures)
 
 
 @pytest.fixture(scope="session")

@@ -1,4 +1,5 @@
-"""Synthetic friction data for the identify-friction tests: friction truths the code has never
+"""Synthetic friction data for the identify-friction tests (fixtures imported by the test module;
+not a conftest.py, whose module name the identify tests already use): friction truths the code has never
 seen, set here, simulated on the datasets' rigs with realistic sensors (every RNG seeded).
 
 Kept short so that the suite stays fast; the full acceptance run (three truths, more speeds,
