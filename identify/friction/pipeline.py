@@ -19,6 +19,7 @@ Stages (each on signals alone; a log's workbench metadata is never needed):
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import time
@@ -124,7 +125,7 @@ def _joint_parameters(lugre: LuGre) -> list[Parameter]:
     return [Parameter("sigma0", lugre.sigma0, "N/m", bounds=Bounds(1.0, 1e9)),
             Parameter("sigma1", max(lugre.sigma1, 1e-3), "N s/m", bounds=Bounds(0.0, 1e7)),
             Parameter("sigma2", lugre.sigma2, "N s/m", bounds=Bounds(0.0, inf)),
-            Parameter("Fc", lugre.Fc, "N", bounds=Bounds(1e-6, inf)),
+            Parameter("Fc", max(lugre.Fc, 1e-6), "N", bounds=Bounds(1e-6, inf)),
             Parameter("Fs_excess", max(lugre.Fs - lugre.Fc, 1e-6), "N", bounds=Bounds(0.0, inf)),
             Parameter("vs", lugre.vs, "m/s", bounds=Bounds(1e-5, 10.0)),
             Parameter("Fs", lugre.Fs, "N", bounds=Bounds(0.0, inf))]
@@ -144,6 +145,14 @@ def _segments(signals: Sequence[Signals], moving: Sequence[bool], skip: float | 
                                "no motion (a clamped piston or a log at rest)"))
         else:
             out += find_segments(sig, skip_distance=skip)
+    steady = [abs(s.friction_mean) for s in out if s.kind == "steady"]
+    if steady:
+        # F_ss(v) >= Fc everywhere and a break-away peak is near Fs: a "peak" below the lowest steady
+        # friction was a creep during a transient (e.g. catching up after a reversal), not a break-away
+        low = 0.9 * min(steady)
+        out = [dataclasses.replace(s, used=False, reason=f"peak {abs(s.friction_mean):.3g} N below the steady "
+                                   f"friction level ({min(steady):.3g} N): not a break-away")
+               if s.kind == "break-away" and abs(s.friction_mean) < low else s for s in out]
     return out
 
 

@@ -59,7 +59,7 @@ def static_residual(points: pd.DataFrame, values: dict[str, float]) -> np.ndarra
 
 def static_parameters(Fc: float, Fs_excess: float, vs: float, sigma2: float) -> list[Parameter]:
     """The adapter's parameters for the map: bounds that only exclude the unphysical."""
-    return [Parameter("Fc", Fc, "N", bounds=Bounds(0.0, math.inf)),
+    return [Parameter("Fc", Fc, "N", bounds=Bounds(1e-6, math.inf)),
             Parameter("Fs_excess", Fs_excess, "N", bounds=Bounds(0.0, math.inf)),
             Parameter("vs", vs, "m/s", bounds=Bounds(1e-5, 10.0)),
             Parameter("sigma2", sigma2, "N s/m", bounds=Bounds(0.0, math.inf)),
