@@ -15,12 +15,13 @@ stderr and no traceback; 1 anything else (a bug), with the traceback.
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 import traceback
 import warnings
 from collections.abc import Callable, Collection, Mapping, Sequence
 from types import MappingProxyType
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 PROG = "identify"
 
@@ -103,13 +104,21 @@ def _run_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _pipeline(name: str) -> tuple[Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]]:
+    """configure and run of a pipeline's ``command`` module, imported when the subcommand is used
+    (keeps ``identify --help`` fast)."""
+    def module() -> Any:
+        return importlib.import_module(f"servopneu.identify.{name}.command")
+
+    return (lambda parser: module().configure(parser)), (lambda args: module().run(args))
+
+
 SUBCOMMANDS: Mapping[str, Subcommand] = MappingProxyType({
     "inspect": Subcommand("what is in the logs, and which signals map", _configure_inspect, _run_inspect),
     "simulate": Subcommand("write a synthetic data set (known truth) and summarise its runs",
                            _configure_simulate, _run_simulate),
-    "valve": Subcommand("fit the valve maps from clamped-piston logs",
-                        lambda p: __import__("servopneu.identify.valve.command", fromlist=["_"]).configure(p),
-                        lambda a: __import__("servopneu.identify.valve.command", fromlist=["_"]).run(a)),
+    "valve": Subcommand("fit the valve maps from clamped-piston logs", *_pipeline("valve")),
+    "friction": Subcommand("fit the six LuGre parameters (with stderr) from motion logs", *_pipeline("friction")),
 })
 
 

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .container import Channel, ChannelMessages, Damage, McapData, Schema, read_mcap
+from .container import Channel, ChannelMessages, Damage, McapData, read_mcap
 from .errors import LogError
 from .rosbag_sqlite import read_sqlite_bag
 
