@@ -1,0 +1,12 @@
+"""``identify validate``: replay logged closed-loop runs with a bundle and judge it (issue 10).
+
+:func:`validate_bundle` returns a :class:`Validation` (per-log metrics, ``to_pandas()``, the logs
+that could not be validated and why, warnings); :func:`write_outputs` writes ``report.html``,
+``metrics.json`` and one CSV per log.
+"""
+
+from .core import CSV_COLUMNS, LogValidation, Skipped, Validation, ValidationError, validate_bundle
+from .report import render_html, write_outputs
+
+__all__ = ["CSV_COLUMNS", "LogValidation", "Skipped", "Validation", "ValidationError", "render_html",
+           "validate_bundle", "write_outputs"]

@@ -1,0 +1,403 @@
+"""``validate_bundle``: does a bundle, driving the rig's cascade controller on the simulator,
+reproduce the logged closed-loop runs, and what would friction compensation buy on this rig?
+
+Per log: the reference rebuilt from ``y_ref`` (:mod:`.reference`), the closed-loop replay from
+the log's first state with a sensor model estimated from the log, the same replay with friction
+compensation toggled (the counterfactual), and the open-loop k-step-ahead prediction from logged
+states (:mod:`.replay`). Metrics come from :mod:`servopneu.identify.metrics`.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import pandas as pd
+
+from servopneu.controller.settings import ControllerSettings
+from servopneu.plant import Bundle
+from servopneu.plant.errors import InputError
+from servopneu.plant.parameters import check_number
+
+from .. import metrics
+from ..logs.reader import read_log
+from ..logs.rigfile import REQUIRED_SIGNALS, RigFile, load_rig_file
+from . import replay as rp
+from .reference import fit_reference
+
+#: shortest log that is validated [s]
+MIN_DURATION = 1.0
+#: what validation needs a bundle section for (completes "needed to ...")
+PURPOSE = "validate the bundle (closed-loop replay of the logs)"
+CSV_COLUMNS = ("t", "y_ref", "y_log", "y_sim", "p1_log", "p1_sim", "p2_log", "p2_sim", "u_log", "u_sim")
+
+
+class ValidationError(InputError):
+    """Input validation cannot work with: names the log, file or argument."""
+
+
+@dataclass(frozen=True)
+class Skipped:
+    """A log that could not be validated.
+
+    Attributes
+    ----------
+    path : str
+        The log as given.
+    reason : str
+        One line: why (no reference, open-loop only, too short).
+    """
+
+    path: str
+    reason: str
+
+
+@dataclass(frozen=True)
+class LogValidation:
+    """One validated log.
+
+    Attributes
+    ----------
+    path : str
+        The log as given.
+    name : str
+        Its stem (the CSV's name).
+    metrics : dict
+        JSON-ready metrics (layout in :meth:`Validation.to_dict`).
+    series : pandas.DataFrame
+        The CSV columns (:data:`CSV_COLUMNS`, SI) on the control grid.
+    acf : dict
+        Signal -> (lags [samples], acf [1], band99 [1]) of the residual log - sim.
+    open_loop : dict
+        :func:`~.replay.k_step_ahead`'s result.
+    counterfactual : pandas.DataFrame
+        The replay with friction compensation toggled (columns of ``closed_loop``).
+    warnings : tuple of str
+        What is doubtful about this log's validation.
+    model : Bundle, optional
+        The controller's model of the rig in the replay.
+    """
+
+    path: str
+    name: str
+    metrics: dict[str, Any]
+    series: pd.DataFrame
+    acf: dict[str, tuple[np.ndarray, np.ndarray, float]]
+    open_loop: dict[str, Any]
+    counterfactual: pd.DataFrame
+    warnings: tuple[str, ...] = ()
+    model: Bundle | None = None
+
+
+@dataclass(frozen=True)
+class Validation:
+    """The verdict on a bundle: per-log metrics, logs skipped with the reason, warnings.
+
+    Attributes
+    ----------
+    bundle : Bundle
+        The bundle validated.
+    bundle_source : str
+        Where it came from (path or ``"object"``).
+    logs : tuple of LogValidation
+    skipped : tuple of Skipped
+    warnings : tuple of str
+        Every warning (the logs' and the bundle's), one line each.
+    settings : dict
+        seed, horizon, spacing, max_lag.
+    """
+
+    bundle: Bundle
+    bundle_source: str
+    logs: tuple[LogValidation, ...]
+    skipped: tuple[Skipped, ...]
+    warnings: tuple[str, ...]
+    settings: dict[str, Any] = field(default_factory=dict)
+
+    def to_pandas(self) -> pd.DataFrame:
+        """One row per validated log (index: log stem), the headline metrics as columns.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns: path, reference, friction_compensation, duration [s], tracking_rms_log,
+            tracking_rms_sim [m], tracking_rms_ratio [1], tracking_max_log, tracking_max_sim [m],
+            fit_y, fit_p1, fit_p2, fit_u [%], rms_y [m], rms_p1, rms_p2 [Pa], rms_u [V],
+            kstep_fit_y, kstep_fit_p1, kstep_fit_p2 [%], kstep_rms_y [m], kstep_rms_p1,
+            kstep_rms_p2 [Pa], whiteness_y, whiteness_p1, whiteness_p2 (fraction of lags outside
+            the 99 % band), rms_with_compensation, rms_without_compensation [m],
+            compensation_benefit [1] (without / with).
+        """
+        rows = []
+        for log in self.logs:
+            m = log.metrics
+            row = {"log": log.name, "path": log.path, "reference": m["reference"]["name"],
+                   "friction_compensation": m["controller"]["settings"]["friction_compensation"],
+                   "duration": m["duration_s"],
+                   "tracking_rms_log": m["tracking"]["logged"]["rms_m"], "tracking_rms_sim": m["tracking"]["simulated"]["rms_m"],
+                   "tracking_rms_ratio": m["tracking"]["rms_ratio"],
+                   "tracking_max_log": m["tracking"]["logged"]["max_abs_m"],
+                   "tracking_max_sim": m["tracking"]["simulated"]["max_abs_m"]}
+            for s in rp.SIGNALS:
+                row[f"fit_{s}"] = m["signals"][s]["fit_percent"]
+            for s in rp.SIGNALS:
+                row[f"rms_{s}"] = m["signals"][s]["rms_error"]
+            for s in ("y", "p1", "p2"):
+                row[f"kstep_fit_{s}"] = m["open_loop"]["signals"][s]["fit_percent"]
+            for s in ("y", "p1", "p2"):
+                row[f"kstep_rms_{s}"] = m["open_loop"]["signals"][s]["rms_end"]
+            for s in ("y", "p1", "p2"):
+                row[f"whiteness_{s}"] = m["signals"][s]["whiteness"]["fraction_outside"]
+            cf = m["counterfactual"]
+            row.update({"rms_with_compensation": cf["rms_with_compensation_m"],
+                        "rms_without_compensation": cf["rms_without_compensation_m"],
+                        "compensation_benefit": cf["benefit"]})
+            rows.append(row)
+        return pd.DataFrame(rows).set_index("log") if rows else pd.DataFrame()
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``metrics.json`` document (``format`` ``servopneu.validate/1``).
+
+        Returns
+        -------
+        dict
+            ``format``, ``bundle`` (source, sections, provenance), ``settings``, ``logs`` (one
+            object per validated log: path, name, duration_s, dt_s, reference, controller,
+            sensors, tracking, signals, holds, open_loop, counterfactual, warnings),
+            ``skipped`` ([{path, reason}]), ``warnings``.
+        """
+        return {"format": "servopneu.validate/1",
+                "bundle": {"source": self.bundle_source, "provenance": dict(self.bundle.provenance),
+                           "valve_model": self.bundle.valve.to_dict().get("model") if self.bundle.valve else None},
+                "settings": dict(self.settings),
+                "logs": [dict(log.metrics, warnings=list(log.warnings)) for log in self.logs],
+                "skipped": [{"path": s.path, "reason": s.reason} for s in self.skipped],
+                "warnings": list(self.warnings)}
+
+    def summary(self) -> list[str]:
+        """What the command prints: one line per log, then the skipped logs and the warnings."""
+        lines = []
+        for log in self.logs:
+            m = log.metrics
+            tr, sig, cf = m["tracking"], m["signals"], m["counterfactual"]
+            lines.append(f"{log.name}: tracking RMS logged {1e3 * tr['logged']['rms_m']:.3g} mm, simulated "
+                         f"{1e3 * tr['simulated']['rms_m']:.3g} mm ({100 * (tr['rms_ratio'] - 1):+.0f} %); fit y "
+                         f"{sig['y']['fit_percent']:.1f} %, p1 {sig['p1']['fit_percent']:.1f} %, p2 "
+                         f"{sig['p2']['fit_percent']:.1f} %; compensation predicted "
+                         f"{1e3 * cf['rms_with_compensation_m']:.3g} mm vs {1e3 * cf['rms_without_compensation_m']:.3g} mm "
+                         f"without")
+        lines += [f"{s.path}: not validated: {s.reason}" for s in self.skipped]
+        lines += [f"warning: {w}" for w in self.warnings]
+        return lines
+
+
+def _load_bundle(bundle: Bundle | str | os.PathLike[str]) -> tuple[Bundle, str]:
+    if isinstance(bundle, Bundle):
+        source = str(bundle.provenance.get("source") or "object")
+    elif isinstance(bundle, (str, os.PathLike)):
+        source, bundle = str(bundle), Bundle.load(bundle)
+    else:
+        raise ValidationError(f"bundle: expected a Bundle or the path of a bundle file, found {type(bundle).__name__}")
+    bundle.require("valve", PURPOSE)
+    bundle.require("friction", PURPOSE)
+    return bundle, source
+
+
+def _rig_for(path: Path, rig: RigFile | None) -> RigFile | None:
+    """The rig file given, or the data set's ``<stem>.rig.toml`` beside the log (ROS 2 data sets)."""
+    if rig is not None:
+        return rig
+    beside = path.with_suffix(".rig.toml")
+    return load_rig_file(beside) if beside.is_file() else None
+
+
+def _controller(frame: pd.DataFrame, rigfile: RigFile | None, bundle: Bundle, where: str,
+                warns: list[str]) -> tuple[ControllerSettings, Bundle, dict[str, Any]]:
+    """The controller that ran: the rig file's [controller] (and its model_bundle), else the
+    workbench log's embedded record, else the defaults (with a warning)."""
+    experiment = frame.attrs.get("experiment") or {}
+    if rigfile is not None and rigfile.controller is not None:
+        settings, source = rigfile.controller, f"rig file {rigfile.path}"
+    elif isinstance(experiment.get("controller"), dict):
+        settings, source = ControllerSettings.from_dict(experiment["controller"], f"{where}: controller record"), "log"
+    else:
+        settings, source = ControllerSettings(), "defaults"
+        warns.append(f"{where}: no [controller] in a rig file or the log: replayed with the default (paper's) gains")
+    if settings.model_bundle is not None:
+        base = rigfile.path.parent if rigfile is not None and rigfile.path is not None else Path(".")
+        model_path = base / settings.model_bundle
+        model, model_source = Bundle.load(model_path), str(model_path)
+    elif source == "log" and isinstance(experiment.get("controller_model"), dict):
+        model, model_source = Bundle.from_dict(experiment["controller_model"], f"{where}: controller_model"), "log"
+    else:
+        model, model_source = bundle, "bundle under validation"
+    model.require("valve", f"replay the controller of {where} (its model_bundle)")
+    model.require("friction", f"replay the controller of {where} (its model_bundle)")
+    return settings, model, {"settings": settings.to_dict(), "source": source, "model": model_source}
+
+
+def _track(t: np.ndarray, y: np.ndarray, y_ref: np.ndarray) -> dict[str, float]:
+    e = metrics.tracking_errors(t, y, y_ref, (float(t[0]), np.inf))
+    return {"rms_m": e.rms, "max_abs_m": e.max_abs, "mean_m": e.mean, "window_s": [e.window[0], None]}
+
+
+def _fit(measured: np.ndarray, predicted: np.ndarray) -> float | None:
+    try:
+        return metrics.fit_percent(measured, predicted)
+    except metrics.MetricsError:    # a constant signal (e.g. u held) has no fit %
+        return None
+
+
+def _validate_one(path: Path, shown: str, frame: pd.DataFrame, bundle: Bundle, rigfile: RigFile | None,
+                  seed: int, horizon: float, spacing: float, max_lag: int) -> LogValidation | Skipped:
+    where = f"log {shown}"
+    warns: list[str] = []
+    if "y_ref" not in frame:
+        why = frame.attrs.get("absent", {}).get("y_ref", "the log maps no y_ref signal")
+        return Skipped(shown, f"no reference y_ref ({why}): an open-loop log cannot be replayed in closed loop")
+    duration = float(frame["t"].iloc[-1] - frame["t"].iloc[0])
+    if duration < MIN_DURATION:
+        return Skipped(shown, f"too short: {duration:.3g} s, expected at least {MIN_DURATION:g} s")
+    if np.ptp(frame["y_ref"].to_numpy()) == 0.0:
+        return Skipped(shown, "y_ref is constant: no motion to validate against")
+    settings, model, controller = _controller(frame, rigfile, bundle, where, warns)
+    dt = rp.control_period(frame)
+    grid = rp.to_grid(frame, dt)
+    ref = fit_reference(frame["t"].to_numpy(dtype=float), frame["y_ref"].to_numpy(dtype=float), grid.t, where)
+    warns += ref.warnings
+    stroke = bundle.rig.stroke
+    if ref.samples[0].min() < 0 or ref.samples[0].max() > stroke:
+        raise ValidationError(f"{where}: y_ref leaves the bundle's stroke [0, {stroke:g}] m "
+                              f"({ref.samples[0].min():.4g} to {ref.samples[0].max():.4g} m)")
+    noise, sensors = rp.estimate_sensors(frame)
+    comp = settings.friction_compensation
+    sim = rp.replay(bundle, model, settings, grid, ref.samples, noise, seed)
+    other = rp.replay(bundle, model, settings, grid, ref.samples, noise, seed, friction_compensation=not comp)
+    t, s = grid.t, grid.signals
+    simulated = {"y": sim["y_meas"].to_numpy(), "p1": sim["p1_meas"].to_numpy(), "p2": sim["p2_meas"].to_numpy(),
+                 "u": sim["u"].to_numpy()}
+    tracking = {"logged": _track(t, s["y"], s["y_ref"]), "simulated": _track(t, simulated["y"], s["y_ref"])}
+    tracking["rms_ratio"] = tracking["simulated"]["rms_m"] / tracking["logged"]["rms_m"]
+    rms_other = _track(t, other["y_meas"].to_numpy(), s["y_ref"])["rms_m"]
+    with_c, without_c = (tracking["simulated"]["rms_m"], rms_other) if comp else (rms_other, tracking["simulated"]["rms_m"])
+    signals: dict[str, Any] = {}
+    acf: dict[str, tuple[np.ndarray, np.ndarray, float]] = {}
+    lag = min(max_lag, t.size - 1)
+    for name in rp.SIGNALS:
+        residual = s[name] - simulated[name]
+        entry: dict[str, Any] = {"fit_percent": _fit(s[name], simulated[name]),
+                                 "rms_error": float(np.sqrt(np.mean(residual**2))),
+                                 "max_error": float(np.max(np.abs(residual)))}
+        if name != "u":
+            lags, a, band = metrics.residual_autocorrelation(residual, lag) if np.any(residual) else \
+                (np.arange(lag + 1), np.zeros(lag + 1), 0.0)
+            acf[name] = (lags, a, band)
+            entry["whiteness"] = {"max_lag": int(lag), "band99": band,
+                                  "fraction_outside": metrics.fraction_outside_band(a, band)}
+        signals[name] = entry
+    holds = []
+    for h_log in metrics.steady_state_errors(t, s["y"], s["y_ref"], tolerance=1e-5):
+        sel = (t >= h_log.t0 - 1e-9) & (t <= h_log.t1 + 1e-9)
+        sim_hold = metrics.steady_state_errors(t[sel], simulated["y"][sel], s["y_ref"][sel], tolerance=1e-5)
+        holds.append({"t0_s": h_log.t0, "t1_s": h_log.t1, "y_ref_m": h_log.y_ref, "logged_m": h_log.mean_error,
+                      "simulated_m": sim_hold[0].mean_error if sim_hold else None})
+    ol = rp.k_step_ahead(bundle, grid, horizon, spacing)
+    open_loop = {"horizon_s": ol["horizon"], "windows": int(len(ol["starts"])), "spacing_s": spacing,
+                 "signals": {name: {"fit_percent": _fit(ol["logged"][name].ravel(), ol["predicted"][name].ravel()),
+                                    "rms_end": ol["rms_end"][name]} for name in ("y", "p1", "p2")}}
+    for name in ("p1", "p2"):
+        fit = signals[name]["fit_percent"]
+        if fit is not None and fit < 90.0:
+            warns.append(f"{where}: {name} fit {fit:.1f} % in the closed-loop replay (below 90 %): check the valve map")
+    ratio = tracking["rms_ratio"]
+    if not 0.85 <= ratio <= 1.15:
+        warns.append(f"{where}: simulated tracking RMS is {100 * (ratio - 1):+.0f} % off the logged one (outside ±15 %)")
+    series = pd.DataFrame({"t": t, "y_ref": s["y_ref"], "y_log": s["y"], "y_sim": simulated["y"], "p1_log": s["p1"],
+                           "p1_sim": simulated["p1"], "p2_log": s["p2"], "p2_sim": simulated["p2"], "u_log": s["u"],
+                           "u_sim": simulated["u"]}, columns=list(CSV_COLUMNS))
+    experiment = frame.attrs.get("experiment") or {}
+    record = {"path": shown, "name": path.stem, "kind": experiment.get("kind"), "duration_s": float(t[-1] + dt),
+              "dt_s": dt, "seed": seed, "reference": {"name": experiment.get("reference") or "logged y_ref",
+                                                      **ref.as_dict()},
+              "controller": controller, "sensors": sensors, "initial_state": {
+                  "y_m": float(s["y"][0]), "p1_pa": float(s["p1"][0]), "p2_pa": float(s["p2"][0])},
+              "tracking": tracking, "signals": signals, "holds": holds, "open_loop": open_loop,
+              "counterfactual": {"rms_with_compensation_m": with_c, "rms_without_compensation_m": without_c,
+                                 "benefit": without_c / with_c if with_c > 0 else None,
+                                 "logged_setting": bool(comp)}}
+    return LogValidation(shown, path.stem, record, series, acf, ol, other, tuple(warns), model)
+
+
+def validate_bundle(logs: str | os.PathLike[str] | Sequence[str | os.PathLike[str]], bundle: Bundle | str | os.PathLike[str],
+                    rig: RigFile | str | os.PathLike[str] | None = None, *, seed: int = 0, horizon: float = 0.05,
+                    spacing: float = 0.1, max_lag: int = 200, salvage: bool = False) -> Validation:
+    """Validate ``bundle`` against logged closed-loop runs.
+
+    Parameters
+    ----------
+    logs : path or sequence of paths
+        MCAP logs (workbench logs carry their rig and controller; others need a rig file).
+    bundle : Bundle or path
+        The bundle under validation; needs its valve and friction sections.
+    rig : RigFile or path, optional
+        One rig file for every log. Without it, a log's ``<stem>.rig.toml`` beside it is used
+        when it exists (the layout of a ROS 2 data set).
+    seed : int
+        Seed of the replay's sensor noise (the same for every log).
+    horizon : float
+        k-step-ahead window [s] of the open-loop check (default 50 ms).
+    spacing : float
+        Spacing of the open-loop windows' starts [s].
+    max_lag : int
+        Largest lag [samples] of the residual auto-correlation.
+    salvage : bool
+        Read the readable part of damaged logs (with a warning).
+
+    Returns
+    -------
+    Validation
+
+    Raises
+    ------
+    MissingSectionError
+        The bundle has no valve or friction section (names the command that makes it).
+    LogError, RigFileError, ValidationError (all InputError)
+        A log without the signals the replay needs (y, p1, p2, u), a rig file with an unknown
+        key, bad settings, or no log that can be validated (the first reason).
+    """
+    bundle, source = _load_bundle(bundle)
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValidationError(f"seed: expected a non-negative integer, found {seed!r}")
+    horizon = check_number("horizon", horizon, "s", lower=0.0, lower_open=True, error=ValidationError)
+    spacing = check_number("spacing", spacing, "s", lower=0.0, lower_open=True, error=ValidationError)
+    if isinstance(max_lag, bool) or not isinstance(max_lag, (int, np.integer)) or max_lag < 1:
+        raise ValidationError(f"max_lag: expected a positive integer [samples], found {max_lag!r}")
+    paths = [logs] if isinstance(logs, (str, os.PathLike)) else list(logs)
+    if not paths:
+        raise ValidationError("logs: expected at least one log, found none")
+    rigfile = load_rig_file(rig) if isinstance(rig, (str, os.PathLike)) else rig
+    done: list[LogValidation] = []
+    skipped: list[Skipped] = []
+    all_warnings: list[str] = []
+    for p in paths:
+        path = Path(p)
+        log_rig = _rig_for(path, rigfile)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            frame = read_log(path, log_rig, salvage=salvage, require=REQUIRED_SIGNALS)
+            result = _validate_one(path, str(p), frame, bundle, log_rig, int(seed), horizon, spacing, max_lag)
+        all_warnings += [str(w.message) if str(p) in str(w.message) else f"{p}: {w.message}" for w in caught]
+        if isinstance(result, Skipped):
+            skipped.append(result)
+        else:
+            done.append(result)
+            all_warnings += list(result.warnings)
+    if not done:
+        raise ValidationError(f"no log could be validated: {skipped[0].path}: {skipped[0].reason}"
+                              + (f" (and {len(skipped) - 1} more)" if len(skipped) > 1 else ""))
+    return Validation(bundle, source, tuple(done), tuple(skipped), tuple(all_warnings),
+                      {"seed": int(seed), "horizon_s": horizon, "spacing_s": spacing, "max_lag": int(max_lag)})

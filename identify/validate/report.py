@@ -1,0 +1,361 @@
+"""The validation's files: ``report.html`` (one self-contained page, figures as PNG data URIs),
+``metrics.json`` and one ``<log stem>.csv`` per log (DESIGN.md, "The command"), written atomically.
+
+Every text taken from a log, a rig file or a bundle goes through :func:`html.escape`; the page
+has no script, no stylesheet link and no URL, so it reads the same from a file without a server.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+
+from servopneu.plant import Bundle
+from servopneu.plant.files import atomic_write_text
+from servopneu.plant.fitrecord import FitRecord, is_record
+
+from .core import LogValidation, Validation, ValidationError
+
+_STYLE = """
+body{font-family:system-ui,sans-serif;margin:2em auto;max-width:1100px;color:#222;line-height:1.4}
+h1{font-size:1.6em}h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:2em}
+table{border-collapse:collapse;margin:.6em 0}td,th{border:1px solid #ccc;padding:.25em .6em;text-align:right}
+th{background:#f3f3f3}td.l,th.l{text-align:left}.warn{background:#fff4e0;border-left:4px solid #e69500;padding:.4em .8em}
+.ok{color:#11772d}.bad{color:#b3261e}img{max-width:100%;display:block;margin:.5em 0}code{background:#f5f5f5}
+"""
+
+
+def _jsonable(value: Any) -> Any:
+    """Plain JSON values: numpy scalars to Python, non-finite floats to None (JSON has no NaN)."""
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, (np.bool_, bool)):
+        return bool(value)
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(float(value)) else None
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    return value
+
+
+def _png(fig: Any) -> str:
+    """An <img> with the figure as a PNG data URI (the figure is closed)."""
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=80, bbox_inches="tight")
+    plt.close(fig)
+    data = base64.b64encode(buf.getvalue()).decode("ascii")
+    return f'<img alt="figure" src="data:image/png;base64,{data}">'
+
+
+def _e(x: Any) -> str:
+    return html.escape(str(x), quote=True)
+
+
+def _num(x: Any, fmt: str = ".4g") -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "–"
+    return format(x, fmt)
+
+
+def _table(header: Iterable[str], rows: Iterable[Iterable[Any]], left: int = 1) -> str:
+    head = "".join(f'<th class="{"l" if i < left else ""}">{_e(h)}</th>' for i, h in enumerate(header))
+    body = "".join("<tr>" + "".join(f'<td class="{"l" if i < left else ""}">{_e(c)}</td>' for i, c in enumerate(r))
+                   + "</tr>" for r in rows)
+    return f"<table><tr>{head}</tr>{body}</table>"
+
+
+# --- figures -----------------------------------------------------------------------------------
+
+def _figure(rows: int, cols: int, height: float = 2.6) -> tuple[Any, Any]:
+    import matplotlib
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(rows, cols, figsize=(11, height * rows), squeeze=False)
+    return fig, axes
+
+
+def compare_figure(log: LogValidation) -> str:
+    """Logged vs simulated y, p1, p2, u (fit % in the legend)."""
+    s, sig = log.series, log.metrics["signals"]
+    fig, ax = _figure(2, 2)
+    units = {"y": ("y [m]", 1.0), "p1": ("p1 [bar]", 1e-5), "p2": ("p2 [bar]", 1e-5), "u": ("u [V]", 1.0)}
+    for a, name in zip(ax.ravel(), ("y", "p1", "p2", "u")):
+        label, k = units[name]
+        a.plot(s["t"], k * s[f"{name}_log"], lw=0.8, label="logged")
+        a.plot(s["t"], k * s[f"{name}_sim"], lw=0.8, label=f"simulated (fit {_num(sig[name]['fit_percent'], '.1f')} %)")
+        if name == "y":
+            a.plot(s["t"], s["y_ref"], "k:", lw=0.8, label="y_ref")
+        a.set_ylabel(label)
+        a.legend(fontsize=7, loc="best")
+    for a in ax[-1]:
+        a.set_xlabel("t [s]")
+    return _png(fig)
+
+
+def tracking_figure(log: LogValidation) -> str:
+    """Tracking error logged, simulated, and simulated with compensation toggled."""
+    s = log.series
+    cf = log.metrics["counterfactual"]
+    fig, ax = _figure(1, 1, 3.0)
+    a = ax[0, 0]
+    a.plot(s["t"], 1e3 * (s["y_log"] - s["y_ref"]), lw=0.8,
+           label=f"logged (RMS {1e3 * log.metrics['tracking']['logged']['rms_m']:.3g} mm)")
+    a.plot(s["t"], 1e3 * (s["y_sim"] - s["y_ref"]), lw=0.8,
+           label=f"simulated (RMS {1e3 * log.metrics['tracking']['simulated']['rms_m']:.3g} mm)")
+    other = log.counterfactual
+    state = "off" if cf["logged_setting"] else "on"
+    rms_other = cf["rms_without_compensation_m"] if cf["logged_setting"] else cf["rms_with_compensation_m"]
+    a.plot(other["t"], 1e3 * (other["y_meas"] - other["y_ref"]), lw=0.6, alpha=0.7,
+           label=f"simulated, compensation {state} (RMS {1e3 * rms_other:.3g} mm)")
+    a.set_ylabel("y - y_ref [mm]")
+    a.set_xlabel("t [s]")
+    a.legend(fontsize=7)
+    return _png(fig)
+
+
+def residual_figure(log: LogValidation) -> str:
+    """Residuals logged - simulated and their auto-correlation with the 99 % band."""
+    s = log.series
+    fig, ax = _figure(2, 3, 2.4)
+    scale = {"y": (1e3, "mm"), "p1": (1e-3, "kPa"), "p2": (1e-3, "kPa")}
+    for j, name in enumerate(("y", "p1", "p2")):
+        k, unit = scale[name]
+        ax[0, j].plot(s["t"], k * (s[f"{name}_log"] - s[f"{name}_sim"]), lw=0.6)
+        ax[0, j].set_title(f"residual {name} [{unit}]", fontsize=9)
+        ax[0, j].set_xlabel("t [s]")
+        lags, acf, band = log.acf[name]
+        frac = log.metrics["signals"][name]["whiteness"]["fraction_outside"]
+        ax[1, j].vlines(lags, 0, acf, lw=0.6)
+        ax[1, j].axhspan(-band, band, color="tab:orange", alpha=0.3, label=f"99 % band ({100 * frac:.0f} % outside)")
+        ax[1, j].set_xlabel("lag [samples]")
+        ax[1, j].legend(fontsize=7)
+    ax[1, 0].set_ylabel("auto-correlation")
+    return _png(fig)
+
+
+def open_loop_figure(log: LogValidation) -> str:
+    """The k-step-ahead windows: logged (grey) and predicted (colour)."""
+    ol, dt = log.open_loop, log.metrics["dt_s"]
+    fig, ax = _figure(1, 3, 2.8)
+    scale = {"y": (1.0, "y [m]"), "p1": (1e-5, "p1 [bar]"), "p2": (1e-5, "p2 [bar]")}
+    tk = np.arange(ol["k"] + 1) * dt
+    for a, name in zip(ax[0], ("y", "p1", "p2")):
+        k, label = scale[name]
+        for i, t0 in enumerate(ol["starts"]):
+            a.plot(t0 + tk, k * ol["logged"][name][i], color="0.6", lw=0.8)
+            a.plot(t0 + tk, k * ol["predicted"][name][i], color="tab:red", lw=0.8)
+        fit = log.metrics["open_loop"]["signals"][name]["fit_percent"]
+        a.set_title(f"{label}: {ol['k']}-step-ahead, fit {_num(fit, '.1f')} %", fontsize=9)
+        a.set_xlabel("t [s]")
+    return _png(fig)
+
+
+def friction_figure(bundle: Bundle, models: dict[str, Bundle]) -> str:
+    """The friction-velocity map F_ss(v) = g(v) sign v + sigma2 v (LuGre eqs 7-9 at steady state)."""
+    fig, ax = _figure(1, 1, 3.2)
+    a = ax[0, 0]
+    v = np.linspace(-0.5, 0.5, 801)
+    a.plot(v, bundle.friction.steady_state(v), lw=1.5, label="bundle under validation")
+    for name, model in models.items():
+        if model.friction != bundle.friction:
+            a.plot(v, model.friction.steady_state(v), "--", lw=1.0, label=f"controller model ({name})")
+    a.set_xlabel("v [m/s]")
+    a.set_ylabel("steady-state friction [N]")
+    a.legend(fontsize=7)
+    return _png(fig)
+
+
+def valve_figure(bundle: Bundle) -> str:
+    """Net mass flow into each chamber against its pressure, for several commands."""
+    fig, ax = _figure(1, 2, 3.2)
+    valve, rig = bundle.valve, bundle.rig
+    p = np.linspace(rig.atmospheric_pressure, rig.supply_pressure, 200)
+    u_max = min(abs(valve.command_range[0]), valve.command_range[1])
+    for j, chamber in enumerate((1, 2)):
+        for frac in (-1.0, -0.5, -0.2, 0.2, 0.5, 1.0):
+            u = frac * u_max
+            ax[0, j].plot(p * 1e-5, 1e3 * valve.mass_flow(chamber, p, np.full_like(p, u)), lw=1.0, label=f"u = {u:+.2g} V")
+        ax[0, j].set_title(f"chamber {chamber}", fontsize=9)
+        ax[0, j].set_xlabel(f"p{chamber} [bar abs]")
+        ax[0, j].set_ylabel("mass flow in [g/s]")
+        ax[0, j].legend(fontsize=6)
+    return _png(fig)
+
+
+def benefit_figure(validation: Validation) -> str:
+    """Predicted tracking RMS with and without friction compensation, per log."""
+    fig, ax = _figure(1, 1, 3.0)
+    a = ax[0, 0]
+    names = [log.name for log in validation.logs]
+    x = np.arange(len(names))
+    w = [1e3 * log.metrics["counterfactual"]["rms_with_compensation_m"] for log in validation.logs]
+    wo = [1e3 * log.metrics["counterfactual"]["rms_without_compensation_m"] for log in validation.logs]
+    a.bar(x - 0.2, wo, 0.4, label="without compensation")
+    a.bar(x + 0.2, w, 0.4, label="with compensation")
+    a.set_xticks(x, names, rotation=15, fontsize=7)
+    a.set_yscale("log")
+    a.set_ylabel("predicted tracking RMS [mm]")
+    a.legend(fontsize=7)
+    return _png(fig)
+
+
+# --- page ---------------------------------------------------------------------------------------
+
+def _bundle_section(bundle: Bundle, source: str) -> str:
+    parts = [f"<p>Bundle: <code>{_e(source)}</code>; valve model <code>{_e(bundle.valve.to_dict().get('model'))}"
+             f"</code>.</p>"]
+    rig = bundle.rig.to_dict()
+    parts.append(_table(["rig", "value"], [(k, _num(v)) for k, v in rig.items()]))
+    rows = [(p.name, _num(p.value), _num(p.stderr), _num(100 * p.stderr / abs(p.value) if p.stderr and p.value else None, ".2g"),
+             p.unit) for p in bundle.friction.parameters().values()]
+    parts.append("<h3>Friction (LuGre, eqs 7-9)</h3>" + _table(["parameter", "value", "stderr", "stderr %", "unit"], rows))
+    for section, fit in (("friction", bundle.friction.fit), ("valve", bundle.valve.fit)):
+        if not fit:
+            parts.append(f"<p>{section}: no fit record (not identified from logs; no uncertainties).</p>")
+            continue
+        if not is_record(fit):
+            parts.append(f"<p>{section}: note: <code>{_e(json.dumps(_jsonable(dict(fit)))[:400])}</code></p>")
+            continue
+        record = FitRecord.from_dict(fit, f"{section}.fit")
+        if section == "valve":
+            parts.append("<h3>Valve fit parameters</h3>" + _table(
+                ["parameter", "value", "stderr", "unit"],
+                [(n, _num(d.get("value")), _num(d.get("stderr")), d.get("unit", "")) for n, d in record.parameters.items()]))
+        stats = record.statistics
+        parts.append(f"<p>{section} fit: {_e(record.method)}; points {_e(stats.get('points'))}, fit "
+                     f"{_e(_num(stats.get('fit_percent'), '.1f'))} %, residual RMS {_e(_num(stats.get('residual_rms')))} "
+                     f"{_e(stats.get('residual_unit') or '')}.</p>")
+        corr = record.correlation()
+        if corr:
+            names = corr["parameters"]
+            parts.append(f"<p>{section} parameter correlations:</p>" + _table(
+                [""] + names, [[n] + [_num(v, "+.2f") for v in row] for n, row in zip(names, corr["matrix"])]))
+        for w in record.warnings:
+            parts.append(f'<p class="warn">{_e(section)} fit: {_e(w)}</p>')
+    return "\n".join(parts)
+
+
+def _log_section(log: LogValidation) -> str:
+    m = log.metrics
+    tr, sig, ol, cf = m["tracking"], m["signals"], m["open_loop"], m["counterfactual"]
+    ctl = m["controller"]
+    parts = [f"<h2>Log <code>{_e(log.path)}</code></h2>",
+             f"<p>Kind {_e(m.get('kind'))}, reference {_e(m['reference']['name'])}, {m['duration_s']:.3g} s at "
+             f"dt = {1e3 * m['dt_s']:.3g} ms. Controller from {_e(ctl['source'])}, its model from "
+             f"{_e(ctl['model'])}: " + _e(", ".join(f"{k} = {v}" for k, v in ctl["settings"].items())) + ".</p>",
+             "<p>Sensor model estimated from the log: " + _e(", ".join(f"{k} = {v:.3g}" for k, v in m["sensors"].items()))
+             + f"; reference spline stated error dy_d {m['reference']['stated_error']['dy_d_m_s']:.2g} m/s.</p>"]
+    ratio = tr["rms_ratio"]
+    cls = "ok" if 0.85 <= ratio <= 1.15 else "bad"
+    parts.append(_table(["tracking error", "RMS [mm]", "max [mm]", "mean [mm]"], [
+        ("logged", _num(1e3 * tr["logged"]["rms_m"]), _num(1e3 * tr["logged"]["max_abs_m"]), _num(1e3 * tr["logged"]["mean_m"])),
+        ("simulated", _num(1e3 * tr["simulated"]["rms_m"]), _num(1e3 * tr["simulated"]["max_abs_m"]),
+         _num(1e3 * tr["simulated"]["mean_m"]))]))
+    parts.append(f'<p class="{cls}">Simulated / logged tracking RMS = {ratio:.3f}.</p>')
+    parts.append(_table(["signal", "fit %", "RMS error", "max error", "residual lags outside 99 %",
+                         "k-step fit %", "k-step RMS at end"],
+                        [(n, _num(sig[n]["fit_percent"], ".2f"), _num(sig[n]["rms_error"]), _num(sig[n]["max_error"]),
+                          _num(100 * sig[n]["whiteness"]["fraction_outside"], ".0f") + " %" if "whiteness" in sig[n] else "–",
+                          _num(ol["signals"][n]["fit_percent"], ".2f") if n in ol["signals"] else "–",
+                          _num(ol["signals"][n]["rms_end"]) if n in ol["signals"] else "–") for n in sig]))
+    parts.append(f"<p>Units SI (m, Pa, V). Open loop: {ol['windows']} windows of {1e3 * ol['horizon_s']:.3g} ms from "
+                 "logged states under the logged command (pressure errors point at the valve map, position errors "
+                 "at friction and mass).</p>")
+    parts.append(f"<p>Counterfactual on this bundle: tracking RMS {1e3 * cf['rms_with_compensation_m']:.3g} mm with "
+                 f"friction compensation, {1e3 * cf['rms_without_compensation_m']:.3g} mm without "
+                 f"(x{_num(cf['benefit'], '.3g')}).</p>")
+    if m["holds"]:
+        parts.append(_table(["hold", "y_ref [m]", "logged error [mm]", "simulated error [mm]"],
+                            [(f"{h['t0_s']:.2f}-{h['t1_s']:.2f} s", _num(h["y_ref_m"]), _num(1e3 * h["logged_m"]),
+                              _num(None if h["simulated_m"] is None else 1e3 * h["simulated_m"])) for h in m["holds"]]))
+    parts += [compare_figure(log), tracking_figure(log), residual_figure(log), open_loop_figure(log)]
+    parts += [f'<p class="warn">{_e(w)}</p>' for w in log.warnings]
+    return "\n".join(parts)
+
+
+def render_html(validation: Validation) -> str:
+    """The report page (self-contained HTML)."""
+    b = validation.bundle
+    models: dict[str, Bundle] = {}
+    rows = []
+    for log in validation.logs:
+        m = log.metrics
+        rows.append((log.name, m["reference"]["name"], "on" if m["controller"]["settings"]["friction_compensation"] else "off",
+                     _num(1e3 * m["tracking"]["logged"]["rms_m"]), _num(1e3 * m["tracking"]["simulated"]["rms_m"]),
+                     _num(m["signals"]["p1"]["fit_percent"], ".1f"), _num(m["signals"]["p2"]["fit_percent"], ".1f")))
+        if log.model is not None and log.model.friction != b.friction:
+            models.setdefault(str(m["controller"]["model"]), log.model)
+    parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
+             "<title>servopneu validation report</title>", f"<style>{_STYLE}</style></head><body>",
+             "<h1>Bundle validation: closed-loop replay of logged runs</h1>",
+             f"<p>{len(validation.logs)} log(s) validated, {len(validation.skipped)} not validated; seed "
+             f"{validation.settings.get('seed')}. The rig's cascade controller (paper eqs 21-38) runs on the simulated "
+             "plant with this bundle, tracking the logged reference from each log's first state with a sensor model "
+             "estimated from the log.</p>",
+             "<h2>Summary</h2>", _table(["log", "reference", "compensation", "tracking RMS logged [mm]",
+                                         "simulated [mm]", "fit p1 %", "fit p2 %"], rows)]
+    if validation.skipped:
+        parts.append("<h3>Logs not validated</h3>" + _table(["log", "reason"], [(s.path, s.reason) for s in validation.skipped], 2))
+    parts.append("<h2>Warnings</h2>" + ("".join(f'<p class="warn">{_e(w)}</p>' for w in validation.warnings) or "<p>None.</p>"))
+    parts += ["<h2>Bundle</h2>", _bundle_section(b, validation.bundle_source),
+              "<h3>Friction-velocity map</h3>", friction_figure(b, models),
+              "<h3>Valve maps</h3>", valve_figure(b),
+              "<h2>Predicted benefit of friction compensation</h2>", benefit_figure(validation)]
+    parts += [_log_section(log) for log in validation.logs]
+    parts.append("</body></html>")
+    return "\n".join(parts)
+
+
+def write_outputs(validation: Validation, out_dir: str | os.PathLike[str]) -> dict[str, Path]:
+    """Write ``report.html``, ``metrics.json`` and ``<log stem>.csv`` into ``out_dir`` (created if
+    needed); each file atomically, other files in the folder left alone.
+
+    Parameters
+    ----------
+    validation : Validation
+    out_dir : str or PathLike
+
+    Returns
+    -------
+    dict
+        ``report``, ``metrics`` and each log's stem -> the path written.
+
+    Raises
+    ------
+    ValidationError
+        Two logs with the same stem (their CSVs would collide), or a stem named ``report`` /
+        ``metrics``... (only the CSV names matter), or ``out_dir`` is a file.
+    """
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ValidationError(f"--out {out}: expected a folder, found a file")
+    stems = [log.name for log in validation.logs]
+    dupes = sorted({s for s in stems if stems.count(s) > 1})
+    if dupes:
+        raise ValidationError(f"logs: two logs named {dupes[0]!r} would write the same {dupes[0]}.csv; "
+                              "expected distinct log names")
+    page = render_html(validation)     # before any file is written: a failure leaves the folder as it was
+    out.mkdir(parents=True, exist_ok=True)
+    written = {}
+    for log in validation.logs:
+        written[log.name] = atomic_write_text(out / f"{log.name}.csv",
+                                              log.series.to_csv(index=False, float_format="%.9g", lineterminator="\n"))
+    written["metrics"] = atomic_write_text(out / "metrics.json",
+                                           json.dumps(_jsonable(validation.to_dict()), indent=1, allow_nan=False) + "\n")
+    written["report"] = atomic_write_text(out / "report.html", page)
+    return written
