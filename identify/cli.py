@@ -98,10 +98,21 @@ def _run_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _lazy(module: str, name: str) -> Callable:
+    """A function of a subcommand module, imported only when called (``identify --help`` stays light)."""
+    def call(arg: argparse.Namespace | argparse.ArgumentParser) -> int | None:
+        import importlib
+
+        return getattr(importlib.import_module(f".{module}", __package__), name)(arg)
+    return call
+
+
 SUBCOMMANDS: Mapping[str, Subcommand] = MappingProxyType({
     "inspect": Subcommand("what is in the logs, and which signals map", _configure_inspect, _run_inspect),
     "simulate": Subcommand("write a synthetic data set (known truth) and summarise its runs",
                            _configure_simulate, _run_simulate),
+    "validate": Subcommand("replay logged closed-loop runs with a bundle: report.html, metrics.json, CSVs",
+                           _lazy("validate.command", "configure"), _lazy("validate.command", "run")),
 })
 
 

@@ -144,22 +144,25 @@ def replay(bundle: Bundle, model: Bundle, settings: ControllerSettings, grid: Gr
                        noise, seed, y0=y0, p0=p0, check_stability=False)
 
 
-def velocity_estimate(y: np.ndarray, dt: float, window: int = 21) -> np.ndarray:
-    """dy/dt [m/s] of a noisy sampled position: the derivative of a cubic Savitzky-Golay fit."""
+def velocity_estimate(y: np.ndarray, dt: float, window: int = 21, deriv: int = 1) -> np.ndarray:
+    """d^k y/dt^k (k = ``deriv``; [m/s], [m/s^2]) of a noisy sampled position: the derivative of a
+    cubic Savitzky-Golay fit over ``window`` samples."""
     from scipy.signal import savgol_filter
 
     window = min(window, y.size - (1 - y.size % 2))
     if window < 5:
-        return np.gradient(y, dt)
-    return savgol_filter(y, window, 3, deriv=1, delta=dt, mode="interp")
+        return np.gradient(y, dt) if deriv == 1 else np.gradient(np.gradient(y, dt), dt)
+    return savgol_filter(y, window, 3, deriv=deriv, delta=dt, mode="interp")
 
 
 def k_step_ahead(bundle: Bundle, grid: Grid, horizon: float = 0.05, spacing: float = 0.1) -> dict[str, Any]:
     """Open-loop prediction: from logged states every ``spacing`` [s], the logged command applied
     to the plant for ``horizon`` [s]; the predicted p1, p2, y against the logged ones.
 
-    The bristle state is unknown; each window starts from its steady-state value at the
-    estimated velocity, z = g(v) sign(v) / sigma0 (LuGre eq. 8 with dz/dt = 0), z = 0 at rest.
+    The bristle state is not logged; each window starts from the deflection the force balance
+    gives with dz/dt = 0 (paper eqs 6-7): sigma0 z = A (p1 - p2) - M a - sigma2 v, clipped to the
+    bristles' range |z| <= Fs / sigma0, with v and a from a Savitzky-Golay fit of the logged y.
+    (At rest the friction carries whatever the pressures push with; z = 0 there would release it.)
 
     Parameters
     ----------
@@ -191,12 +194,16 @@ def k_step_ahead(bundle: Bundle, grid: Grid, horizon: float = 0.05, spacing: flo
     fr = bundle.require("friction", "predict the logged run open loop")
     stroke = bundle.rig.stroke
     v_est = velocity_estimate(grid.signals["y"], dt)
+    a_est = velocity_estimate(grid.signals["y"], dt, window=51, deriv=2)
+    rig = bundle.rig
+    z_max = fr.Fs / fr.sigma0
     predicted = {name: np.empty((starts.size, k + 1)) for name in ("y", "p1", "p2")}
     logged = {name: np.empty((starts.size, k + 1)) for name in ("y", "p1", "p2")}
     p_lo, p_hi = bundle.rig.atmospheric_pressure * 0.5, bundle.rig.supply_pressure * 1.5
     for i, s in enumerate(starts):
         v0 = float(v_est[s])
-        z0 = float(np.sign(v0) * fr.g(abs(v0)) / fr.sigma0) if abs(v0) > 1e-4 else 0.0
+        force = rig.piston_area * (grid.signals["p1"][s] - grid.signals["p2"][s]) - rig.moving_mass * a_est[s]
+        z0 = float(np.clip((force - fr.sigma2 * v0) / fr.sigma0, -z_max, z_max))
         y0 = min(max(float(grid.signals["y"][s]), 0.0), stroke)
         p0 = tuple(min(max(float(grid.signals[p][s]), p_lo), p_hi) for p in ("p1", "p2"))
         run = simulate(bundle, grid.signals["u"][s:s + k + 1], dt, y0=y0, p0=p0, v0=v0, z0=z0)

@@ -55,7 +55,7 @@ def _png(fig: Any) -> str:
     import matplotlib.pyplot as plt
 
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=80, bbox_inches="tight")
+    fig.savefig(buf, format="png", dpi=72)
     plt.close(fig)
     data = base64.b64encode(buf.getvalue()).decode("ascii")
     return f'<img alt="figure" src="data:image/png;base64,{data}">'
@@ -85,13 +85,18 @@ def _figure(rows: int, cols: int, height: float = 2.6) -> tuple[Any, Any]:
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(rows, cols, figsize=(11, height * rows), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(11, height * rows), squeeze=False, layout="constrained")
     return fig, axes
+
+
+def _thin(frame: Any, points: int = 1500) -> Any:
+    """Every k-th row so that a curve has at most ``points`` points (plots only; metrics use all)."""
+    return frame.iloc[::max(1, len(frame) // points)]
 
 
 def compare_figure(log: LogValidation) -> str:
     """Logged vs simulated y, p1, p2, u (fit % in the legend)."""
-    s, sig = log.series, log.metrics["signals"]
+    s, sig = _thin(log.series), log.metrics["signals"]
     fig, ax = _figure(2, 2)
     units = {"y": ("y [m]", 1.0), "p1": ("p1 [bar]", 1e-5), "p2": ("p2 [bar]", 1e-5), "u": ("u [V]", 1.0)}
     for a, name in zip(ax.ravel(), ("y", "p1", "p2", "u")):
@@ -109,7 +114,7 @@ def compare_figure(log: LogValidation) -> str:
 
 def tracking_figure(log: LogValidation) -> str:
     """Tracking error logged, simulated, and simulated with compensation toggled."""
-    s = log.series
+    s = _thin(log.series)
     cf = log.metrics["counterfactual"]
     fig, ax = _figure(1, 1, 3.0)
     a = ax[0, 0]
@@ -117,7 +122,7 @@ def tracking_figure(log: LogValidation) -> str:
            label=f"logged (RMS {1e3 * log.metrics['tracking']['logged']['rms_m']:.3g} mm)")
     a.plot(s["t"], 1e3 * (s["y_sim"] - s["y_ref"]), lw=0.8,
            label=f"simulated (RMS {1e3 * log.metrics['tracking']['simulated']['rms_m']:.3g} mm)")
-    other = log.counterfactual
+    other = _thin(log.counterfactual)
     state = "off" if cf["logged_setting"] else "on"
     rms_other = cf["rms_without_compensation_m"] if cf["logged_setting"] else cf["rms_with_compensation_m"]
     a.plot(other["t"], 1e3 * (other["y_meas"] - other["y_ref"]), lw=0.6, alpha=0.7,
@@ -130,7 +135,7 @@ def tracking_figure(log: LogValidation) -> str:
 
 def residual_figure(log: LogValidation) -> str:
     """Residuals logged - simulated and their auto-correlation with the 99 % band."""
-    s = log.series
+    s = _thin(log.series)
     fig, ax = _figure(2, 3, 2.4)
     scale = {"y": (1e3, "mm"), "p1": (1e-3, "kPa"), "p2": (1e-3, "kPa")}
     for j, name in enumerate(("y", "p1", "p2")):
@@ -156,9 +161,13 @@ def open_loop_figure(log: LogValidation) -> str:
     tk = np.arange(ol["k"] + 1) * dt
     for a, name in zip(ax[0], ("y", "p1", "p2")):
         k, label = scale[name]
-        for i, t0 in enumerate(ol["starts"]):
-            a.plot(t0 + tk, k * ol["logged"][name][i], color="0.6", lw=0.8)
-            a.plot(t0 + tk, k * ol["predicted"][name][i], color="tab:red", lw=0.8)
+        # all windows as one curve each, separated by NaN (one artist instead of one per window)
+        w = ol["starts"].size
+        tt = np.concatenate([ol["starts"][:, None] + tk[None, :], np.full((w, 1), np.nan)], axis=1).ravel()
+        for key, style in (("logged", dict(color="0.6", lw=0.8)), ("predicted", dict(color="tab:red", lw=0.8))):
+            yy = np.concatenate([k * ol[key][name], np.full((w, 1), np.nan)], axis=1).ravel()
+            a.plot(tt, yy, label=key, **style)
+        a.legend(fontsize=7)
         fit = log.metrics["open_loop"]["signals"][name]["fit_percent"]
         a.set_title(f"{label}: {ol['k']}-step-ahead, fit {_num(fit, '.1f')} %", fontsize=9)
         a.set_xlabel("t [s]")
