@@ -13,6 +13,8 @@ log_read_*                     reading a 100 s, 1 kHz, six-topic ROS 2 MCAP log 
 startup_help_s                 wall time of `identify --help` (median of runs interleaved with the baseline's)
 startup_baseline_s             wall time of `python -c "import numpy, pandas, mcap.reader"` (the same way)
 startup_ratio                  their ratio (target <= 1.5)
+validate_log_s                 validate_bundle on one 16 s tracking log (replay, counterfactual, k-step), after warm-up
+validate_report_s              writing report.html, metrics.json and the CSV for it
 """
 
 from __future__ import annotations
@@ -145,12 +147,32 @@ def bench_startup(quick: bool) -> list[tuple[str, float]]:
     return [("startup_help_s", help_s), ("startup_baseline_s", base_s), ("startup_ratio", help_s / base_s)]
 
 
+def bench_validate(quick: bool) -> list[tuple[str, float]]:
+    """``validate_bundle`` on one 16 s paper-polynomial tracking log of the paper rig (workbench
+    format, generated into a temporary folder), and writing its report."""
+    import tempfile
+
+    from servopneu.datasets import tracking_runs
+    from servopneu.datasets.logformat import write_log
+    from servopneu.identify.validate import validate_bundle, write_outputs
+
+    with tempfile.TemporaryDirectory() as tmp:
+        run = tracking_runs("paper", references=("paper-polynomial",), compensation=(True,),
+                            duration=8.0 if quick else 16.0)[0]
+        log = write_log(Path(tmp) / f"{run.name}.mcap", run.frame, Bundle.paper().rig, run.experiment)
+        validate_bundle([log], Bundle.paper())   # warm-up: compiles nothing new, loads scipy/matplotlib
+        seconds = best_of(lambda: validate_bundle([log], Bundle.paper()), 1 if quick else 3)
+        validation = validate_bundle([log], Bundle.paper())
+        report = best_of(lambda: write_outputs(validation, Path(tmp) / "out"), 1)
+    return [("validate_log_s", seconds), ("validate_report_s", report)]
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="shorter baselines")
-    parser.add_argument("--only", choices=["closed_loop", "logs", "startup"], help="run one group")
+    parser.add_argument("--only", choices=["closed_loop", "logs", "startup", "validate"], help="run one group")
     args = parser.parse_args(argv)
-    groups = {"closed_loop": bench_closed_loop, "logs": bench_logs, "startup": bench_startup}
+    groups = {"closed_loop": bench_closed_loop, "logs": bench_logs, "startup": bench_startup, "validate": bench_validate}
     for name, fn in groups.items():
         if args.only and name != args.only:
             continue
