@@ -97,17 +97,14 @@ _PIPELINES = all(importlib.util.find_spec(f"servopneu.identify.{m}") for m in ("
 def test_identified_bundle_reproduces_the_logged_runs(tmp_path_factory, rig, fmt):
     """Issue 10: a bundle identified from the rig's valve and motion logs (truth never seen)."""
     from servopneu.identify.friction import identify_friction
-    from servopneu.identify.logs import read_logs
     from servopneu.identify.valve import identify_valve
 
     out = tmp_path_factory.mktemp(f"identified-{rig}")
     m = generate(rig, out, ["valve", "motion", "presliding", "tracking"], seed=1, fmt=fmt, quick=True)
-
-    def logs(kind):
-        return [read_logs(p, p.with_suffix(".rig.toml") if fmt == "ros2" else None) for p in m.paths(kind)]
-
+    # a ROS 2 data set's rig files share [rig] and [signals]; one of them maps every log
+    rig_file = m.paths("valve-step")[0].with_suffix(".rig.toml") if fmt == "ros2" else None
     truth = Bundle.load(m.truth_path)
-    valve = identify_valve(logs("valve"), truth.rig).model
-    friction = identify_friction(logs("motion") + logs("presliding"), truth.rig).friction
+    valve = identify_valve(m.paths("valve-step"), rig_file).model
+    friction = identify_friction(m.paths("motion") + m.paths("presliding"), rig_file).friction
     identified = Bundle(truth.rig, valve, friction)
     _assert_reproduces(validate_bundle(m.paths("tracking"), identified))
