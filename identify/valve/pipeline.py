@@ -1,0 +1,310 @@
+"""``identify_valve``: clamped-piston logs -> the fitted valve map, with its records and segments.
+
+Both families (Perondi-Guenther, ISO 6358) are fitted to the same points; ``model="auto"`` keeps
+the one of lower BIC and records both families' AIC/BIC. The supply pressure of the map is the
+logged one (median over the used steps) where ps is logged, the rig's otherwise; the bundle's rig
+gets that same supply (the bundle requires the rig and the valve conditions to agree).
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import pandas as pd
+
+from servopneu.plant.errors import InputError
+from servopneu.plant.rig import RigGeometry
+
+from .data import LogData, Settings, ValveWarning, extract_log, path_data, supply_pressure
+from .families import FAMILIES, FamilyFit, fit_families
+from .paths import PATH_OF, PathData, path_name
+from .segments import ValveDataError
+from .separability import doubtful, rank_one_share
+
+MODELS = ("auto", "perondi-guenther", "iso6358")
+
+
+@dataclass
+class ValveFit:
+    """The result of :func:`identify_valve`.
+
+    model : the fitted ValveModel (its ``fit`` holds :attr:`record`); family : its family name;
+    families : both families' fits (FamilyFit, with aic/bic); record : the fit record of the
+    bundle's valve section; segments : per log, per step: t0, t1, u, used, reason; warnings :
+    what to look at; rig : the rig geometry with the map's supply pressure (what the bundle gets);
+    logs : per log name, path and sha256 (None for frames given directly); points : the fitted points.
+    """
+
+    model: Any
+    family: str
+    families: dict[str, FamilyFit]
+    record: dict[str, Any]
+    segments: list[dict[str, Any]]
+    warnings: list[str]
+    rig: RigGeometry
+    logs: list[dict[str, Any]]
+    points: pd.DataFrame = field(repr=False)
+    separability: dict[str, dict[str, Any]] = field(default_factory=dict)
+    dead_zones: dict[str, float] = field(default_factory=dict)
+
+    def to_pandas(self) -> pd.DataFrame:
+        """The points fitted, one row per flow sample.
+
+        Returns
+        -------
+        pandas.DataFrame
+            t [s], log, chamber, p [Pa], u [V], q_measured, q_fit [kg/s] (and step, sigma_q [kg/s]); a copy.
+        """
+        return self.points.copy()
+
+    def summary(self) -> str:
+        """The one-screen text the ``identify valve`` command prints.
+
+        Returns
+        -------
+        str
+            Logs and steps used, the differentiator, the supply, both families' statistics, per path
+            fit %, dead zone and rank-1 %, and the opening knots.
+        """
+        from .report import summary_text
+
+        return summary_text(self)
+
+
+def _frames(logs: Sequence[Any], rig: Any, salvage: bool) -> tuple[list[pd.DataFrame], list[dict[str, Any]]]:
+    from servopneu.identify import RigFile, load_rig_file, read_log
+    from servopneu.plant.files import sha256_file
+
+    frames, info = [], []
+    rigfile = None
+    if isinstance(rig, RigFile):
+        rigfile = rig
+    elif isinstance(rig, (str, os.PathLike)):
+        rigfile = load_rig_file(rig)
+    elif rig is not None and not isinstance(rig, RigGeometry):
+        raise InputError(f"rig: expected a rig file (path or RigFile) or a RigGeometry, found {type(rig).__name__}")
+    for i, item in enumerate(logs):
+        if isinstance(item, pd.DataFrame):
+            frame = item
+            info.append({"path": str(frame.attrs.get("source", f"frame {i}")), "sha256": None, "timing": None})
+        elif isinstance(item, (str, os.PathLike)):
+            frame = read_log(item, rigfile, salvage=salvage)
+            frame, note = _sample_times(frame, item, rigfile, salvage)
+            info.append({"path": str(item), "sha256": sha256_file(item), "timing": note})
+        else:
+            raise InputError(f"logs[{i}]: expected a log path or a DataFrame, found {type(item).__name__}")
+        frames.append(frame)
+    return frames, info
+
+
+_STAMPED = ("y", "p1", "p2", "ps")
+
+
+def _sample_times(frame: pd.DataFrame, path: Any, rigfile: Any, salvage: bool) -> tuple[pd.DataFrame, str | None]:
+    """Re-read a log on its messages' header stamps when the chamber pressures, held on the base
+    signal's log times, lag by more than half a sample (recorder jitter): dp/dt of such a series
+    carries one-sample steps. Only signals the rig file times by log_time change, and only if their
+    messages have a ``header.stamp``; otherwise the log stays as read (the note says so)."""
+    import dataclasses
+
+    from servopneu.identify import LogError, read_log
+
+    if rigfile is None or not rigfile.signals:
+        return frame, None
+    lags, dt = frame.attrs.get("lags", {}), float(frame.attrs.get("sample_period", 0.0))
+    worst = max((lags.get(s, {}).get("max", 0.0) for s in ("p1", "p2")), default=0.0)
+    if not dt or worst <= 0.5 * dt:
+        return frame, None
+    for names in (_STAMPED, ("p1", "p2")):
+        change = [n for n in names if n in rigfile.signals and rigfile.signals[n].time == "log_time"]
+        if not change:
+            continue
+        signals = dict(rigfile.signals)
+        for n in change:
+            signals[n] = dataclasses.replace(signals[n], time="header.stamp")
+        try:
+            again = read_log(path, dataclasses.replace(rigfile, signals=signals), salvage=salvage)
+        except LogError:
+            continue
+        return again, (f"log {path}: the pressures held on the log times lag by up to {worst * 1e3:.2f} ms (over half "
+                       f"the {dt * 1e3:.3g} ms sample period: recorder jitter); differentiated on the messages' "
+                       f"header.stamp of {', '.join(change)} instead")
+    return frame, (f"log {path}: the pressures held on the log times lag by up to {worst * 1e3:.2f} ms (over half the "
+                   f"{dt * 1e3:.3g} ms sample period) and have no header.stamp: dp/dt is noisier; map time = "
+                   f"\"header.stamp\" in the rig file if the sensors stamp their samples")
+
+
+def _geometry(frames: Sequence[pd.DataFrame], info: Sequence[dict[str, Any]], rig: Any) -> RigGeometry:
+    if isinstance(rig, RigGeometry):
+        return rig
+    geos = []
+    for frame, entry in zip(frames, info):
+        d = frame.attrs.get("rig")
+        if d is None:
+            raise InputError(f"log {entry['path']}: no rig geometry (a frame without attrs['rig']); pass rig=RigGeometry "
+                             f"or a rig file")
+        geos.append(RigGeometry.from_dict(d, where=f"log {entry['path']}: rig"))
+    for g, entry in zip(geos[1:], info[1:]):
+        if g != geos[0]:
+            raise InputError(f"log {entry['path']}: its rig differs from log {info[0]['path']}'s; fit the valve of one "
+                             f"rig at a time (one rig file for all its logs)")
+    return geos[0]
+
+
+def _cross_check(experiment: Any, log: LogData) -> str | None:
+    """The workbench's experiment record, where a log carries one, against what the signals say
+    (a cross-check only: nothing above depends on it)."""
+    if not isinstance(experiment, dict) or experiment.get("kind") != "valve-step":
+        return None
+    recorded = experiment.get("clamp_position")
+    if isinstance(recorded, (int, float)) and abs(recorded - log.clamp["y_clamp"]) > 1e-3:
+        return (f"log {log.name}: its experiment record says clamped at {recorded:.4f} m, the position signal "
+                f"{log.clamp['y_clamp']:.4f} m; the volumes use the signal")
+    amps = experiment.get("amplitudes")
+    if isinstance(amps, list) and amps:
+        found = {round(abs(s.u), 2) for s in log.steps if s.used}
+        missing = [a for a in amps if isinstance(a, (int, float)) and round(float(a), 2) not in found]
+        if missing:
+            return (f"log {log.name}: its experiment record lists amplitudes {amps} V; no usable step found at "
+                    f"{missing} V")
+    return None
+
+
+def _check_signs(points: pd.DataFrame, names: Sequence[str]) -> None:
+    signs = set(points["sign"].unique()) if len(points) else set()
+    label = ", ".join(names) if len(names) <= 3 else f"{names[0]} and {len(names) - 1} more"
+    if not signs:
+        raise ValveDataError(f"logs {label}: no usable valve step (no stretch of constant non-zero command in which "
+                             f"the chamber pressures change); expected clamped-piston valve steps")
+    if len(signs) == 1:
+        which = "u > 0" if 1 in signs else "u < 0"
+        other = "u < 0" if 1 in signs else "u > 0"
+        raise ValveDataError(f"logs {label}: steps of one sign only: every usable step has {which}; the valve map needs "
+                             f"steps with {other} too (each chamber charges on one side of the null and discharges on "
+                             f"the other)")
+    for chamber in (1, 2):
+        for sign in (1, -1):
+            if not ((points["chamber"] == chamber) & (points["sign"] == sign)).any():
+                raise ValveDataError(f"logs {label}: no usable data for {path_name(chamber, sign)} (chamber {chamber}, "
+                                     f"u {'>' if sign > 0 else '<'} 0): its pressure never changes above noise")
+
+
+def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
+                   polytropic_exponent: float | None = None, settings: Settings | None = None,
+                   salvage: bool = False) -> ValveFit:
+    """Fit the valve mass-flow maps from clamped-piston logs (issue 8).
+
+    Parameters
+    ----------
+    logs : MCAP log paths (or frames from :func:`servopneu.identify.read_log`, with ``attrs["rig"]``)
+    rig : a rig file (path or RigFile; needed for logs without the workbench layout) or a RigGeometry
+    model : "auto" (the family of lower BIC), "perondi-guenther" or "iso6358"
+    polytropic_exponent : r in q = V/(r R T) dp/dt (default: the rig's heat capacity ratio, the paper's
+        adiabatic chambers; 1.0 for isothermal)
+    settings : :class:`Settings` (differentiator window, degrees, ...); salvage : read damaged logs' readable part
+
+    Returns
+    -------
+    ValveFit
+
+    Raises
+    ------
+    InputError : a moving piston, a saturated pressure sensor, steps of one sign only, a log too
+        short to differentiate, unreadable logs, an unknown model (one line each)
+    """
+    if model not in MODELS:
+        raise InputError(f"model: expected one of {', '.join(MODELS)}, found {model!r}")
+    if isinstance(logs, (str, os.PathLike, pd.DataFrame)):
+        logs = [logs]
+    if not logs:
+        raise InputError("logs: expected at least one clamped-piston log, found none")
+    settings = settings or Settings()
+    if polytropic_exponent is not None:
+        settings = replace(settings, polytropic_exponent=polytropic_exponent)  # checked by Settings
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        frames, info = _frames(list(logs), rig, salvage)
+    read_warnings = [str(w.message) for w in caught] + [e["timing"] for e in info if e.get("timing")]
+    geo = _geometry(frames, info, rig)
+    names = [e["path"] for e in info]
+    extracted = [extract_log(f, i, names[i], geo, settings) for i, f in enumerate(frames)]
+    points = pd.concat([e.points for e in extracted], ignore_index=True)
+    _check_signs(points, names)
+    cross_check = [m for f, e in zip(frames, extracted) if (m := _cross_check(f.attrs.get("experiment"), e))]
+    ps, ps_source, notes = supply_pressure(extracted, geo)
+    notes += cross_check
+    pa, T = geo.atmospheric_pressure, geo.temperature
+    paths: dict[tuple[int, int], PathData] = {}
+    for (chamber, sign) in PATH_OF:
+        d = path_data(points, chamber, sign, ps, pa, T)
+        assert d is not None  # _check_signs
+        paths[(chamber, sign)] = d
+    amps = points.groupby("sign")["u"].agg(lambda s: float(np.max(np.abs(s))))
+    command_range = (-float(amps[-1]), float(amps[1]))
+    conditions = {"supply_pressure": ps, "atmospheric_pressure": pa, "supply_temperature": T}
+    wanted = FAMILIES if model == "auto" else (model,)
+    families = fit_families(paths, conditions, command_range, degrees=settings.degrees, iso_m=settings.iso_m,
+                            fit_iso_m=settings.fit_iso_m, families=wanted)
+    if model == "auto":
+        chosen = min(families, key=lambda f: families[f].bic)
+        by_aic = min(families, key=lambda f: families[f].aic)
+        if by_aic != chosen:
+            notes.append(f"AIC prefers {by_aic} while BIC prefers {chosen}; kept {chosen} (BIC)")
+    else:
+        chosen = model
+    fam = families[chosen]
+    sep = {d.name: rank_one_share(d) for d in paths.values()}
+    for name, s in sep.items():
+        if doubtful(s, settings.separability_threshold):
+            notes.append(f"{name}: a product map a(u) B(p) explains only {s['share_percent']:.2f} % of the binned flow "
+                         f"(threshold {settings.separability_threshold:g} %, residual {s['residual_rms'] * 1e3:.3g} g/s "
+                         f"against noise {s['noise_rms'] * 1e3:.3g} g/s): the separable form, and the controller's "
+                         f"exact inverse built on it, are doubtful")
+    points = _with_fit(points, fam.model)
+    segments = [dict(s.to_dict(), log=names[e_i]) for e_i, e in enumerate(extracted) for s in e.steps]
+    from .report import fit_record
+
+    record = fit_record(fam, families, extracted, info, segments, points, settings, ps_source, sep, notes + read_warnings)
+    fitted = replace(fam.model, fit=record)
+    rig_out = replace(geo, supply_pressure=ps) if ps != geo.supply_pressure else geo
+    for n in notes:
+        warnings.warn(ValveWarning(n), stacklevel=2)
+    return ValveFit(fitted, chosen, families, record, segments, notes + read_warnings, rig_out, list(info), points,
+                    sep, dict(fam.dead_zones))
+
+
+def _with_fit(points: pd.DataFrame, model: Any) -> pd.DataFrame:
+    out = points.copy()
+    out["q_fit"] = np.nan
+    for chamber in (1, 2):
+        m = out["chamber"] == chamber
+        out.loc[m, "q_fit"] = model.mass_flow(chamber, out.loc[m, "p"].to_numpy(), out.loc[m, "u"].to_numpy())
+    return out[["t", "log", "step", "chamber", "sign", "p", "u", "q_measured", "q_fit", "sigma_q"]]
+
+
+def write_valve_bundle(fit: ValveFit, path: str | os.PathLike[str]) -> Path:
+    """Write the fit's valve section (and its rig) into the bundle at ``path``: created, or only the
+    valve section replaced, atomically (DESIGN.md, "The command": ``-o B``).
+
+    Parameters
+    ----------
+    fit : the result of :func:`identify_valve`; path : the bundle file
+
+    Returns
+    -------
+    Path : the bundle written
+
+    Raises
+    ------
+    BundleError : an existing bundle that cannot be read, or whose rig disagrees with the logs' rig
+    """
+    logs = [{"path": e["path"], "sha256": e["sha256"]} for e in fit.logs]
+    from servopneu.plant import write_bundle_section
+
+    return Path(write_bundle_section(path, "valve", fit.model, rig=fit.rig, logs=[e for e in logs if e["sha256"]],
+                                     source="identify valve"))
