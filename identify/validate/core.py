@@ -179,7 +179,15 @@ class Validation:
                 "warnings": list(self.warnings)}
 
     def summary(self) -> list[str]:
-        """What the command prints: one line per log, then the skipped logs and the warnings."""
+        """What the command prints: one line per log, then the skipped logs and the warnings.
+
+        Returns
+        -------
+        list of str
+            ``<stem>: tracking RMS logged .. mm, simulated .. mm (+x %); fit y .. %, p1 .. %, p2 .. %;
+            compensation predicted .. mm vs .. mm without``, then ``<path>: not validated: <reason>``
+            and ``warning: <line>``.
+        """
         lines = []
         for log in self.logs:
             m = log.metrics

@@ -298,7 +298,18 @@ def _log_section(log: LogValidation) -> str:
 
 
 def render_html(validation: Validation) -> str:
-    """The report page (self-contained HTML)."""
+    """The report page: self-contained HTML (figures as PNG data URIs, no script, no URL).
+
+    Parameters
+    ----------
+    validation : Validation
+        The result of :func:`~servopneu.identify.validate.validate_bundle`.
+
+    Returns
+    -------
+    str
+        The page; every name taken from a log, rig file or bundle is HTML-escaped.
+    """
     b = validation.bundle
     models: dict[str, Bundle] = {}
     rows = []
