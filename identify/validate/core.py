@@ -21,6 +21,7 @@ import pandas as pd
 from servopneu.controller.settings import ControllerSettings
 from servopneu.plant import Bundle
 from servopneu.plant.errors import InputError
+from servopneu.plant.files import sha256_file
 from servopneu.plant.parameters import check_number
 
 from .. import metrics
@@ -328,7 +329,7 @@ def _validate_one(path: Path, shown: str, frame: pd.DataFrame, bundle: Bundle, r
                            "p1_sim": simulated["p1"], "p2_log": s["p2"], "p2_sim": simulated["p2"], "u_log": s["u"],
                            "u_sim": simulated["u"]}, columns=list(CSV_COLUMNS))
     experiment = frame.attrs.get("experiment") or {}
-    record = {"path": shown, "name": path.stem, "kind": experiment.get("kind"), "duration_s": float(t[-1] + dt),
+    record = {"path": shown, "name": path.stem, "sha256": sha256_file(path), "kind": experiment.get("kind"), "duration_s": float(t[-1] + dt),
               "dt_s": dt, "seed": seed, "reference": {"name": experiment.get("reference") or "logged y_ref",
                                                       **ref.as_dict()},
               "controller": controller, "sensors": sensors, "initial_state": {

@@ -174,11 +174,31 @@ def open_loop_figure(log: LogValidation) -> str:
     return _png(fig)
 
 
-def friction_figure(bundle: Bundle, models: dict[str, Bundle]) -> str:
-    """The friction-velocity map F_ss(v) = g(v) sign v + sigma2 v (LuGre eqs 7-9 at steady state)."""
+def logged_friction(log: LogValidation, bundle: Bundle) -> tuple[np.ndarray, np.ndarray]:
+    """The friction the logged run shows by the force balance (paper eq. 6): F = A (p1 - p2) - M a,
+    against v, with v and a from Savitzky-Golay fits of the logged y [m/s, N]; thinned for plotting."""
+    from .replay import velocity_estimate
+
+    s, dt, rig = log.series, log.metrics["dt_s"], bundle.rig
+    y = s["y_log"].to_numpy()
+    v = velocity_estimate(y, dt, window=51)
+    a = velocity_estimate(y, dt, window=51, deriv=2)
+    force = rig.piston_area * (s["p1_log"].to_numpy() - s["p2_log"].to_numpy()) - rig.moving_mass * a
+    step = max(1, y.size // 1500)
+    return v[::step], force[::step]
+
+
+def friction_figure(bundle: Bundle, models: dict[str, Bundle], logs: tuple[LogValidation, ...] = ()) -> str:
+    """The friction-velocity map F_ss(v) = g(v) sign v + sigma2 v (LuGre eqs 7-9 at steady state),
+    with the force balance of the logged runs (grey dots; transients scatter off the map)."""
     fig, ax = _figure(1, 1, 3.2)
     a = ax[0, 0]
-    v = np.linspace(-0.5, 0.5, 801)
+    for i, log in enumerate(logs):
+        lv, lf = logged_friction(log, bundle)
+        a.plot(lv, lf, ".", color="0.65", ms=1.5, label="logged: A (p1 - p2) - M a" if i == 0 else None)
+    reach = max([0.5] + [float(np.max(np.abs(log.series["y_ref"].diff().to_numpy()[1:]))) / log.metrics["dt_s"]
+                         for log in logs])
+    v = np.linspace(-reach, reach, 801)
     a.plot(v, bundle.friction.steady_state(v), lw=1.5, label="bundle under validation")
     for name, model in models.items():
         if model.friction != bundle.friction:
@@ -333,7 +353,7 @@ def render_html(validation: Validation) -> str:
         parts.append("<h3>Logs not validated</h3>" + _table(["log", "reason"], [(s.path, s.reason) for s in validation.skipped], 2))
     parts.append("<h2>Warnings</h2>" + ("".join(f'<p class="warn">{_e(w)}</p>' for w in validation.warnings) or "<p>None.</p>"))
     parts += ["<h2>Bundle</h2>", _bundle_section(b, validation.bundle_source),
-              "<h3>Friction-velocity map</h3>", friction_figure(b, models),
+              "<h3>Friction-velocity map</h3>", friction_figure(b, models, validation.logs),
               "<h3>Valve maps</h3>", valve_figure(b),
               "<h2>Predicted benefit of friction compensation</h2>", benefit_figure(validation)]
     parts += [_log_section(log) for log in validation.logs]
