@@ -89,10 +89,26 @@ def test_paper_bundle_on_another_rig_does_measurably_worse(rig, iso_valve, stick
     assert any("fit" in w and "below 90 %" in w for w in wrong.warnings)
 
 
+_VALVE = importlib.util.find_spec("servopneu.identify.valve") is not None
+
+
+@pytest.mark.skipif(not _VALVE, reason="identify valve not merged (branch valve)")
+def test_identified_valve_with_true_friction_reproduces_the_logged_runs(tmp_path_factory):
+    """Half of issue 10's identified-bundle test, while identify friction is not merged: the valve
+    map identified from the ISO 6358 rig's clamped-piston logs (a family the paper's bundle does
+    not use), with the true friction, predicts the rig's tracking runs."""
+    from servopneu.identify.valve import identify_valve
+
+    m = generate("iso-valve", tmp_path_factory.mktemp("identified-valve"), ["valve", "tracking"], seed=1, quick=True)
+    truth = Bundle.load(m.truth_path)
+    valve = identify_valve(m.paths("valve-step")).model
+    _assert_reproduces(validate_bundle(m.paths("tracking"), Bundle(truth.rig, valve, truth.friction)))
+
+
 _PIPELINES = all(importlib.util.find_spec(f"servopneu.identify.{m}") for m in ("valve", "friction"))
 
 
-@pytest.mark.skipif(not _PIPELINES, reason="identify valve / friction not merged yet (branches valve, friction)")
+@pytest.mark.skipif(not _PIPELINES, reason="identify friction not merged yet (branch friction)")
 @pytest.mark.parametrize("rig, fmt", [("iso-valve", "workbench"), ("paper", "ros2")])
 def test_identified_bundle_reproduces_the_logged_runs(tmp_path_factory, rig, fmt):
     """Issue 10: a bundle identified from the rig's valve and motion logs (truth never seen)."""
