@@ -140,3 +140,28 @@ def test_unknown_controller_key_names_the_closest(paper_ros2, tmp_path, capsys):
 def test_missing_bundle_argument_is_a_usage_error(paper_ros2, tmp_path, capsys):
     status, _, err = _run([paper_ros2.paths("tracking")[0], "--out", tmp_path], capsys)
     _one_line_error(status, err, "--bundle")
+
+
+def test_too_short_log_is_reported_and_the_others_validated(iso_valve, tmp_path):
+    from servopneu.identify.validate import validate_bundle
+
+    src = iso_valve.directory / "tracking-paper-sine-comp.mcap"
+    frame = read_logs(src)
+    short = logformat.write_log(tmp_path / "short.mcap", frame[frame.t < 0.5], RigGeometry.from_dict(frame.attrs["rig"]),
+                                frame.attrs["experiment"])
+    result = validate_bundle([short, src], iso_valve.truth_path)
+    assert [log.name for log in result.logs] == ["tracking-paper-sine-comp"]
+    assert len(result.skipped) == 1 and result.skipped[0].path == str(short)
+    assert result.skipped[0].reason.startswith("too short: 0.499 s")
+
+
+def test_open_hands_the_report_to_the_browser(iso_valve, tmp_path, capsys, monkeypatch):
+    import webbrowser
+
+    opened = []
+    monkeypatch.setattr(webbrowser, "open", lambda url, *a, **k: opened.append(url) or True)
+    out = tmp_path / "o"
+    status, _, err = _run([iso_valve.directory / "tracking-paper-sine-comp.mcap", "--bundle", iso_valve.truth_path,
+                           "--out", out, "--open"], capsys)
+    assert status == 0, err
+    assert opened == [(out / "report.html").resolve().as_uri()]
