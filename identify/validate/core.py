@@ -129,8 +129,9 @@ class Validation:
             tracking_rms_sim [m], tracking_rms_ratio [1], tracking_max_log, tracking_max_sim [m],
             fit_y, fit_p1, fit_p2, fit_u [%], rms_y [m], rms_p1, rms_p2 [Pa], rms_u [V],
             kstep_fit_y, kstep_fit_p1, kstep_fit_p2 [%], kstep_rms_y [m], kstep_rms_p1,
-            kstep_rms_p2 [Pa], whiteness_y, whiteness_p1, whiteness_p2 (fraction of lags outside
-            the 99 % band), rms_with_compensation, rms_without_compensation [m],
+            kstep_rms_p2 [Pa], whiteness_y, whiteness_p1, whiteness_p2 (closed-loop residual:
+            fraction of lags outside the 99 % band), kstep_whiteness_y, _p1, _p2 (the same for the
+            k-step windows' end errors, one per window), rms_with_compensation, rms_without_compensation [m],
             compensation_benefit [1] (without / with).
         """
         rows = []
@@ -153,6 +154,9 @@ class Validation:
                 row[f"kstep_rms_{s}"] = m["open_loop"]["signals"][s]["rms_end"]
             for s in ("y", "p1", "p2"):
                 row[f"whiteness_{s}"] = m["signals"][s]["whiteness"]["fraction_outside"]
+            for s in ("y", "p1", "p2"):
+                white = m["open_loop"]["signals"][s]["whiteness"]
+                row[f"kstep_whiteness_{s}"] = white["fraction_outside"] if white else float("nan")
             cf = m["counterfactual"]
             row.update({"rms_with_compensation": cf["rms_with_compensation_m"],
                         "rms_without_compensation": cf["rms_without_compensation_m"],
@@ -318,6 +322,19 @@ def _validate_one(path: Path, shown: str, frame: pd.DataFrame, bundle: Bundle, r
     open_loop = {"horizon_s": ol["horizon"], "windows": int(len(ol["starts"])), "spacing_s": spacing,
                  "signals": {name: {"fit_percent": _fit(ol["logged"][name].ravel(), ol["predicted"][name].ravel()),
                                     "rms_end": ol["rms_end"][name]} for name in ("y", "p1", "p2")}}
+    # whiteness of the windows' end errors, one per window: with the right model they come from
+    # sensor noise and are independent; a model error repeats with the operating point
+    ol["acf"] = {}
+    n_windows = len(ol["starts"])
+    for name in ("y", "p1", "p2"):
+        end_error = ol["predicted"][name][:, -1] - ol["logged"][name][:, -1]
+        if n_windows >= 4 and np.any(end_error):
+            lags, a, band = metrics.residual_autocorrelation(end_error, min(10, n_windows - 1))
+            ol["acf"][name] = (lags, a, band)
+            open_loop["signals"][name]["whiteness"] = {"max_lag": int(lags[-1]), "band99": band,
+                                                       "fraction_outside": metrics.fraction_outside_band(a, band)}
+        else:
+            open_loop["signals"][name]["whiteness"] = None
     for name in ("p1", "p2"):
         fit = signals[name]["fit_percent"]
         if fit is not None and fit < 90.0:

@@ -156,9 +156,18 @@ def residual_figure(log: LogValidation) -> str:
 def open_loop_figure(log: LogValidation) -> str:
     """The k-step-ahead windows: logged (grey) and predicted (colour)."""
     ol, dt = log.open_loop, log.metrics["dt_s"]
-    fig, ax = _figure(1, 3, 2.8)
+    fig, ax = _figure(2, 3, 2.6)
     scale = {"y": (1.0, "y [m]"), "p1": (1e-5, "p1 [bar]"), "p2": (1e-5, "p2 [bar]")}
     tk = np.arange(ol["k"] + 1) * dt
+    for j, name in enumerate(("y", "p1", "p2")):
+        if name in ol.get("acf", {}):
+            lags, acf, band = ol["acf"][name]
+            frac = log.metrics["open_loop"]["signals"][name]["whiteness"]["fraction_outside"]
+            ax[1, j].vlines(lags, 0, acf, lw=1.0)
+            ax[1, j].axhspan(-band, band, color="tab:orange", alpha=0.3, label=f"99 % band ({100 * frac:.0f} % outside)")
+            ax[1, j].set_xlabel("lag [windows]")
+            ax[1, j].set_title(f"auto-correlation of the {name} end errors", fontsize=9)
+            ax[1, j].legend(fontsize=7)
     for a, name in zip(ax[0], ("y", "p1", "p2")):
         k, label = scale[name]
         # all windows as one curve each, separated by NaN (one artist instead of one per window)
@@ -297,14 +306,18 @@ def _log_section(log: LogValidation) -> str:
          _num(1e3 * tr["simulated"]["mean_m"]))]))
     parts.append(f'<p class="{cls}">Simulated / logged tracking RMS = {ratio:.3f}.</p>')
     parts.append(_table(["signal", "fit %", "RMS error", "max error", "residual lags outside 99 %",
-                         "k-step fit %", "k-step RMS at end"],
+                         "k-step fit %", "k-step RMS at end", "k-step end-error lags outside 99 %"],
                         [(n, _num(sig[n]["fit_percent"], ".2f"), _num(sig[n]["rms_error"]), _num(sig[n]["max_error"]),
                           _num(100 * sig[n]["whiteness"]["fraction_outside"], ".0f") + " %" if "whiteness" in sig[n] else "–",
                           _num(ol["signals"][n]["fit_percent"], ".2f") if n in ol["signals"] else "–",
-                          _num(ol["signals"][n]["rms_end"]) if n in ol["signals"] else "–") for n in sig]))
-    parts.append(f"<p>Units SI (m, Pa, V). Open loop: {ol['windows']} windows of {1e3 * ol['horizon_s']:.3g} ms from "
-                 "logged states under the logged command (pressure errors point at the valve map, position errors "
-                 "at friction and mass).</p>")
+                          _num(ol["signals"][n]["rms_end"]) if n in ol["signals"] else "–",
+                          _num(100 * ol["signals"][n]["whiteness"]["fraction_outside"], ".0f") + " %"
+                          if n in ol["signals"] and ol["signals"][n]["whiteness"] else "–") for n in sig]))
+    parts.append(f"<p>Units SI (m, Pa, V). The closed-loop residual is not expected to be white (the replay's "
+                 f"noise is its own, and small state differences persist). Open loop: {ol['windows']} windows of "
+                 f"{1e3 * ol['horizon_s']:.3g} ms from logged states under the logged command (pressure errors "
+                 "point at the valve map, position errors at friction and mass); with the right model their end "
+                 "errors are sensor noise, independent from window to window.</p>")
     parts.append(f"<p>Counterfactual on this bundle: tracking RMS {1e3 * cf['rms_with_compensation_m']:.3g} mm with "
                  f"friction compensation, {1e3 * cf['rms_without_compensation_m']:.3g} mm without "
                  f"(x{_num(cf['benefit'], '.3g')}).</p>")

@@ -87,6 +87,9 @@ def test_paper_bundle_on_another_rig_does_measurably_worse(rig, iso_valve, stick
         assert (t_wrong.kstep_rms_y > 10 * t_true.kstep_rms_y).all()
         assert (abs(t_wrong.tracking_rms_ratio - 1) > TRACKING_TOLERANCE).any()
     assert any("fit" in w and "below 90 %" in w for w in wrong.warnings)
+    # the k-step end errors are independent with the truth and repeat with the operating point otherwise
+    for name in ("p1", "p2"):
+        assert t_wrong[f"kstep_whiteness_{name}"].mean() > t_true[f"kstep_whiteness_{name}"].mean() + 0.4
 
 
 _VALVE = importlib.util.find_spec("servopneu.identify.valve") is not None
