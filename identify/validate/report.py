@@ -113,23 +113,25 @@ def compare_figure(log: LogValidation) -> str:
 
 
 def tracking_figure(log: LogValidation) -> str:
-    """Tracking error logged, simulated, and simulated with compensation toggled."""
+    """Tracking error logged and simulated (top), and simulated with compensation toggled (bottom)."""
     s = _thin(log.series)
-    cf = log.metrics["counterfactual"]
-    fig, ax = _figure(1, 1, 3.0)
-    a = ax[0, 0]
-    a.plot(s["t"], 1e3 * (s["y_log"] - s["y_ref"]), lw=0.8,
-           label=f"logged (RMS {1e3 * log.metrics['tracking']['logged']['rms_m']:.3g} mm)")
-    a.plot(s["t"], 1e3 * (s["y_sim"] - s["y_ref"]), lw=0.8,
-           label=f"simulated (RMS {1e3 * log.metrics['tracking']['simulated']['rms_m']:.3g} mm)")
+    cf, tr = log.metrics["counterfactual"], log.metrics["tracking"]
+    fig, ax = _figure(2, 1, 2.4)
+    top, bottom = ax[0, 0], ax[1, 0]
+    top.plot(s["t"], 1e3 * (s["y_log"] - s["y_ref"]), lw=0.8, label=f"logged (RMS {1e3 * tr['logged']['rms_m']:.3g} mm)")
+    top.plot(s["t"], 1e3 * (s["y_sim"] - s["y_ref"]), lw=0.8,
+             label=f"simulated (RMS {1e3 * tr['simulated']['rms_m']:.3g} mm)")
     other = _thin(log.counterfactual)
     state = "off" if cf["logged_setting"] else "on"
     rms_other = cf["rms_without_compensation_m"] if cf["logged_setting"] else cf["rms_with_compensation_m"]
-    a.plot(other["t"], 1e3 * (other["y_meas"] - other["y_ref"]), lw=0.6, alpha=0.7,
-           label=f"simulated, compensation {state} (RMS {1e3 * rms_other:.3g} mm)")
-    a.set_ylabel("y - y_ref [mm]")
-    a.set_xlabel("t [s]")
-    a.legend(fontsize=7)
+    bottom.plot(s["t"], 1e3 * (s["y_sim"] - s["y_ref"]), lw=0.8, color="tab:orange",
+                label=f"simulated as logged (RMS {1e3 * tr['simulated']['rms_m']:.3g} mm)")
+    bottom.plot(other["t"], 1e3 * (other["y_meas"] - other["y_ref"]), lw=0.8, color="tab:green",
+                label=f"simulated, friction compensation {state} (RMS {1e3 * rms_other:.3g} mm)")
+    for a in (top, bottom):
+        a.set_ylabel("y - y_ref [mm]")
+        a.legend(fontsize=7)
+    bottom.set_xlabel("t [s]")
     return _png(fig)
 
 
