@@ -278,6 +278,13 @@ def _validate_one(path: Path, shown: str, frame: pd.DataFrame, bundle: Bundle, r
     if np.ptp(frame["y_ref"].to_numpy()) == 0.0:
         return Skipped(shown, "y_ref is constant: no motion to validate against")
     settings, model, controller = _controller(frame, rigfile, bundle, where, warns)
+    # the plant is the bundle's; a log (or rig file) that describes another rig is worth saying
+    logged_rig = frame.attrs.get("rig") or {}
+    differ = [f"{k} {v:g} (bundle {getattr(bundle.rig, k):g})" for k, v in logged_rig.items()
+              if isinstance(v, (int, float)) and hasattr(bundle.rig, k)
+              and not np.isclose(v, getattr(bundle.rig, k), rtol=1e-6, atol=0.0)]
+    if differ:
+        warns.append(f"{where}: the log's rig differs from the bundle's: {', '.join(differ)}; the replay uses the bundle's")
     dt = rp.control_period(frame)
     grid = rp.to_grid(frame, dt)
     ref = fit_reference(frame["t"].to_numpy(dtype=float), frame["y_ref"].to_numpy(dtype=float), grid.t, where)
@@ -338,7 +345,7 @@ def _validate_one(path: Path, shown: str, frame: pd.DataFrame, bundle: Bundle, r
     for name in ("p1", "p2"):
         fit = signals[name]["fit_percent"]
         if fit is not None and fit < 90.0:
-            warns.append(f"{where}: {name} fit {fit:.1f} % in the closed-loop replay (below 90 %): check the valve map")
+            warns.append(f"{where}: {name} fit {fit:.1f} % in the closed-loop replay (below 90 %); the open-loop k-step check separates valve from friction errors")
     ratio = tracking["rms_ratio"]
     if not 0.85 <= ratio <= 1.15:
         warns.append(f"{where}: simulated tracking RMS is {100 * (ratio - 1):+.0f} % off the logged one (outside ±15 %)")
@@ -346,7 +353,7 @@ def _validate_one(path: Path, shown: str, frame: pd.DataFrame, bundle: Bundle, r
                            "p1_sim": simulated["p1"], "p2_log": s["p2"], "p2_sim": simulated["p2"], "u_log": s["u"],
                            "u_sim": simulated["u"]}, columns=list(CSV_COLUMNS))
     experiment = frame.attrs.get("experiment") or {}
-    record = {"path": shown, "name": path.stem, "sha256": sha256_file(path), "kind": experiment.get("kind"), "duration_s": float(t[-1] + dt),
+    record = {"path": shown, "name": path.stem, "sha256": sha256_file(path) if path.is_file() else None, "kind": experiment.get("kind"), "duration_s": float(t[-1] + dt),
               "dt_s": dt, "seed": seed, "reference": {"name": experiment.get("reference") or "logged y_ref",
                                                       **ref.as_dict()},
               "controller": controller, "sensors": sensors, "initial_state": {
