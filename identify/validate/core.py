@@ -140,7 +140,8 @@ class Validation:
             row = {"log": log.name, "path": log.path, "reference": m["reference"]["name"],
                    "friction_compensation": m["controller"]["settings"]["friction_compensation"],
                    "duration": m["duration_s"],
-                   "tracking_rms_log": m["tracking"]["logged"]["rms_m"], "tracking_rms_sim": m["tracking"]["simulated"]["rms_m"],
+                   "tracking_rms_log": m["tracking"]["logged"]["rms_m"],
+                   "tracking_rms_sim": m["tracking"]["simulated"]["rms_m"],
                    "tracking_rms_ratio": m["tracking"]["rms_ratio"],
                    "tracking_max_log": m["tracking"]["logged"]["max_abs_m"],
                    "tracking_max_sim": m["tracking"]["simulated"]["max_abs_m"]}
@@ -345,7 +346,8 @@ def _validate_one(path: Path, shown: str, frame: pd.DataFrame, bundle: Bundle, r
     for name in ("p1", "p2"):
         fit = signals[name]["fit_percent"]
         if fit is not None and fit < 90.0:
-            warns.append(f"{where}: {name} fit {fit:.1f} % in the closed-loop replay (below 90 %); the open-loop k-step check separates valve from friction errors")
+            warns.append(f"{where}: {name} fit {fit:.1f} % in the closed-loop replay (below 90 %); the open-loop "
+                         f"k-step check separates valve from friction errors")
     ratio = tracking["rms_ratio"]
     if not 0.85 <= ratio <= 1.15:
         warns.append(f"{where}: simulated tracking RMS is {100 * (ratio - 1):+.0f} % off the logged one (outside ±15 %)")
@@ -353,7 +355,8 @@ def _validate_one(path: Path, shown: str, frame: pd.DataFrame, bundle: Bundle, r
                            "p1_sim": simulated["p1"], "p2_log": s["p2"], "p2_sim": simulated["p2"], "u_log": s["u"],
                            "u_sim": simulated["u"]}, columns=list(CSV_COLUMNS))
     experiment = frame.attrs.get("experiment") or {}
-    record = {"path": shown, "name": path.stem, "sha256": sha256_file(path) if path.is_file() else None, "kind": experiment.get("kind"), "duration_s": float(t[-1] + dt),
+    record = {"path": shown, "name": path.stem, "sha256": sha256_file(path) if path.is_file() else None,
+              "kind": experiment.get("kind"), "duration_s": float(t[-1] + dt),
               "dt_s": dt, "seed": seed, "reference": {"name": experiment.get("reference") or "logged y_ref",
                                                       **ref.as_dict()},
               "controller": controller, "sensors": sensors, "initial_state": {
