@@ -350,7 +350,8 @@ def render_html(validation: Validation) -> str:
     rows = []
     for log in validation.logs:
         m = log.metrics
-        rows.append((log.name, m["reference"]["name"], "on" if m["controller"]["settings"]["friction_compensation"] else "off",
+        rows.append((log.name, m.get("kind") or "–", f"{m['duration_s']:.3g}", (m.get("sha256") or "–")[:12],
+                     m["reference"]["name"], "on" if m["controller"]["settings"]["friction_compensation"] else "off",
                      _num(1e3 * m["tracking"]["logged"]["rms_m"]), _num(1e3 * m["tracking"]["simulated"]["rms_m"]),
                      _num(m["signals"]["p1"]["fit_percent"], ".1f"), _num(m["signals"]["p2"]["fit_percent"], ".1f")))
         if log.model is not None and log.model.friction != b.friction:
@@ -362,8 +363,9 @@ def render_html(validation: Validation) -> str:
              f"{validation.settings.get('seed')}. The rig's cascade controller (paper eqs 21-38) runs on the simulated "
              "plant with this bundle, tracking the logged reference from each log's first state with a sensor model "
              "estimated from the log.</p>",
-             "<h2>Summary</h2>", _table(["log", "reference", "compensation", "tracking RMS logged [mm]",
-                                         "simulated [mm]", "fit p1 %", "fit p2 %"], rows)]
+             "<h2>Logs and summary</h2>", _table(["log", "kind", "duration [s]", "sha256", "reference", "compensation",
+                                                  "tracking RMS logged [mm]", "simulated [mm]", "fit p1 %", "fit p2 %"],
+                                                 rows, 5)]
     if validation.skipped:
         parts.append("<h3>Logs not validated</h3>" + _table(["log", "reason"], [(s.path, s.reason) for s in validation.skipped], 2))
     parts.append("<h2>Warnings</h2>" + ("".join(f'<p class="warn">{_e(w)}</p>' for w in validation.warnings) or "<p>None.</p>"))
