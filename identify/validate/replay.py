@@ -6,6 +6,7 @@ Everything is SI: t [s], y [m], p1, p2 [Pa absolute], u [V].
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -133,10 +134,9 @@ def replay(bundle: Bundle, model: Bundle, settings: ControllerSettings, grid: Gr
     pandas.DataFrame
         :func:`servopneu.controller.closed_loop`'s columns.
     """
-    gains = settings.gains()
     if friction_compensation is not None:
-        gains["friction_compensation"] = bool(friction_compensation)
-    controller = CascadeController(model, **gains)
+        settings = dataclasses.replace(settings, friction_compensation=bool(friction_compensation))
+    controller = CascadeController.from_settings(model, settings)
     stroke = bundle.rig.stroke
     y0 = min(max(float(grid.signals["y"][0]), 0.0), stroke)
     p0 = (float(grid.signals["p1"][0]), float(grid.signals["p2"][0]))
