@@ -305,12 +305,15 @@ class _Scan:
         offs = entries["offset"]
         if len(offs) > 1 and not np.all(offs[1:] > offs[:-1]):
             offs = np.sort(offs, kind="stable")  # per-channel runs: timsort merges them
-        if offs[0] < 0 or offs[-1] + 31 > n:
+        if offs[0] < 0 or offs[-1] > n - 31:  # (offs + 31 could wrap)
             raise _Corrupt(0, "the message index points outside the chunk")
         arr = np.frombuffer(raw, np.uint8)
         length = take(arr, offs + 1, "<u8")
+        # compare as u64 first: a length of 2**63 or more wraps negative as int64
+        if np.any(arr[offs] != OP_MESSAGE) or np.any(length < 22) or np.any(length > n):
+            raise _Corrupt(0, "the message index does not point at Message records")
         ends = offs + 9 + length.astype(np.int64)
-        if np.any(arr[offs] != OP_MESSAGE) or np.any(length < 22) or ends[-1] > n:
+        if ends.max() > n:
             raise _Corrupt(0, "the message index does not point at Message records")
         # Every byte between indexed messages must be other records (schemas, channels):
         # walk those holes, which also finds any message the index missed.
@@ -374,6 +377,7 @@ def read_mcap(path: str | os.PathLike[str]) -> McapData:
     out = scan.out
     n = len(data)
     pos = 8
+    prev_message: list[int] = []  # the previous record, if it was a Message: [its offset]
     while pos < n:
         if pos + 9 > n:
             out.damage.append(Damage("truncated", pos, f"the file ends inside a record header at byte {n}"))
@@ -381,6 +385,15 @@ def read_mcap(path: str | os.PathLike[str]) -> McapData:
         op = data[pos]
         length = U64.unpack_from(data, pos + 1)[0]
         end = pos + 9 + length
+        if end > n and op not in OPCODE_NAMES and op < 0x80 and prev_message and prev_message == scan.top_messages[-1:]:
+            # no record starts here (a reserved opcode whose length runs past the file): the
+            # framing broke, so the Message record before, whose length led here, is suspect
+            lost = scan.top_messages.pop()
+            out.damage.append(Damage("bad-record", lost, f"the record framing breaks at byte {pos} (opcode 0x{op:02x}, "
+                                     f"{length} bytes): the Message record at byte {lost} before it has a wrong "
+                                     f"length", 1))
+            break
+        prev_message = [pos] if op == OP_MESSAGE else []
         if end > n:
             name = OPCODE_NAMES.get(op, f"opcode 0x{op:02x}")
             if op == OP_CHUNK:
@@ -396,7 +409,11 @@ def read_mcap(path: str | os.PathLike[str]) -> McapData:
                 pos = next_pos
                 continue
             if op == OP_MESSAGE:
-                scan.top_messages.append(pos)
+                if length < 22:  # its framing is intact: skip the record, lose no other
+                    out.damage.append(Damage("bad-record", pos, f"a Message record at byte {pos} has {length} "
+                                             f"bytes, shorter than its 22-byte header", 1))
+                else:
+                    scan.top_messages.append(pos)
             elif op == OP_SCHEMA:
                 rec = parse_schema(body)
                 out.schemas[rec.id] = rec
@@ -440,6 +457,10 @@ def _read_file(path: Path) -> bytes:
     if not data:
         raise LogError(f"log {path}: the file is empty (0 bytes); expected an MCAP log")
     if data[:8] != MAGIC:
+        if data.startswith(b"SQLite format 3\0"):
+            raise LogError(f"log {path}: a ROS 2 bag file in the SQLite3 storage (.db3): pass its bag folder "
+                           f"(with metadata.yaml) instead, or convert the bag to MCAP: ros2 bag convert -i BAG "
+                           f"-o out.yaml (out.yaml: 'output_bags: [{{uri: BAG_mcap, storage_id: mcap}}]')")
         if len(data) < 8 and MAGIC.startswith(data):
             raise LogError(f"log {path}: only {len(data)} bytes, cut inside the 8-byte MCAP magic")
         raise LogError(f"log {path}: not an MCAP file: expected the MCAP magic {MAGIC!r} at byte 0, found {data[:8]!r}")
