@@ -119,6 +119,8 @@ SUBCOMMANDS: Mapping[str, Subcommand] = MappingProxyType({
                            _configure_simulate, _run_simulate),
     "valve": Subcommand("fit the valve maps from clamped-piston logs", *_pipeline("valve")),
     "friction": Subcommand("fit the six LuGre parameters (with stderr) from motion logs", *_pipeline("friction")),
+    "validate": Subcommand("replay logged closed-loop runs with a bundle: report.html, metrics.json, CSVs",
+                           *_pipeline("validate")),
 })
 
 
