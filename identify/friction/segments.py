@@ -39,6 +39,8 @@ BREAK_AWAY_VELOCITY = 1e-5
 MERGE_GAP = 3.0
 #: running-mean window [s] on which a move's plateau is judged (shorter for short moves)
 PLATEAU_WINDOW = 2.0
+#: relative half-width of a move's plateau about its cruise velocity [-]
+PLATEAU_BAND = 0.1
 
 
 @dataclass(frozen=True)
@@ -206,6 +208,26 @@ def _running_mean(x: np.ndarray, n: int) -> np.ndarray:
     return out
 
 
+def cruise_level(vl: np.ndarray, band: float) -> float:
+    """The velocity [m/s] a move cruises at: the median of the most populated relative band
+    [c, (1 + band) c] of its running-mean velocity ``vl`` [m/s] (one sign).
+
+    Not the median of the whole move: the ramp up, the catch-up after a reversal and the braking
+    are part of the move, and where they take a large share of it (fast runs, short cruises, a long
+    catch-up) they pull the median out of the +-band of the cruise, which then falls apart into
+    fragments whose lengths depend on the noise. The cruise is where the velocity stays longest, so
+    the densest band finds it whatever the share of the transients.
+    """
+    a = np.sort(np.abs(vl))
+    a = a[a > 0.0]
+    if a.size == 0:
+        return float(np.median(vl))
+    counts = np.searchsorted(a, (1.0 + band) * a, side="right") - np.arange(a.size)
+    k = int(np.argmax(counts))
+    sign = 1.0 if float(np.median(vl)) >= 0.0 else -1.0
+    return sign * float(np.median(a[k:k + int(counts[k])]))
+
+
 def break_aways(sig: Signals, i0: int, i1: int, sign: float, *, lead: float = 0.3) -> list[Segment]:
     """The break-away peaks of a stick-slipping move [i0, i1) in direction ``sign`` (at least
     MIN_STICK_SLIP_MOVE long, its mean velocity steady over most of it): for each slip
@@ -260,7 +282,8 @@ def find_segments(sig: Signals, *, v_min: float = 5e-4, max_scatter: float = 0.6
 
     A *move* is a run of one velocity sign with the running-mean speed (over ``CLASSIFY_WINDOW``)
     above ``v_min`` [m/s], away from the end stops (``END_STOP_MARGIN``). Its *plateau* is the
-    longest stretch whose running-mean velocity is within 10 % of the move's median. A plateau in
+    longest stretch whose running-mean velocity is within ``PLATEAU_BAND`` (10 %) of the move's cruise
+    velocity (:func:`cruise_level`: the densest velocity band, not the median of the whole move). A plateau in
     which more than ``stuck_fraction`` of the samples are (almost) at rest (|v| < 0.1 |median|),
     or whose velocity scatter exceeds ``max_scatter`` times the median, is stick-slip: it is not a
     steady point of the friction-velocity map (the dynamic fit uses it). Of a steady plateau the
@@ -296,8 +319,8 @@ def find_segments(sig: Signals, *, v_min: float = 5e-4, max_scatter: float = 0.6
             # spanning several slips where the move is long enough
             wl = max(3, min(int(round(PLATEAU_WINDOW / sig.dt)), (i1 - i0) // 8))
             vl = _running_mean(sig.v[i0:i1], wl)
-            med = float(np.median(vl))
-            near = np.abs(vl - med) <= 0.1 * abs(med)
+            med = cruise_level(vl, PLATEAU_BAND)
+            near = np.abs(vl - med) <= PLATEAU_BAND * abs(med)
             plateaus = _runs(near)
             j0, j1 = max(plateaus, key=lambda p: p[1] - p[0])
             j0, j1 = i0 + j0, i0 + j1
