@@ -283,9 +283,10 @@ def find_segments(sig: Signals, *, v_min: float = 5e-4, max_scatter: float = 0.6
     A *move* is a run of one velocity sign with the running-mean speed (over ``CLASSIFY_WINDOW``)
     above ``v_min`` [m/s], away from the end stops (``END_STOP_MARGIN``). Its *plateau* is the
     longest stretch whose running-mean velocity is within ``PLATEAU_BAND`` (10 %) of the move's cruise
-    velocity (:func:`cruise_level`: the densest velocity band, not the median of the whole move). A plateau in
-    which more than ``stuck_fraction`` of the samples are (almost) at rest (|v| < 0.1 |median|),
-    or whose velocity scatter exceeds ``max_scatter`` times the median, is stick-slip: it is not a
+    velocity (:func:`cruise_level`: the densest velocity band, not the median of the whole move).
+    A plateau in which more than ``stuck_fraction`` of the samples are (almost) at rest
+    (|v| < 0.1 |cruise|), or whose velocity scatter exceeds ``max_scatter`` times the cruise
+    velocity, is stick-slip: it is not a
     steady point of the friction-velocity map (the dynamic fit uses it). Of a steady plateau the
     bristle transient after the velocity change is skipped: the first ``skip_distance`` [m] of
     travel (default: the first half of the plateau, until the bristle stiffness is known).
