@@ -104,11 +104,12 @@ def _run_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _pipeline(name: str) -> tuple[Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]]:
-    """configure and run of a pipeline's ``command`` module, imported when the subcommand is used
-    (keeps ``identify --help`` fast)."""
+def _pipeline(name: str, path: str | None = None
+              ) -> tuple[Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]]:
+    """configure and run of a pipeline's ``command`` module (or of ``path``), imported when the
+    subcommand is used (keeps ``identify --help`` fast)."""
     def module() -> Any:
-        return importlib.import_module(f"servopneu.identify.{name}.command")
+        return importlib.import_module(path or f"servopneu.identify.{name}.command")
 
     return (lambda parser: module().configure(parser)), (lambda args: module().run(args))
 
@@ -121,6 +122,8 @@ SUBCOMMANDS: Mapping[str, Subcommand] = MappingProxyType({
     "friction": Subcommand("fit the six LuGre parameters (with stderr) from motion logs", *_pipeline("friction")),
     "validate": Subcommand("replay logged closed-loop runs with a bundle: report.html, metrics.json, CSVs",
                            *_pipeline("validate")),
+    "demo": Subcommand("the whole pipeline on the embedded default: valve, friction, validate, true vs identified",
+                       *_pipeline("demo", "servopneu.identify.demo")),
 })
 
 

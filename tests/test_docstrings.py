@@ -27,6 +27,8 @@ MODULES = (
     "servopneu.identify.fitting",
     "servopneu.identify.metrics",
     "servopneu.identify.valve",
+    "servopneu.identify.friction",
+    "servopneu.identify.demo",
     "servopneu.identify.validate",
 )
 

@@ -51,7 +51,13 @@ class FrictionFit:
     timings: Mapping[str, float] = field(default_factory=dict)
 
     def correlation(self) -> np.ndarray:
-        """Correlation matrix of the parameters (``names`` order)."""
+        """Correlation matrix of the parameters.
+
+        Returns
+        -------
+        numpy.ndarray
+            (6, 6) in ``names`` order; NaN where a parameter has zero variance.
+        """
         sd = np.sqrt(np.diag(self.covariance))
         with np.errstate(invalid="ignore", divide="ignore"):
             return self.covariance / np.outer(sd, sd)
@@ -61,8 +67,14 @@ class FrictionFit:
         return dict(self.friction.stderr)
 
     def summary(self) -> str:
-        """A few lines for the terminal: the parameters with stderr, the strongest correlations, the
-        segments and windows used, the warnings."""
+        """A few lines for the terminal.
+
+        Returns
+        -------
+        str
+            The parameters with stderr, the strongest correlations, the segments and windows used,
+            the warnings.
+        """
         lines = ["LuGre friction (paper eqs 7-9), value +- stderr (cluster-robust):"]
         for name in NAMES:
             unit, k = _SHOW[name]
