@@ -105,6 +105,9 @@ SUBCOMMANDS: Mapping[str, Subcommand] = MappingProxyType({
     "valve": Subcommand("fit the valve maps from clamped-piston logs",
                         lambda p: __import__("servopneu.identify.valve.command", fromlist=["_"]).configure(p),
                         lambda a: __import__("servopneu.identify.valve.command", fromlist=["_"]).run(a)),
+    "plan": Subcommand("the experiments to run on a rig, sized from its rig file (CSV, MCAP, plan.md)",
+                       lambda p: __import__("servopneu.identify.plan.command", fromlist=["_"]).configure(p),
+                       lambda a: __import__("servopneu.identify.plan.command", fromlist=["_"]).run(a)),
 })
 
 

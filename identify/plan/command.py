@@ -1,0 +1,53 @@
+"""``identify plan --rig RIG [--out DIR] [--only valve,motion,presliding,tracking]`` (issue 13)."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``identify plan``.
+
+    Parameters
+    ----------
+    parser : the subcommand's parser
+
+    Returns
+    -------
+    None
+    """
+    parser.add_argument("--rig", metavar="RIG", required=True, help="rig file (TOML) of the rig to plan for")
+    parser.add_argument("--out", default="plan", metavar="DIR", help="output directory (default plan)")
+    parser.add_argument("--only", metavar="LIST", help="comma-separated subset of valve,motion,presliding,tracking")
+    parser.add_argument("--dead-zone", type=float, metavar="V", help="the valve's dead zone as known [V] (default 0.2)")
+    parser.add_argument("--max-speed", type=float, metavar="M_S", help="no reference faster [m/s] (default 1)")
+    parser.add_argument("--u-max", type=float, metavar="V", help="command range +-V about the null (default 5)")
+    parser.add_argument("--nominal-flow", type=float, metavar="L_MIN",
+                        help="the valve's rated flow [standard L/min] (default 420)")
+    parser.add_argument("--stroke-margin", type=float, metavar="M", help="distance kept from each end [m] (default 5 %% of the stroke)")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Plan, write the files, print the summary.
+
+    Parameters
+    ----------
+    args : the parsed arguments (rig, out, only, dead_zone, max_speed, u_max, nominal_flow, stroke_margin)
+
+    Returns
+    -------
+    int : 0 on success
+
+    Raises
+    ------
+    InputError : a bad rig file or setting, or a rig that cannot fit a plan (exit 2)
+    """
+    from .plan import make_plan
+    from .write import write_plan
+
+    plan = make_plan(args.rig, only=args.only, dead_zone_guess=args.dead_zone, max_speed=args.max_speed,
+                     u_max=args.u_max, nominal_flow=args.nominal_flow, stroke_margin=args.stroke_margin)
+    paths = write_plan(plan, args.out)
+    print(plan.summary())
+    print(f"wrote {len(paths)} files to {args.out} (read {paths[-1]} first)")
+    return 0

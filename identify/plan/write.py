@@ -1,0 +1,167 @@
+"""``write_plan``: a :class:`~.plan.Plan` -> ``DIR/<run>.csv``, ``DIR/<run>.mcap`` and ``DIR/plan.md``.
+
+The CSV holds what a rig controller replays (``t,u`` [s, V relative to the valve null] or
+``t,y_ref,v_ref,a_ref,j_ref`` [s, m, m/s, m/s^2, m/s^3]); the MCAP the same command on the rig file's
+topic, in the rig's raw unit (raw = (SI - offset) / scale of the rig file's signal), as ROS 2 CDR
+(``std_msgs/msg/Float64`` ``data``) for a ROS 2 or Foxglove playback. Every file is written atomically;
+other files in DIR are left alone.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+from servopneu.datasets.logformat import ROS2_SIGNALS, write_ros2_log
+from servopneu.plant.files import atomic_write_text
+
+from .plan import Plan, PlannedRun
+from .settings import EXPERIMENTS, READER
+
+_CHECKS = {
+    "valve": ["piston clamped at the run's clamp position (measure it; the log's y must not move)",
+              "supply regulated at [rig] supply_pressure, the regulator's gauge steady",
+              "pressure sensors zeroed (both chambers read atmosphere with the valve at 0 V and the ports open)",
+              "valve null checked: u = 0 V holds both chamber pressures"],
+    "motion": ["clamp removed, end stops and cushioning in place, nothing in the stroke",
+               "position sensor zeroed at the chamber-1 end (y = 0)",
+               "controller with friction compensation OFF, gains of the rig file's [controller]"],
+    "presliding": ["as for motion; the piston at rest at y0 before the sine starts"],
+    "tracking": ["controller gains of the rig file's [controller]; friction compensation as the run's name says",
+                 "the piston at rest at y0 before the run"],
+}
+
+
+def _signal(plan: Plan, run: PlannedRun) -> str:
+    return "u" if run.experiment == "valve" else "y_ref"
+
+
+def _topic(plan: Plan, name: str) -> tuple[str, float, float, bool]:
+    spec = plan.rig_file.signals.get(name)
+    if spec is None:
+        return ROS2_SIGNALS[name].topic, 1.0, 0.0, False
+    return spec.topic, spec.scale, spec.offset, True
+
+
+def write_run(plan: Plan, run: PlannedRun, out_dir: str | os.PathLike[str]) -> list[Path]:
+    """Write one run's CSV and MCAP.
+
+    Parameters
+    ----------
+    plan : the plan (its rig file gives the topic and raw unit); run : one of its runs; out_dir : the directory
+
+    Returns
+    -------
+    list of Path : the CSV and the MCAP
+
+    Raises
+    ------
+    OSError : the directory cannot be written.
+    """
+    out = Path(out_dir)
+    csv = atomic_write_text(out / f"{run.name}.csv", run.frame.to_csv(index=False, float_format="%.9g"))
+    name = _signal(plan, run)
+    topic, scale, offset, _ = _topic(plan, name)
+    mcap = write_ros2_log(out / f"{run.name}.mcap", run.frame[["t", name]], topics={name: topic},
+                          units={name: (scale, offset)}, jitter_s=0.0)
+    return [csv, mcap]
+
+
+def plan_markdown(plan: Plan) -> str:
+    """The text of ``plan.md``: order, durations, checks, recording topics, and the identify command per run.
+
+    Parameters
+    ----------
+    plan : the plan
+
+    Returns
+    -------
+    str : Markdown
+    """
+    rig, lim, s = plan.rig_file.rig, plan.limits, plan.settings
+    lines = [f"# Experiment plan for {plan.rig_file.path or 'the rig'}", "",
+             f"{len(plan.runs)} runs, {plan.duration / 60:.1f} min of recording (plus setup between runs).", "",
+             "## Rig and limits", "",
+             f"- stroke {rig.stroke:g} m, piston area {rig.piston_area:g} m^2, supply {rig.supply_pressure:g} Pa absolute",
+             f"- every reference inside [{lim['y_min']:.4g}, {lim['y_max']:.4g}] m "
+             f"(stroke margin {lim['stroke_margin']:.4g} m at each end)",
+             f"- every command inside [{lim['u_min']:g}, {lim['u_max']:g}] V relative to the valve null",
+             f"- every reference speed at most {lim['max_speed']:g} m/s",
+             f"- valve: dead-zone guess {s.dead_zone_guess:g} V, rated flow {s.nominal_flow:g} standard L/min", ""]
+    lines += [f"- {n}" for n in plan.notes]
+    lines += ["", "## Sizing", "",
+              "- Valve holds: n tau(u), n = {:g}, tau(u) = V (ps - p_atm) / (R T q(u)), V the larger chamber at the "
+              "clamp, q(u) = rho_0 Q_N min(1, ps / 7 bar) (|u| - u_dz) / (u_max - u_dz), rho_0 = 1.185 kg/m^3 "
+              "(isothermal and below the choked flow: conservative); within [{:g}, {:g}] s. Each step follows a "
+              "reset of the opposite sign, so each sweeps both chambers between atmosphere and supply."
+              .format(s.settle_time_constants, s.min_hold, s.max_hold),
+              "- Ramps: out and back at constant speed; the measuring window of each move starts after the catch-up "
+              "3 F_ss(v) / (KD lambda) + {:g} m (KD = {:g}, lambda = {:g}), acceleration time max({:g} s, 2.1875 v / {:g} "
+              "m/s^2).".format(s.lag_distance, plan.controller.KD, plan.controller.lam, s.min_accel_time, s.max_accel),
+              "- Presliding: sines about mid-stroke, {} cycles after 1 s at rest.".format(f"{s.presliding_cycles:g}"),
+              "- Tracking: the paper's polynomial (eqs 55-56) and sine, inside the margins, each without and with "
+              "friction compensation.", "",
+              "## Files", "",
+              "Per run: `<run>.csv` (`t,u` [s, V rel. null] or `t,y_ref,v_ref,a_ref,j_ref` [s, m, m/s, m/s^2, m/s^3], "
+              "1 kHz) to replay, and `<run>.mcap` with the same command as ROS 2 `std_msgs/msg/Float64` `data` on the "
+              "topic below, in the rig's raw unit (raw = (SI - offset) / scale).", ""]
+    topics = []
+    for name in ("u", "y_ref"):
+        topic, scale, offset, mapped = _topic(plan, name)
+        topics.append(f"- `{name}` on `{topic}` (scale {scale:g}, offset {offset:g})"
+                      + ("" if mapped else f": not in the rig file; add [signals.{name}] to record it there"))
+    lines += topics
+    recorded = [f"`{spec.topic}` ({name})" for name, spec in plan.rig_file.signals.items()]
+    lines += ["", "## Record", "",
+              "Record every run at >= 1 kHz: " + (", ".join(recorded) if recorded else
+                                                   "y, p1, p2, u (and ps, y_ref) — the rig file maps no [signals]") + ".",
+              "Name each recording after its run (`<run>.mcap`).", "", "## Runs, in order", ""]
+    t_total, k = 0.0, 0
+    for experiment in EXPERIMENTS:
+        runs = [r for r in plan.runs if r.experiment == experiment]
+        if not runs:
+            continue
+        lines += [f"### {experiment} (read by `{READER[experiment]}`)", "", "Check before the first run:", ""]
+        lines += [f"- [ ] {c}" for c in _CHECKS[experiment]]
+        lines += ["", "| # | run | duration [s] | set-up | starts at [min] |", "|---|---|---|---|---|"]
+        for r in runs:
+            k += 1
+            setup = ", ".join(f"{key} = {_fmt(v)}" for key, v in r.setup.items())
+            lines.append(f"| {k} | `{r.name}` | {r.duration:.1f} | {setup} | {t_total / 60:.1f} |")
+            t_total += r.duration
+        lines += ["", f"Then: `{READER[experiment]} {' '.join(r.name + '.mcap' for r in runs[:2])}"
+                  f"{' ...' if len(runs) > 2 else ''} --rig {plan.rig_file.path or 'RIG'}`", ""]
+    return "\n".join(lines)
+
+
+def _fmt(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    if isinstance(value, list):
+        return "[" + ", ".join(_fmt(v) for v in value) + "]"
+    return str(value)
+
+
+def write_plan(plan: Plan, out_dir: str | os.PathLike[str]) -> list[Path]:
+    """Write every run's CSV and MCAP and ``plan.md`` into ``out_dir`` (created; other files left alone).
+
+    Parameters
+    ----------
+    plan : the plan; out_dir : the directory
+
+    Returns
+    -------
+    list of Path : the files written, plan.md last
+
+    Raises
+    ------
+    OSError : the directory cannot be created or written.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths: list[Path] = []
+    for run in plan.runs:
+        paths += write_run(plan, run, out)
+    paths.append(atomic_write_text(out / "plan.md", plan_markdown(plan) + "\n"))
+    return paths
