@@ -4,7 +4,7 @@
 tracking references, each a :class:`PlannedRun`), :func:`write_plan` (CSV + MCAP per run and
 ``plan.md``), :func:`rehearse` (run a plan on a synthetic rig and record it as ROS 2 logs, to check
 that the plan identifies the rig). Modules: settings, valve (holds from chamber time constants),
-motion (references), plan, write, rehearse, command.
+motion (references), plan, write, rehearsal, command.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from typing import Any
 __all__ = ["make_plan", "write_plan", "rehearse", "Plan", "PlannedRun", "PlanSettings", "PlanError"]
 
 _WHERE = MappingProxyType({"make_plan": "plan", "Plan": "plan", "PlannedRun": "plan", "write_plan": "write",
-                           "rehearse": "rehearse", "PlanSettings": "settings", "PlanError": "settings"})
+                           "rehearse": "rehearsal", "PlanSettings": "settings", "PlanError": "settings"})
 
 
 def __getattr__(name: str) -> Any:
