@@ -49,12 +49,12 @@ class PlanSettings:
     u_max: float = 5.0
     dead_zone_guess: float = 0.2
     nominal_flow: float = 420.0
-    settle_time_constants: float = 3.0
+    settle_time_constants: float = 1.5
     min_hold: float = 0.5
     max_hold: float = 30.0
     reset_amplitude: float | None = None
-    valve_amplitudes: int = 6
-    first_amplitude_offset: float = 0.2
+    valve_amplitudes: int = 5
+    first_amplitude_offset: float = 0.4
     clamp_fractions: tuple[float, ...] = (0.25, 0.75)
     stroke_margin: float | None = None
     max_speed: float = 1.0

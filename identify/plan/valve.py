@@ -14,9 +14,11 @@ opening (|u| - u_dz) / (u_max - u_dz) of a linear valve with dead zone u_dz:
     q(u) = rho_0 Q_N min(1, ps / 7e5 Pa) (|u| - u_dz) / (u_max - u_dz)              (2)
 
 V is the larger chamber at the clamp position (both chambers must settle). Each command is held
-n tau(u) (``settle_time_constants``, default 3), within [min_hold, max_hold]. On the paper's rig this
-is about twice the time the pressures take to come within 0.5 % of their end values (checked in
-tests/identify/plan/test_plan.py).
+n tau(u) (``settle_time_constants``, default 1.5), within [min_hold, max_hold]. On the paper's rig
+1.5 tau(u) is about the time the pressures take to come within 0.5 % of their end values (3 tau is
+twice that); longer holds only add flat, zero-flow stretches, which make ``identify valve`` pick the
+Perondi-Guenther family on an ISO 6358 valve (n = 2 or 3 did on the iso-valve rig; n = 1.5 fits it
+at 99 %, tests/identify/plan/test_rehearsal.py).
 """
 
 from __future__ import annotations
