@@ -84,3 +84,31 @@ def test_closed_loop_runs_stay_inside_and_read_back(tmp_path):
     frame = read_log(logs["tracking"][1], rig_file, require=("y", "y_ref"))
     late = frame[frame["t"] > 2.0]
     assert np.sqrt(np.mean((late["y"] - late["y_ref"]) ** 2)) < 5e-3
+
+
+@pytest.fixture(scope="module")
+def paper_motion(tmp_path_factory):
+    """The paper rig's motion and presliding plan (7 speeds 5 mm/s - 0.32 m/s, 2 s cruise: a lab's short
+    session), rehearsed as ROS 2 logs."""
+    root = tmp_path_factory.mktemp("plan-motion")
+    rig = get_rig("paper")
+    rig_file = _rig_file(root, rig)
+    plan = make_plan(rig_file, only="motion,presliding", motion_speeds=7, min_speed=0.005, max_ramp_speed=0.32,
+                     cruise_time=2.0, presliding_amplitudes=(5e-4, 3e-3), presliding_frequencies=(0.25,))
+    return rig, rig_file, plan, rehearse(plan, rig, root / "logs", seed=3)
+
+
+def test_motion_windows_are_steady_and_inside(paper_motion):
+    """In every planned measuring window the rehearsed piston moves at the nominal speed (within 1 %: the
+    catch-up planned from the nominal model is long enough), and it never leaves the stroke margins."""
+    rig, rig_file, plan, logs = paper_motion
+    runs = [r for r in plan.runs if r.experiment == "motion"]
+    assert [r.record["speed"] for r in runs] == pytest.approx([0.005, 0.01, 0.02, 0.04, 0.08, 0.16, 0.32])
+    for run, path in zip(runs, logs["motion"]):
+        frame = read_log(path, rig_file, require=("y", "y_ref"))
+        t, y = frame["t"].to_numpy(), frame["y"].to_numpy()
+        assert plan.limits["y_min"] - 2e-3 <= y.min() and y.max() <= plan.limits["y_max"] + 2e-3, run.name
+        for seg in run.record["segments"]:
+            window = (t >= seg["t_measure_start"]) & (t <= seg["t_cruise_end"])
+            v = np.polyfit(t[window], y[window], 1)[0]
+            assert v / (seg["direction"] * seg["speed"]) == pytest.approx(1.0, abs=0.01), (run.name, seg["direction"])
