@@ -27,6 +27,7 @@ MODULES = (
     "servopneu.identify.fitting",
     "servopneu.identify.metrics",
     "servopneu.identify.valve",
+    "servopneu.identify.plan",
 )
 
 
