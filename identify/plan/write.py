@@ -1,4 +1,4 @@
-"""``write_plan``: a :class:`~.plan.Plan` -> ``DIR/<run>.csv``, ``DIR/<run>.mcap`` and ``DIR/plan.md``.
+"""``write_plan``: a :class:`~.plan.Plan` -> ``DIR/<run>.csv``, ``DIR/<run>.mcap``, ``DIR/plan.json`` and ``DIR/plan.md``.
 
 The CSV holds what a rig controller replays (``t,u`` [s, V relative to the valve null] or
 ``t,y_ref,v_ref,a_ref,j_ref`` [s, m, m/s, m/s^2, m/s^3]); the MCAP the same command on the rig file's
@@ -9,6 +9,7 @@ other files in DIR are left alone.
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 from typing import Any
@@ -105,7 +106,9 @@ def plan_markdown(plan: Plan) -> str:
               "## Files", "",
               "Per run: `<run>.csv` (`t,u` [s, V rel. null] or `t,y_ref,v_ref,a_ref,j_ref` [s, m, m/s, m/s^2, m/s^3], "
               "1 kHz) to replay, and `<run>.mcap` with the same command as ROS 2 `std_msgs/msg/Float64` `data` on the "
-              "topic below, in the rig's raw unit (raw = (SI - offset) / scale).", ""]
+              "topic below, in the rig's raw unit (raw = (SI - offset) / scale). `plan.json` has every run's set-up and "
+              "sizing: the valve steps with their holds, each ramp move's measuring window "
+              "[t_measure_start, t_cruise_end] [s].", ""]
     topics = []
     for name in ("u", "y_ref"):
         topic, scale, offset, mapped = _topic(plan, name)
@@ -152,7 +155,7 @@ def write_plan(plan: Plan, out_dir: str | os.PathLike[str]) -> list[Path]:
 
     Returns
     -------
-    list of Path : the files written, plan.md last
+    list of Path : the files written, plan.json and plan.md last
 
     Raises
     ------
@@ -163,5 +166,26 @@ def write_plan(plan: Plan, out_dir: str | os.PathLike[str]) -> list[Path]:
     paths: list[Path] = []
     for run in plan.runs:
         paths += write_run(plan, run, out)
+    paths.append(atomic_write_text(out / "plan.json", json.dumps(plan_record(plan), indent=1, allow_nan=False) + "\n"))
     paths.append(atomic_write_text(out / "plan.md", plan_markdown(plan) + "\n"))
     return paths
+
+
+def plan_record(plan: Plan) -> dict[str, Any]:
+    """The machine-readable plan (``plan.json``): format, rig file, settings, limits, notes, and per run its
+    name, experiment, the command that reads it, duration [s], setup and sizing record (valve steps with
+    their holds; ramp segments with their measuring windows [t_measure_start, t_cruise_end] [s]).
+
+    Parameters
+    ----------
+    plan : the plan
+
+    Returns
+    -------
+    dict
+    """
+    return {"format": "servopneu.plan/1", "rig_file": str(plan.rig_file.path) if plan.rig_file.path else None,
+            "rig": plan.rig_file.rig.to_dict(), "settings": plan.settings.to_dict(), "limits": plan.limits,
+            "notes": list(plan.notes),
+            "runs": [{"name": r.name, "experiment": r.experiment, "kind": r.kind, "reads": r.reads,
+                      "duration": r.duration, "setup": r.setup, "record": r.record} for r in plan.runs]}

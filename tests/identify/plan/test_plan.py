@@ -3,6 +3,7 @@ one-line errors (exit 2), the files written (atomic, other files kept)."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -176,6 +177,10 @@ def test_files_written(tmp_path, capsys):
     # the MCAP has the same command on the rig file's topic, in its raw unit (u + 5 V), read back through it
     frame = read_log(out / "valve-clamp-250mm.mcap", rig, require=("u",))
     np.testing.assert_allclose(frame["u"].to_numpy(), csv["u"].to_numpy(), atol=1e-9)
+    record = json.loads((out / "plan.json").read_text())
+    assert record["format"] == "servopneu.plan/1" and record["limits"]["u_max"] == 5.0
+    assert [r["name"] for r in record["runs"]][:2] == ["valve-clamp-250mm", "valve-clamp-750mm"]
+    assert record["runs"][0]["record"]["steps"][0]["role"] == "reset"
     text = (out / "plan.md").read_text()
     for expected in ("clamp", "supply regulated", "zeroed", "/rig/valve/command", "identify valve",
                      "identify validate", "| 1 | `valve-clamp-250mm`"):
