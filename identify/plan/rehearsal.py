@@ -11,6 +11,7 @@ them with the same rig file the plan was made from.
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 from pathlib import Path
 from typing import Collection
@@ -23,6 +24,7 @@ from servopneu.datasets import SyntheticRig
 from servopneu.datasets.experiments import SAMPLE_PERIOD, stream_seed
 from servopneu.datasets.logformat import ROS2_SIGNALS, write_ros2_log
 from servopneu.plant import simulate
+from servopneu.plant.files import atomic_write_text
 
 from .plan import Plan, PlannedRun
 from .settings import EXPERIMENTS, PlanError
@@ -64,10 +66,39 @@ def rehearse_run(plan: Plan, run: PlannedRun, rig: SyntheticRig, seed: int = 0) 
     return rig.sensors.log_closed_loop(result, truth.rig.supply_pressure, log_rng, supply_offset)
 
 
+def run_rig_file(plan: Plan, run: PlannedRun) -> str:
+    """The plan's rig file as text, with the [controller] the run was made with (its friction_compensation):
+    what a lab keeps beside a closed-loop recording (``<run>.rig.toml``) so that ``identify validate``
+    replays the controller as it ran.
+
+    Parameters
+    ----------
+    plan : the plan; run : one of its closed-loop runs
+
+    Returns
+    -------
+    str : TOML
+    """
+    rf = plan.rig_file
+    lines = ["# rig file of one rehearsed run (servopneu.identify.plan.rehearsal)", "", "[rig]"]
+    lines += [f"{key} = {float(value)!r}" for key, value in rf.rig.to_dict().items()]
+    for name, spec in rf.signals.items():
+        lines += ["", f"[signals.{name}]", f"topic = {json.dumps(spec.topic)}", f"field = {json.dumps(spec.field)}",
+                  f"scale = {spec.scale!r}", f"offset = {spec.offset!r}", f"time = {json.dumps(spec.time)}"]
+    settings = dataclasses.replace(plan.controller, friction_compensation=bool(run.setup["friction_compensation"]))
+    lines += ["", "[controller]"]
+    for key, value in settings.to_dict().items():
+        text = json.dumps(value) if isinstance(value, str) else ("true" if value is True else "false"
+                                                                 if value is False else repr(float(value)))
+        lines.append(f"{key} = {text}")
+    return "\n".join(lines) + "\n"
+
+
 def rehearse(plan: Plan, rig: SyntheticRig, out_dir: str | os.PathLike[str], *, seed: int = 0,
              only: Collection[str] | None = None) -> dict[str, list[Path]]:
     """Run the plan's runs on ``rig`` and write each as ``out_dir/<run>.mcap`` (ROS 2 CDR, the rig file's
-    topics and raw units, only the signals the rig file maps).
+    topics and raw units, only the signals the rig file maps); beside each closed-loop run its
+    ``<run>.rig.toml`` (:func:`run_rig_file`: the controller as it ran, for ``identify validate``).
 
     Parameters
     ----------
@@ -103,5 +134,7 @@ def rehearse(plan: Plan, rig: SyntheticRig, out_dir: str | os.PathLike[str], *, 
         write_ros2_log(path, frame[["t", *names]], topics={s: signals[s].topic for s in names},
                        units={s: (signals[s].scale, signals[s].offset) for s in names},
                        seed=_int_seed(stream_seed(seed, f"{path.name} jitter")))
+        if run.experiment != "valve":
+            atomic_write_text(out / f"{run.name}.rig.toml", run_rig_file(plan, run))
         logs.setdefault(run.experiment, []).append(path)
     return logs

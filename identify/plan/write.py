@@ -29,7 +29,9 @@ _CHECKS = {
                "position sensor zeroed at the chamber-1 end (y = 0)",
                "controller with friction compensation OFF, gains of the rig file's [controller]"],
     "presliding": ["as for motion; the piston at rest at y0 before the sine starts"],
-    "tracking": ["controller gains of the rig file's [controller]; friction compensation as the run's name says",
+    "tracking": ["controller gains of the rig file's [controller]; friction compensation as the run's name says, "
+                 "and a copy of the rig file with that friction_compensation kept beside the recording as "
+                 "<run>.rig.toml (identify validate replays the controller as it ran)",
                  "the piston at rest at y0 before the run"],
 }
 

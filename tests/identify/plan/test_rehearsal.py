@@ -80,6 +80,13 @@ def test_closed_loop_runs_stay_inside_and_read_back(tmp_path):
         frame = read_log(path, rig_file, require=("y", "p1", "p2", "u", "y_ref"))
         assert 0.0 < frame["y"].min() and frame["y"].max() < rig.geometry.stroke, path.name
         assert frame["u"].abs().max() <= 5.0 + 1e-9
+    # beside each closed-loop log its rig file, with the controller as it ran
+    from servopneu.identify.logs.rigfile import load_rig_file
+
+    for path in logs["tracking"]:
+        ctrl = load_rig_file(path.with_suffix(".rig.toml")).controller
+        assert ctrl.friction_compensation == path.stem.endswith("-comp") and ctrl.KD == 40.0
+        assert load_rig_file(path.with_suffix(".rig.toml")).signals == load_rig_file(rig_file).signals
     # the compensated paper polynomial tracks within 5 mm RMS after the first rise on the paper rig
     frame = read_log(logs["tracking"][1], rig_file, require=("y", "y_ref"))
     late = frame[frame["t"] > 2.0]
