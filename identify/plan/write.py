@@ -3,7 +3,8 @@
 The CSV holds what a rig controller replays (``t,u`` [s, V relative to the valve null] or
 ``t,y_ref,v_ref,a_ref,j_ref`` [s, m, m/s, m/s^2, m/s^3]); the MCAP the same command on the rig file's
 topic, in the rig's raw unit (raw = (SI - offset) / scale of the rig file's signal), as ROS 2 CDR
-(``std_msgs/msg/Float64`` ``data``) for a ROS 2 or Foxglove playback. Every file is written atomically;
+(``std_msgs/msg/Float64`` ``data``) for a ROS 2 or Foxglove playback; a reference's derivatives v_ref,
+a_ref, j_ref [SI] go on ``<y_ref topic>/v_ref``, ``/a_ref``, ``/j_ref``. Every file is written atomically;
 other files in DIR are left alone.
 """
 
@@ -14,8 +15,10 @@ import os
 from pathlib import Path
 from typing import Any
 
-from servopneu.datasets.logformat import ROS2_SIGNALS, write_ros2_log
-from servopneu.plant.files import atomic_write_text
+import numpy as np
+
+from servopneu.datasets.logformat import DEFAULT_START_NS, MSGDEFS, ROS2_SIGNALS, write_ros2_log
+from servopneu.plant.files import atomic_write, atomic_write_text
 
 from .plan import Plan, PlannedRun
 from .settings import EXPERIMENTS, READER
@@ -66,9 +69,33 @@ def write_run(plan: Plan, run: PlannedRun, out_dir: str | os.PathLike[str]) -> l
     csv = atomic_write_text(out / f"{run.name}.csv", run.frame.to_csv(index=False, float_format="%.9g"))
     name = _signal(plan, run)
     topic, scale, offset, _ = _topic(plan, name)
-    mcap = write_ros2_log(out / f"{run.name}.mcap", run.frame[["t", name]], topics={name: topic},
-                          units={name: (scale, offset)}, jitter_s=0.0)
+    if name == "u":
+        mcap = write_ros2_log(out / f"{run.name}.mcap", run.frame[["t", name]], topics={name: topic},
+                              units={name: (scale, offset)}, jitter_s=0.0)
+    else:
+        mcap = _write_reference_mcap(out / f"{run.name}.mcap", run.frame, topic, scale, offset)
     return [csv, mcap]
+
+
+def _write_reference_mcap(path: Path, frame: Any, topic: str, scale: float, offset: float) -> Path:
+    """y_ref on ``topic`` in the rig's raw unit, and v_ref, a_ref, j_ref [SI] on ``topic/v_ref`` etc., all
+    std_msgs/msg/Float64 at log time = sample time (a feed-forward controller needs the derivatives)."""
+    from mcap_ros2.writer import Writer as Ros2Writer
+
+    t_ns = (DEFAULT_START_NS + np.round(frame["t"].to_numpy() * 1e9)).astype(np.int64).tolist()
+    columns = [((frame["y_ref"].to_numpy() - offset) / scale).tolist()]
+    columns += [frame[c].to_numpy().tolist() for c in ("v_ref", "a_ref", "j_ref")]
+    topics = [topic, f"{topic}/v_ref", f"{topic}/a_ref", f"{topic}/j_ref"]
+
+    def write(fh: Any) -> None:
+        writer = Ros2Writer(fh)
+        schema = writer.register_msgdef("std_msgs/msg/Float64", MSGDEFS["std_msgs/msg/Float64"])
+        for k, ns in enumerate(t_ns):
+            for name, values in zip(topics, columns):
+                writer.write_message(name, schema, {"data": values[k]}, log_time=ns, publish_time=ns, sequence=k)
+        writer.finish()
+
+    return atomic_write(path, write, binary=True)
 
 
 def plan_markdown(plan: Plan) -> str:
@@ -108,7 +135,8 @@ def plan_markdown(plan: Plan) -> str:
               "## Files", "",
               "Per run: `<run>.csv` (`t,u` [s, V rel. null] or `t,y_ref,v_ref,a_ref,j_ref` [s, m, m/s, m/s^2, m/s^3], "
               "1 kHz) to replay, and `<run>.mcap` with the same command as ROS 2 `std_msgs/msg/Float64` `data` on the "
-              "topic below, in the rig's raw unit (raw = (SI - offset) / scale). `plan.json` has every run's set-up and "
+              "topic below, in the rig's raw unit (raw = (SI - offset) / scale); reference runs add v_ref, a_ref, j_ref "
+              "[SI] on `<y_ref topic>/v_ref`, `/a_ref`, `/j_ref`. `plan.json` has every run's set-up and "
               "sizing: the valve steps with their holds, each ramp move's measuring window "
               "[t_measure_start, t_cruise_end] [s].", ""]
     topics = []

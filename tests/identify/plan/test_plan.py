@@ -177,6 +177,14 @@ def test_files_written(tmp_path, capsys):
     # the MCAP has the same command on the rig file's topic, in its raw unit (u + 5 V), read back through it
     frame = read_log(out / "valve-clamp-250mm.mcap", rig, require=("u",))
     np.testing.assert_allclose(frame["u"].to_numpy(), csv["u"].to_numpy(), atol=1e-9)
+    # a reference run: y_ref on the rig file's topic (read back through it), derivatives beside it
+    ref_log = read_log(out / "tracking-paper-polynomial-comp.mcap", rig, require=("y_ref",))
+    np.testing.assert_allclose(ref_log["y_ref"].to_numpy(), ref["y_ref"].to_numpy(), atol=1e-8)
+    from mcap.reader import make_reader
+
+    with open(out / "tracking-paper-polynomial-comp.mcap", "rb") as fh:
+        topics = {c.topic for c in make_reader(fh).get_summary().channels.values()}
+    assert topics == {"/rig/reference/position", *(f"/rig/reference/position/{c}" for c in ("v_ref", "a_ref", "j_ref"))}
     record = json.loads((out / "plan.json").read_text())
     assert record["format"] == "servopneu.plan/1" and record["limits"]["u_max"] == 5.0
     assert [r["name"] for r in record["runs"]][:2] == ["valve-clamp-250mm", "valve-clamp-750mm"]
