@@ -163,8 +163,17 @@ def plan_markdown(plan: Plan) -> str:
             setup = ", ".join(f"{key} = {_fmt(v)}" for key, v in r.setup.items())
             lines.append(f"| {k} | `{r.name}` | {r.duration:.1f} | {setup} | {t_total / 60:.1f} |")
             t_total += r.duration
-        lines += ["", f"Then: `{READER[experiment]} {' '.join(r.name + '.mcap' for r in runs[:2])}"
-                  f"{' ...' if len(runs) > 2 else ''} --rig {plan.rig_file.path or 'RIG'}`", ""]
+        logs = " ".join(r.name + ".mcap" for r in runs[:2]) + (" ..." if len(runs) > 2 else "")
+        rig = plan.rig_file.path or "RIG"
+        tail = (f"--bundle bundle.json --out validation  # each log's <run>.rig.toml beside it"
+                if experiment == "tracking" else f"--rig {rig} -o bundle.json")
+        if experiment == "presliding":
+            lines += ["", "Then: give these logs to `identify friction` together with the motion logs.", ""]
+        else:
+            when = " (after the presliding runs)" if experiment == "motion" and "presliding" in {
+                r.experiment for r in plan.runs} else ""
+            lines += ["", f"Then{when}: `{READER[experiment]} {logs}"
+                      f"{' presliding-*.mcap' if when else ''} {tail}`", ""]
     return "\n".join(lines)
 
 
