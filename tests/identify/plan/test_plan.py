@@ -203,3 +203,12 @@ def test_nominal_model_sets_the_catch_up(tmp_path):
                             ("sigma0", "sigma1", "sigma2", "vs")}, "Fc": 2 * 32.9, "Fs": 2 * 38.5}))
     sticky = make_plan(rig, only="motion", nominal=strong)
     assert sticky.runs[0].record["catch_up"] > paper.runs[0].record["catch_up"] + 0.05
+
+
+def test_no_supply_pressure_exit_2(tmp_path, capsys):
+    bad = tmp_path / "nosupply.toml"
+    bad.write_text("[rig]\nsupply_pressure = 1.0e5\n")  # at or below atmosphere: no supply
+    assert main(["plan", "--rig", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "supply_pressure" in err[0] and "above atmospheric" in err[0]
+    assert not (tmp_path / "o").exists()  # nothing written for a rig that cannot be planned
