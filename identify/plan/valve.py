@@ -15,10 +15,11 @@ opening (|u| - u_dz) / (u_max - u_dz) of a linear valve with dead zone u_dz:
 
 V is the larger chamber at the clamp position (both chambers must settle). Each command is held
 n tau(u) (``settle_time_constants``, default 1.5), within [min_hold, max_hold]. On the paper's rig
-1.5 tau(u) is about the time the pressures take to come within 0.5 % of their end values (3 tau is
-twice that); longer holds only add flat, zero-flow stretches, which make ``identify valve`` pick the
-Perondi-Guenther family on an ISO 6358 valve (n = 2 or 3 did on the iso-valve rig; n = 1.5 fits it
-at 99 %, tests/identify/plan/test_rehearsal.py).
+1.5 tau(u) is 0.8-2.5 times the time the pressures take to come within 0.5 % of their end values
+(tests/identify/plan/test_plan.py); longer holds only add flat, zero-flow stretches. On the iso-valve
+rig ``identify valve`` picks the ISO 6358 family (fit 99.3 % against the true flow) in 3 of 4 seeds
+with n = 1.5 and Perondi-Guenther (97.0-97.2 %) otherwise, and with n = 1 or n = 3: its family
+choice there is a close call (BIC within 1 %), not a property of the plan.
 """
 
 from __future__ import annotations
