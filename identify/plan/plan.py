@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any, Collection
 
 import numpy as np
@@ -24,7 +25,7 @@ from . import motion, valve
 from .settings import EXPERIMENTS, READER, PlanError, PlanSettings
 
 REFERENCE_COLUMNS = ("t", "y_ref", "v_ref", "a_ref", "j_ref")
-_KIND = {"valve": "valve-step", "motion": "motion", "presliding": "presliding", "tracking": "tracking"}
+_KIND = MappingProxyType({"valve": "valve-step", "motion": "motion", "presliding": "presliding", "tracking": "tracking"})
 
 
 @dataclass(frozen=True, eq=False)

@@ -8,6 +8,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, fields
+from types import MappingProxyType
 from typing import Any, Mapping
 
 from servopneu.plant.errors import InputError
@@ -16,8 +17,8 @@ from servopneu.plant.parameters import check_keys, check_number
 #: the experiments a plan can hold, in the order a lab runs them
 EXPERIMENTS: tuple[str, ...] = ("valve", "motion", "presliding", "tracking")
 #: which identify command reads each experiment's recordings
-READER: Mapping[str, str] = {"valve": "identify valve", "motion": "identify friction",
-                             "presliding": "identify friction", "tracking": "identify validate"}
+READER: Mapping[str, str] = MappingProxyType({"valve": "identify valve", "motion": "identify friction",
+                                              "presliding": "identify friction", "tracking": "identify validate"})
 #: ISO 8778 reference density [kg/m^3] (NOTES.md, ISO 6358): standard litres -> mass
 RHO_0 = 1.185
 #: supply pressure at which a valve's nominal flow is rated [Pa absolute] (6 bar gauge; ISO 6358 / datasheets)

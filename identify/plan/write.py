@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -23,20 +24,20 @@ from servopneu.plant.files import atomic_write, atomic_write_text
 from .plan import Plan, PlannedRun
 from .settings import EXPERIMENTS, READER
 
-_CHECKS = {
-    "valve": ["piston clamped at the run's clamp position (measure it; the log's y must not move)",
+_CHECKS = MappingProxyType({
+    "valve": ("piston clamped at the run's clamp position (measure it; the log's y must not move)",
               "supply regulated at [rig] supply_pressure, the regulator's gauge steady",
               "pressure sensors zeroed (both chambers read atmosphere with the valve at 0 V and the ports open)",
-              "valve null checked: u = 0 V holds both chamber pressures"],
-    "motion": ["clamp removed, end stops and cushioning in place, nothing in the stroke",
+              "valve null checked: u = 0 V holds both chamber pressures"),
+    "motion": ("clamp removed, end stops and cushioning in place, nothing in the stroke",
                "position sensor zeroed at the chamber-1 end (y = 0)",
-               "controller with friction compensation OFF, gains of the rig file's [controller]"],
-    "presliding": ["as for motion; the piston at rest at y0 before the sine starts"],
-    "tracking": ["controller gains of the rig file's [controller]; friction compensation as the run's name says, "
+               "controller with friction compensation OFF, gains of the rig file's [controller]"),
+    "presliding": ("as for motion; the piston at rest at y0 before the sine starts",),
+    "tracking": ("controller gains of the rig file's [controller]; friction compensation as the run's name says, "
                  "and a copy of the rig file with that friction_compensation kept beside the recording as "
                  "<run>.rig.toml (identify validate replays the controller as it ran)",
-                 "the piston at rest at y0 before the run"],
-}
+                 "the piston at rest at y0 before the run"),
+})
 
 
 def _signal(plan: Plan, run: PlannedRun) -> str:

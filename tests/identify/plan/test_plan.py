@@ -195,6 +195,15 @@ def test_files_written(tmp_path, capsys):
         assert expected in text, expected
 
 
+def test_plan_md_of_a_full_plan(tmp_path):
+    from servopneu.identify.plan.write import plan_markdown
+
+    text = plan_markdown(make_plan(_rig_file(tmp_path)))
+    assert "- [ ] as for motion; the piston at rest at y0" in text
+    assert "Then (after the presliding runs): `identify friction motion-0002p00mm_s.mcap" in text
+    assert text.count("| ") > 26 and "26 runs" in text
+
+
 def test_nominal_model_sets_the_catch_up(tmp_path):
     rig = _rig_file(tmp_path)
     paper = make_plan(rig, only="motion")
