@@ -28,6 +28,7 @@ MODULES = (
     "servopneu.identify.metrics",
     "servopneu.identify.valve",
     "servopneu.identify.plan",
+    "servopneu.identify.validate",
 )
 
 

@@ -33,7 +33,8 @@ from . import signal_checks
 from .align import Aligned, Stream, align, choose_base
 from .decode import ChannelDecoder
 from .errors import LogError, LogWarning
-from .container import McapData, read_mcap
+from .container import McapData
+from .sources import read_source
 from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, RigFile, SignalSpec, load_rig_file
 
 PathLike = str | os.PathLike[str]
@@ -323,7 +324,7 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
 
     Parameters
     ----------
-    path : the MCAP log.
+    path : the MCAP log, or a ROS 2 bag folder (metadata.yaml + .mcap splits, read as one log in time order, named by the folder).
     rig : a :class:`RigFile` or its path; its ``[signals.*]`` map the topics (needed unless
         the log was written by the workbench) and its ``[rig]`` wins over embedded metadata.
     salvage : read the readable part of a damaged file (with a :class:`LogWarning`) instead
@@ -361,7 +362,7 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
     unknown = [s for s in require if s not in SIGNAL_NAMES]
     if unknown:
         raise InputError(f"require: unknown signal {unknown[0]!r}; expected any of {', '.join(SIGNAL_NAMES)}")
-    data = read_mcap(path)
+    data = read_source(path)
     problem = damage_summary(data, where)
     if problem:
         if data.message_count == 0:
@@ -436,7 +437,7 @@ def read_log_set(paths: Sequence[PathLike], rig: RigFile | PathLike | None = Non
 
     Parameters
     ----------
-    paths : the MCAP logs (a single path is taken as a list of one).
+    paths : the MCAP logs or bag folders (a single path is taken as a list of one).
     rig, salvage, require, fast : as for :func:`read_log`.
 
     Returns
@@ -470,7 +471,7 @@ def read_logs(path_or_paths: PathLike | Sequence[PathLike], rig: RigFile | PathL
 
     Parameters
     ----------
-    path_or_paths : one MCAP log, or a sequence of them.
+    path_or_paths : one MCAP log or bag folder, or a sequence of them.
     rig, salvage, require, fast : as for :func:`read_log`.
 
     Returns

@@ -27,6 +27,7 @@ from .container import (
     OP_CHUNK_INDEX,
     OP_FOOTER,
     OP_HEADER,
+    OP_MESSAGE,
     OP_MESSAGE_INDEX,
     OP_METADATA,
     OP_METADATA_INDEX,
@@ -54,6 +55,12 @@ FOOTER_SIZE = 1 + 8 + 20
 
 class SummaryDamage(ValueError):
     """A summary section whose records cannot be parsed (damaged data, not a bug)."""
+
+
+class ChunkDamage(LogError):
+    """A chunk (or its message index) found damaged while reading one message from the
+    summary's pointers: the file is damaged, not the signal (``identify inspect`` then scans
+    the whole file, which says what is readable)."""
 
 
 @dataclass(frozen=True)
@@ -223,7 +230,7 @@ def read_overview(path: str | os.PathLike[str]) -> Overview:
 
     Parameters
     ----------
-    path : the MCAP file.
+    path : the MCAP file, or a ROS 2 bag folder (always scanned).
 
     Returns
     -------
@@ -236,6 +243,10 @@ def read_overview(path: str | os.PathLike[str]) -> Overview:
         The file is not a readable MCAP log (from the full scan, :func:`~.container.read_mcap`).
     """
     path = Path(path)
+    if path.is_dir():  # a ROS 2 bag folder: its splits are scanned and joined
+        from .sources import read_source
+
+        return overview_of(read_source(path))
     try:
         return _from_summary(path)
     except (_NoSummary, SummaryDamage, struct.error, OSError):
@@ -290,7 +301,7 @@ def _from_summary(path: Path) -> Overview:
 
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
-        counts: dict[int, int] | None = None
+        stats: Statistics | None = None
         chunks: list[ChunkIndex] = []
         meta_index: list[tuple[int, int]] = []
         for op, body, _ in summary_records(section.blob, section.start):
@@ -301,17 +312,26 @@ def _from_summary(path: Path) -> Overview:
                 rec = parse_channel(body)
                 channels[rec.id] = rec
             elif op == OP_STATISTICS:
-                counts = parse_statistics(body).channel_counts
+                stats = parse_statistics(body)
             elif op == OP_CHUNK_INDEX:
                 chunks.append(parse_chunk_index(body))
             elif op == OP_METADATA_INDEX:
                 meta_index.append(parse_metadata_index(body))
-        if not channels:
-            raise _NoSummary("the summary repeats no channels")
+        # Report from the summary only what it fully holds (else scan): the Statistics say
+        # how many messages there are; the message indexes of every chunk must hold them all
+        # (per-topic spans come from them, and no message may be outside a chunk); every
+        # channel with messages and every schema they name must be repeated in the summary.
+        if stats is None:
+            raise _NoSummary("no statistics: the summary does not say how many messages there are")
+        if stats.chunk_count != len(chunks) or not all(c.message_index_offsets for c in chunks):
+            raise _NoSummary("not every chunk is indexed with its message indexes")
+        if any(n and cid not in channels for cid, n in stats.channel_counts.items()):
+            raise _NoSummary("a channel with messages is not repeated in the summary")
+        if any(c.schema_id and c.schema_id not in schemas for c in channels.values()):
+            raise _NoSummary("a channel's schema is not repeated in the summary")
 
         times: dict[int, list[np.ndarray]] = {cid: [] for cid in channels}
-        indexed = bool(chunks) and all(c.message_index_offsets for c in chunks)
-        for chunk in chunks if indexed else ():
+        for chunk in chunks:
             at = chunk.offset + chunk.length
             if at + chunk.message_index_length > section.start:
                 raise _NoSummary("message indexes past the data section")
@@ -321,8 +341,9 @@ def _from_summary(path: Path) -> Overview:
                     cid, n = U16.unpack_from(body, 0)[0], U32.unpack_from(body, 2)[0]
                     if n % 16 or 6 + n > len(body):
                         raise _NoSummary("a message index of a bad length")
-                    if cid in times:
-                        times[cid].append(np.frombuffer(body, "<i8", n // 8, 6)[0::2])
+                    if cid not in times:
+                        raise _NoSummary("a message index of a channel the summary does not repeat")
+                    times[cid].append(np.frombuffer(body, "<i8", n // 8, 6)[0::2])
         metadata = {}
         for offset, length in meta_index:
             if length < 9 or offset + length > section.start:
@@ -334,10 +355,12 @@ def _from_summary(path: Path) -> Overview:
             name, values = parse_metadata(memoryview(rec)[9:])
             metadata[name] = values
 
+    if sum(len(t) for ts in times.values() for t in ts) != stats.message_count:
+        raise _NoSummary("the message indexes do not hold every message the statistics count")
     topics = []
     for cid, channel in sorted(channels.items()):
         stamps = np.sort(np.concatenate(times[cid])) if times[cid] else np.zeros(0, np.int64)
-        count = counts.get(cid, 0) if counts is not None else len(stamps)
+        count = len(stamps)
         summary = TopicSummary(channel, schemas.get(channel.schema_id), count)
         if len(stamps):
             _fill_times(summary, stamps)
@@ -360,8 +383,10 @@ def first_payload(overview: Overview, channel_id: int) -> bytes | None:
 
     Raises
     ------
+    ChunkDamage
+        The chunk or index holding the message is damaged.
     LogError
-        The chunk or index holding the message is damaged, or uses an unsupported compression.
+        The chunk uses an unsupported compression.
     """
     if overview.data is not None:
         m = overview.data.messages.get(channel_id)
@@ -375,7 +400,7 @@ def first_payload(overview: Overview, channel_id: int) -> bytes | None:
             try:
                 return _first_in_chunk(fh, overview.file_size, chunk, at, where)
             except (struct.error, DecompressError) as exc:
-                raise LogError(f"{where} or its message index is damaged ({exc}); --check reads the whole file") from None
+                raise ChunkDamage(f"{where} or its message index is damaged ({exc})") from None
     return None
 
 
@@ -400,7 +425,13 @@ def _first_in_chunk(fh: BinaryIO, size: int, chunk: ChunkIndex, at: int, where: 
     if unsupported:
         raise LogError(f"{where}: {unsupported}")
     raw = decompress(info.compression, record[info.data_offset:info.data_offset + info.data_size], info.uncompressed_size)
+    if len(raw) != info.uncompressed_size:
+        raise struct.error(f"it decompresses to {len(raw)} bytes, its header says {info.uncompressed_size}")
+    if info.crc and zlib.crc32(raw) != info.crc:
+        raise struct.error("its CRC does not match the data")
     if not 0 <= offset <= len(raw) - 31:
         raise struct.error(f"the message index points outside the chunk (byte {offset})")
     record_length = U64.unpack_from(raw, offset + 1)[0]
+    if raw[offset] != OP_MESSAGE or not 22 <= record_length <= len(raw) - offset - 9:
+        raise struct.error(f"the message index points at no Message record (byte {offset} of the chunk)")
     return bytes(raw[offset + 31:offset + 9 + record_length])
