@@ -120,6 +120,8 @@ SUBCOMMANDS: Mapping[str, Subcommand] = MappingProxyType({
                            _configure_simulate, _run_simulate),
     "valve": Subcommand("fit the valve maps from clamped-piston logs", *_pipeline("valve")),
     "friction": Subcommand("fit the six LuGre parameters (with stderr) from motion logs", *_pipeline("friction")),
+    "plan": Subcommand("the experiments to run on a rig, sized from its rig file (CSV, MCAP, plan.md)",
+                       *_pipeline("plan")),
     "validate": Subcommand("replay logged closed-loop runs with a bundle: report.html, metrics.json, CSVs",
                            *_pipeline("validate")),
     "demo": Subcommand("the whole pipeline on the embedded default: valve, friction, validate, true vs identified",

@@ -29,6 +29,7 @@ MODULES = (
     "servopneu.identify.valve",
     "servopneu.identify.friction",
     "servopneu.identify.demo",
+    "servopneu.identify.plan",
     "servopneu.identify.validate",
 )
 

@@ -1,0 +1,121 @@
+"""Closing the loop (issue 13): the plan made from a rig file, run on that synthetic rig by the simulator
+(valve steps open loop with the piston clamped), recorded as ROS 2 logs on the rig file's topics and fed to
+identify valve with that rig file, recovers the valve within issue 8's tolerances (fit >= 97 % against the
+TRUE mass flow per chamber and sign, dead zone within 0.05 V) on the three synthetic rigs and on one made
+here. Closed-loop runs: the rehearsed piston stays inside the stroke and the logs read back with y_ref."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from servopneu.datasets import SensorModel, SyntheticRig, get_rig
+from servopneu.datasets.logformat import ros2_rig_toml
+from servopneu.identify.logs import read_log
+from servopneu.identify.plan import make_plan, rehearse
+from servopneu.identify.metrics import fit_percent
+from servopneu.identify.valve import identify_valve
+from servopneu.plant import Bundle, Opening, PerondiGuenther, RigGeometry
+
+FIT_LIMIT = 97.0        # % against the true mass flow, per chamber and sign (issue 8)
+DEAD_ZONE_TOL = 0.05    # V (issue 8)
+PATH_OF = {"supply_to_chamber_1": (1, 1), "chamber_1_to_exhaust": (1, -1),
+           "supply_to_chamber_2": (2, -1), "chamber_2_to_exhaust": (2, 1)}
+TOPICS = {"y": "/lab/axis/joint_states", "u": "/lab/mpye/command"}  # not the writer's defaults
+
+
+def made_here() -> SyntheticRig:
+    """A rig no plan code saw: 0.6 m stroke, smaller piston, 5.5 bar supply, 0.3 V dead zone, own flows."""
+    rig = RigGeometry(piston_area=3.0e-4, stroke=0.6, dead_volume_1=2.5e-6, dead_volume_2=3.5e-6, moving_mass=2.0,
+                      supply_pressure=5.5e5)
+    branches = ((8.0e-3, 5.0e-3, 3.0e-3), (3.6e-3, 4.4e-3, 1.8e-3), (7.0e-3, 5.0e-3, 2.6e-3), (3.2e-3, 4.2e-3, 2.2e-3))
+    valve = PerondiGuenther(Opening.linear(0.3), rig.supply_pressure, rig.atmospheric_pressure, rig.temperature,
+                            (-5.0, 5.0), branches=branches)
+    return SyntheticRig("made-here", Bundle.paper().replace(rig=rig, valve=valve), SensorModel.typical(rig.stroke))
+
+
+RIGS = {"paper": (lambda: get_rig("paper"), 0.2), "iso-valve": (lambda: get_rig("iso-valve"), 0.2),
+        "sticky": (lambda: get_rig("sticky"), 0.2), "made-here": (made_here, 0.25)}
+
+
+def _rig_file(tmp_path, rig: SyntheticRig):
+    path = tmp_path / f"{rig.name}.rig.toml"
+    path.write_text(ros2_rig_toml(("y", "p1", "p2", "ps", "u", "y_ref"), rig=rig.geometry, topics=TOPICS,
+                                  units={"u": (1.0, -5.0)}, controller={"KD": 40.0, "lambda": 20.0}))
+    return path
+
+
+def _true_dead_zone(opening: Opening, chamber: int, sign: int) -> float:
+    u, a = np.array(opening.u), np.array(opening.chamber_1 if chamber == 1 else opening.chamber_2)
+    return float(np.max(np.abs(u[((u * sign) >= 0) & (a == 0.0)])))
+
+
+@pytest.mark.parametrize("name", list(RIGS))
+def test_valve_plan_identifies_the_valve(name, tmp_path):
+    make, guess = RIGS[name]
+    rig = make()
+    rig_file = _rig_file(tmp_path, rig)
+    plan = make_plan(rig_file, only="valve", dead_zone_guess=guess)
+    logs = rehearse(plan, rig, tmp_path / "logs", seed=5)
+    assert [p.name for p in logs["valve"]] == [f"{r.name}.mcap" for r in plan.runs]
+    fit = identify_valve(logs["valve"], rig_file)
+    points, truth = fit.to_pandas(), rig.truth.valve
+    for chamber, sign in PATH_OF.values():
+        sel = points[(points["chamber"] == chamber) & (points["sign"] == sign)]
+        q_true = truth.mass_flow(chamber, sel["p"].to_numpy(), sel["u"].to_numpy())
+        assert fit_percent(q_true, sel["q_fit"].to_numpy()) >= FIT_LIMIT, (name, chamber, sign)
+    for path, dz in fit.dead_zones.items():
+        assert dz == pytest.approx(_true_dead_zone(truth.opening, *PATH_OF[path]), abs=DEAD_ZONE_TOL), (name, path)
+    assert sum(s["used"] for s in fit.segments) >= 0.9 * len(fit.segments)
+
+
+def test_closed_loop_runs_stay_inside_and_read_back(tmp_path):
+    rig = get_rig("paper")
+    rig_file = _rig_file(tmp_path, rig)
+    plan = make_plan(rig_file, only="presliding,tracking", presliding_amplitudes=(5e-4, 3e-3),
+                     presliding_frequencies=(0.5,), tracking_duration=6.0)
+    logs = rehearse(plan, rig, tmp_path / "logs", seed=2)
+    assert len(logs["presliding"]) == 2 and len(logs["tracking"]) == 4
+    for path in logs["presliding"] + logs["tracking"]:
+        frame = read_log(path, rig_file, require=("y", "p1", "p2", "u", "y_ref"))
+        assert 0.0 < frame["y"].min() and frame["y"].max() < rig.geometry.stroke, path.name
+        assert frame["u"].abs().max() <= 5.0 + 1e-9
+    # beside each closed-loop log its rig file, with the controller as it ran
+    from servopneu.identify.logs.rigfile import load_rig_file
+
+    for path in logs["tracking"]:
+        ctrl = load_rig_file(path.with_suffix(".rig.toml")).controller
+        assert ctrl.friction_compensation == path.stem.endswith("-comp") and ctrl.KD == 40.0
+        assert load_rig_file(path.with_suffix(".rig.toml")).signals == load_rig_file(rig_file).signals
+    # the compensated paper polynomial tracks within 5 mm RMS after the first rise on the paper rig
+    frame = read_log(logs["tracking"][1], rig_file, require=("y", "y_ref"))
+    late = frame[frame["t"] > 2.0]
+    assert np.sqrt(np.mean((late["y"] - late["y_ref"]) ** 2)) < 5e-3
+
+
+@pytest.fixture(scope="module")
+def paper_motion(tmp_path_factory):
+    """The paper rig's motion and presliding plan (7 speeds 5 mm/s - 0.32 m/s, 2 s cruise: a lab's short
+    session), rehearsed as ROS 2 logs."""
+    root = tmp_path_factory.mktemp("plan-motion")
+    rig = get_rig("paper")
+    rig_file = _rig_file(root, rig)
+    plan = make_plan(rig_file, only="motion,presliding", motion_speeds=7, min_speed=0.005, max_ramp_speed=0.32,
+                     cruise_time=2.0, presliding_amplitudes=(5e-4, 3e-3), presliding_frequencies=(0.25,))
+    return rig, rig_file, plan, rehearse(plan, rig, root / "logs", seed=3)
+
+
+def test_motion_windows_are_steady_and_inside(paper_motion):
+    """In every planned measuring window the rehearsed piston moves at the nominal speed (within 1 %: the
+    catch-up planned from the nominal model is long enough), and it never leaves the stroke margins."""
+    rig, rig_file, plan, logs = paper_motion
+    runs = [r for r in plan.runs if r.experiment == "motion"]
+    assert [r.record["speed"] for r in runs] == pytest.approx([0.005, 0.01, 0.02, 0.04, 0.08, 0.16, 0.32])
+    for run, path in zip(runs, logs["motion"]):
+        frame = read_log(path, rig_file, require=("y", "y_ref"))
+        t, y = frame["t"].to_numpy(), frame["y"].to_numpy()
+        assert plan.limits["y_min"] - 2e-3 <= y.min() and y.max() <= plan.limits["y_max"] + 2e-3, run.name
+        for seg in run.record["segments"]:
+            window = (t >= seg["t_measure_start"]) & (t <= seg["t_cruise_end"])
+            v = np.polyfit(t[window], y[window], 1)[0]
+            assert v / (seg["direction"] * seg["speed"]) == pytest.approx(1.0, abs=0.01), (run.name, seg["direction"])
