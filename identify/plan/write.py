@@ -166,7 +166,7 @@ def plan_markdown(plan: Plan) -> str:
             t_total += r.duration
         logs = " ".join(r.name + ".mcap" for r in runs[:2]) + (" ..." if len(runs) > 2 else "")
         rig = plan.rig_file.path or "RIG"
-        tail = (f"--bundle bundle.json --out validation  # each log's <run>.rig.toml beside it"
+        tail = ("--bundle bundle.json --out validation  # each log's <run>.rig.toml beside it"
                 if experiment == "tracking" else f"--rig {rig} -o bundle.json")
         if experiment == "presliding":
             lines += ["", "Then: give these logs to `identify friction` together with the motion logs.", ""]

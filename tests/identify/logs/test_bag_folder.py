@@ -4,7 +4,6 @@ order, named by the folder; SQLite3 bags refused with the command that converts 
 from __future__ import annotations
 
 import json
-import shutil
 
 import pandas as pd
 import pytest

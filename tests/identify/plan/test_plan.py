@@ -10,11 +10,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from servopneu.datasets import get_rig, valve_steps
+from servopneu.datasets import valve_steps
 from servopneu.datasets.logformat import ros2_rig_toml
 from servopneu.identify.cli import main
 from servopneu.identify.logs import read_log
-from servopneu.identify.plan import PlanError, make_plan, write_plan
+from servopneu.identify.plan import PlanError, make_plan
 from servopneu.identify.plan.valve import chamber_time_constant, conservative_flow
 from servopneu.plant import Bundle, RigGeometry
 
