@@ -119,3 +119,17 @@ def test_motion_windows_are_steady_and_inside(paper_motion):
             window = (t >= seg["t_measure_start"]) & (t <= seg["t_cruise_end"])
             v = np.polyfit(t[window], y[window], 1)[0]
             assert v / (seg["direction"] * seg["speed"]) == pytest.approx(1.0, abs=0.01), (run.name, seg["direction"])
+
+
+def test_motion_plan_identifies_the_friction(paper_motion):
+    """Closing the loop for friction (issue 13): the rehearsed motion and presliding plan, as ROS 2 logs
+    with the rig file, gives the paper rig's LuGre values within issue 9's tolerances."""
+    from servopneu.identify.friction import identify_friction
+
+    rig, rig_file, plan, logs = paper_motion
+    fit = identify_friction(logs["motion"] + logs["presliding"], rig_file)
+    truth = rig.truth.friction
+    tolerance = {"sigma0": 0.20, "sigma1": 0.40, "sigma2": 0.05, "Fc": 0.03, "Fs": 0.05, "vs": 0.15}
+    for name, tol in tolerance.items():
+        value, true = getattr(fit.friction, name), getattr(truth, name)
+        assert abs(value / true - 1) < tol, f"{name} = {value:g}, truth {true:g}"
