@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from types import MappingProxyType
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
@@ -132,7 +133,9 @@ def constant_velocity_transient(t, v, z0, sigma0, Fc, Fs, vs):
     return z_ss + (z0 - z_ss) * np.exp(-sigma0 * np.abs(v) * np.asarray(t) / g)
 
 
-_UNITS = {"sigma0": "N/m", "sigma1": "N s/m", "sigma2": "N s/m", "Fc": "N", "Fs": "N", "vs": "m/s"}
+#: the six LuGre parameters (eqs 7-9) in their bundle order, with their SI units
+UNITS: Mapping[str, str] = MappingProxyType(
+    {"sigma0": "N/m", "sigma1": "N s/m", "sigma2": "N s/m", "Fc": "N", "Fs": "N", "vs": "m/s"})
 
 
 @dataclass(frozen=True)
@@ -154,16 +157,16 @@ class LuGre:
     fit: Mapping[str, Any] = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
-        for name in _UNITS:
+        for name in UNITS:
             # damping may be zero (a model without it); stiffness, forces and vs must be positive
-            value = check_number(f"friction.parameters.{name}", getattr(self, name), _UNITS[name], lower=0.0,
+            value = check_number(f"friction.parameters.{name}", getattr(self, name), UNITS[name], lower=0.0,
                                  lower_open=name not in ("sigma1", "sigma2"), error=BundleError)
             object.__setattr__(self, name, value)
         if self.Fs < self.Fc:
             raise BundleError(
                 f"friction.parameters.Fs: expected Fs >= Fc ({self.Fc:g} N), found {self.Fs:g} N"
             )
-        unknown = set(self.stderr) - set(_UNITS)
+        unknown = set(self.stderr) - set(UNITS)
         if unknown:
             raise BundleError(f"friction stderr: unknown parameter {sorted(unknown)[0]!r}")
 
@@ -192,7 +195,7 @@ class LuGre:
     @property
     def names(self) -> tuple[str, ...]:
         """The parameter names in the kernels' order: sigma0, sigma1, sigma2, Fc, Fs, vs."""
-        return tuple(_UNITS)
+        return tuple(UNITS)
 
     def as_array(self) -> np.ndarray:
         """The parameters as the simulator kernels take them.
@@ -263,8 +266,8 @@ class LuGre:
         dict : name -> :class:`Parameter`
         """
         return {
-            name: Parameter(name, getattr(self, name), _UNITS[name], stderr=self.stderr.get(name))
-            for name in _UNITS
+            name: Parameter(name, getattr(self, name), UNITS[name], stderr=self.stderr.get(name))
+            for name in UNITS
         }
 
     def to_dict(self) -> dict[str, Any]:
@@ -307,13 +310,13 @@ class LuGre:
             raise BundleError(f"{where}.model: expected 'lugre', found {model!r}")
         params = data.get("parameters")
         if not isinstance(params, Mapping):
-            raise BundleError(f"{where}.parameters: expected an object with {list(_UNITS)}, found {params!r}")
-        unknown = sorted(set(params) - set(_UNITS))
+            raise BundleError(f"{where}.parameters: expected an object with {list(UNITS)}, found {params!r}")
+        unknown = sorted(set(params) - set(UNITS))
         if unknown:
-            raise BundleError(f"{where}.parameters: unknown key {unknown[0]!r}; expected {list(_UNITS)}")
+            raise BundleError(f"{where}.parameters: unknown key {unknown[0]!r}; expected {list(UNITS)}")
         values: dict[str, float] = {}
         stderr: dict[str, float] = {}
-        for name, unit in _UNITS.items():
+        for name, unit in UNITS.items():
             if name not in params:
                 raise BundleError(f"{where}.parameters.{name}: missing")
             try:

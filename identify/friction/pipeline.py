@@ -23,9 +23,9 @@ import dataclasses
 import math
 import os
 import time
-import tomllib
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from types import MappingProxyType
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -36,8 +36,8 @@ from servopneu.plant.files import sha256_file
 from servopneu.plant.parameters import check_number
 
 from ..fitting import fit_least_squares
-from ..logs.reader import read_logs
-from ..logs.rigfile import RigFile, load_rig_file
+from ..logs.reader import read_logs, split_rig
+from ..logs.rigfile import RigFile
 from .dynamic import (MAX_WINDOWS, MAX_WINDOWS_PER_LOG, Window, find_windows, fixed_substeps, simulate_window,
                       window_error, window_residual)
 from .result import NAMES, FrictionFit
@@ -57,7 +57,7 @@ CALIBRATION = 1e-3
 #: on synthetic truths (tests, scripts/friction_acceptance.py) sigma0 and sigma1 came out up to ~1 % and
 #: ~7 % off with cluster-robust stderr 3-4x smaller: the error is common to all logs (window start
 #: states, the left-out chaotic windows), so no scatter between logs can reveal it
-METHOD_UNCERTAINTY = {"sigma0": 0.01, "sigma1": 0.05}
+METHOD_UNCERTAINTY: Mapping[str, float] = MappingProxyType({"sigma0": 0.01, "sigma1": 0.05})
 #: below sigma2/sigma0 of this many samples sigma1 is declared not identifiable (_identifiability)
 SIGMA1_SAMPLES = 3.0
 #: sigma0 grid [N/m] of stage 3 (seals to soft bristles)
@@ -70,27 +70,15 @@ def _quiet(_: str) -> None:
     pass
 
 
-def _rig_file_mass(rig: Any) -> bool | None:
-    """Whether a rig file names ``[rig] moving_mass`` (None if ``rig`` is not a rig file path)."""
-    path = rig.path if isinstance(rig, RigFile) else Path(rig) if isinstance(rig, (str, os.PathLike)) else None
-    if path is None or not path.is_file():
-        return None
-    try:
-        data = tomllib.loads(path.read_text("utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
-        return None  # load_rig_file reports it
-    return "moving_mass" in data.get("rig", {})
-
-
 def _load(logs: Sequence[Any], rig: Any, salvage: bool) -> list[tuple[str, pd.DataFrame, RigGeometry, dict[str, Any]]]:
     """(name, frame, geometry, log record) per log; paths are read with :func:`read_logs`."""
     if isinstance(logs, (str, os.PathLike, pd.DataFrame)):
         logs = [logs]
     if not logs:
         raise InputError("logs: expected one or more motion logs, found none")
-    geometry = rig if isinstance(rig, RigGeometry) else None
-    rigfile = None if rig is None or geometry is not None else (rig if isinstance(rig, RigFile) else load_rig_file(rig))
-    named_mass = None if rigfile is None else _rig_file_mass(rigfile)
+    rigfile, geometry = split_rig(rig)
+    # a rig file's geometry falls back to the paper's values for keys it does not give
+    named_mass = None if rigfile is None or rigfile.rig_keys is None else "moving_mass" in rigfile.rig_keys
     out = []
     for k, item in enumerate(logs):
         if isinstance(item, pd.DataFrame):

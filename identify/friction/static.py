@@ -10,21 +10,23 @@ from __future__ import annotations
 import math
 import warnings as warnings_module
 from dataclasses import dataclass
-from typing import Sequence
+from types import MappingProxyType
+from typing import Mapping, Sequence
 
 import numpy as np
 import pandas as pd
 
 from servopneu.plant import Bounds, Parameter
 from servopneu.plant.errors import InputError
+from servopneu.plant.friction import UNITS as LUGRE_UNITS
 from servopneu.plant.friction import steady_state_friction
 
 from ..fitting import FitResult, fit_least_squares
 from .segments import Segment
 
 STATIC_NAMES = ("Fc", "Fs_excess", "vs", "sigma2")
-UNITS = {"sigma0": "N/m", "sigma1": "N s/m", "sigma2": "N s/m", "Fc": "N", "Fs": "N", "Fs_excess": "N",
-         "vs": "m/s"}
+#: the LuGre units (plant.friction.UNITS) and the fit's Fs - Fc parameter
+UNITS: Mapping[str, str] = MappingProxyType({**LUGRE_UNITS, "Fs_excess": "N"})
 
 
 def friction_points(segments: Sequence[Segment]) -> pd.DataFrame:

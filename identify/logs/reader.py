@@ -65,6 +65,33 @@ def as_rig_file(rig: RigFile | PathLike | None) -> RigFile | None:
     raise InputError(f"rig: expected a RigFile or a path to a rig file, found {type(rig).__name__}")
 
 
+def split_rig(rig: RigFile | RigGeometry | PathLike | None) -> tuple[RigFile | None, RigGeometry | None]:
+    """What a pipeline takes as ``rig``: a rig file (loaded or a path), a bare geometry, or None.
+
+    Parameters
+    ----------
+    rig : a rig file (:class:`RigFile` or its path), a :class:`RigGeometry`, or None (logs that carry
+        their rig, or frames with ``attrs["rig"]``).
+
+    Returns
+    -------
+    tuple
+        ``(rig_file, geometry)``: at most one of them is not None.
+
+    Raises
+    ------
+    RigFileError
+        The path names a rig file that is not valid.
+    InputError
+        ``rig`` is none of these.
+    """
+    if isinstance(rig, RigGeometry):
+        return None, rig
+    if rig is None or isinstance(rig, (RigFile, str, os.PathLike)):
+        return as_rig_file(rig), None
+    raise InputError(f"rig: expected a rig file (path or RigFile) or a RigGeometry, found {type(rig).__name__}")
+
+
 def damage_summary(data: McapData, where: str) -> str | None:
     """One line on what is damaged in a file and what is still readable.
 

@@ -81,13 +81,15 @@ class RigFile:
     """A loaded rig file: ``rig`` geometry (paper values for missing keys), ``signals``
     (signal name -> :class:`SignalSpec`; empty if the file has no ``[signals]``),
     ``controller`` (None without ``[controller]``), the ``path`` it came from, and the
-    ``sections`` it has (a log's embedded rig is kept unless the file has ``[rig]``)."""
+    ``sections`` it has (a log's embedded rig is kept unless the file has ``[rig]``), and the
+    ``rig_keys`` its ``[rig]`` gives (the others are the paper's values; None: not known)."""
 
     rig: RigGeometry
     signals: dict[str, SignalSpec]
     controller: ControllerSettings | None
     path: Path | None = None
     sections: frozenset[str] = frozenset()
+    rig_keys: frozenset[str] | None = None
 
 
 def load_rig_file(path: str | os.PathLike[str]) -> RigFile:
@@ -168,7 +170,7 @@ def parse_rig_dict(data: Mapping[str, Any], path: str | os.PathLike[str] | None 
         except InputError as exc:
             raise RigFileError(f"{name}: {exc}") from None
     return RigFile(rig=rig, signals=signals, controller=controller, path=Path(path) if path is not None else None,
-                   sections=frozenset(data))
+                   sections=frozenset(data), rig_keys=frozenset(data.get("rig", {})))
 
 
 def _parse_signal(name: str, signal: str, table: Any) -> SignalSpec:

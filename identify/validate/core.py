@@ -25,7 +25,7 @@ from servopneu.plant.files import sha256_file
 from servopneu.plant.parameters import check_number
 
 from .. import metrics
-from ..logs.reader import read_log
+from ..logs.reader import as_rig_file, read_log
 from ..logs.rigfile import REQUIRED_SIGNALS, RigFile, load_rig_file
 from . import replay as rp
 from .reference import fit_reference
@@ -415,7 +415,7 @@ def validate_bundle(logs: str | os.PathLike[str] | Sequence[str | os.PathLike[st
     paths = [logs] if isinstance(logs, (str, os.PathLike)) else list(logs)
     if not paths:
         raise ValidationError("logs: expected at least one log, found none")
-    rigfile = load_rig_file(rig) if isinstance(rig, (str, os.PathLike)) else rig
+    rigfile = as_rig_file(rig)
     done: list[LogValidation] = []
     skipped: list[Skipped] = []
     all_warnings: list[str] = []

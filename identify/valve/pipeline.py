@@ -77,17 +77,12 @@ class ValveFit:
 
 
 def _frames(logs: Sequence[Any], rig: Any, salvage: bool) -> tuple[list[pd.DataFrame], list[dict[str, Any]]]:
-    from servopneu.identify import RigFile, load_rig_file, read_log
+    from servopneu.identify import read_log
+    from servopneu.identify.logs.reader import split_rig
     from servopneu.plant.files import sha256_file
 
     frames, info = [], []
-    rigfile = None
-    if isinstance(rig, RigFile):
-        rigfile = rig
-    elif isinstance(rig, (str, os.PathLike)):
-        rigfile = load_rig_file(rig)
-    elif rig is not None and not isinstance(rig, RigGeometry):
-        raise InputError(f"rig: expected a rig file (path or RigFile) or a RigGeometry, found {type(rig).__name__}")
+    rigfile, _ = split_rig(rig)
     for i, item in enumerate(logs):
         if isinstance(item, pd.DataFrame):
             frame = item
