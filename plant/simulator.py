@@ -223,6 +223,31 @@ def default_mechanics_step(friction: LuGre, mass: float, dt: float) -> float:
     return min(dt, 0.02 / rate)
 
 
+def mechanics_samples(friction: LuGre, mass: float, force: np.ndarray, dt: float, nsub: int,
+                      y0: float, v0: float, z0: float) -> np.ndarray:
+    """The compiled mechanics of :func:`simulate_mechanics` as a bare array, for inner loops.
+
+    Mass with LuGre friction (eqs 7-9) driven by force samples, M y'' = force - F_a (eq. 12 with
+    the pneumatic force given). No input checks and no DataFrame: a fit that simulates hundreds of
+    short windows per evaluation would spend more on those than on the simulation.
+
+    Parameters
+    ----------
+    friction : LuGre parameters
+    mass : moving mass M [kg]
+    force : contiguous float64 force samples [N] every dt, linear in between
+    dt : sample period [s]
+    nsub : substeps per sample (:func:`substeps_for` of :func:`default_mechanics_step`)
+    y0, v0, z0 : initial position [m], velocity [m/s], bristle deflection [m]
+
+    Returns
+    -------
+    numpy.ndarray
+        (N, 4) columns y [m], v [m/s], z [m], F_a [N] at t_k = k dt, N = force.size.
+    """
+    return _kernels.mechanics_kernel(force, dt, nsub, y0, v0, z0, mass, friction.as_array())
+
+
 def _is_numba_function(obj: Any) -> bool:
     try:
         from numba.core.registry import CPUDispatcher

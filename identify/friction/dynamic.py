@@ -22,8 +22,8 @@ from typing import Callable, Sequence
 import numpy as np
 from scipy.signal import savgol_filter
 
-from servopneu.plant import LuGre, _kernels, simulate_mechanics
-from servopneu.plant.simulator import default_mechanics_step, substeps_for
+from servopneu.plant import LuGre, simulate_mechanics
+from servopneu.plant.simulator import default_mechanics_step, mechanics_samples, substeps_for
 from servopneu.plant.friction import stribeck
 
 from .segments import END_STOP_MARGIN, Signals
@@ -123,8 +123,8 @@ def simulate_window(win: Window, lugre: LuGre, mass: float, *, v0: float | None 
     """Simulated position [m] over a window, driven by its measured force (eq. 12, F_e = 0), from
     the window's measured start state (``v0`` [m/s] overrides the start velocity).
 
-    The same computation as :func:`servopneu.plant.simulate_mechanics` (its compiled kernel, called
-    directly: a fit simulates hundreds of windows per evaluation and the DataFrame it builds would
+    The same computation as :func:`servopneu.plant.simulate_mechanics` (through
+    :func:`servopneu.plant.simulator.mechanics_samples`: a fit simulates hundreds of windows per evaluation and the DataFrame it builds would
     cost more than the simulation; ``frame=True`` goes through the public function, which the tests
     compare against). ``with_friction``: return (N, 2) columns y [m] and F_a [N].
     """
@@ -136,7 +136,7 @@ def simulate_window(win: Window, lugre: LuGre, mass: float, *, v0: float | None 
         return out["y"].to_numpy()
     if nsub is None:
         nsub = substeps_for(win.dt, default_mechanics_step(lugre, mass, win.dt))
-    out = _kernels.mechanics_kernel(win.force, win.dt, nsub, win.y0, v0, z0, mass, lugre.as_array())
+    out = mechanics_samples(lugre, mass, win.force, win.dt, nsub, win.y0, v0, z0)
     return out[:, [0, 3]] if with_friction else out[:, 0]
 
 
