@@ -15,7 +15,7 @@ from servopneu.identify.logs import read_log
 from servopneu.identify.plan import make_plan, rehearse
 from servopneu.identify.metrics import fit_percent
 from servopneu.identify.valve import identify_valve
-from servopneu.plant import Bundle, Opening, PerondiGuenther, RigGeometry
+from servopneu.plant import Bundle, LuGre, Opening, PerondiGuenther, RigGeometry
 
 FIT_LIMIT = 97.0        # % against the true mass flow, per chamber and sign (issue 8)
 DEAD_ZONE_TOL = 0.05    # V (issue 8)
@@ -25,13 +25,16 @@ TOPICS = {"y": "/lab/axis/joint_states", "u": "/lab/mpye/command"}  # not the wr
 
 
 def made_here() -> SyntheticRig:
-    """A rig no plan code saw: 0.6 m stroke, smaller piston, 5.5 bar supply, 0.3 V dead zone, own flows."""
+    """A rig no plan code saw: 0.6 m stroke, smaller piston, 5.5 bar supply, 0.3 V dead zone, own flows and
+    friction (stiffer bristles, lower Coulomb force, slower Stribeck drop than the paper's)."""
     rig = RigGeometry(piston_area=3.0e-4, stroke=0.6, dead_volume_1=2.5e-6, dead_volume_2=3.5e-6, moving_mass=2.0,
                       supply_pressure=5.5e5)
     branches = ((8.0e-3, 5.0e-3, 3.0e-3), (3.6e-3, 4.4e-3, 1.8e-3), (7.0e-3, 5.0e-3, 2.6e-3), (3.2e-3, 4.2e-3, 2.2e-3))
     valve = PerondiGuenther(Opening.linear(0.3), rig.supply_pressure, rig.atmospheric_pressure, rig.temperature,
                             (-5.0, 5.0), branches=branches)
-    return SyntheticRig("made-here", Bundle.paper().replace(rig=rig, valve=valve), SensorModel.typical(rig.stroke))
+    friction = LuGre(sigma0=9000.0, sigma1=60.0, sigma2=55.0, Fc=21.0, Fs=27.0, vs=0.012)
+    return SyntheticRig("made-here", Bundle.paper().replace(rig=rig, valve=valve, friction=friction),
+                        SensorModel.typical(rig.stroke))
 
 
 RIGS = {"paper": (lambda: get_rig("paper"), 0.2), "iso-valve": (lambda: get_rig("iso-valve"), 0.2),
@@ -93,16 +96,18 @@ def test_closed_loop_runs_stay_inside_and_read_back(tmp_path):
     assert np.sqrt(np.mean((late["y"] - late["y_ref"]) ** 2)) < 5e-3
 
 
-@pytest.fixture(scope="module")
-def paper_motion(tmp_path_factory):
-    """The paper rig's motion and presliding plan (7 speeds 5 mm/s - 0.32 m/s, 2 s cruise: a lab's short
-    session), rehearsed as ROS 2 logs."""
-    root = tmp_path_factory.mktemp("plan-motion")
-    rig = get_rig("paper")
+def _rehearse_motion(root, rig: SyntheticRig) -> tuple:
+    """The rig's motion and presliding plan (7 speeds 5 mm/s - 0.32 m/s, 2 s cruise: a lab's short session),
+    rehearsed as ROS 2 logs under the lab's cascade controller with its nominal compensation."""
     rig_file = _rig_file(root, rig)
     plan = make_plan(rig_file, only="motion,presliding", motion_speeds=7, min_speed=0.005, max_ramp_speed=0.32,
                      cruise_time=2.0, presliding_amplitudes=(5e-4, 3e-3), presliding_frequencies=(0.25,))
     return rig, rig_file, plan, rehearse(plan, rig, root / "logs", seed=3)
+
+
+@pytest.fixture(scope="module")
+def paper_motion(tmp_path_factory):
+    return _rehearse_motion(tmp_path_factory.mktemp("plan-motion"), get_rig("paper"))
 
 
 def test_motion_windows_are_steady_and_inside(paper_motion):
@@ -121,15 +126,29 @@ def test_motion_windows_are_steady_and_inside(paper_motion):
             assert v / (seg["direction"] * seg["speed"]) == pytest.approx(1.0, abs=0.01), (run.name, seg["direction"])
 
 
+FRICTION_TOLERANCE = {"sigma0": 0.20, "sigma1": 0.40, "sigma2": 0.05, "Fc": 0.03, "Fs": 0.05, "vs": 0.15}  # issue 9
+
+
+def _check_friction(rig: SyntheticRig, rig_file, logs: dict) -> None:
+    from servopneu.identify.friction import identify_friction
+
+    fit = identify_friction(logs["motion"] + logs["presliding"], rig_file)
+    truth = rig.truth.friction
+    for name, tol in FRICTION_TOLERANCE.items():
+        value, true = getattr(fit.friction, name), getattr(truth, name)
+        assert abs(value / true - 1) < tol, f"{rig.name}: {name} = {value:g}, truth {true:g}"
+
+
 def test_motion_plan_identifies_the_friction(paper_motion):
     """Closing the loop for friction (issue 13): the rehearsed motion and presliding plan, as ROS 2 logs
     with the rig file, gives the paper rig's LuGre values within issue 9's tolerances."""
-    from servopneu.identify.friction import identify_friction
-
     rig, rig_file, plan, logs = paper_motion
-    fit = identify_friction(logs["motion"] + logs["presliding"], rig_file)
-    truth = rig.truth.friction
-    tolerance = {"sigma0": 0.20, "sigma1": 0.40, "sigma2": 0.05, "Fc": 0.03, "Fs": 0.05, "vs": 0.15}
-    for name, tol in tolerance.items():
-        value, true = getattr(fit.friction, name), getattr(truth, name)
-        assert abs(value / true - 1) < tol, f"{name} = {value:g}, truth {true:g}"
+    _check_friction(rig, rig_file, logs)
+
+
+@pytest.mark.parametrize("name", ["iso-valve", "sticky", "made-here"])
+def test_motion_plan_identifies_the_friction_of_other_rigs(name, tmp_path):
+    """The same on the other synthetic rigs (ISO 6358 valve; drifting pressure sensors; the rig made here,
+    with its own geometry, valve and friction truth)."""
+    rig, rig_file, _, logs = _rehearse_motion(tmp_path, RIGS[name][0]())
+    _check_friction(rig, rig_file, logs)
