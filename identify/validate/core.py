@@ -9,8 +9,10 @@ states (:mod:`.replay`). Metrics come from :mod:`servopneu.identify.metrics`.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import warnings
+from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
@@ -25,8 +27,10 @@ from servopneu.plant.files import sha256_file
 from servopneu.plant.parameters import check_number
 
 from .. import metrics
+from ..executor import check_jobs, map_tasks, open_executor
 from ..logs.reader import as_rig_file, read_log
 from ..logs.rigfile import REQUIRED_SIGNALS, RigFile, load_rig_file
+from . import montecarlo as mc
 from . import replay as rp
 from .reference import fit_reference
 
@@ -132,7 +136,9 @@ class Validation:
             kstep_rms_p2 [Pa], whiteness_y, whiteness_p1, whiteness_p2 (closed-loop residual:
             fraction of lags outside the 99 % band), kstep_whiteness_y, _p1, _p2 (the same for the
             k-step windows' end errors, one per window), rms_with_compensation, rms_without_compensation [m],
-            compensation_benefit [1] (without / with).
+            compensation_benefit [1] (without / with); with a Monte Carlo also mc_runs, mc_rms_median,
+            mc_rms_p05, mc_rms_p95 [m], mc_rms_inside [bool], mc_max_median, mc_max_p05, mc_max_p95 [m],
+            mc_max_inside [bool].
         """
         rows = []
         for log in self.logs:
@@ -162,6 +168,8 @@ class Validation:
             row.update({"rms_with_compensation": cf["rms_with_compensation_m"],
                         "rms_without_compensation": cf["rms_without_compensation_m"],
                         "compensation_benefit": cf["benefit"]})
+            if "monte_carlo" in m:
+                row.update(mc.pandas_columns(m["monte_carlo"]))
             rows.append(row)
         return pd.DataFrame(rows).set_index("log") if rows else pd.DataFrame()
 
@@ -191,7 +199,8 @@ class Validation:
         -------
         list of str
             ``<stem>: tracking RMS logged .. mm, simulated .. mm (+x %); fit y .. %, p1 .. %, p2 .. %;
-            compensation predicted .. mm vs .. mm without``, then ``<path>: not validated: <reason>``
+            compensation predicted .. mm vs .. mm without`` (with a Monte Carlo, a second line per log:
+            :func:`.montecarlo.summary_line`), then ``<path>: not validated: <reason>``
             and ``warning: <line>``.
         """
         lines = []
@@ -204,6 +213,8 @@ class Validation:
                          f"{sig['p2']['fit_percent']:.1f} %; compensation predicted "
                          f"{1e3 * cf['rms_with_compensation_m']:.3g} mm vs {1e3 * cf['rms_without_compensation_m']:.3g} mm "
                          f"without")
+            if "monte_carlo" in m:
+                lines.append(mc.summary_line(log.name, m["monte_carlo"]))
         lines += [f"{s.path}: not validated: {s.reason}" for s in self.skipped]
         lines += [f"warning: {w}" for w in self.warnings]
         return lines
@@ -267,7 +278,9 @@ def _fit(measured: np.ndarray, predicted: np.ndarray) -> float | None:
 
 
 def _validate_one(path: Path, shown: str, frame: pd.DataFrame, bundle: Bundle, rigfile: RigFile | None,
-                  seed: int, horizon: float, spacing: float, max_lag: int) -> LogValidation | Skipped:
+                  seed: int, horizon: float, spacing: float, max_lag: int,
+                  replays: list[dict[str, Any]] | None = None) -> LogValidation | Skipped:
+    """One log's validation; a validated log's replay inputs are appended to ``replays`` (Monte Carlo)."""
     where = f"log {shown}"
     warns: list[str] = []
     if "y_ref" not in frame:
@@ -296,6 +309,8 @@ def _validate_one(path: Path, shown: str, frame: pd.DataFrame, bundle: Bundle, r
                               f"({ref.samples[0].min():.4g} to {ref.samples[0].max():.4g} m)")
     noise, sensors = rp.estimate_sensors(frame)
     comp = settings.friction_compensation
+    if replays is not None:
+        replays.append({"model": model, "settings": settings, "grid": grid, "reference": ref.samples, "noise": noise})
     sim = rp.replay(bundle, model, settings, grid, ref.samples, noise, seed)
     other = rp.replay(bundle, model, settings, grid, ref.samples, noise, seed, friction_compensation=not comp)
     t, s = grid.t, grid.signals
@@ -370,7 +385,8 @@ def _validate_one(path: Path, shown: str, frame: pd.DataFrame, bundle: Bundle, r
 
 def validate_bundle(logs: str | os.PathLike[str] | Sequence[str | os.PathLike[str]], bundle: Bundle | str | os.PathLike[str],
                     rig: RigFile | str | os.PathLike[str] | None = None, *, seed: int = 0, horizon: float = 0.05,
-                    spacing: float = 0.1, max_lag: int = 200, salvage: bool = False) -> Validation:
+                    spacing: float = 0.1, max_lag: int = 200, salvage: bool = False, monte_carlo: int = 0,
+                    covariance_scale: float = 1.0, jobs: int = 1, executor: str | Executor | None = None) -> Validation:
     """Validate ``bundle`` against logged closed-loop runs.
 
     Parameters
@@ -392,6 +408,17 @@ def validate_bundle(logs: str | os.PathLike[str] | Sequence[str | os.PathLike[st
         Largest lag [samples] of the residual auto-correlation.
     salvage : bool
         Read the readable part of damaged logs (with a warning).
+    monte_carlo : int
+        N closed-loop replays per log with plants drawn from the bundle's fit covariances
+        (:mod:`.montecarlo`; 0: none). Each log's metrics get a ``monte_carlo`` object.
+    covariance_scale : float
+        s >= 0: the draws are N(value, s C) [1]. With s = 0 every run is the nominal replay
+        (sensor noise included), so all N agree; with s > 0 each run also has its own noise.
+    jobs : int
+        Local processes for the Monte Carlo runs (1: in this process).
+    executor : str or Executor, optional
+        ``"dask://HOST:PORT"`` (a running Dask scheduler) or an executor the caller owns, instead of
+        ``jobs``. The numbers are the same wherever the runs go.
 
     Returns
     -------
@@ -404,8 +431,14 @@ def validate_bundle(logs: str | os.PathLike[str] | Sequence[str | os.PathLike[st
     LogError, RigFileError, ValidationError (all InputError)
         A log without the signals the replay needs (y, p1, p2, u), a rig file with an unknown
         key, bad settings, or no log that can be validated (the first reason).
+    MonteCarloError, UsageError (InputError)
+        ``monte_carlo`` not a whole number >= 0, ``covariance_scale`` < 0, a friction section without
+        covariance when ``monte_carlo`` > 0, bad ``jobs`` / ``executor``.
     """
     bundle, source = _load_bundle(bundle)
+    runs = mc.check_runs(monte_carlo)
+    covariance_scale = check_number("covariance_scale", covariance_scale, "1", lower=0.0, error=mc.MonteCarloError)
+    check_jobs(jobs)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValidationError(f"seed: expected a non-negative integer, found {seed!r}")
     horizon = check_number("horizon", horizon, "s", lower=0.0, lower_open=True, error=ValidationError)
@@ -415,7 +448,10 @@ def validate_bundle(logs: str | os.PathLike[str] | Sequence[str | os.PathLike[st
     paths = [logs] if isinstance(logs, (str, os.PathLike)) else list(logs)
     if not paths:
         raise ValidationError("logs: expected at least one log, found none")
+    # the draws first: a bundle that cannot serve them fails before any log is replayed
+    draws = mc.draw_plants(bundle, runs, covariance_scale, int(seed)) if runs else None
     rigfile = as_rig_file(rig)
+    replays: list[dict[str, Any]] = []
     done: list[LogValidation] = []
     skipped: list[Skipped] = []
     all_warnings: list[str] = []
@@ -425,7 +461,7 @@ def validate_bundle(logs: str | os.PathLike[str] | Sequence[str | os.PathLike[st
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             frame = read_log(path, log_rig, salvage=salvage, require=REQUIRED_SIGNALS)
-            result = _validate_one(path, str(p), frame, bundle, log_rig, int(seed), horizon, spacing, max_lag)
+            result = _validate_one(path, str(p), frame, bundle, log_rig, int(seed), horizon, spacing, max_lag, replays)
         all_warnings += [str(w.message) if str(p) in str(w.message) else f"{p}: {w.message}" for w in caught]
         if isinstance(result, Skipped):
             skipped.append(result)
@@ -435,5 +471,29 @@ def validate_bundle(logs: str | os.PathLike[str] | Sequence[str | os.PathLike[st
     if not done:
         raise ValidationError(f"no log could be validated: {skipped[0].path}: {skipped[0].reason}"
                               + (f" (and {len(skipped) - 1} more)" if len(skipped) > 1 else ""))
-    return Validation(bundle, source, tuple(done), tuple(skipped), tuple(all_warnings),
-                      {"seed": int(seed), "horizon_s": horizon, "spacing_s": spacing, "max_lag": int(max_lag)})
+    settings = {"seed": int(seed), "horizon_s": horizon, "spacing_s": spacing, "max_lag": int(max_lag)}
+    if draws is not None:
+        done = _monte_carlo(done, replays, draws, covariance_scale, int(seed), jobs, executor)
+        settings["monte_carlo"] = dict(draws.info)
+    return Validation(bundle, source, tuple(done), tuple(skipped), tuple(all_warnings), settings)
+
+
+def _monte_carlo(done: list[LogValidation], replays: list[dict[str, Any]], draws: mc.PlantDraws, scale: float,
+                 seed: int, jobs: int, executor: str | Executor | None) -> list[LogValidation]:
+    """Every (log, run) replay through one ``map_tasks`` call; each log's metrics get its ``monte_carlo``."""
+    tasks = []
+    for log, inputs in zip(done, replays):
+        grid = inputs["grid"]
+        model = mc.light(inputs["model"])
+        initial = tuple(float(grid.signals[name][0]) for name in ("y", "p1", "p2"))   # replay() clamps y
+        tasks += [mc.ReplayTask(log.name, k, plant, model, inputs["settings"], grid.t, grid.dt, initial,
+                                inputs["reference"], grid.signals["y_ref"], inputs["noise"],
+                                mc.noise_seed(seed, log.name, k, scale)) for k, plant in enumerate(draws.plants)]
+    with open_executor(jobs, executor) as pool:
+        results = map_tasks(mc.replay_task, tasks, pool)
+    n = len(draws.plants)
+    out = []
+    for i, log in enumerate(done):
+        summary = mc.summarise(results[i * n:(i + 1) * n], log.metrics["tracking"]["logged"], draws.info)
+        out.append(dataclasses.replace(log, metrics={**log.metrics, "monte_carlo": summary}))
+    return out
