@@ -1,4 +1,5 @@
-"""``identify validate LOGS... --bundle B [--rig RIG] --out DIR [--open]`` (DESIGN.md, "The command")."""
+"""``identify validate LOGS... --bundle B [--rig RIG] --out DIR [--monte-carlo N] [--covariance-scale S]
+[--jobs N | --executor dask://HOST:PORT] [--open]`` (DESIGN.md, "The command")."""
 
 from __future__ import annotations
 
@@ -20,6 +21,16 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, metavar="DIR",
                         help="folder for report.html, metrics.json and one CSV per log (other files are left alone)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the replay's sensor noise (default 0)")
+    parser.add_argument("--monte-carlo", type=int, default=0, metavar="N",
+                        help="N closed-loop replays per log with the plant drawn from the bundle's fit covariances "
+                             "(default 0: none)")
+    parser.add_argument("--covariance-scale", type=float, default=1.0, metavar="S",
+                        help="draw from N(value, S x covariance) (default 1; 0: every run the nominal replay)")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--jobs", type=int, default=1, metavar="N",
+                       help="local processes for the Monte Carlo runs (default 1: this process)")
+    where.add_argument("--executor", default=None, metavar="dask://HOST:PORT",
+                       help="run the Monte Carlo runs on a Dask scheduler (pip install -e '.[dask]')")
     parser.add_argument("--open", action="store_true", help="open the report in the web browser")
 
 
@@ -38,7 +49,9 @@ def run(args: argparse.Namespace) -> int:
     """
     from . import validate_bundle, write_outputs
 
-    validation = validate_bundle(args.logs, args.bundle, args.rig, seed=args.seed, salvage=args.salvage)
+    validation = validate_bundle(args.logs, args.bundle, args.rig, seed=args.seed, salvage=args.salvage,
+                                 monte_carlo=args.monte_carlo, covariance_scale=args.covariance_scale, jobs=args.jobs,
+                                 executor=args.executor)
     written = write_outputs(validation, args.out)
     for line in validation.summary():
         print(line)

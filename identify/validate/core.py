@@ -437,7 +437,7 @@ def validate_bundle(logs: str | os.PathLike[str] | Sequence[str | os.PathLike[st
     """
     bundle, source = _load_bundle(bundle)
     runs = mc.check_runs(monte_carlo)
-    covariance_scale = check_number("covariance_scale", covariance_scale, "1", lower=0.0, error=mc.MonteCarloError)
+    covariance_scale = check_number("--covariance-scale", covariance_scale, "1", lower=0.0, error=mc.MonteCarloError)
     check_jobs(jobs)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValidationError(f"seed: expected a non-negative integer, found {seed!r}")

@@ -254,6 +254,50 @@ def benefit_figure(validation: Validation) -> str:
     return _png(fig)
 
 
+def monte_carlo_figure(validation: Validation) -> str:
+    """Per log: the histogram of the Monte Carlo tracking RMS, its 5-95 % band and the logged RMS."""
+    logs = [log for log in validation.logs if "monte_carlo" in log.metrics]
+    cols = min(3, len(logs))
+    rows = -(-len(logs) // cols)
+    fig, ax = _figure(rows, cols, 2.4)
+    for a in ax.ravel()[len(logs):]:
+        a.set_visible(False)
+    for a, log in zip(ax.ravel(), logs):
+        m = log.metrics["monte_carlo"]
+        runs, dist, logged = 1e3 * np.asarray(m["runs_rms_m"]), m["rms_m"], 1e3 * m["logged"]["rms_m"]
+        a.hist(runs, bins=max(5, min(30, runs.size // 2)), color="tab:blue", alpha=0.7, label=f"{m['runs']} runs")
+        a.axvspan(1e3 * dist["p05"], 1e3 * dist["p95"], color="tab:orange", alpha=0.25, label="5-95 %")
+        a.axvline(logged, color="k", lw=1.2, label=f"logged {logged:.3g} mm")
+        a.set_title(log.name, fontsize=8)
+        a.set_xlabel("tracking RMS [mm]")
+        a.legend(fontsize=6)
+    return _png(fig)
+
+
+def _monte_carlo_section(validation: Validation) -> str:
+    logs = [log for log in validation.logs if "monte_carlo" in log.metrics]
+    if not logs:
+        return ""
+    d = validation.settings.get("monte_carlo", {})
+    valve = d.get("sections", {}).get("valve", {})
+    rows = []
+    for log in logs:
+        m = log.metrics["monte_carlo"]
+        for key, label in (("rms", "RMS"), ("max_abs", "max |e|")):
+            dist = m[f"{key}_m"]
+            rows.append((log.name, label, _num(1e3 * dist["median"]), _num(1e3 * dist["p05"]), _num(1e3 * dist["p95"]),
+                         _num(1e3 * m["logged"][f"{key}_m"]), "yes" if m["inside_band"][key] else "no"))
+    return "\n".join([
+        "<h2>Monte Carlo: the calibration's uncertainty as tracking error</h2>",
+        f"<p>{_e(d.get('runs'))} closed-loop replays per log, plants drawn from {_e(d.get('distribution'))} with "
+        f"covariance_scale {_e(d.get('covariance_scale'))} (friction: {_e(', '.join(d.get('sections', {}).get('friction', {}).get('parameters', [])))}; "
+        f"valve: {_e(valve.get('note'))}); {_e(d.get('rejected'))} draws outside the physical bounds rejected and drawn "
+        f"again. The controller's model stays the nominal one. Sensor noise: {_e(d.get('noise'))}.</p>",
+        _table(["log", "tracking error", "median [mm]", "5 % [mm]", "95 % [mm]", "logged [mm]", "logged inside 5-95 %"],
+               rows, 2),
+        monte_carlo_figure(validation)])
+
+
 # --- page ---------------------------------------------------------------------------------------
 
 def _bundle_section(bundle: Bundle, source: str) -> str:
@@ -372,7 +416,8 @@ def render_html(validation: Validation) -> str:
     parts += ["<h2>Bundle</h2>", _bundle_section(b, validation.bundle_source),
               "<h3>Friction-velocity map</h3>", friction_figure(b, models, validation.logs),
               "<h3>Valve maps</h3>", valve_figure(b),
-              "<h2>Predicted benefit of friction compensation</h2>", benefit_figure(validation)]
+              "<h2>Predicted benefit of friction compensation</h2>", benefit_figure(validation),
+              _monte_carlo_section(validation)]
     parts += [_log_section(log) for log in validation.logs]
     parts.append("</body></html>")
     return "\n".join(parts)
