@@ -20,6 +20,10 @@ startup_baseline_s             wall time of `python -c "import numpy, pandas, mc
 startup_ratio                  their ratio (target <= 1.5)
 validate_log_s                 validate_bundle on one 16 s tracking log (replay, counterfactual, k-step), after warm-up
 validate_report_s              writing report.html, metrics.json and the CSV for it
+montecarlo_runs_per_s_1proc    a 32-run Monte Carlo validation of one 16 s tracking log, runs per second in
+                               this process (scripts/bench_montecarlo.py)
+montecarlo_runs_per_s_2proc    the same on 2 local processes, pool started (_startup: start-up included)
+montecarlo_speedup_2proc       their ratio (target >= 1.6; _startup: start-up included), same script
 """
 
 from __future__ import annotations
@@ -131,6 +135,13 @@ def bench_logs(quick: bool) -> list[tuple[str, float]]:
     return bench_log_reading(duration_s=20.0 if quick else 100.0)
 
 
+def bench_montecarlo(quick: bool) -> list[tuple[str, float]]:
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_montecarlo import bench_montecarlo as run
+
+    return run(quick)
+
+
 def bench_valve(quick: bool) -> list[tuple[str, float]]:
     """Wall time of ``identify valve`` on the default data set's valve-step logs (generated or cached)."""
     import contextlib
@@ -214,7 +225,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="shorter baselines")
     groups = {"closed_loop": bench_closed_loop, "logs": bench_logs, "startup": bench_startup, "valve": bench_valve,
-              "friction": bench_friction, "validate": bench_validate}
+              "friction": bench_friction, "validate": bench_validate, "montecarlo": bench_montecarlo}
     parser.add_argument("--only", choices=list(groups), help="run one group")
     args = parser.parse_args(argv)
     for name, fn in groups.items():
