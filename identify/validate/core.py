@@ -113,7 +113,7 @@ class Validation:
     warnings : tuple of str
         Every warning (the logs' and the bundle's), one line each.
     settings : dict
-        seed, horizon, spacing, max_lag.
+        seed, horizon, spacing, max_lag; ``monte_carlo`` (the draw settings) when one ran.
     """
 
     bundle: Bundle
@@ -181,7 +181,8 @@ class Validation:
         dict
             ``format``, ``bundle`` (source, sections, provenance), ``settings``, ``logs`` (one
             object per validated log: path, name, duration_s, dt_s, reference, controller,
-            sensors, tracking, signals, holds, open_loop, counterfactual, warnings),
+            sensors, tracking, signals, holds, open_loop, counterfactual, warnings; ``monte_carlo``
+            with a Monte Carlo, :func:`.montecarlo.summarise`),
             ``skipped`` ([{path, reason}]), ``warnings``.
         """
         return {"format": "servopneu.validate/1",

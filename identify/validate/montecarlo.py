@@ -353,15 +353,25 @@ class ReplayTask:
     Attributes
     ----------
     log : str
-        The log's stem; run : int, k.
+        The log's stem.
+    run : int
+        k, from 0.
     plant, model : Bundle
         The drawn plant and the controller's (nominal) model.
     settings : ControllerSettings
-    y0, p1_0, p2_0 : float
-        Initial state [m, Pa, Pa]; dt : float [s]; reference : (4, N) y_d and derivatives.
+        The rig's ``[controller]``.
+    t : numpy.ndarray
+        The control grid [s]; dt : float, its period [s].
+    initial : (float, float, float)
+        The log's first y [m], p1, p2 [Pa].
+    reference : numpy.ndarray
+        (4, N) y_d and derivatives [m, m/s, m/s^2, m/s^3].
     y_ref : numpy.ndarray
         The logged reference on the grid [m] (the tracking error's).
-    noise : SensorNoise; seed : int
+    noise : SensorNoise
+        The log's sensor model.
+    seed : int
+        This run's noise seed (:func:`noise_seed`).
     """
 
     log: str
