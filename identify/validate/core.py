@@ -27,7 +27,7 @@ from servopneu.plant.files import sha256_file
 from servopneu.plant.parameters import check_number
 
 from .. import metrics
-from ..executor import check_jobs, map_tasks, open_executor
+from ..executor import check_jobs, dask_address, map_tasks, open_executor
 from ..logs.reader import as_rig_file, read_log
 from ..logs.rigfile import REQUIRED_SIGNALS, RigFile, load_rig_file
 from . import montecarlo as mc
@@ -440,6 +440,8 @@ def validate_bundle(logs: str | os.PathLike[str] | Sequence[str | os.PathLike[st
     runs = mc.check_runs(monte_carlo)
     covariance_scale = check_number("--covariance-scale", covariance_scale, "1", lower=0.0, error=mc.MonteCarloError)
     check_jobs(jobs)
+    if isinstance(executor, str):
+        dask_address(executor)          # a bad address fails before any log is replayed
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValidationError(f"seed: expected a non-negative integer, found {seed!r}")
     horizon = check_number("horizon", horizon, "s", lower=0.0, lower_open=True, error=ValidationError)

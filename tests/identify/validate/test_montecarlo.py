@@ -170,6 +170,8 @@ def _cli(args, capsys):
     (["--monte-carlo", "2.5"], "--monte-carlo: invalid int value: '2.5'"),
     (["--monte-carlo", "2", "--covariance-scale", "-0.5"], "--covariance-scale: expected a non-negative"),
     (["--monte-carlo", "2", "--jobs", "0"], "--jobs: expected a whole number of processes >= 1, found 0"),
+    (["--monte-carlo", "2", "--executor", "localhost:8786"], "--executor: expected 'dask://HOST:PORT'"),
+    (["--monte-carlo", "2", "--jobs", "2", "--executor", "dask://localhost:8786"], "not allowed with argument"),
 ])
 def test_bad_settings_exit_2_with_one_line(rigs, tmp_path, capsys, extra, message):
     logs, bundle = rigs["paper"]
