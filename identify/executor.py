@@ -26,8 +26,9 @@ R = TypeVar("R")
 
 #: scheme of an executor address given on the command line
 DASK_SCHEME = "dask://"
-#: modules a local worker process imports before its first task (compiled kernels load from cache)
-WORKER_PRELOAD = ("servopneu.plant.simulator", "servopneu.controller.loop")
+#: modules a local worker process imports before its first task (compiled kernels load from cache;
+#: the Monte Carlo replay's module, so a worker does not import the validation stack itself)
+WORKER_PRELOAD = ("servopneu.plant.simulator", "servopneu.controller.loop", "servopneu.identify.validate.montecarlo")
 #: seconds to wait for a Dask scheduler before giving up
 DASK_CONNECT_TIMEOUT = 10.0
 
