@@ -19,6 +19,7 @@ is the whole call less a plain validation of the same log.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import tempfile
 import time
@@ -52,7 +53,8 @@ def bench_bundle() -> Bundle:
     fr = paper.friction
     names = list(fr.names)
     se = {n: 0.01 * getattr(fr, n) for n in names}
-    record = FitRecord("benchmark: 1 % stderr", {}, {n: {"value": getattr(fr, n), "stderr": se[n], "unit": ""} for n in names},
+    parameters = {n: {"value": getattr(fr, n), "stderr": se[n], "unit": ""} for n in names}
+    record = FitRecord("benchmark: 1 % stderr", {}, parameters,
                        {"parameters": names, "matrix": np.diag([se[n] ** 2 for n in names]).tolist()},
                        {"points": 1, "residual_rms": 0.0, "residual_unit": "N"})
     return paper.replace(friction=type(fr)(**{n: getattr(fr, n) for n in names}, fit=record.to_dict()))
@@ -94,12 +96,18 @@ def bench_montecarlo(quick: bool = False) -> list[tuple[str, float]]:
             return validate_bundle([log], bundle, **kwargs)
 
         validate(monte_carlo=2)   # warm-up: imports, compiled kernels, caches
-        serial = min(_mc_seconds(validate, SerialExecutor(), monte_carlo=RUNS) for _ in range(repeat))
+        # serial and parallel interleaved, best of each: a machine shared with other work loads both alike
+        serial, warm = math.inf, math.inf
         with open_executor(jobs=2) as pool:
             validate(monte_carlo=8, executor=pool)      # start the workers and load their kernels
-            warm = min(_mc_seconds(validate, pool, monte_carlo=RUNS) for _ in range(repeat))
-        base = min(_timed(lambda: validate()) for _ in range(repeat))
-        with_startup = min(_timed(lambda: validate(monte_carlo=RUNS, jobs=2)) for _ in range(repeat)) - base
+            for _ in range(repeat):
+                serial = min(serial, _mc_seconds(validate, SerialExecutor(), monte_carlo=RUNS))
+                warm = min(warm, _mc_seconds(validate, pool, monte_carlo=RUNS))
+        base, whole = math.inf, math.inf
+        for _ in range(repeat):
+            base = min(base, _timed(lambda: validate()))
+            whole = min(whole, _timed(lambda: validate(monte_carlo=RUNS, jobs=2)))
+        with_startup = whole - base
     one, two, two_startup = RUNS / serial, RUNS / warm, RUNS / with_startup
     return [("montecarlo_runs_per_s_1proc", one), ("montecarlo_runs_per_s_2proc", two),
             ("montecarlo_runs_per_s_2proc_startup", two_startup), ("montecarlo_speedup_2proc", two / one),
