@@ -6,8 +6,9 @@ coefficients and openings (Perondi-Guenther) or C, b, m and openings (ISO 6358) 
 N(theta, s C), s the covariance scale. A draw outside a parameter's physical bounds (sigma0 <= 0,
 Fs < Fc, an opening outside [0, 1] or not increasing with |u|, a negative flow branch, ...) is
 rejected and drawn again, and the rejections are counted: never clipped. Each plant then replays
-every log in closed loop with the rig's controller, whose model stays the nominal one (the lab's
-calibrated controller); the predicted tracking error's median and 5-95 % band are set against the
+every log in closed loop with the rig's controller, whose model stays the one the ordinary replay
+uses (a rig file's ``model_bundle``, a workbench log's own record, else the bundle's nominal values:
+the lab's calibrated controller), the same for every draw; the predicted tracking error's median and 5-95 % band are set against the
 logged one.
 
 Sensor noise: with s > 0 each run has its own noise, the stream ``stream_seed(seed, "<log>/mc-<k>")``

@@ -293,7 +293,7 @@ def _monte_carlo_section(validation: Validation) -> str:
         f"covariance_scale {_e(d.get('covariance_scale'))} (friction: {_e(', '.join(d.get('sections', {}).get('friction', {}).get('parameters', [])))}; "
         f"valve: {_e(str(valve.get('parameters')) + ' parameters' if valve.get('drawn') else valve.get('note'))}); "
         f"{_e(d.get('rejected'))} draws outside the physical bounds rejected and drawn "
-        f"again. The controller's model stays the nominal one. Sensor noise: {_e(d.get('noise'))}.</p>",
+        f"again. The controller's model is the ordinary replay's, the same for every draw. Sensor noise: {_e(d.get('noise'))}.</p>",
         _table(["log", "tracking error", "median [mm]", "5 % [mm]", "95 % [mm]", "logged [mm]", "logged inside 5-95 %"],
                rows, 2),
         monte_carlo_figure(validation)])
