@@ -196,3 +196,14 @@ def test_runs_must_be_a_whole_number_from_python(rigs, runs):
     logs, bundle = rigs["paper"]
     with pytest.raises(MonteCarloError, match="--monte-carlo: expected a whole number"):
         validate_bundle(logs[:1], bundle, monte_carlo=runs)
+
+
+def test_command_prints_the_monte_carlo_line(rigs, tmp_path, capsys):
+    logs, bundle = rigs["paper"]
+    status, out = cli.main(["validate", str(logs[0]), "--bundle", str(bundle), "--out", str(tmp_path / "v"),
+                            "--monte-carlo", "4", "--covariance-scale", "0.5"]), capsys.readouterr().out
+    assert status == 0
+    line = next(x for x in out.splitlines() if "Monte Carlo" in x)
+    assert line.startswith(f"{logs[0].stem}: Monte Carlo 4 runs (covariance x0.5, 0 draws rejected): tracking RMS median")
+    doc = json.loads((tmp_path / "v" / "metrics.json").read_text())
+    assert doc["logs"][0]["monte_carlo"]["draws"]["covariance_scale"] == 0.5
