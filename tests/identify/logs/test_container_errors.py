@@ -13,7 +13,7 @@ from servopneu.identify.logs.compression import COMPRESSIONS, DecompressError, d
 from servopneu.identify.logs.container import parse_chunk_header
 from servopneu.identify.logs.summary import read_overview
 
-from conftest import frame_streams, json_rig_text, rig_toml, write_json_streams
+from log_fixtures import frame_streams, json_rig_text, rig_toml, write_json_streams
 
 
 @pytest.fixture()

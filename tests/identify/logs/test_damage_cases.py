@@ -14,7 +14,7 @@ from servopneu.identify import cli
 from servopneu.identify.logs import LogError, LogWarning, read_log
 from servopneu.identify.logs.container import OP_CHUNK, OP_MESSAGE, U64, parse_chunk_header, read_mcap
 
-from conftest import rig_toml
+from log_fixtures import rig_toml
 from test_fuzz import RIG, small_log
 
 

@@ -9,7 +9,7 @@ import pytest
 
 from servopneu.identify.logs import read_logs
 
-from conftest import frame_streams, json_rig_text, rig_toml, write_json_streams
+from log_fixtures import frame_streams, json_rig_text, rig_toml, write_json_streams
 
 ROS1_SAMPLE = "float64 v\n"
 ROS1_STAMPED = "Header header\nfloat64[] position\n================================================================================\n" \

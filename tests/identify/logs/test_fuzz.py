@@ -22,7 +22,7 @@ from mcap.writer import CompressionType, IndexType, Writer
 from servopneu.identify.logs import LogError, LogWarning, inspect_log, read_log
 from servopneu.identify.logs.container import read_mcap
 
-from conftest import rig_toml
+from log_fixtures import rig_toml
 from fuzzing import mutations
 
 TOPICS = {"/x/y": 0.4, "/x/p1": 3.0e5, "/x/p2": 2.5e5, "/x/u": 0.5}

@@ -7,7 +7,7 @@ import json
 
 from servopneu.identify import cli
 
-from conftest import frame_streams, json_rig_text, rig_toml, write_json_streams
+from log_fixtures import frame_streams, json_rig_text, rig_toml, write_json_streams
 
 KEYS = ["path", "size", "messages", "topics", "signals", "problems"]
 TOPIC_KEYS = ["topic", "schema", "schema_encoding", "message_encoding", "messages", "first_log_time", "last_log_time"]

@@ -8,7 +8,7 @@ import pytest
 from servopneu.identify import REQUIRED_SIGNALS, LogError, read_logs
 from servopneu.identify import cli
 
-from conftest import SIGNALS, frame_streams, json_rig_text, rig_toml, write_json_streams
+from log_fixtures import SIGNALS, frame_streams, json_rig_text, rig_toml, write_json_streams
 
 
 @pytest.fixture()

@@ -18,7 +18,7 @@ from servopneu.identify.logs.decode import ChannelDecoder
 from servopneu.identify.logs.fieldpath import FieldPath
 from servopneu.identify.logs.container import read_mcap
 
-from conftest import (
+from log_fixtures import (
     POINT_STAMPED,
     SIGNALS,
     frame_streams,

@@ -14,7 +14,7 @@ from servopneu.identify.logs import signal_checks as checks
 from servopneu.identify.logs.summary import read_overview
 from servopneu.plant.errors import InputError
 
-from conftest import SIGNALS, frame_streams, json_rig_text, rig_toml, write_json_streams, write_ros2_streams
+from log_fixtures import SIGNALS, frame_streams, json_rig_text, rig_toml, write_json_streams, write_ros2_streams
 
 
 def error_of(*args, **kwargs) -> str:
