@@ -40,11 +40,16 @@ class Stream:
 
 @dataclass
 class Aligned:
-    """Signals on the base time line, with what was dropped and why."""
+    """Signals on the base time line, with what was dropped and why.
+
+    ``block``: the columns as rows 1.. of one float64 array (in the order of the streams;
+    row 0 is free for the frame's time column), ``columns`` views of those rows.
+    """
 
     base: str
     t_ns: np.ndarray
     columns: dict[str, np.ndarray]
+    block: np.ndarray = field(default_factory=lambda: np.zeros((1, 0)))
     gaps: list[dict] = field(default_factory=list)
     lags: dict[str, dict] = field(default_factory=dict)
     trimmed: dict[str, int] = field(default_factory=dict)
@@ -126,7 +131,7 @@ def choose_base(streams: dict[str, Stream], required: tuple[str, ...]) -> str:
     return min(candidates, key=lambda s: streams[s].period_ns)
 
 
-def align(streams: dict[str, Stream], base: str, gap_factor: float = GAP_FACTOR) -> Aligned:
+def align(streams: dict[str, Stream], base: str, gap_factor: float = GAP_FACTOR, *, release: bool = False) -> Aligned:
     """Zero-order-hold every stream onto ``streams[base].t_ns``, dropping stale rows.
 
     Parameters
@@ -135,34 +140,45 @@ def align(streams: dict[str, Stream], base: str, gap_factor: float = GAP_FACTOR)
     base : the signal whose time stamps are the time base.
     gap_factor : a gap is an interval longer than this many median intervals; rows in a
         gap of any signal are dropped (not interpolated).
+    release : empty each stream's ``values`` once they are copied into the frame's block
+        (their time stamps stay): a long log's memory then holds the columns about once.
 
     Returns
     -------
     Aligned
-        The base times [ns], one column per signal, the gaps and rate changes (times [s]
+        The base times [ns], one column per signal (rows of ``block``), the gaps and rate changes (times [s]
         relative to the first row kept), the lags of held values and the rows trimmed.
     """
     tb = streams[base].t_ns
     keep = np.ones(len(tb), dtype=bool)
-    held: dict[str, np.ndarray] = {base: np.zeros(len(tb), dtype=np.int64)}
-    ages: dict[str, np.ndarray] = {base: np.zeros(len(tb), dtype=np.int64)}
-    columns = {base: streams[base].values}
+    held: dict[str, np.ndarray] = {}  # index of the value held at each base time (int32 where it fits)
     stale_by: dict[str, np.ndarray] = {}
     for name, s in streams.items():
         if name == base:
             continue
         idx = np.searchsorted(s.t_ns, tb, side="right") - 1
         has = idx >= 0
-        idx = np.maximum(idx, 0)
-        age = tb - s.t_ns[idx]
-        fresh = has & (age <= gap_factor * s.period_ns)
+        np.maximum(idx, 0, out=idx)
+        fresh = has & (tb - s.t_ns[idx] <= gap_factor * s.period_ns)
         keep &= fresh
-        columns[name] = s.values[idx]
-        held[name], ages[name] = idx, age
+        held[name] = idx.astype(np.int32) if len(s.t_ns) < 2**31 else idx
         stale_by[name] = ~fresh
+        del idx, has, fresh
 
-    out = Aligned(base=base, t_ns=tb[keep], columns={k: v[keep] for k, v in columns.items()})
-    if not keep.any():
+    # One float64 block for the frame (row 0 is left for the caller's time column), filled a
+    # signal at a time: a long log never holds the columns twice.
+    rows = int(np.count_nonzero(keep))
+    block = np.empty((len(streams) + 1, rows))
+    out = Aligned(base=base, t_ns=tb if rows == len(tb) else tb[keep], columns={}, block=block)
+    for row, (name, s) in enumerate(streams.items(), start=1):
+        if name == base:
+            np.compress(keep, s.values, out=block[row])
+        else:
+            np.take(s.values, held[name][keep], out=block[row])
+        out.columns[name] = block[row]
+        if release:  # the frozen Stream keeps its stamps; only the copied values go
+            object.__setattr__(s, "values", np.empty(0, s.values.dtype))
+    if not rows:
         return out
     first, last = int(np.argmax(keep)), len(keep) - 1 - int(np.argmax(keep[::-1]))
     t0 = int(tb[first])
@@ -185,14 +201,18 @@ def align(streams: dict[str, Stream], base: str, gap_factor: float = GAP_FACTOR)
                 out.gaps.append(_gap("end", name, s.topic, seconds(s.t_ns[-1]), seconds(tb[-1]), tail, period))
         for k in find_gaps(s.t_ns, period, gap_factor):
             lo, hi = s.t_ns[k], s.t_ns[k + 1]
-            rows = 0 if name == base else int(np.count_nonzero(stale_by[name] & inner & (tb > lo) & (tb < hi)))
-            out.gaps.append(_gap("gap", name, s.topic, seconds(lo), seconds(hi), rows, period))
+            dropped = 0 if name == base else int(np.count_nonzero(stale_by[name] & inner & (tb > lo) & (tb < hi)))
+            out.gaps.append(_gap("gap", name, s.topic, seconds(lo), seconds(hi), dropped, period))
         for i, j, local in rate_changes(s.t_ns, period):
             entry = _gap("rate-change", name, s.topic, seconds(s.t_ns[i]), seconds(s.t_ns[j]), 0, period)
             entry["local_period"] = local / 1e9
             out.gaps.append(entry)
-        age = ages[name][keep]
+        if name == base:
+            age = np.zeros(len(out.t_ns), dtype=np.int64)
+        else:
+            age = out.t_ns - s.t_ns[held.pop(name)[keep]]  # the held value's age at each kept row [ns]
         out.lags[name] = {"topic": s.topic, "median": float(np.median(age)) / 1e9, "max": float(age.max()) / 1e9}
+        del age
     out.gaps.sort(key=lambda g: (g["start"], g["signal"]))
     return out
 

@@ -104,6 +104,10 @@ class McapData:
     def message_count(self) -> int:
         return sum(len(m) for m in self.messages.values())
 
+    def count(self, channel_id: int) -> int:
+        """Messages of a channel."""
+        return len(self.messages[channel_id]) if channel_id in self.messages else 0
+
     def payload(self, channel_id: int, k: int) -> bytes:
         """The raw message data of message ``k`` (file order) of a channel."""
         m = self.messages[channel_id]

@@ -288,14 +288,19 @@ def _is_repeated(fd: Any) -> bool:
 
 
 class ChannelDecoder:
-    """Decodes the channels of one :class:`McapData` (decoded messages cached per channel)."""
+    """Decodes the channels of one :class:`McapData` (decoded messages cached per channel).
 
-    def __init__(self, data: McapData, *, fast: bool = True) -> None:
+    ``decoders``: a channel id -> generic decoder cache to share between instances (one per
+    slice of a file read chunk by chunk, :mod:`.chunked`), so a schema is parsed once.
+    """
+
+    def __init__(self, data: McapData, *, fast: bool = True,
+                 decoders: dict[int, Callable[[bytes], Any]] | None = None) -> None:
         self.data = data
         self.fast = fast
         self._objects: dict[int, list[Any]] = {}
         self._compact: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-        self._decoders: dict[int, Callable[[bytes], Any]] = {}
+        self._decoders: dict[int, Callable[[bytes], Any]] = {} if decoders is None else decoders
 
     def describe(self, channel_id: int) -> str:
         schema = self.data.schema_of(channel_id)

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import os
 import warnings
-from collections.abc import Collection, Sequence
+from collections.abc import Callable, Collection, Sequence
 from pathlib import Path
 from types import ModuleType
 from typing import Any, overload
@@ -33,6 +33,7 @@ from . import signal_checks
 from .align import Aligned, Stream, align, choose_base
 from .decode import ChannelDecoder
 from .errors import LogError, LogWarning
+from .chunked import Fallback, FieldRequest, IndexedLog, open_indexed, read_fields
 from .container import McapData
 from .sources import read_source
 from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, RigFile, SignalSpec, load_rig_file
@@ -129,7 +130,7 @@ def _channel_list(data: McapData) -> str:
     items = []
     for cid, channel in sorted(data.channels.items(), key=lambda kv: kv[1].topic):
         schema = data.schema_of(cid)
-        count = len(data.messages[cid]) if cid in data.messages else 0
+        count = data.count(cid)
         items.append(f"{channel.topic} ({schema.name if schema else channel.message_encoding}, {count} messages)")
     return ", ".join(items) if items else "none"
 
@@ -286,24 +287,27 @@ def absent_reason(data: McapData, spec: SignalSpec) -> str | None:
     cids = topic_channels(data, spec.topic)
     if not cids:
         return f"topic {spec.topic!r} is not in the file"
-    if not any(c in data.messages and len(data.messages[c]) for c in cids):
+    if not any(data.count(c) for c in cids):
         return f"topic {spec.topic!r} has no messages"
     return None
 
 
-def _stream(data: McapData, decoder: ChannelDecoder, name: str, spec: SignalSpec, where: str) -> Stream:
+#: (values float64, time stamps int64 [ns]) of one channel's messages for a signal, in file order
+Fetch = Callable[[int, SignalSpec, str], tuple[np.ndarray, np.ndarray]]
+
+
+def _stream(data: McapData | IndexedLog, fetch: Fetch, name: str, spec: SignalSpec, where: str) -> Stream:
     """One signal, decoded, in SI, with its time stamps [ns]; checked."""
     label = f"{where}: {name} on {spec.topic}"
-    cids = [c for c in topic_channels(data, spec.topic) if c in data.messages and len(data.messages[c])]
+    cids = [c for c in topic_channels(data, spec.topic) if data.count(c)]
     times, values = [], []
     for cid in cids:
-        try:
-            values.append(decoder.values(cid, spec.path))
-            times.append(decoder.stamps(cid, spec.time, spec.time_path))
-        except InputError as exc:
-            raise LogError(f"{label} ({decoder.describe(cid)}): {exc}") from None
+        v, t = fetch(cid, spec, label)
+        values.append(v)
+        times.append(t)
     t_ns = np.concatenate(times) if len(times) > 1 else times[0]
     raw = np.concatenate(values) if len(values) > 1 else values[0]
+    del times, values
     if len(cids) > 1:  # several channels of one topic: one stream in time order
         order = np.argsort(t_ns, kind="stable")
         t_ns, raw = t_ns[order], raw[order]
@@ -312,6 +316,37 @@ def _stream(data: McapData, decoder: ChannelDecoder, name: str, spec: SignalSpec
     if problem:
         raise LogError(f"{label}: {problem}")
     return Stream(name, spec.topic, t_ns, spec.to_si(raw))
+
+
+def _whole_file_fetch(decoder: ChannelDecoder) -> Fetch:
+    def fetch(cid: int, spec: SignalSpec, label: str) -> tuple[np.ndarray, np.ndarray]:
+        try:
+            return decoder.values(cid, spec.path), decoder.stamps(cid, spec.time, spec.time_path)
+        except InputError as exc:
+            raise LogError(f"{label} ({decoder.describe(cid)}): {exc}") from None
+
+    return fetch
+
+
+def _chunked_fetch(data: IndexedLog, specs: dict[str, SignalSpec], present: list[str], fast: bool) -> Fetch:
+    """Read every column the signals need in one pass over the chunks (raises :class:`Fallback`)."""
+    keys: dict[tuple, int] = {}  # a column read once however many signals share it
+    requests: list[FieldRequest] = []
+    for name in present:
+        spec = specs[name]
+        for cid in topic_channels(data, spec.topic):
+            if data.count(cid):
+                for key, request in (((cid, "values", spec.path.text), FieldRequest(cid, "values", path=spec.path)),
+                                     ((cid, "stamps", spec.time), FieldRequest(cid, "stamps", spec.time, spec.time_path))):
+                    if key not in keys:
+                        keys[key] = len(requests)
+                        requests.append(request)
+    columns = read_fields(data, requests, fast=fast)
+
+    def fetch(cid: int, spec: SignalSpec, label: str) -> tuple[np.ndarray, np.ndarray]:
+        return columns[keys[(cid, "values", spec.path.text)]], columns[keys[(cid, "stamps", spec.time)]]
+
+    return fetch
 
 
 def _report(aligned: Aligned, specs: dict[str, SignalSpec], where: str) -> None:
@@ -346,7 +381,7 @@ def _burst_hint(signal: str, spec: SignalSpec, gaps: int) -> str:
 
 
 def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: bool = False,
-             require: Collection[str] = REQUIRED_SIGNALS, fast: bool = True) -> pd.DataFrame:
+             require: Collection[str] = REQUIRED_SIGNALS, fast: bool = True, chunked: bool = True) -> pd.DataFrame:
     """Read one MCAP log into a frame: column ``t`` [s] and the signals in SI on one time base.
 
     Parameters
@@ -360,6 +395,9 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
         ``y_ref``). Any other signal the mapping names is read if the log has it and left
         out of the frame if its topic is not in the log or has no messages.
     fast : use the bulk decoders where the layout allows (False: generic decoders only).
+    chunked : read an intact, indexed MCAP file chunk by chunk (:mod:`.chunked`; memory: the
+        decoded columns and a few MB, not the file); False, or a bag folder, an unindexed or a
+        damaged file: read the whole file at once. Both give the same frame.
 
     Returns
     -------
@@ -389,7 +427,9 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
     unknown = [s for s in require if s not in SIGNAL_NAMES]
     if unknown:
         raise InputError(f"require: unknown signal {unknown[0]!r}; expected any of {', '.join(SIGNAL_NAMES)}")
-    data = read_source(path)
+    data: McapData | IndexedLog | None = open_indexed(path) if chunked and not path.is_dir() else None
+    if data is None:
+        data = read_source(path)
     problem = damage_summary(data, where)
     if problem:
         if data.message_count == 0:
@@ -417,8 +457,15 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
             raise LogError(f"{where}: signal {name}: {reason}; topics in the file: {_channel_list(data)}")
         absent[name] = reason  # optional and not in this log (e.g. y_ref in a valve test)
     present = [n for n in SIGNAL_NAMES if n in specs and n not in absent]
-    decoder = ChannelDecoder(data, fast=fast)
-    streams = {name: _stream(data, decoder, name, specs[name], where) for name in present}
+    if isinstance(data, IndexedLog):
+        try:
+            fetch = _chunked_fetch(data, specs, present, fast)
+        except Fallback:  # damage or a decode error: the whole-file reader says what, as always
+            return read_log(path, rigfile, salvage=salvage, require=require, fast=fast, chunked=False)
+    else:
+        fetch = _whole_file_fetch(ChannelDecoder(data, fast=fast))
+    streams = {name: _stream(data, fetch, name, specs[name], where) for name in present}
+    del fetch  # the decoded columns now live in the streams only
     origin = data.start_ns() or 0
     for name, stream in streams.items():
         spec = specs[name]
@@ -427,14 +474,16 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
             raise LogError(f"{where}: {name} on {spec.topic}: {problem}")
 
     base = choose_base(streams, require)
-    aligned = align(streams, base)
+    aligned = align(streams, base, release=True)
     if len(aligned.t_ns) == 0:
         raise LogError(f"{where}: the signals never overlap in time: no base time ({base} on {specs[base].topic}) "
                        f"has a recent value of every other signal; time spans: "
                        + ", ".join(f"{n} {(s.t_ns[0] - origin) / 1e9:.6g}-{(s.t_ns[-1] - origin) / 1e9:.6g} s" for n, s in streams.items()))
     _report(aligned, specs, where)
     t0 = int(aligned.t_ns[0])
-    frame = pd.DataFrame({"t": (aligned.t_ns - t0) / 1e9, **{n: aligned.columns[n] for n in present}})
+    np.divide(aligned.t_ns - t0, 1e9, out=aligned.block[0])
+    # the block's rows are t and the streams in `present` order: the frame wraps it, no copy
+    frame = pd.DataFrame(aligned.block.T, columns=["t", *streams], copy=False)
     frame.attrs.update({
         "source": str(path),
         "rig": geometry.to_dict(),

@@ -8,7 +8,7 @@ from mcap.writer import CompressionType
 
 from servopneu.identify import LogError, read_logs
 from servopneu.identify import cli
-from servopneu.identify.logs import container, summary
+from servopneu.identify.logs import chunked, container, summary
 from servopneu.identify.logs.compression import COMPRESSIONS, DecompressError, decompress, unsupported_compression
 from servopneu.identify.logs.container import parse_chunk_header
 from servopneu.identify.logs.summary import read_overview
@@ -75,6 +75,7 @@ def test_a_bug_in_decompression_propagates(monkeypatch, lz4_log, capsys):
         raise TypeError("a bug")
 
     monkeypatch.setattr(container, "decompress", broken)
+    monkeypatch.setattr(chunked, "decompress", broken)  # the chunk-by-chunk reader's
     with pytest.raises(TypeError, match="a bug"):
         read_logs(log, rig)
     assert cli.main(["inspect", str(log), "--rig", str(rig), "--check"]) == 1

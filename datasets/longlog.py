@@ -1,0 +1,210 @@
+"""Long ROS 2 rig logs for ingest benchmarks, written piece by piece in bounded memory.
+
+:func:`write_long_ros2_log` writes what :func:`~servopneu.datasets.logformat.write_ros2_log`
+writes (same topics, message types, schemas and rig file, :func:`long_log_rig_toml`), but for
+any duration: an hour at 1 kHz on six topics is 21.6 million messages, which the frame-based
+writer would need in memory (and in Python lists) at once. Here a piece of ``piece_s`` seconds
+is synthesised, CDR-encoded with numpy (every message of a topic has the same layout: only
+the stamp and the value change) and handed to the ``mcap`` writer, then dropped.
+
+The signals are plausible, not simulated (no plant): a 0.5 Hz sine trajectory with a small
+tracking error, chamber pressures in antiphase, a supply pressure, a valve command, and
+seeded Gaussian noise, as :func:`~servopneu.datasets.logformat.example_frame`. Each topic's
+log time lags the sample stamp by its own seeded delay in ``[0, jitter_s)``, as a recorder
+receiving several publishers would; messages are written in log-time order.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from mcap.writer import CompressionType, Writer
+
+from servopneu.plant.errors import InputError
+from servopneu.plant.files import atomic_write
+from servopneu.plant.parameters import check_number
+
+from .logformat import DEFAULT_START_NS, MSGDEFS, ROS2_SIGNALS, ros2_rig_toml
+
+#: the six signals (and topics) of a long log, in writing order
+LONG_LOG_SIGNALS: tuple[str, ...] = ("y", "p1", "p2", "ps", "u", "y_ref")
+
+_COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """A topic's CDR message: the template bytes and where the stamp and the value go [byte]."""
+
+    template: np.ndarray  # uint8, one message
+    stamp: int | None  # offset of header.stamp.sec (nanosec follows), None: no header
+    value: int  # offset of the float64 value
+
+
+def _cdr_string(text: str) -> bytes:
+    raw = text.encode() + b"\0"
+    return len(raw).to_bytes(4, "little") + raw
+
+
+def _pad(buf: bytearray, n: int) -> None:
+    # CDR aligns a field to its size, counted from after the 4-byte encapsulation header
+    while (len(buf) - 4) % n:
+        buf.append(0)
+
+
+def _layout(name: str) -> _Layout:
+    """The CDR (little-endian) layout of a signal's message type (ROS 2 ``ros2msg`` schemas of
+    :data:`~servopneu.datasets.logformat.MSGDEFS`)."""
+    spec = ROS2_SIGNALS[name]
+    buf = bytearray(b"\x00\x01\x00\x00")
+    if spec.datatype == "std_msgs/msg/Float64":
+        buf += bytes(8)
+        return _Layout(np.frombuffer(bytes(buf), np.uint8), None, 4)
+    buf += bytes(8) + _cdr_string(spec.frame_id)  # header: stamp {sec, nanosec}, frame_id
+    if spec.datatype == "sensor_msgs/msg/JointState":
+        _pad(buf, 4)
+        buf += (1).to_bytes(4, "little") + _cdr_string("piston")  # name: ["piston"]
+        _pad(buf, 4)
+        buf += (1).to_bytes(4, "little")  # position: one value
+        _pad(buf, 8)
+        value = len(buf)
+        buf += bytes(8) + bytes(4) + bytes(4)  # the value, empty velocity and effort
+        return _Layout(np.frombuffer(bytes(buf), np.uint8), 4, value)
+    _pad(buf, 8)  # FluidPressure: value, variance (0)
+    value = len(buf)
+    buf += bytes(16)
+    return _Layout(np.frombuffer(bytes(buf), np.uint8), 4, value)
+
+
+def _encode(layout: _Layout, sec: np.ndarray, nanosec: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """One message per row: (n, message size) uint8."""
+    block = np.tile(layout.template, (len(values), 1))
+    if layout.stamp is not None:
+        block[:, layout.stamp:layout.stamp + 4].view("<i4")[:, 0] = sec
+        block[:, layout.stamp + 4:layout.stamp + 8].view("<u4")[:, 0] = nanosec
+    block[:, layout.value:layout.value + 8].view("<f8")[:, 0] = values
+    return block
+
+
+def long_log_signals(t: np.ndarray, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """The synthetic signals at sample times ``t`` [s] (SI: m, Pa absolute, V), with noise from ``rng``.
+
+    Parameters
+    ----------
+    t : sample times [s].
+    rng : the noise generator (seeded by the caller).
+
+    Returns
+    -------
+    dict
+        Signal name (:data:`LONG_LOG_SIGNALS`) -> float64 array like ``t``.
+    """
+    n = len(t)
+    phase = 2 * np.pi * 0.5 * t
+    y_ref = 0.5 + 0.3 * np.sin(phase)
+    return {
+        "y": y_ref - 0.002 * np.cos(phase) + rng.normal(0.0, 1e-5, n),
+        "p1": 4.0e5 + 1.5e5 * np.sin(phase + 0.3) + rng.normal(0.0, 300.0, n),
+        "p2": 4.0e5 - 1.5e5 * np.sin(phase + 0.3) + rng.normal(0.0, 300.0, n),
+        "ps": 7.0e5 + rng.normal(0.0, 500.0, n),
+        "u": 2.0 * np.cos(phase) + rng.normal(0.0, 0.01, n),
+        "y_ref": y_ref,
+    }
+
+
+def write_long_ros2_log(
+    path: str | os.PathLike[str],
+    duration_s: float = 3600.0,
+    rate_hz: float = 1000.0,
+    *,
+    seed: int = 0,
+    piece_s: float = 10.0,
+    jitter_s: float = 3e-4,
+    compression: str = "zstd",
+    chunk_size: int = 1024 * 1024,
+    start_ns: int = DEFAULT_START_NS,
+) -> Path:
+    """Write a long six-topic ROS 2 rig log piece by piece (memory: one piece), atomically.
+
+    Parameters
+    ----------
+    path : the MCAP file to write.
+    duration_s : length of the log [s] (samples at ``k / rate_hz``, k = 0 .. duration * rate - 1).
+    rate_hz : sample rate of every topic [Hz].
+    seed : seeds the noise and the log-time delays (piece ``i`` uses ``default_rng([seed, i])``).
+    piece_s : samples synthesised and written at a time [s].
+    jitter_s : each message's log time lags its stamp by a delay in ``[0, jitter_s)`` [s];
+        below the sample interval, so that messages never reorder.
+    compression : chunk compression, ``"zstd"``, ``"lz4"`` or ``"none"``.
+    chunk_size : uncompressed bytes per chunk [B].
+    start_ns : log time of ``t = 0`` [ns since the Unix epoch].
+
+    Returns
+    -------
+    Path
+        ``path``; the file maps with :func:`long_log_rig_toml` and carries
+        ``duration_s * rate_hz`` messages on each of the six topics.
+
+    Raises
+    ------
+    InputError
+        A parameter out of range or an unknown compression.
+    """
+    where = f"log {os.fspath(path)}"
+    rate_hz = check_number(f"{where}: rate_hz", rate_hz, "Hz", lower=0.0, lower_open=True, upper=1e6)
+    duration_s = check_number(f"{where}: duration_s", duration_s, "s", lower=0.0, lower_open=True)
+    piece_s = check_number(f"{where}: piece_s", piece_s, "s", lower=0.0, lower_open=True)
+    jitter_s = check_number(f"{where}: jitter_s", jitter_s, "s", lower=0.0, upper=1.0 / rate_hz, upper_open=True)
+    if compression not in _COMPRESSIONS:
+        raise InputError(f"{where}: compression: expected one of {', '.join(_COMPRESSIONS)}, found {compression!r}")
+    total = int(round(duration_s * rate_hz))
+    per_piece = max(1, int(round(piece_s * rate_hz)))
+    layouts = {name: _layout(name) for name in LONG_LOG_SIGNALS}
+    period_ns = 1e9 / rate_hz
+
+    def write(fh: Any) -> None:
+        writer = Writer(fh, chunk_size=chunk_size, compression=_COMPRESSIONS[compression])
+        writer.start(profile="ros2", library="servopneu longlog")
+        schema_ids = {}
+        for datatype in sorted({ROS2_SIGNALS[s].datatype for s in LONG_LOG_SIGNALS}):
+            schema_ids[datatype] = writer.register_schema(datatype, "ros2msg", MSGDEFS[datatype].encode())
+        channel_ids = [writer.register_channel(ROS2_SIGNALS[s].topic, "cdr", schema_ids[ROS2_SIGNALS[s].datatype])
+                       for s in LONG_LOG_SIGNALS]
+        add = writer.add_message
+        for piece, k0 in enumerate(range(0, total, per_piece)):
+            k = np.arange(k0, min(k0 + per_piece, total), dtype=np.int64)
+            rng = np.random.default_rng([seed, piece])
+            values = long_log_signals(k / rate_hz, rng)
+            stamp_ns = np.round(k * period_ns).astype(np.int64) + np.int64(start_ns)
+            sec, nanosec = stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000
+            log_ns, payloads = [], []
+            for name in LONG_LOG_SIGNALS:
+                log_ns.append(stamp_ns + np.floor(rng.uniform(0.0, jitter_s * 1e9, len(k))).astype(np.int64))
+                block = _encode(layouts[name], sec, nanosec, values[name])
+                size = block.shape[1]
+                raw = block.tobytes()
+                payloads.append([raw[i:i + size] for i in range(0, len(raw), size)])
+            times = np.concatenate(log_ns)
+            order = np.argsort(times, kind="stable")  # a recorder writes in arrival order
+            topic = (order // len(k)).tolist()
+            index = (order % len(k)).tolist()
+            for s, i, lt in zip(topic, index, times[order].tolist()):
+                add(channel_ids[s], lt, payloads[s][i], lt, sequence=k0 + i)
+        writer.finish()
+
+    return atomic_write(Path(path), write, binary=True)
+
+
+def long_log_rig_toml() -> str:
+    """The rig-file text mapping a log of :func:`write_long_ros2_log` (the six ROS 2 topics).
+
+    Returns
+    -------
+    str
+        TOML text with one ``[signals.*]`` table per signal of :data:`LONG_LOG_SIGNALS`.
+    """
+    return ros2_rig_toml(LONG_LOG_SIGNALS)
