@@ -11,6 +11,14 @@ speedup_vs_scipy               ratio of the two
 scipy_max_position_difference_mm  how far the baseline's trajectory is from ours (same model, same accuracy)
 friction_identify_s            identify_friction on ~2.5 min of 1 kHz paper-rig logs, reading included (target < 60 s)
 log_read_*                     reading a 100 s, 1 kHz, six-topic ROS 2 MCAP log (scripts/bench_logs.py)
+log_read_speedup_vs_mcap_ros2  ... against looping over mcap's iter_decoded_messages (mcap_ros2 decoder), same file
+log_read_speedup_vs_mcap_raw   ... against looping over mcap's raw iter_messages (no decoding), same file
+longlog_<N>s_*                 a generated N s (3600; --quick: 600), 1 kHz, six-topic ROS 2 log (21.6M messages
+                               for the hour), same script: write_seconds, messages, file_mb; read_seconds and
+                               peak_mb (peak RSS, VmHWM, of a fresh process reading it chunk by chunk, minus that of one
+                               that only imports); decoded_mb (the frame's columns + an int64 stamp per message);
+                               peak_over_decoded (target <= 2), peak_over_frame; whole_file_read_seconds and
+                               whole_file_peak_mb: the same log read the old way (whole file at once)
 log_inspect_json_seconds       `identify inspect --json` of that log (from its summary), same script
 log_read_bag_seconds           reading it as a ROS 2 bag folder of three .mcap splits, same script
 valve_identify_s               wall time of `identify valve` (read, fit both families, summary) on the default
@@ -125,10 +133,10 @@ def bench_closed_loop(quick: bool) -> list[tuple[str, float]]:
 def bench_logs(quick: bool) -> list[tuple[str, float]]:
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     try:
-        from bench_logs import bench_log_reading
+        from bench_logs import bench_log_reading, bench_long_log
     except ImportError:
         return []
-    return bench_log_reading(duration_s=20.0 if quick else 100.0)
+    return bench_log_reading(duration_s=20.0 if quick else 100.0) + bench_long_log(600.0 if quick else 3600.0)
 
 
 def bench_valve(quick: bool) -> list[tuple[str, float]]:

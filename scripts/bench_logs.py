@@ -1,12 +1,23 @@
-"""Benchmark: reading a 100 s, 1 kHz, six-topic ROS 2 rig log (600k messages).
+"""Benchmark: reading a 100 s, 1 kHz, six-topic ROS 2 rig log (600k messages), and a long one.
 
 Compares :func:`servopneu.identify.read_logs` (decode, map, check, align: the whole job)
-with only looping over ``mcap``'s ``iter_decoded_messages`` with the ``mcap_ros2`` decoder
-on the same file, in the same run. Run ``python scripts/bench_logs.py``.
+with only looping over ``mcap``'s ``iter_decoded_messages`` with the ``mcap_ros2`` decoder,
+and over its raw ``iter_messages`` (no decoding), on the same file, in the same run.
+
+The long log (:func:`bench_long_log`; an hour, or 10 min with ``--quick``) is written piece by
+piece (:mod:`servopneu.datasets.longlog`) and read in a fresh process, chunk by chunk and then
+the whole file at once (``chunked=False``, the old way); each child reports its peak RSS
+(``VmHWM`` of /proc/self/status: ``getrusage``'s ``ru_maxrss`` would include the forking
+parent's, Linux keeps it across ``execve``), from which the peak of a child that only imports
+what reading needs is subtracted. "Decoded" is what a reader must hold at the end: the frame's
+columns plus one int64 time stamp per message read. Run ``python scripts/bench_logs.py [--quick]``.
 """
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -15,6 +26,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from servopneu.datasets.logformat import example_frame, ros2_rig_toml, write_ros2_log
+from servopneu.datasets.longlog import long_log_rig_toml, write_long_ros2_log
 from servopneu.identify import read_logs
 from servopneu.identify.logs import inspect_logs
 
@@ -29,10 +41,19 @@ def _generic_loop(path: Path) -> int:
     return count
 
 
+def _raw_loop(path: Path) -> int:
+    count = 0
+    with open(path, "rb") as fh:
+        for _ in make_reader(fh).iter_messages():
+            count += 1
+    return count
+
+
 def bench_log_reading(duration_s: float = 100.0) -> list[tuple[str, float]]:
-    """Write the log to a temporary directory, time both readers on it.
+    """Write the log to a temporary directory, time the readers on it.
 
     Returns [("log_read_seconds", t_fast [s]), ("log_read_speedup_vs_mcap_ros2", t_generic / t_fast),
+    ("log_read_speedup_vs_mcap_raw", t_raw / t_fast: ``iter_messages`` without decoding),
     ("log_inspect_json_seconds", the ``inspect --json`` document from the summary [s]),
     ("log_read_bag_seconds", the same log as a ROS 2 bag folder of three splits [s])].
     """
@@ -47,6 +68,10 @@ def bench_log_reading(duration_s: float = 100.0) -> list[tuple[str, float]]:
         count = _generic_loop(log)
         t_generic = time.perf_counter() - start
         assert count == 6 * round(duration_s * 1000.0), count
+        start = time.perf_counter()
+        count = _raw_loop(log)
+        t_raw = time.perf_counter() - start
+        assert count == 6 * round(duration_s * 1000.0), count
         t_inspect = min(_timed(lambda: inspect_logs(log, rig).document()) for _ in range(3))
         bag = Path(tmp) / "bag"
         bag.mkdir()
@@ -56,7 +81,66 @@ def bench_log_reading(duration_s: float = 100.0) -> list[tuple[str, float]]:
             write_ros2_log(bag / f"bag_{k}.mcap", part, seed=1)
         t_bag = min(_timed(lambda: read_logs(bag, rig)) for _ in range(3))
     return [("log_read_seconds", t_fast), ("log_read_speedup_vs_mcap_ros2", t_generic / t_fast),
+            ("log_read_speedup_vs_mcap_raw", t_raw / t_fast),
             ("log_inspect_json_seconds", t_inspect), ("log_read_bag_seconds", t_bag)]
+
+
+#: a child process: import what reading needs, read (unless "imports"), report peak RSS [byte] as JSON
+_CHILD = """
+import json, resource, sys, time
+import mcap_ros2.decoder, zstandard, lz4.frame
+import servopneu.datasets.logformat
+from servopneu.identify.logs.reader import read_log
+out = {}
+if sys.argv[1] != "imports":
+    start = time.perf_counter()
+    frame = read_log(sys.argv[2], sys.argv[3], chunked=sys.argv[1] == "chunked")
+    out["seconds"] = time.perf_counter() - start
+    out["frame_bytes"] = int(frame.memory_usage(index=False).sum())
+    out["stamp_bytes"] = 8 * sum(s["messages"] for s in frame.attrs["signals"].values())
+    out["rows"] = len(frame)
+# VmHWM: this process image's peak RSS; ru_maxrss would also count the forking parent's
+# (Linux keeps the maximum across execve)
+hwm = [line for line in open("/proc/self/status") if line.startswith("VmHWM:")]
+out["peak_rss"] = int(hwm[0].split()[1]) * 1024 if hwm else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+print(json.dumps(out))
+"""
+
+
+def _child(mode: str, log: Path, rig: Path) -> dict:
+    result = subprocess.run([sys.executable, "-c", _CHILD, mode, str(log), str(rig)], check=True,
+                            capture_output=True, text=True)
+    return json.loads(result.stdout.splitlines()[-1])
+
+
+def bench_long_log(duration_s: float = 3600.0, whole_file: bool = True) -> list[tuple[str, float]]:
+    """Write a long six-topic 1 kHz ROS 2 log, read it in fresh processes, report time and memory.
+
+    Returns ``longlog_<N>s_*`` figures (N: the log's duration [s]): ``write_seconds``,
+    ``messages``, ``file_mb``, ``read_seconds``, ``peak_mb`` (peak RSS above the import-only
+    child [MB]), ``decoded_mb``, ``peak_over_decoded`` (target <= 2), ``peak_over_frame`` (against
+    the frame's columns alone) and, if ``whole_file``, ``whole_file_read_seconds`` and
+    ``whole_file_peak_mb`` for the whole-file reader on the same log.
+    """
+    name = f"longlog_{duration_s:.0f}s"
+    mb = 1e-6
+    with tempfile.TemporaryDirectory() as tmp:
+        log, rig = Path(tmp) / "long.mcap", Path(tmp) / "rig.toml"
+        rig.write_text(long_log_rig_toml())
+        t_write = _timed(lambda: write_long_ros2_log(log, duration_s, seed=1))
+        base = _child("imports", log, rig)["peak_rss"]
+        new = _child("chunked", log, rig)
+        decoded = new["frame_bytes"] + new["stamp_bytes"]
+        peak = new["peak_rss"] - base
+        out = [(f"{name}_write_seconds", t_write), (f"{name}_messages", new["stamp_bytes"] / 8),
+               (f"{name}_file_mb", log.stat().st_size * mb), (f"{name}_read_seconds", new["seconds"]),
+               (f"{name}_peak_mb", peak * mb), (f"{name}_decoded_mb", decoded * mb),
+               (f"{name}_peak_over_decoded", peak / decoded), (f"{name}_peak_over_frame", peak / new["frame_bytes"])]
+        if whole_file:
+            old = _child("whole", log, rig)
+            out += [(f"{name}_whole_file_read_seconds", old["seconds"]),
+                    (f"{name}_whole_file_peak_mb", (old["peak_rss"] - base) * mb)]
+    return out
 
 
 def _timed(fn) -> float:
@@ -66,5 +150,6 @@ def _timed(fn) -> float:
 
 
 if __name__ == "__main__":
-    for name, value in bench_log_reading():
-        print(f"{name}: {value:.4g}")
+    quick = "--quick" in sys.argv[1:]
+    for name, value in bench_log_reading(20.0 if quick else 100.0) + bench_long_log(600.0 if quick else 3600.0):
+        print(f"{name}: {value:.4g}", flush=True)
