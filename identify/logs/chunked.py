@@ -30,7 +30,9 @@ from __future__ import annotations
 import os
 import struct
 import zlib
+from collections import deque
 from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO
@@ -232,25 +234,59 @@ class FieldRequest:
     path: FieldPath | None = None
 
 
-def _batches(fh: BinaryIO, log: IndexedLog) -> Iterator[McapData]:
+def _load(fd: int, ref: ChunkRef) -> tuple[bytes, bytes] | None:
+    """A chunk's record and message indexes as read, and its records decompressed and checked;
+    None if it is damaged. Runs in worker threads (pread, zstd, lz4 and crc32 release the GIL)."""
+    region = os.pread(fd, ref.index_end - ref.offset, ref.offset)
+    head = ref.header
+    if len(region) != ref.index_end - ref.offset:
+        return None
+    try:
+        raw = decompress(head.compression, memoryview(region)[9 + head.data_offset:9 + head.data_offset + head.data_size],
+                         head.uncompressed_size)
+    except DecompressError:
+        return None
+    if len(raw) != head.uncompressed_size or (head.crc and zlib.crc32(raw) != head.crc):
+        return None
+    return region, raw
+
+
+def _loaded(fd: int, log: IndexedLog) -> Iterator[tuple[ChunkRef, tuple[bytes, bytes] | None]]:
+    """The chunks of ``log`` in file order, loaded ahead by two threads while the caller decodes,
+    at most about :data:`BATCH_BYTES` of decompressed data ahead."""
+    if len(log.chunks) <= 2 or (os.cpu_count() or 1) < 2:
+        for ref in log.chunks:
+            yield ref, _load(fd, ref)
+        return
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        ahead: deque = deque()
+        queued = 0  # decompressed bytes loaded or loading, not yet handed out
+        try:
+            for ref in log.chunks:
+                ahead.append((ref, pool.submit(_load, fd, ref)))
+                queued += ref.header.uncompressed_size
+                while queued >= BATCH_BYTES and len(ahead) > 1:
+                    done, future = ahead.popleft()
+                    queued -= done.header.uncompressed_size
+                    yield done, future.result()
+            while ahead:
+                done, future = ahead.popleft()
+                yield done, future.result()
+        finally:  # the caller stopped early (Fallback): drop what is still queued
+            for _, future in ahead:
+                future.cancel()
+
+
+def _batches(fd: int, log: IndexedLog) -> Iterator[McapData]:
     """The messages of the chunks, a few (:data:`BATCH_BYTES`) decompressed chunks at a time."""
     scan, held = _new_scan(log), 0
-    for ref in log.chunks:
-        fh.seek(ref.offset)
-        region = fh.read(ref.index_end - ref.offset)
-        head = ref.header
-        body = memoryview(region)[9:ref.length]
-        try:
-            raw = decompress(head.compression, body[head.data_offset:head.data_offset + head.data_size],
-                             head.uncompressed_size)
-        except DecompressError:
-            raise Fallback() from None
-        if len(raw) != head.uncompressed_size or (head.crc and zlib.crc32(raw) != head.crc):
-            raise Fallback()
-        scan.data = region
+    for ref, loaded in _loaded(fd, log):
+        if loaded is None:
+            raise Fallback()  # a damaged chunk: the whole-file reader reports it
+        scan.data, raw = loaded
         entries, _ = scan.index_entries(ref.length)
         try:
-            scan.add_segment(raw, scan.chunk_messages(raw, entries, verified=bool(head.crc)))
+            scan.add_segment(raw, scan.chunk_messages(raw, entries, verified=bool(ref.header.crc)))
         except _Corrupt:  # the old reader reports it as damage
             raise Fallback() from None
         held += len(raw)
@@ -299,8 +335,9 @@ def read_fields(log: IndexedLog, requests: list[FieldRequest], *, fast: bool = T
     filled = dict.fromkeys(log.counts, 0)
     decoders: dict = {}  # generic decoders, built once per channel for every batch
     origin = None
-    with open(log.path, "rb") as fh:
-        for batch in _batches(fh, log):
+    fd = os.open(log.path, os.O_RDONLY | getattr(os, "O_BINARY", 0))
+    try:
+        for batch in _batches(fd, log):
             decoder = ChannelDecoder(batch, fast=fast, decoders=decoders)
             for cid, m in batch.messages.items():
                 lo, n = filled.get(cid, 0), len(m)
@@ -322,6 +359,8 @@ def read_fields(log: IndexedLog, requests: list[FieldRequest], *, fast: bool = T
                 except InputError:
                     raise Fallback() from None  # the whole-file reader names the message as before
                 out[k][lo:lo + len(m)] = column
+    finally:
+        os.close(fd)
     if filled != {cid: log.count(cid) for cid in filled}:
         raise Fallback()
     log.origin_ns = origin
