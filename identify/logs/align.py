@@ -15,6 +15,9 @@ import numpy as np
 
 #: an interval longer than this many median periods is a gap
 GAP_FACTOR = 3.0
+#: how other signals are put on the base times: the last value at or before (zero-order hold),
+#: or linear interpolation between the samples around each base time
+ALIGN_METHODS = ("hold", "interpolate")
 #: intervals per window when looking for rate changes, and the relative change that counts
 RATE_WINDOW = 100
 RATE_TOLERANCE = 0.25
@@ -131,8 +134,9 @@ def choose_base(streams: dict[str, Stream], required: tuple[str, ...]) -> str:
     return min(candidates, key=lambda s: streams[s].period_ns)
 
 
-def align(streams: dict[str, Stream], base: str, gap_factor: float = GAP_FACTOR, *, release: bool = False) -> Aligned:
-    """Zero-order-hold every stream onto ``streams[base].t_ns``, dropping stale rows.
+def align(streams: dict[str, Stream], base: str, gap_factor: float = GAP_FACTOR, *, release: bool = False,
+          method: str = "hold") -> Aligned:
+    """Zero-order-hold (or interpolate) every stream onto ``streams[base].t_ns``, dropping stale rows.
 
     Parameters
     ----------
@@ -142,6 +146,9 @@ def align(streams: dict[str, Stream], base: str, gap_factor: float = GAP_FACTOR,
         gap of any signal are dropped (not interpolated).
     release : empty each stream's ``values`` once they are copied into the frame's block
         (their time stamps stay): a long log's memory then holds the columns about once.
+    method : ``"hold"``: the last value at or before each base time; ``"interpolate"``: linear
+        interpolation between the samples before and after it (no hold delay; a row needs a
+        sample after it, and the interval around it must not be a gap).
 
     Returns
     -------
@@ -159,7 +166,14 @@ def align(streams: dict[str, Stream], base: str, gap_factor: float = GAP_FACTOR,
         idx = np.searchsorted(s.t_ns, tb, side="right") - 1
         has = idx >= 0
         np.maximum(idx, 0, out=idx)
-        fresh = has & (tb - s.t_ns[idx] <= gap_factor * s.period_ns)
+        if method == "interpolate":
+            after = np.minimum(idx + 1, len(s.t_ns) - 1)
+            span = s.t_ns[after] - s.t_ns[idx]
+            exact = tb == s.t_ns[idx]
+            fresh = has & (exact | ((idx + 1 < len(s.t_ns)) & (span <= gap_factor * s.period_ns)))
+            del after, span, exact
+        else:
+            fresh = has & (tb - s.t_ns[idx] <= gap_factor * s.period_ns)
         keep &= fresh
         held[name] = idx.astype(np.int32) if len(s.t_ns) < 2**31 else idx
         stale_by[name] = ~fresh
@@ -173,6 +187,8 @@ def align(streams: dict[str, Stream], base: str, gap_factor: float = GAP_FACTOR,
     for row, (name, s) in enumerate(streams.items(), start=1):
         if name == base:
             np.compress(keep, s.values, out=block[row])
+        elif method == "interpolate":
+            _interpolate(s, held[name][keep].astype(np.int64), out.t_ns, block[row])
         else:
             np.take(s.values, held[name][keep], out=block[row])
         out.columns[name] = block[row]
@@ -215,6 +231,17 @@ def align(streams: dict[str, Stream], base: str, gap_factor: float = GAP_FACTOR,
         del age
     out.gaps.sort(key=lambda g: (g["start"], g["signal"]))
     return out
+
+
+def _interpolate(s: Stream, before: np.ndarray, t_ns: np.ndarray, out: np.ndarray) -> None:
+    """Linear interpolation of ``s`` at ``t_ns`` [ns] between samples ``before`` and the next."""
+    after = np.minimum(before + 1, len(s.t_ns) - 1)
+    t_before = s.t_ns[before]
+    span = s.t_ns[after] - t_before  # 0 only where a base time is the stream's last stamp
+    weight = np.divide(t_ns - t_before, span, out=np.zeros(len(t_ns)), where=span > 0)
+    v_before = s.values[before]
+    np.multiply(s.values[after] - v_before, weight, out=out)
+    out += v_before
 
 
 def _gap(kind: str, signal: str, topic: str, start: float, end: float, rows: int, period_ns: float) -> dict:

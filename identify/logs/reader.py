@@ -30,7 +30,8 @@ from servopneu.plant.errors import InputError
 from servopneu.plant.rig import RigGeometry
 
 from . import signal_checks
-from .align import Aligned, Stream, align, choose_base
+from .align import ALIGN_METHODS, Aligned, Stream, choose_base
+from .align import align as align_streams
 from .decode import ChannelDecoder
 from .errors import LogError, LogWarning
 from .chunked import Fallback, FieldRequest, IndexedLog, open_indexed, read_fields
@@ -381,7 +382,8 @@ def _burst_hint(signal: str, spec: SignalSpec, gaps: int) -> str:
 
 
 def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: bool = False,
-             require: Collection[str] = REQUIRED_SIGNALS, fast: bool = True, chunked: bool = True) -> pd.DataFrame:
+             require: Collection[str] = REQUIRED_SIGNALS, fast: bool = True, chunked: bool = True,
+             align: str = "hold") -> pd.DataFrame:
     """Read one MCAP log into a frame: column ``t`` [s] and the signals in SI on one time base.
 
     Parameters
@@ -398,6 +400,10 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
     chunked : read an intact, indexed MCAP file chunk by chunk (:mod:`.chunked`; memory: the
         decoded columns and a few MB, not the file); False, or a bag folder, an unindexed or a
         damaged file: read the whole file at once. Both give the same frame.
+    align : how signals on other topics are put on the base signal's times: ``"hold"`` (the
+        last value at or before each base time, what a controller at the base rate saw) or
+        ``"interpolate"`` (linear between the samples around it: no hold delay, ~0.3-0.7 ms on
+        ROS 2 logs; rows without a sample after them are dropped).
 
     Returns
     -------
@@ -409,7 +415,8 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
         dicts with kind, signal, topic, start/end/duration [s], rows_dropped, period [s]),
         ``lags`` (per signal median/max age of the held value [s]), ``signals`` (mapping
         used), ``absent`` (mapped optional signal -> why it is not in this log), ``base``,
-        ``trimmed``, ``mapping`` (where the mapping came from), ``damage`` (salvaged problems).
+        ``trimmed``, ``mapping`` (where the mapping came from), ``damage`` (salvaged problems),
+        and ``align`` if it is not ``"hold"``.
 
     Raises
     ------
@@ -427,6 +434,8 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
     unknown = [s for s in require if s not in SIGNAL_NAMES]
     if unknown:
         raise InputError(f"require: unknown signal {unknown[0]!r}; expected any of {', '.join(SIGNAL_NAMES)}")
+    if align not in ALIGN_METHODS:
+        raise InputError(f"align: expected one of {', '.join(map(repr, ALIGN_METHODS))}, found {align!r}")
     data: McapData | IndexedLog | None = open_indexed(path) if chunked and not path.is_dir() else None
     if data is None:
         data = read_source(path)
@@ -461,7 +470,7 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
         try:
             fetch = _chunked_fetch(data, specs, present, fast)
         except Fallback:  # damage or a decode error: the whole-file reader says what, as always
-            return read_log(path, rigfile, salvage=salvage, require=require, fast=fast, chunked=False)
+            return read_log(path, rigfile, salvage=salvage, require=require, fast=fast, chunked=False, align=align)
     else:
         fetch = _whole_file_fetch(ChannelDecoder(data, fast=fast))
     streams = {name: _stream(data, fetch, name, specs[name], where) for name in present}
@@ -474,7 +483,7 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
             raise LogError(f"{where}: {name} on {spec.topic}: {problem}")
 
     base = choose_base(streams, require)
-    aligned = align(streams, base, release=True)
+    aligned = align_streams(streams, base, release=True, method=align)
     if len(aligned.t_ns) == 0:
         raise LogError(f"{where}: the signals never overlap in time: no base time ({base} on {specs[base].topic}) "
                        f"has a recent value of every other signal; time spans: "
@@ -499,6 +508,8 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
         "absent": absent,
         "damage": [d.detail for d in data.damage],
     })
+    if align != "hold":
+        frame.attrs["align"] = align
     return frame
 
 
@@ -508,13 +519,14 @@ def _spec_dict(spec: SignalSpec, stream: Stream) -> dict[str, Any]:
 
 
 def read_log_set(paths: Sequence[PathLike], rig: RigFile | PathLike | None = None, *, salvage: bool = False,
-                 require: Collection[str] = REQUIRED_SIGNALS, fast: bool = True) -> list[pd.DataFrame]:
+                 require: Collection[str] = REQUIRED_SIGNALS, fast: bool = True,
+                 align: str = "hold") -> list[pd.DataFrame]:
     """:func:`read_log` for each path, the rig file loaded once.
 
     Parameters
     ----------
     paths : the MCAP logs or bag folders (a single path is taken as a list of one).
-    rig, salvage, require, fast : as for :func:`read_log`.
+    rig, salvage, require, fast, align : as for :func:`read_log`.
 
     Returns
     -------
@@ -529,26 +541,26 @@ def read_log_set(paths: Sequence[PathLike], rig: RigFile | PathLike | None = Non
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
     rigfile = as_rig_file(rig)
-    return [read_log(p, rigfile, salvage=salvage, require=require, fast=fast) for p in paths]
+    return [read_log(p, rigfile, salvage=salvage, require=require, fast=fast, align=align) for p in paths]
 
 
 @overload
 def read_logs(path_or_paths: PathLike, rig: RigFile | PathLike | None = ..., *, salvage: bool = ...,
-              require: Collection[str] = ..., fast: bool = ...) -> pd.DataFrame: ...
+              require: Collection[str] = ..., fast: bool = ..., align: str = ...) -> pd.DataFrame: ...
 @overload
 def read_logs(path_or_paths: Sequence[PathLike], rig: RigFile | PathLike | None = ..., *, salvage: bool = ...,
-              require: Collection[str] = ..., fast: bool = ...) -> list[pd.DataFrame]: ...
+              require: Collection[str] = ..., fast: bool = ..., align: str = ...) -> list[pd.DataFrame]: ...
 
 
 def read_logs(path_or_paths: PathLike | Sequence[PathLike], rig: RigFile | PathLike | None = None, *,
               salvage: bool = False, require: Collection[str] = REQUIRED_SIGNALS,
-              fast: bool = True) -> pd.DataFrame | list[pd.DataFrame]:
+              fast: bool = True, align: str = "hold") -> pd.DataFrame | list[pd.DataFrame]:
     """Read MCAP rig logs: one path gives one frame (:func:`read_log`), a list gives a list.
 
     Parameters
     ----------
     path_or_paths : one MCAP log or bag folder, or a sequence of them.
-    rig, salvage, require, fast : as for :func:`read_log`.
+    rig, salvage, require, fast, align : as for :func:`read_log`.
 
     Returns
     -------
@@ -561,5 +573,5 @@ def read_logs(path_or_paths: PathLike | Sequence[PathLike], rig: RigFile | PathL
         As :func:`read_log`.
     """
     if isinstance(path_or_paths, (str, os.PathLike)):
-        return read_log(path_or_paths, rig, salvage=salvage, require=require, fast=fast)
-    return read_log_set(path_or_paths, rig, salvage=salvage, require=require, fast=fast)
+        return read_log(path_or_paths, rig, salvage=salvage, require=require, fast=fast, align=align)
+    return read_log_set(path_or_paths, rig, salvage=salvage, require=require, fast=fast, align=align)
