@@ -183,9 +183,11 @@ def _walk(fh: BinaryIO, size: int, log: IndexedLog) -> bool:
             log.chunks.append(ChunkRef(pos, 9 + length, chunk, index_end))
             pos = index_end
             continue
-        if op in (OP_MESSAGE, OP_MESSAGE_INDEX) or length > _SMALL_RECORD:
+        if op in (OP_MESSAGE, OP_MESSAGE_INDEX):
             return False  # a message outside chunks, an index without its chunk
         if op in (OP_HEADER, OP_METADATA, OP_SCHEMA, OP_CHANNEL):
+            if length > _SMALL_RECORD:
+                return False
             body = fh.read(length)
             if op == OP_HEADER:
                 log.profile, o = read_string(body, 0)
@@ -234,10 +236,17 @@ class FieldRequest:
     path: FieldPath | None = None
 
 
+def _read_at(fd: int, size: int, offset: int) -> bytes:
+    if hasattr(os, "pread"):
+        return os.pread(fd, size, offset)
+    os.lseek(fd, offset, os.SEEK_SET)  # no pread (Windows): only ever called from one thread
+    return os.read(fd, size)
+
+
 def _load(fd: int, ref: ChunkRef) -> tuple[bytes, bytes] | None:
     """A chunk's record and message indexes as read, and its records decompressed and checked;
     None if it is damaged. Runs in worker threads (pread, zstd, lz4 and crc32 release the GIL)."""
-    region = os.pread(fd, ref.index_end - ref.offset, ref.offset)
+    region = _read_at(fd, ref.index_end - ref.offset, ref.offset)
     head = ref.header
     if len(region) != ref.index_end - ref.offset:
         return None
@@ -254,7 +263,7 @@ def _load(fd: int, ref: ChunkRef) -> tuple[bytes, bytes] | None:
 def _loaded(fd: int, log: IndexedLog) -> Iterator[tuple[ChunkRef, tuple[bytes, bytes] | None]]:
     """The chunks of ``log`` in file order, loaded ahead by two threads while the caller decodes,
     at most about :data:`BATCH_BYTES` of decompressed data ahead."""
-    if len(log.chunks) <= 2 or (os.cpu_count() or 1) < 2:
+    if len(log.chunks) <= 2 or (os.cpu_count() or 1) < 2 or not hasattr(os, "pread"):
         for ref in log.chunks:
             yield ref, _load(fd, ref)
         return

@@ -94,7 +94,7 @@ def split_rig(rig: RigFile | RigGeometry | PathLike | None) -> tuple[RigFile | N
     raise InputError(f"rig: expected a rig file (path or RigFile) or a RigGeometry, found {type(rig).__name__}")
 
 
-def damage_summary(data: McapData, where: str) -> str | None:
+def damage_summary(data: McapData | IndexedLog, where: str) -> str | None:
     """One line on what is damaged in a file and what is still readable.
 
     Parameters
@@ -195,7 +195,7 @@ def _embedded_layout(metadata: dict[str, dict[str, str]], where: str) -> tuple[d
     return signals, rig, experiment
 
 
-def signal_mapping(data: McapData, rigfile: RigFile | None, where: str) -> tuple[dict[str, SignalSpec], RigGeometry, dict | None, str]:
+def signal_mapping(data: McapData | IndexedLog, rigfile: RigFile | None, where: str) -> tuple[dict[str, SignalSpec], RigGeometry, dict | None, str]:
     """(signals, rig geometry, experiment, where the mapping came from) for one log.
 
     Parameters
@@ -255,7 +255,7 @@ def embedded_rig(rig_dict: dict | None, where: str) -> RigGeometry:
         raise LogError(str(exc)) from None
 
 
-def topic_channels(data: McapData, topic: str) -> list[int]:
+def topic_channels(data: McapData | IndexedLog, topic: str) -> list[int]:
     """The channels carrying a topic.
 
     Parameters
@@ -271,7 +271,7 @@ def topic_channels(data: McapData, topic: str) -> list[int]:
     return sorted(cid for cid, ch in data.channels.items() if ch.topic == topic)
 
 
-def absent_reason(data: McapData, spec: SignalSpec) -> str | None:
+def absent_reason(data: McapData | IndexedLog, spec: SignalSpec) -> str | None:
     """Why a mapped signal is not in a log.
 
     Parameters

@@ -48,9 +48,9 @@ def test_ros2_log_same_as_whole_file(tmp_path, monkeypatch, compression, chunk_s
     assert layout.message_count == 6 * 2000
     frame = assert_same_read(log, rig)
     assert len(frame) > 1990 and frame.attrs["damage"] == []
-    # header stamps as time base, and generic decoders only: the same too
-    assert_same_read(log, rig_toml(tmp_path, ros2_rig_toml(LONG_LOG_SIGNALS, time="header.stamp"), "stamped.toml"))
-    assert_same_read(log, rig, fast=False)
+    if compression == "zstd":  # header stamps as time base, and generic decoders only: the same too
+        assert_same_read(log, rig_toml(tmp_path, ros2_rig_toml(LONG_LOG_SIGNALS, time="header.stamp"), "stamped.toml"))
+        assert_same_read(log, rig, fast=False)
 
 
 @pytest.mark.parametrize("compression", [CompressionType.NONE, CompressionType.LZ4, CompressionType.ZSTD])

@@ -59,8 +59,9 @@ def test_interpolation_drops_the_rows_in_a_gap(lagged):
     p2's last sample before the gap and its first after it (51 rows; the hold keeps the first 3
     periods of the gap, 48 dropped)."""
     log, rig = lagged
-    held = read_logs(log, rig)
-    with pytest.warns(UserWarning, match="p2 on /x/p2: 1 gap"):
+    with pytest.warns(UserWarning, match="48 rows dropped"):
+        held = read_logs(log, rig)
+    with pytest.warns(UserWarning, match="p2 on /x/p2: 1 gap.*51 rows dropped"):
         interpolated = read_logs(log, rig, align="interpolate")
     t = interpolated["t"].to_numpy() + (interpolated.attrs["t0_ns"] - DEFAULT_START_NS) / 1e9
     assert not np.any((t > 0.9995) & (t < 1.0505))
