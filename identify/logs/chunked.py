@@ -146,7 +146,7 @@ def open_indexed(path: str | os.PathLike[str]) -> IndexedLog | None:
     """
     path = Path(path)
     try:
-        with open(path, "rb") as fh:
+        with open(path, "rb", buffering=0) as fh:  # small reads at scattered offsets
             size = os.fstat(fh.fileno()).st_size
             if fh.read(8) != MAGIC:
                 return None
