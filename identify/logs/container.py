@@ -533,7 +533,14 @@ def _assemble(scan: _Scan) -> None:
     if not scan.segments:
         return
     bases = np.cumsum([0] + [len(s) for s in scan.segments[:-1]], dtype=np.int64)
-    buffer = np.frombuffer(b"".join(scan.segments), np.uint8)
+    # copied into one buffer segment by segment, each dropped once copied (a join would hold
+    # every decompressed chunk twice at its peak; np.empty's pages are only taken as written)
+    buffer = np.empty(sum(len(s) for s in scan.segments), np.uint8)
+    for k, base in enumerate(bases.tolist()):
+        segment = scan.segments[k]
+        buffer[base:base + len(segment)] = np.frombuffer(segment, np.uint8)
+        scan.segments[k] = b""
+    del segment
     offs = np.concatenate([o + b for o, b in zip(scan.offsets, bases)])
     # Gather in file order (sequential memory access is several times faster than
     # channel by channel), then group by channel with a stable radix sort on the u16 ids.
