@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import os
 import warnings
-from collections.abc import Collection, Sequence
+from collections.abc import Callable, Collection, Sequence
 from pathlib import Path
 from types import ModuleType
 from typing import Any, overload
@@ -30,9 +30,11 @@ from servopneu.plant.errors import InputError
 from servopneu.plant.rig import RigGeometry
 
 from . import signal_checks
-from .align import Aligned, Stream, align, choose_base
+from .align import ALIGN_METHODS, Aligned, Stream, choose_base
+from .align import align as align_streams
 from .decode import ChannelDecoder
 from .errors import LogError, LogWarning
+from .chunked import Fallback, FieldRequest, IndexedLog, open_indexed, read_fields
 from .container import McapData
 from .sources import read_source
 from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, RigFile, SignalSpec, load_rig_file
@@ -92,7 +94,7 @@ def split_rig(rig: RigFile | RigGeometry | PathLike | None) -> tuple[RigFile | N
     raise InputError(f"rig: expected a rig file (path or RigFile) or a RigGeometry, found {type(rig).__name__}")
 
 
-def damage_summary(data: McapData, where: str) -> str | None:
+def damage_summary(data: McapData | IndexedLog, where: str) -> str | None:
     """One line on what is damaged in a file and what is still readable.
 
     Parameters
@@ -129,7 +131,7 @@ def _channel_list(data: McapData) -> str:
     items = []
     for cid, channel in sorted(data.channels.items(), key=lambda kv: kv[1].topic):
         schema = data.schema_of(cid)
-        count = len(data.messages[cid]) if cid in data.messages else 0
+        count = data.count(cid)
         items.append(f"{channel.topic} ({schema.name if schema else channel.message_encoding}, {count} messages)")
     return ", ".join(items) if items else "none"
 
@@ -193,7 +195,7 @@ def _embedded_layout(metadata: dict[str, dict[str, str]], where: str) -> tuple[d
     return signals, rig, experiment
 
 
-def signal_mapping(data: McapData, rigfile: RigFile | None, where: str) -> tuple[dict[str, SignalSpec], RigGeometry, dict | None, str]:
+def signal_mapping(data: McapData | IndexedLog, rigfile: RigFile | None, where: str) -> tuple[dict[str, SignalSpec], RigGeometry, dict | None, str]:
     """(signals, rig geometry, experiment, where the mapping came from) for one log.
 
     Parameters
@@ -253,7 +255,7 @@ def embedded_rig(rig_dict: dict | None, where: str) -> RigGeometry:
         raise LogError(str(exc)) from None
 
 
-def topic_channels(data: McapData, topic: str) -> list[int]:
+def topic_channels(data: McapData | IndexedLog, topic: str) -> list[int]:
     """The channels carrying a topic.
 
     Parameters
@@ -269,7 +271,7 @@ def topic_channels(data: McapData, topic: str) -> list[int]:
     return sorted(cid for cid, ch in data.channels.items() if ch.topic == topic)
 
 
-def absent_reason(data: McapData, spec: SignalSpec) -> str | None:
+def absent_reason(data: McapData | IndexedLog, spec: SignalSpec) -> str | None:
     """Why a mapped signal is not in a log.
 
     Parameters
@@ -286,24 +288,27 @@ def absent_reason(data: McapData, spec: SignalSpec) -> str | None:
     cids = topic_channels(data, spec.topic)
     if not cids:
         return f"topic {spec.topic!r} is not in the file"
-    if not any(c in data.messages and len(data.messages[c]) for c in cids):
+    if not any(data.count(c) for c in cids):
         return f"topic {spec.topic!r} has no messages"
     return None
 
 
-def _stream(data: McapData, decoder: ChannelDecoder, name: str, spec: SignalSpec, where: str) -> Stream:
+#: (values float64, time stamps int64 [ns]) of one channel's messages for a signal, in file order
+Fetch = Callable[[int, SignalSpec, str], tuple[np.ndarray, np.ndarray]]
+
+
+def _stream(data: McapData | IndexedLog, fetch: Fetch, name: str, spec: SignalSpec, where: str) -> Stream:
     """One signal, decoded, in SI, with its time stamps [ns]; checked."""
     label = f"{where}: {name} on {spec.topic}"
-    cids = [c for c in topic_channels(data, spec.topic) if c in data.messages and len(data.messages[c])]
+    cids = [c for c in topic_channels(data, spec.topic) if data.count(c)]
     times, values = [], []
     for cid in cids:
-        try:
-            values.append(decoder.values(cid, spec.path))
-            times.append(decoder.stamps(cid, spec.time, spec.time_path))
-        except InputError as exc:
-            raise LogError(f"{label} ({decoder.describe(cid)}): {exc}") from None
+        v, t = fetch(cid, spec, label)
+        values.append(v)
+        times.append(t)
     t_ns = np.concatenate(times) if len(times) > 1 else times[0]
     raw = np.concatenate(values) if len(values) > 1 else values[0]
+    del times, values
     if len(cids) > 1:  # several channels of one topic: one stream in time order
         order = np.argsort(t_ns, kind="stable")
         t_ns, raw = t_ns[order], raw[order]
@@ -312,6 +317,37 @@ def _stream(data: McapData, decoder: ChannelDecoder, name: str, spec: SignalSpec
     if problem:
         raise LogError(f"{label}: {problem}")
     return Stream(name, spec.topic, t_ns, spec.to_si(raw))
+
+
+def _whole_file_fetch(decoder: ChannelDecoder) -> Fetch:
+    def fetch(cid: int, spec: SignalSpec, label: str) -> tuple[np.ndarray, np.ndarray]:
+        try:
+            return decoder.values(cid, spec.path), decoder.stamps(cid, spec.time, spec.time_path)
+        except InputError as exc:
+            raise LogError(f"{label} ({decoder.describe(cid)}): {exc}") from None
+
+    return fetch
+
+
+def _chunked_fetch(data: IndexedLog, specs: dict[str, SignalSpec], present: list[str], fast: bool) -> Fetch:
+    """Read every column the signals need in one pass over the chunks (raises :class:`Fallback`)."""
+    keys: dict[tuple, int] = {}  # a column read once however many signals share it
+    requests: list[FieldRequest] = []
+    for name in present:
+        spec = specs[name]
+        for cid in topic_channels(data, spec.topic):
+            if data.count(cid):
+                for key, request in (((cid, "values", spec.path.text), FieldRequest(cid, "values", path=spec.path)),
+                                     ((cid, "stamps", spec.time), FieldRequest(cid, "stamps", spec.time, spec.time_path))):
+                    if key not in keys:
+                        keys[key] = len(requests)
+                        requests.append(request)
+    columns = read_fields(data, requests, fast=fast)
+
+    def fetch(cid: int, spec: SignalSpec, label: str) -> tuple[np.ndarray, np.ndarray]:
+        return columns[keys[(cid, "values", spec.path.text)]], columns[keys[(cid, "stamps", spec.time)]]
+
+    return fetch
 
 
 def _report(aligned: Aligned, specs: dict[str, SignalSpec], where: str) -> None:
@@ -346,7 +382,8 @@ def _burst_hint(signal: str, spec: SignalSpec, gaps: int) -> str:
 
 
 def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: bool = False,
-             require: Collection[str] = REQUIRED_SIGNALS, fast: bool = True) -> pd.DataFrame:
+             require: Collection[str] = REQUIRED_SIGNALS, fast: bool = True, chunked: bool = True,
+             align: str = "hold") -> pd.DataFrame:
     """Read one MCAP log into a frame: column ``t`` [s] and the signals in SI on one time base.
 
     Parameters
@@ -360,6 +397,13 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
         ``y_ref``). Any other signal the mapping names is read if the log has it and left
         out of the frame if its topic is not in the log or has no messages.
     fast : use the bulk decoders where the layout allows (False: generic decoders only).
+    chunked : read an intact, indexed MCAP file chunk by chunk (:mod:`.chunked`; memory: the
+        decoded columns and a few MB, not the file); False, or a bag folder, an unindexed or a
+        damaged file: read the whole file at once. Both give the same frame.
+    align : how signals on other topics are put on the base signal's times: ``"hold"`` (the
+        last value at or before each base time, what a controller at the base rate saw) or
+        ``"interpolate"`` (linear between the samples around it: no hold delay, ~0.3-0.7 ms on
+        ROS 2 logs; rows without a sample after them are dropped).
 
     Returns
     -------
@@ -371,7 +415,8 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
         dicts with kind, signal, topic, start/end/duration [s], rows_dropped, period [s]),
         ``lags`` (per signal median/max age of the held value [s]), ``signals`` (mapping
         used), ``absent`` (mapped optional signal -> why it is not in this log), ``base``,
-        ``trimmed``, ``mapping`` (where the mapping came from), ``damage`` (salvaged problems).
+        ``trimmed``, ``mapping`` (where the mapping came from), ``damage`` (salvaged problems),
+        and ``align`` if it is not ``"hold"``.
 
     Raises
     ------
@@ -389,7 +434,11 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
     unknown = [s for s in require if s not in SIGNAL_NAMES]
     if unknown:
         raise InputError(f"require: unknown signal {unknown[0]!r}; expected any of {', '.join(SIGNAL_NAMES)}")
-    data = read_source(path)
+    if align not in ALIGN_METHODS:
+        raise InputError(f"align: expected one of {', '.join(map(repr, ALIGN_METHODS))}, found {align!r}")
+    data: McapData | IndexedLog | None = open_indexed(path) if chunked and not path.is_dir() else None
+    if data is None:
+        data = read_source(path)
     problem = damage_summary(data, where)
     if problem:
         if data.message_count == 0:
@@ -417,8 +466,15 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
             raise LogError(f"{where}: signal {name}: {reason}; topics in the file: {_channel_list(data)}")
         absent[name] = reason  # optional and not in this log (e.g. y_ref in a valve test)
     present = [n for n in SIGNAL_NAMES if n in specs and n not in absent]
-    decoder = ChannelDecoder(data, fast=fast)
-    streams = {name: _stream(data, decoder, name, specs[name], where) for name in present}
+    if isinstance(data, IndexedLog):
+        try:
+            fetch = _chunked_fetch(data, specs, present, fast)
+        except Fallback:  # damage or a decode error: the whole-file reader says what, as always
+            return read_log(path, rigfile, salvage=salvage, require=require, fast=fast, chunked=False, align=align)
+    else:
+        fetch = _whole_file_fetch(ChannelDecoder(data, fast=fast))
+    streams = {name: _stream(data, fetch, name, specs[name], where) for name in present}
+    del fetch  # the decoded columns now live in the streams only
     origin = data.start_ns() or 0
     for name, stream in streams.items():
         spec = specs[name]
@@ -427,14 +483,16 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
             raise LogError(f"{where}: {name} on {spec.topic}: {problem}")
 
     base = choose_base(streams, require)
-    aligned = align(streams, base)
+    aligned = align_streams(streams, base, release=True, method=align)
     if len(aligned.t_ns) == 0:
         raise LogError(f"{where}: the signals never overlap in time: no base time ({base} on {specs[base].topic}) "
                        f"has a recent value of every other signal; time spans: "
                        + ", ".join(f"{n} {(s.t_ns[0] - origin) / 1e9:.6g}-{(s.t_ns[-1] - origin) / 1e9:.6g} s" for n, s in streams.items()))
     _report(aligned, specs, where)
     t0 = int(aligned.t_ns[0])
-    frame = pd.DataFrame({"t": (aligned.t_ns - t0) / 1e9, **{n: aligned.columns[n] for n in present}})
+    np.divide(aligned.t_ns - t0, 1e9, out=aligned.block[0])
+    # the block's rows are t and the streams in `present` order: the frame wraps it, no copy
+    frame = pd.DataFrame(aligned.block.T, columns=["t", *streams], copy=False)
     frame.attrs.update({
         "source": str(path),
         "rig": geometry.to_dict(),
@@ -450,6 +508,8 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
         "absent": absent,
         "damage": [d.detail for d in data.damage],
     })
+    if align != "hold":
+        frame.attrs["align"] = align
     return frame
 
 
@@ -459,13 +519,14 @@ def _spec_dict(spec: SignalSpec, stream: Stream) -> dict[str, Any]:
 
 
 def read_log_set(paths: Sequence[PathLike], rig: RigFile | PathLike | None = None, *, salvage: bool = False,
-                 require: Collection[str] = REQUIRED_SIGNALS, fast: bool = True) -> list[pd.DataFrame]:
+                 require: Collection[str] = REQUIRED_SIGNALS, fast: bool = True,
+                 align: str = "hold") -> list[pd.DataFrame]:
     """:func:`read_log` for each path, the rig file loaded once.
 
     Parameters
     ----------
     paths : the MCAP logs or bag folders (a single path is taken as a list of one).
-    rig, salvage, require, fast : as for :func:`read_log`.
+    rig, salvage, require, fast, align : as for :func:`read_log`.
 
     Returns
     -------
@@ -480,26 +541,26 @@ def read_log_set(paths: Sequence[PathLike], rig: RigFile | PathLike | None = Non
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
     rigfile = as_rig_file(rig)
-    return [read_log(p, rigfile, salvage=salvage, require=require, fast=fast) for p in paths]
+    return [read_log(p, rigfile, salvage=salvage, require=require, fast=fast, align=align) for p in paths]
 
 
 @overload
 def read_logs(path_or_paths: PathLike, rig: RigFile | PathLike | None = ..., *, salvage: bool = ...,
-              require: Collection[str] = ..., fast: bool = ...) -> pd.DataFrame: ...
+              require: Collection[str] = ..., fast: bool = ..., align: str = ...) -> pd.DataFrame: ...
 @overload
 def read_logs(path_or_paths: Sequence[PathLike], rig: RigFile | PathLike | None = ..., *, salvage: bool = ...,
-              require: Collection[str] = ..., fast: bool = ...) -> list[pd.DataFrame]: ...
+              require: Collection[str] = ..., fast: bool = ..., align: str = ...) -> list[pd.DataFrame]: ...
 
 
 def read_logs(path_or_paths: PathLike | Sequence[PathLike], rig: RigFile | PathLike | None = None, *,
               salvage: bool = False, require: Collection[str] = REQUIRED_SIGNALS,
-              fast: bool = True) -> pd.DataFrame | list[pd.DataFrame]:
+              fast: bool = True, align: str = "hold") -> pd.DataFrame | list[pd.DataFrame]:
     """Read MCAP rig logs: one path gives one frame (:func:`read_log`), a list gives a list.
 
     Parameters
     ----------
     path_or_paths : one MCAP log or bag folder, or a sequence of them.
-    rig, salvage, require, fast : as for :func:`read_log`.
+    rig, salvage, require, fast, align : as for :func:`read_log`.
 
     Returns
     -------
@@ -512,5 +573,5 @@ def read_logs(path_or_paths: PathLike | Sequence[PathLike], rig: RigFile | PathL
         As :func:`read_log`.
     """
     if isinstance(path_or_paths, (str, os.PathLike)):
-        return read_log(path_or_paths, rig, salvage=salvage, require=require, fast=fast)
-    return read_log_set(path_or_paths, rig, salvage=salvage, require=require, fast=fast)
+        return read_log(path_or_paths, rig, salvage=salvage, require=require, fast=fast, align=align)
+    return read_log_set(path_or_paths, rig, salvage=salvage, require=require, fast=fast, align=align)
