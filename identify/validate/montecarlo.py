@@ -34,7 +34,6 @@ from servopneu.datasets.experiments import stream_seed
 from servopneu.plant import Bundle
 from servopneu.plant.errors import BundleError, InputError
 from servopneu.plant.fitrecord import FitRecord, is_record
-from servopneu.plant.friction import LuGre
 from servopneu.plant.valve import PATHS, ISO6358Valve, PerondiGuenther, ValveModel
 
 from .. import metrics
