@@ -124,6 +124,8 @@ SUBCOMMANDS: Mapping[str, Subcommand] = MappingProxyType({
                        *_pipeline("plan")),
     "validate": Subcommand("replay logged closed-loop runs with a bundle: report.html, metrics.json, CSVs",
                            *_pipeline("validate")),
+    "batch": Subcommand("calibrate many rigs from a manifest (RIGS.toml), one task per rig: valve, friction, validate",
+                        *_pipeline("batch")),
     "demo": Subcommand("the whole pipeline on the embedded default: valve, friction, validate, true vs identified",
                        *_pipeline("demo", "servopneu.identify.demo")),
 })
