@@ -1,0 +1,209 @@
+"""``identify batch``: two synthetic rigs with different truths (one workbench, one ROS 2 with a rig
+file) calibrated in one batch; local processes and a Dask cluster give the serial numbers; manifest
+errors and a failing rig (issue 12)."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import re
+import shutil
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from servopneu.datasets import SyntheticRig, generate, paper_rig
+from servopneu.identify.batch import ManifestError, load_manifest, run_batch
+from servopneu.identify.cli import main
+from servopneu.plant import Bundle
+
+#: rig B's friction against the paper's (rig A's truth): a different rig, told apart by the batch
+B_FACTORS = {"Fc": 1.2, "Fs": 1.2, "sigma2": 0.8}
+#: issue 9's tolerances on the parameters the quick data set identifies well (relative)
+TOLERANCE = {"Fc": 0.03, "Fs": 0.05, "sigma2": 0.05}
+#: lines of a bundle or metrics.json that hold the time of the write
+CREATED = re.compile(r'"created": "[^"]*"')
+
+
+def _rig_b() -> SyntheticRig:
+    paper = paper_rig()
+    f = paper.truth.friction
+    truth = paper.truth.replace(friction=replace(f, **{k: getattr(f, k) * x for k, x in B_FACTORS.items()}))
+    # the lab's controller was calibrated on this rig (so the logged runs used its true model)
+    return SyntheticRig("rig-b", truth, paper.sensors, controller_bundle=truth, description="friction changed")
+
+
+def write_manifest(root: Path, tag: str) -> Path:
+    """A manifest in ``root`` over the two data sets, writing bundles and reports under ``out-<tag>``."""
+    text = f"""
+[[rig]]
+name = "axis-a"
+valve = "a/valve-*.mcap"
+friction = ["a/motion-*.mcap", "a/presliding-*.mcap"]
+validate = "a/tracking-paper-sine-comp.mcap"
+bundle = "out-{tag}/a/bundle.json"
+
+[[rig]]
+name = "axis-b"
+rig = "b/tracking-paper-sine-comp.rig.toml"
+valve = "b/valve-*.mcap"
+friction = ["b/motion-*.mcap", "b/presliding-*.mcap"]
+validate = ["b/tracking-paper-sine-comp.mcap"]
+bundle = "out-{tag}/b/bundle.json"
+report = "out-{tag}/b/validation"
+"""
+    path = root / f"rigs-{tag}.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.fixture(scope="session")
+def rigs(tmp_path_factory):
+    """Two data sets (quick settings): rig A the paper's (workbench logs), rig B another (ROS 2 logs)."""
+    root = tmp_path_factory.mktemp("batch")
+    a = generate("paper", root / "a", seed=1, quick=True)
+    b = generate(_rig_b(), root / "b", seed=2, quick=True, fmt="ros2")
+    return root, {"axis-a": Bundle.load(a.truth_path), "axis-b": Bundle.load(b.truth_path)}
+
+
+@pytest.fixture(scope="session")
+def serial(rigs):
+    """The serial run through the command: (exit status, stdout, manifest, result of batch.json)."""
+    root, _ = rigs
+    manifest = write_manifest(root, "serial")
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        status = main(["batch", str(manifest), "--jobs", "1", "--quiet"])
+    return status, out.getvalue(), manifest, json.loads((root / "batch.json").read_text())
+
+
+def normalised(path: str | Path, tag: str) -> str:
+    """A file's text with the write times and the run's output folder taken out."""
+    return CREATED.sub('"created": "-"', Path(path).read_text()).replace(f"out-{tag}", "out-*")
+
+
+def same_as_serial(rows, tag, serial) -> None:
+    """Rows (batch.json entries) of the run ``tag`` equal the serial run's."""
+    _, _, _, expected = serial
+    for got, want in zip(rows, expected["rigs"], strict=True):
+        assert got["status"] == want["status"] == "ok", got["error"]
+        assert got["values"] == want["values"], got["name"]  # exactly: same seeds, same arithmetic
+        assert got["warnings"] == want["warnings"] and got["warnings"], got["name"]  # raised in workers
+        # bundles byte-identical apart from the creation times; reports' metrics likewise
+        assert normalised(got["bundle"], tag) == normalised(want["bundle"], "serial")
+        assert normalised(Path(got["report"]) / "metrics.json", tag) == normalised(
+            Path(want["report"]) / "metrics.json", "serial")
+
+
+def test_serial_batch_recovers_each_rigs_own_truth(rigs, serial):
+    _, truths = rigs
+    status, stdout, _, document = serial
+    assert status == 0, stdout
+    assert document["format"] == "servopneu.batch/1"
+    for row in document["rigs"]:
+        assert row["status"] == "ok" and row["steps"] == ["valve", "friction", "validate"], row["error"]
+        truth = truths[row["name"]].friction
+        bundle = Bundle.load(row["bundle"]).friction
+        for name, tol in TOLERANCE.items():
+            assert abs(row["values"][name] / getattr(truth, name) - 1) < tol, (row["name"], name)
+            assert row["values"][name] == getattr(bundle, name)  # the row is what the bundle holds
+        assert row["values"]["valve_fit_percent"] > 95
+        # the replay with the identified bundle tracks as the rig did (issue 10's 15 %)
+        assert abs(row["values"]["tracking_rms_sim"] / row["values"]["tracking_rms_log"] - 1) < 0.15
+        assert row["values"]["validated_logs"] == 1
+        assert (Path(row["report"]) / "report.html").exists()
+    a, b = (r["values"] for r in document["rigs"])
+    assert b["Fc"] / a["Fc"] == pytest.approx(B_FACTORS["Fc"], rel=0.04)  # the two rigs told apart
+    # the terminal table: one line per rig, status last; worker warnings printed per rig
+    assert re.search(r"^axis-a\s+valve,friction,validate\s.*\sok$", stdout, flags=re.M)
+    assert "axis-b: warning: log " in stdout  # the ROS 2 recorder jitter, raised in the log reader
+
+
+def test_batch_csv_matches_the_json(rigs, serial):
+    import pandas as pd
+
+    root, _ = rigs
+    table = pd.read_csv(root / "batch.csv", index_col="rig")
+    document = serial[3]
+    assert list(table.index) == ["axis-a", "axis-b"]
+    for row in document["rigs"]:
+        assert table.loc[row["name"], "Fc"] == pytest.approx(row["values"]["Fc"], rel=1e-12)
+        assert table.loc[row["name"], "status"] == "ok"
+
+
+def test_two_processes_give_the_serial_results_and_a_failing_rig_stops_only_itself(rigs, serial, capsys):
+    root, _ = rigs
+    # a third rig: its valve fit succeeds, then its friction logs are clamped-piston logs (no motion),
+    # so it fails after a section went into its bundle's copy; its existing bundle must stay as it was
+    out = root / "out-jobs2"
+    (out / "bad").mkdir(parents=True)
+    shutil.copyfile(serial[3]["rigs"][0]["bundle"], out / "bad" / "bundle.json")
+    before = (out / "bad" / "bundle.json").read_bytes()
+    manifest = write_manifest(root, "jobs2")
+    manifest.write_text(manifest.read_text() + """
+[[rig]]
+name = "bad"
+valve = "a/valve-*.mcap"
+friction = "a/valve-*.mcap"
+bundle = "out-jobs2/bad/bundle.json"
+""")
+    status = main(["batch", str(manifest), "--jobs", "2", "--out", str(out), "--quiet"])
+    captured = capsys.readouterr()
+    assert status == 2, captured.err
+    rows = json.loads((out / "batch.json").read_text())["rigs"]
+    same_as_serial(rows[:2], "jobs2", serial)
+    bad = rows[2]
+    assert bad["status"] == "failed" and bad["steps"] == ["valve"] and bad["error"].startswith("friction: ")
+    assert "\n" not in bad["error"]
+    assert (out / "bad" / "bundle.json").read_bytes() == before
+    assert not list((out / "bad").glob(".*partial"))  # no copy left behind
+    assert f"bad: failed: {bad['error']}" in captured.out
+    assert captured.err.strip().endswith("identify: error: 1 of 3 rigs failed: bad")
+
+
+def test_a_dask_cluster_gives_the_serial_results(rigs, serial):
+    distributed = pytest.importorskip("distributed")
+    root, _ = rigs
+    with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None) as cluster:
+        address = cluster.scheduler_address  # tcp://HOST:PORT
+        result = run_batch(write_manifest(root, "dask"), executor=f"dask://{address.removeprefix('tcp://')}")
+    same_as_serial([r.to_dict() for r in result.rigs], "dask", serial)
+    assert result.settings["where"].startswith("dask://") and result.exit_status == 0
+    table = result.to_pandas()  # the Python API's table: one row per rig
+    assert list(table.index) == ["axis-a", "axis-b"]
+    assert table.loc["axis-b", "Fc"] == serial[3]["rigs"][1]["values"]["Fc"]
+
+
+@pytest.mark.parametrize("change, message", [
+    ('bundel = "x.json"', "rig 'axis-a': unknown key 'bundel'; did you mean 'bundle'?"),
+    ('friction = "a/nothing-*.mcap"', "rig 'axis-a': friction: 'a/nothing-*.mcap' matches no file"),
+    ('name = "axis-b"', "rig name 'axis-b' appears twice"),
+])
+def test_manifest_errors_name_the_rig_and_key(rigs, tmp_path, capsys, change, message):
+    root, _ = rigs
+    text = write_manifest(root, "bad").read_text()
+    key = change.split(" = ")[0]
+    lines = text.splitlines()
+    first = next(i for i, line in enumerate(lines) if line.startswith(f"{key} =") or (key == "bundel" and
+                                                                                   line.startswith("bundle =")))
+    if key == "bundel":
+        lines.insert(first, change)
+    else:
+        lines[first] = change
+    path = root / "rigs-bad.toml"
+    path.write_text("\n".join(lines))
+    with pytest.raises(ManifestError, match=re.escape(message)):
+        load_manifest(path)
+    assert main(["batch", str(path), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("identify: error: manifest ") and message in err[0]
+
+
+def test_two_rigs_writing_one_bundle_is_an_error(rigs):
+    root, _ = rigs
+    text = write_manifest(root, "bad").read_text().replace("out-bad/b/bundle.json", "out-bad/a/../a/bundle.json")
+    (root / "rigs-bad.toml").write_text(text)
+    with pytest.raises(ManifestError, match="rigs 'axis-a' and 'axis-b' both write the bundle"):
+        load_manifest(root / "rigs-bad.toml")
