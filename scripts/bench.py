@@ -20,6 +20,8 @@ startup_baseline_s             wall time of `python -c "import numpy, pandas, mc
 startup_ratio                  their ratio (target <= 1.5)
 validate_log_s                 validate_bundle on one 16 s tracking log (replay, counterfactual, k-step), after warm-up
 validate_report_s              writing report.html, metrics.json and the CSV for it
+calibration_demo_s             valve + friction + validate of the default data set, in-process (scripts/bench_calibration.py)
+batch_2rigs_jobs*_s, batch_speedup_2proc  `run_batch` of two rigs on 1 and 2 processes, same script
 """
 
 from __future__ import annotations
@@ -214,7 +216,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="shorter baselines")
     groups = {"closed_loop": bench_closed_loop, "logs": bench_logs, "startup": bench_startup, "valve": bench_valve,
-              "friction": bench_friction, "validate": bench_validate}
+              "friction": bench_friction, "validate": bench_validate,
+              "calibration": lambda quick: (sys.path.insert(0, str(Path(__file__).resolve().parent)) or __import__("bench_calibration")).bench_calibration(quick)}
     parser.add_argument("--only", choices=list(groups), help="run one group")
     args = parser.parse_args(argv)
     for name, fn in groups.items():

@@ -110,7 +110,7 @@ def parse_manifest(data: Any, path: str | os.PathLike[str]) -> Manifest:
     Raises
     ------
     ManifestError
-        An unknown key, no rig, a rig without name or bundle, a repeated name or bundle, a value of
+        An unknown key, no rig, a rig without name or bundle, a repeated name, bundle or report, a value of
         the wrong type, a path or glob that matches nothing.
     """
     path = Path(path)
@@ -122,6 +122,7 @@ def parse_manifest(data: Any, path: str | os.PathLike[str]) -> Manifest:
     rigs: list[RigEntry] = []
     names: dict[str, int] = {}
     bundles: dict[str, str] = {}
+    reports: dict[str, str] = {}
     for k, table in enumerate(tables, start=1):
         where = f"manifest {path}: rig {k}"
         if not isinstance(table, dict):
@@ -145,6 +146,10 @@ def parse_manifest(data: Any, path: str | os.PathLike[str]) -> Manifest:
         logs = {step: _expand(table[step], base, f"{where}: {step}") for step in STEPS if step in table}
         report = (str((base / _string(table["report"], f"{where}: report", "a folder")).resolve()) if "report" in table
                   else str(Path(bundle).parent / "report"))
+        if "validate" in logs and report in reports:
+            raise ManifestError(f"manifest {path}: rigs {reports[report]!r} and {name!r} both write the report {report} "
+                                f"(give each rig its own 'report' folder)")
+        reports.setdefault(report, name)
         rigs.append(RigEntry(name, rig[0] if rig else None, logs, bundle, report))
     return Manifest(path, tuple(rigs))
 

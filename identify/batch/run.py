@@ -137,6 +137,7 @@ def _calibrate(task: RigTask, done: list[str], values: dict[str, Any], extra: li
     from servopneu.plant import write_bundle_section
 
     from ..friction import identify_friction
+    from ..validate import validate_bundle, write_outputs
     from ..valve import identify_valve, write_valve_bundle
 
     rig = task.rig
@@ -170,8 +171,6 @@ def _calibrate(task: RigTask, done: list[str], values: dict[str, Any], extra: li
             done.append("friction")
         validation = None
         if "validate" in steps:
-            from ..validate import validate_bundle
-
             validation = validate_bundle(list(rig.logs["validate"]), building, rig.rig, seed=task.seed)
             # validated in the copy; the report names the bundle it becomes
             validation = dataclasses.replace(validation, bundle_source=str(bundle))
@@ -180,8 +179,6 @@ def _calibrate(task: RigTask, done: list[str], values: dict[str, Any], extra: li
         if fitting:
             os.replace(building, bundle)
         if validation is not None:
-            from ..validate import write_outputs
-
             write_outputs(validation, rig.report)
             done.append("validate")
     finally:

@@ -201,9 +201,14 @@ def test_manifest_errors_name_the_rig_and_key(rigs, tmp_path, capsys, change, me
     assert len(err) == 1 and err[0].startswith("identify: error: manifest ") and message in err[0]
 
 
-def test_two_rigs_writing_one_bundle_is_an_error(rigs):
+@pytest.mark.parametrize("old, new, message", [
+    ("out-bad/b/bundle.json", "out-bad/a/../a/bundle.json", "rigs 'axis-a' and 'axis-b' both write the bundle"),
+    ("out-bad/b/validation", "out-bad/a/report", "rigs 'axis-a' and 'axis-b' both write the report"),
+])
+def test_two_rigs_writing_one_file_is_an_error(rigs, old, new, message):
     root, _ = rigs
-    text = write_manifest(root, "bad").read_text().replace("out-bad/b/bundle.json", "out-bad/a/../a/bundle.json")
+    text = write_manifest(root, "bad").read_text().replace(old, new)
+    assert text != write_manifest(root, "bad").read_text()
     (root / "rigs-bad.toml").write_text(text)
-    with pytest.raises(ManifestError, match="rigs 'axis-a' and 'axis-b' both write the bundle"):
+    with pytest.raises(ManifestError, match=message):
         load_manifest(root / "rigs-bad.toml")
