@@ -6,6 +6,7 @@ calibration_demo_s          valve + friction + validate of the embedded default 
                             quick data set: 2 valve, 5 motion/presliding, 4 tracking logs), in-process, each
                             step as ``identify demo`` runs it; the data set is generated (or found cached)
                             beforehand and not timed; after one warm-up batch (imports, compiled kernels)
+calibration_demo_cpu_s      the CPU time of that calibration in this process (less sensitive to the machine's load)
 batch_2rigs_jobs1_s         ``run_batch`` of a manifest with two rigs, both the default data set, in this process
 batch_2rigs_jobs2_s         the same on two local processes, already started and warm (their imports done)
 batch_2rigs_jobs2_cold_s    the same with the pool started by the batch (what ``identify batch --jobs 2`` costs)
@@ -51,10 +52,10 @@ def _calibrate(logs: dict[str, list[Path]], out: Path) -> None:
     write_outputs(validate_bundle(logs["validate"], bundle), out)
 
 
-def _timed(fn) -> float:
-    t0 = time.perf_counter()
+def _timed(fn, clock=time.perf_counter) -> float:
+    t0 = clock()
     fn()
-    return time.perf_counter() - t0
+    return clock() - t0
 
 
 def bench_calibration(quick: bool = False) -> list[tuple[str, float]]:
@@ -87,7 +88,8 @@ def bench_calibration(quick: bool = False) -> list[tuple[str, float]]:
         folder = Path(tmp)
         manifest = _manifest(folder, logs, 2, "out")
         run_batch(manifest, 1)  # warm-up: imports and compiled kernels of this process
-        demo = _timed(lambda: _calibrate(logs, folder / "demo"))
+        cpu: list[float] = []
+        demo = _timed(lambda: cpu.append(_timed(lambda: _calibrate(logs, folder / "demo"), time.process_time)))
         jobs1 = min(_timed(lambda: run_batch(manifest, 1)) for _ in range(repeat))
         cold = _timed(lambda: run_batch(manifest, 2))
         with open_executor(2) as pool:
@@ -95,7 +97,8 @@ def bench_calibration(quick: bool = False) -> list[tuple[str, float]]:
             idle = RigEntry("warm-up", None, {}, str(folder / "none.json"), str(folder / "none"))
             map_tasks(run_rig, [RigTask(idle, ())] * 4, pool)
             jobs2 = min(_timed(lambda: run_batch(manifest, executor=pool)) for _ in range(repeat))
-    return [("calibration_demo_s", demo), ("batch_2rigs_jobs1_s", jobs1), ("batch_2rigs_jobs2_s", jobs2),
+    return [("calibration_demo_s", demo), ("calibration_demo_cpu_s", cpu[0]), ("batch_2rigs_jobs1_s", jobs1),
+            ("batch_2rigs_jobs2_s", jobs2),
             ("batch_2rigs_jobs2_cold_s", cold), ("batch_speedup_2proc", jobs1 / jobs2)]
 
 
