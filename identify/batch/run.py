@@ -132,6 +132,11 @@ def _validation_values(validation: Any) -> dict[str, Any]:
     return out
 
 
+def _copy_of(bundle: Path) -> Path:
+    """Where a rig's bundle is built (beside it, so that the rename is atomic)."""
+    return bundle.with_name(f".{bundle.name}.{os.getpid()}.partial")
+
+
 def _calibrate(task: RigTask, done: list[str], values: dict[str, Any], extra: list[str]) -> None:
     """Run the rig's steps; appends each finished step to ``done`` (the caller names the failing one)."""
     from servopneu.plant import write_bundle_section
@@ -145,7 +150,7 @@ def _calibrate(task: RigTask, done: list[str], values: dict[str, Any], extra: li
     bundle = Path(rig.bundle)
     fitting = [s for s in steps if s != "validate"]
     # sections go into a copy, renamed over the bundle when the whole rig succeeded
-    building = bundle.with_name(f".{bundle.name}.{os.getpid()}.partial") if fitting else bundle
+    building = _copy_of(bundle) if fitting else bundle
     try:
         if fitting:
             bundle.parent.mkdir(parents=True, exist_ok=True)
@@ -229,11 +234,14 @@ def run_rig(task: RigTask) -> RigResult:
             status, error = "failed", f"{step}: {_one_line(exc)}"
         except Exception as exc:  # noqa: BLE001 - a bug in one rig must not hide the others' results
             status, error = "error", "".join(traceback.format_exception(exc)).rstrip()
-    seen: dict[str, None] = {}
     # library deprecation notices are for developers, not a lab's calibration
     raised = [str(w.message) for w in caught if not issubclass(w.category, _QUIET)]
+    # messages about the copy name the bundle it stands for
+    copy, bundle = str(_copy_of(Path(task.rig.bundle))), task.rig.bundle
+    error = error.replace(copy, bundle) if error else error
+    seen: dict[str, None] = {}
     for line in raised + list(extra):
-        seen.setdefault(line.replace("\n", " "), None)
+        seen.setdefault(line.replace("\n", " ").replace(copy, bundle), None)
     return RigResult(task.rig.name, status, tuple(done), error, tuple(seen), values, task.rig.bundle,
                      task.rig.report, time.perf_counter() - clock)
 
@@ -301,11 +309,12 @@ class BatchResult:
         def num(value: Any, scale: float = 1.0, fmt: str = ".4g") -> str:
             return "–" if value is None else format(value * scale, fmt)
 
-        lines = [f"{'rig':12s} {'steps':24s} {'Fc N':>7s} {'Fs N':>7s} {'σ0 N/m':>8s} {'σ2 Ns/m':>8s} "
+        w = max([12] + [len(r.name) for r in self.rigs])
+        lines = [f"{'rig':{w}s} {'steps':24s} {'Fc N':>7s} {'Fs N':>7s} {'σ0 N/m':>8s} {'σ2 Ns/m':>8s} "
                  f"{'vs mm/s':>7s} {'valve %':>7s} {'rms mm':>7s} {'log mm':>7s} {'fit y %':>7s}  status"]
         for r in self.rigs:
             v = r.values
-            lines.append(f"{r.name:12s} {','.join(r.steps) or '–':24s} {num(v['Fc']):>7s} {num(v['Fs']):>7s} "
+            lines.append(f"{r.name:{w}s} {','.join(r.steps) or '–':24s} {num(v['Fc']):>7s} {num(v['Fs']):>7s} "
                          f"{num(v['sigma0']):>8s} {num(v['sigma2']):>8s} {num(v['vs'], 1e3):>7s} "
                          f"{num(v['valve_fit_percent'], fmt='.2f'):>7s} {num(v['tracking_rms_sim'], 1e3, '.3g'):>7s} "
                          f"{num(v['tracking_rms_log'], 1e3, '.3g'):>7s} {num(v['fit_y'], fmt='.1f'):>7s}  {r.status}")
