@@ -32,6 +32,8 @@ montecarlo_runs_per_s_1proc    a 32-run Monte Carlo validation of one 16 s track
                                this process (scripts/bench_montecarlo.py)
 montecarlo_runs_per_s_2proc    the same on 2 local processes, pool started (_startup: start-up included)
 montecarlo_speedup_2proc       their ratio (target >= 1.6; _startup: start-up included), same script
+calibration_demo_s             valve + friction + validate of the default data set, in-process (scripts/bench_calibration.py)
+batch_2rigs_jobs*_s, batch_speedup_2proc  `run_batch` of two rigs on 1 and 2 processes, same script
 """
 
 from __future__ import annotations
@@ -150,6 +152,13 @@ def bench_montecarlo(quick: bool) -> list[tuple[str, float]]:
     return run(quick)
 
 
+def bench_calibration(quick: bool) -> list[tuple[str, float]]:
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_calibration import bench_calibration as run
+
+    return run(quick)
+
+
 def bench_valve(quick: bool) -> list[tuple[str, float]]:
     """Wall time of ``identify valve`` on the default data set's valve-step logs (generated or cached)."""
     import contextlib
@@ -233,7 +242,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="shorter baselines")
     groups = {"closed_loop": bench_closed_loop, "logs": bench_logs, "startup": bench_startup, "valve": bench_valve,
-              "friction": bench_friction, "validate": bench_validate, "montecarlo": bench_montecarlo}
+              "friction": bench_friction, "validate": bench_validate, "montecarlo": bench_montecarlo,
+              "calibration": bench_calibration}
     parser.add_argument("--only", choices=list(groups), help="run one group")
     args = parser.parse_args(argv)
     for name, fn in groups.items():
