@@ -63,7 +63,7 @@ def initial_bristle(friction0: float, v0: float, lugre: LuGre) -> float:
     g = float(stribeck(v0, lugre.Fc, lugre.Fs, lugre.vs))
     den = lugre.sigma0 * max(1.0 - lugre.sigma1 * abs(v0) / g, 0.05)
     z = (friction0 - (lugre.sigma1 + lugre.sigma2) * v0) / den
-    bound = g / lugre.sigma0
+    bound = lugre.Fs / lugre.sigma0
     return min(max(z, -bound), bound)
 
 

@@ -237,29 +237,25 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     all_windows = windows
     counter = {"n": 0}
     say(f"friction: {len(all_windows)} candidate simulation windows; sigma0 grid best {start.sigma0:.4g} N/m")
-    selected: list[int] = []
-    for round_ in range(2):   # fit, re-select the coherent windows at the new estimate, until the selection holds
-        nsub = fixed_substeps(start, mass, signals[0].dt)
-        windows, dropped = _coherent(all_windows, start, mass, nsub)
-        ids = [id(w) for w in windows]
-        if ids == selected:
-            break
-        selected = ids
-        dyn_res = window_residual(windows, mass, scale, nsub)
 
-        def dynamic_residual(values: dict[str, float], dyn_res=dyn_res) -> np.ndarray:
-            counter["n"] += 1
-            if counter["n"] % 20 == 0:
-                say(f"friction: simulation-error fit, {counter['n']} evaluations")
-            return dyn_res(_lugre(values))
+    def evaluate() -> None:
+        counter["n"] += 1
+        if counter["n"] % 20 == 0:
+            say(f"friction: simulation-error fit, {counter['n']} evaluations")
 
-        stage3 = fit_least_squares(dynamic_residual, _joint_parameters(start),
-                                   fixed=("sigma2", "Fc", "Fs_excess", "vs"), expressions={"Fs": "Fc + Fs_excess"},
-                                   x_scale="jac", diff_step=1e-4, ftol=1e-4, xtol=1e-4)
-        start = _lugre(stage3.values())
-        say(f"friction: sigma0 {start.sigma0:.4g} N/m, sigma1 {start.sigma1:.4g} N s/m on {len(windows)} windows "
-            f"({dropped} chaotic ones left out)")
-    dyn = start
+    # the selection's fixed point depends on where it starts (sigma1 is weakly determined): as in
+    # FAST-LTS (Rousseeuw & Van Driessen 2006) run it from several sigma1 and keep the fixed point
+    # of the smallest trimmed cost over all windows, a criterion that does not depend on a selection
+    best_dyn = None
+    for factor in SIGMA1_STARTS:
+        trial = dataclasses.replace(start, sigma1=factor * math.sqrt(start.sigma0 * mass))
+        found = _fit_dynamic(all_windows, trial, mass, signals[0].dt, DYNAMIC_ROUNDS, evaluate, say)
+        cost = _trimmed_cost(all_windows, found[0], mass, fixed_substeps(found[0], mass, signals[0].dt))
+        if best_dyn is None or cost < best_dyn[0]:
+            best_dyn = (cost, found)
+    dyn, windows, dropped = best_dyn[1]
+    say("friction: jackknife over the logs for the stderr of sigma0, sigma1")
+    jack = _jackknife(all_windows, dyn, mass, signals[0].dt, evaluate)
     timings["dynamic"] = time.perf_counter() - clock
 
     # stage 4: the map again, the bristle transient now known
@@ -323,6 +319,15 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     # (pressure offsets, slow drift) that the windows share but cannot see within themselves; the
     # correlations are kept, the diagonal raised where the map alone is less certain
     floor = np.array([static.result[n].stderr or 0.0 if n in ("sigma2", "Fc", "Fs", "vs") else 0.0 for n in NAMES])
+    for n in ("sigma2", "Fc", "Fs", "vs"):
+        # the windows and the map disagree where the model or the force balance is off: the joint
+        # estimate's shift from the map-only one is a measured systematic error of either
+        i = NAMES.index(n)
+        floor[i] = math.hypot(floor[i], getattr(final, n) - static.values[n])
+    for n, se in jack.items():
+        # the jackknife's spread includes the window selection's; plus the same Type B terms
+        i = NAMES.index(n)
+        floor[i] = math.hypot(se, math.hypot(calibration, METHOD_UNCERTAINTY.get(n, 0.0)) * values[i])
     peaks = [abs(s.friction_mean) for s in segments if s.kind == "break-away"]
     if len(peaks) > 1:
         # break-away falls with the loading rate (NOTES.md): the peaks' spread, not their mean's
@@ -346,7 +351,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
         residual_unit="1", data=[{**rec, "segments": [s.to_dict() for s in segments if s.log == name and s.used]}
                                  for name, _, _, rec in loaded],
         settings={"asymmetric": bool(asymmetric), "calibration": calibration, "method_uncertainty": dict(METHOD_UNCERTAINTY),
-                  "windows_left_out": dropped, "window_s": windows[0].y.size * windows[0].dt,
+                  "windows_left_out": dropped, "jackknife_stderr": jack, "window_s": windows[0].y.size * windows[0].dt,
                   "windows": len(windows), "v_slow": v_slow, "transient_skip_m": skip,
                   "weights": {"dynamic_rms_m": rms_d * scale, "static_rms_N": rms_s},
                   "static": static_dirs, "lmfit_stderr": {p.name: p.stderr for p in joint.parameters}})
@@ -363,6 +368,11 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
 
 #: a window whose error RMS exceeds this multiple of the median window's is chaotic (see _coherent)
 CHAOTIC = 4.0
+#: at most this many fit-and-reselect rounds of the dynamic fit, and per jackknife refit
+DYNAMIC_ROUNDS = 6
+JACKKNIFE_ROUNDS = 2
+#: starting sigma1 of the dynamic fit, in units of the critical-damping scale sqrt(sigma0 M)
+SIGMA1_STARTS = (0.1, 0.3, 1.0)
 
 
 def _coherent(windows: Sequence[Window], lugre: LuGre, mass: float, nsub: int) -> tuple[list[Window], int]:
@@ -372,13 +382,71 @@ def _coherent(windows: Sequence[Window], lugre: LuGre, mass: float, nsub: int) -
     or start-state error moves the simulated slip by many milliseconds and the position error by
     millimetres: such windows carry timing, not parameter information, and would dominate a least-
     squares cost. A window whose error RMS exceeds CHAOTIC times the median (at the current
-    estimate) is left out; at most a third of them.
+    estimate) is left out; at most a third of them. The selection depends on the estimate, so
+    :func:`_fit_dynamic` iterates it to a fixed point and the jackknife repeats it per left-out log.
     """
     rms = np.array([float(np.sqrt(np.mean(window_error(w, lugre, mass, nsub) ** 2))) for w in windows])
     rms = np.where(np.isfinite(rms), rms, np.inf)
     limit = max(CHAOTIC * float(np.median(rms)), float(np.quantile(rms, 2 / 3)))
     keep = [w for w, r in zip(windows, rms) if r <= limit]
     return keep, len(windows) - len(keep)
+
+
+def _trimmed_cost(windows: Sequence[Window], lugre: LuGre, mass: float, nsub: int) -> float:
+    """Mean squared simulation error [m^2] of the best two thirds of the windows (least trimmed squares)."""
+    mse = np.sort([float(np.mean(window_error(w, lugre, mass, nsub) ** 2)) for w in windows])
+    mse = np.where(np.isfinite(mse), mse, np.inf)
+    return float(np.mean(mse[: max(1, (2 * mse.size) // 3)]))
+
+
+def _fit_dynamic(all_windows: Sequence[Window], start: LuGre, mass: float, dt: float, rounds: int,
+                 evaluate: Callable[[], None], say: Progress) -> tuple[LuGre, list[Window], int]:
+    """sigma0, sigma1 by simulation error (map held), re-selecting the coherent windows at each new
+    estimate until the selection holds or ``rounds`` fits were made; (estimate, windows, left out)."""
+    selected: list[int] = []
+    windows, dropped = list(all_windows), 0
+    for _ in range(rounds):
+        nsub = fixed_substeps(start, mass, dt)
+        windows, dropped = _coherent(all_windows, start, mass, nsub)
+        ids = [id(w) for w in windows]
+        if ids == selected:
+            break
+        selected = ids
+        dyn_res = window_residual(windows, mass, 2e-5, nsub)
+
+        def residual(values: dict[str, float], dyn_res=dyn_res) -> np.ndarray:
+            evaluate()
+            return dyn_res(_lugre(values))
+
+        fit = fit_least_squares(residual, _joint_parameters(start), fixed=("sigma2", "Fc", "Fs_excess", "vs"),
+                                expressions={"Fs": "Fc + Fs_excess"}, x_scale="jac", diff_step=1e-4,
+                                ftol=1e-4, xtol=1e-4)
+        start = _lugre(fit.values())
+        say(f"friction: sigma0 {start.sigma0:.4g} N/m, sigma1 {start.sigma1:.4g} N s/m on {len(windows)} windows "
+            f"({dropped} chaotic ones left out)")
+    return start, windows, dropped
+
+
+def _jackknife(all_windows: Sequence[Window], dyn: LuGre, mass: float, dt: float,
+               evaluate: Callable[[], None]) -> dict[str, float]:
+    """Delete-one-log jackknife stderr [N/m, N s/m] of sigma0 and sigma1: the dynamic fit (window
+    selection included) repeated with each log's windows left out, from the full-data estimate.
+
+    The cluster-robust covariance linearises at one window selection; sigma1 rests on a few
+    windows whose inclusion flips with the estimate, which only a refit shows (Efron & Stein 1981).
+    """
+    logs = list(dict.fromkeys(w.log for w in all_windows))
+    if len(logs) < 3:
+        return {}
+    estimates = []
+    for log in logs:
+        rest = [w for w in all_windows if w.log != log]
+        lugre, _, _ = _fit_dynamic(rest, dyn, mass, dt, JACKKNIFE_ROUNDS, evaluate, _quiet)
+        estimates.append((lugre.sigma0, lugre.sigma1))
+    est = np.array(estimates)
+    g = len(logs)
+    var = (g - 1) / g * np.sum((est - est.mean(axis=0)) ** 2, axis=0)
+    return {"sigma0": float(math.sqrt(var[0])), "sigma1": float(math.sqrt(var[1]))}
 
 
 def _log_clusters(windows: Sequence[Window], points: pd.DataFrame, n: int) -> list[np.ndarray]:

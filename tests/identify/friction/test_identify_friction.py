@@ -38,8 +38,6 @@ def cli_run(stiff_ros2: dict, stiff_rig, tmp_path_factory: pytest.TempPathFactor
     return {"status": main(args), "bundle": bundle, "before": before, "plots": plots}
 
 
-@pytest.mark.xfail(strict=True, reason="issue 9 open: on these ROS 2 logs (STIFF truth, seed 11) sigma1 is biased "
-                   "+70 % and the Fs, vs stderr are ~5x too small (one map point below vs); remove when fixed")
 def test_cli_recovers_the_truth_within_the_issue_tolerances(cli_run: dict, capsys) -> None:
     assert cli_run["status"] == 0
     friction = Bundle.load(cli_run["bundle"]).friction
