@@ -249,11 +249,12 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     best_dyn = None
     for factor in SIGMA1_STARTS:
         trial = dataclasses.replace(start, sigma1=factor * math.sqrt(start.sigma0 * mass))
-        found = _fit_dynamic(all_windows, trial, mass, signals[0].dt, DYNAMIC_ROUNDS, evaluate, say)
+        found = _fit_dynamic(all_windows, trial, mass, signals[0].dt, START_ROUNDS, evaluate, say)
         cost = _trimmed_cost(all_windows, found[0], mass, fixed_substeps(found[0], mass, signals[0].dt))
         if best_dyn is None or cost < best_dyn[0]:
             best_dyn = (cost, found)
-    dyn, windows, dropped = best_dyn[1]
+    dyn, windows, dropped = _fit_dynamic(all_windows, best_dyn[1][0], mass, signals[0].dt, DYNAMIC_ROUNDS,
+                                         evaluate, say)
     say("friction: jackknife over the logs for the stderr of sigma0, sigma1")
     jack = _jackknife(all_windows, dyn, mass, signals[0].dt, evaluate)
     timings["dynamic"] = time.perf_counter() - clock
@@ -370,6 +371,8 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
 CHAOTIC = 4.0
 #: at most this many fit-and-reselect rounds of the dynamic fit, and per jackknife refit
 DYNAMIC_ROUNDS = 6
+#: rounds per start before the starts are compared (the best one then runs to DYNAMIC_ROUNDS)
+START_ROUNDS = 2
 JACKKNIFE_ROUNDS = 2
 #: starting sigma1 of the dynamic fit, in units of the critical-damping scale sqrt(sigma0 M)
 SIGMA1_STARTS = (0.1, 0.3, 1.0)
