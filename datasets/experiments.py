@@ -37,6 +37,7 @@ from servopneu.controller.references import make_reference, smooth_step
 from servopneu.plant import simulate
 from servopneu.plant.errors import InputError
 from servopneu.plant.parameters import check_number
+from servopneu.plant.simulator import DEFAULT_MAX_STEP
 
 from .rigs import SyntheticRig, get_rig
 
@@ -359,16 +360,22 @@ def _finite(record: dict[str, Any]) -> dict[str, Any]:
 
 
 def _closed_loop_run(rig: SyntheticRig, name: str, kind: str, reference: Reference, t_end: float,
-                     compensation: bool, seed: int, index: int, y0: float | None = None, **parameters: Any) -> Run:
+                     compensation: bool, seed: int, index: int, y0: float | None = None,
+                     max_step: float = DEFAULT_MAX_STEP, **parameters: Any) -> Run:
     """The lab's cascade controller (on ``rig.controller_bundle``) tracking ``reference`` on the truth;
-    its noise from the stream named ``name`` (the controller's sensors, then the recorder's)."""
+    its noise from the stream named ``name`` (the controller's sensors, then the recorder's);
+    ``max_step`` [s]: the plant's internal step (recorded as ``plant_max_step`` when not the default)."""
+    max_step = _positive("max_step", max_step, "s")
+    if max_step != DEFAULT_MAX_STEP:
+        parameters["plant_max_step"] = max_step
     controller = CascadeController(rig.controller_bundle, friction_compensation=compensation)
     cl_seed, log_seed = stream_seed(seed, name).spawn(2)
     log_rng = np.random.default_rng(log_seed)
     n = int(round(t_end / SAMPLE_PERIOD))
     offsets, supply_offset = rig.sensors.closed_loop_offsets(np.arange(n) * SAMPLE_PERIOD, log_rng)
     result = closed_loop(rig.truth, controller, reference, t_end, SAMPLE_PERIOD, rig.sensors.closed_loop_noise(),
-                         _int_seed(cl_seed), y0=y0, check_stability=False, sensor_offsets=offsets)
+                         _int_seed(cl_seed), y0=y0, check_stability=False, sensor_offsets=offsets,
+                         max_step=max_step)
     logged = rig.sensors.log_closed_loop(result, rig.truth.rig.supply_pressure, log_rng, supply_offset)
     v_max = float(np.max(np.abs(result["v_ref"].to_numpy())))
     model = rig.controller_bundle.to_dict()
@@ -392,6 +399,7 @@ def motion_runs(
     min_accel_time: float = 0.2,
     hold: float = 1.0,
     lead: float = 0.5,
+    max_step: float = DEFAULT_MAX_STEP,
 ) -> list[Run]:
     """Constant-velocity runs for the friction-velocity map, one log per speed [m/s] (kind ``"motion"``).
 
@@ -421,6 +429,8 @@ def motion_runs(
     speeds : nominal speeds [m/s], positive; span : [low, high] [m] within the stroke
     cruise_time : [s]; lag_distance : margin [m]; max_accel : [m/s^2]; min_accel_time : [s]
     hold, lead : rest at each waypoint and before the first move [s] (:class:`RampReference`)
+    max_step : the plant simulation's internal step [s] (default the simulator's; finer to tell a
+        method's error from the synthetic plant's integration error)
 
     Returns
     -------
@@ -456,7 +466,8 @@ def motion_runs(
             seg["t_measure_start"] = seg["t_cruise_start"] + min(catch_up / v, 0.9 * cruise)
         runs.append(_closed_loop_run(
             rig, f"motion-{v * 1e3:07.2f}mm_s".replace(".", "p"), "motion", ref, ref.duration, False, seed, index,
-            y0=a, speed=v, speeds=speeds, accel_time=ta, travel=travel, waypoints=[a, b, a], segments=segments))
+            y0=a, max_step=max_step, speed=v, speeds=speeds, accel_time=ta, travel=travel, waypoints=[a, b, a],
+            segments=segments))
     return _distinct_names(runs, "speeds")
 
 
@@ -469,6 +480,7 @@ def presliding_runs(
     centre: float = 0.5,
     cycles: float = 2.0,
     lead: float = 1.0,
+    max_step: float = DEFAULT_MAX_STEP,
 ) -> list[Run]:
     """Slow small sines of ``amplitudes`` [m] at ``frequencies`` [Hz] about ``centre`` [m], one log per
     pair (kind ``"presliding"``): the data for sigma0 (stiffness) and sigma1 (damping).
@@ -488,6 +500,7 @@ def presliding_runs(
     rig : a :class:`SyntheticRig` or a ``RIGS`` name; seed : master seed (noise stream per log name)
     amplitudes : [m], positive; frequencies : [Hz], positive; centre : [m]
     cycles : periods per run [-]; lead : rest before the sine [s]
+    max_step : the plant simulation's internal step [s] (as in :func:`motion_runs`)
 
     Returns
     -------
@@ -507,7 +520,7 @@ def presliding_runs(
         t_end = lead + cycles / freq
         runs.append(_closed_loop_run(
             rig, f"presliding-{amp * 1e6:04.0f}um-{freq * 1e3:04.0f}mHz", "presliding", ref, t_end, False, seed, index,
-            y0=centre - amp, amplitude=amp, frequency=freq, centre=centre, cycles=cycles, lead=lead))
+            y0=centre - amp, max_step=max_step, amplitude=amp, frequency=freq, centre=centre, cycles=cycles, lead=lead))
     return _distinct_names(runs, "amplitudes and frequencies")
 
 

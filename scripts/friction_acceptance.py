@@ -71,6 +71,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--only", help="one truth set by name (stiff, soft, stick-slip, sticky)")
+    parser.add_argument("--max-step", type=float, default=None,
+                        help="the synthetic plant's internal step [s] (default the simulator's 0.5 ms): finer "
+                             "separates the method's error from the data generator's integration error")
     args = parser.parse_args(argv)
     speeds = (0.002, 0.004, 0.008, 0.016, 0.03, 0.06, 0.12, 0.25, 0.5) if not args.quick else \
         (0.005, 0.01, 0.02, 0.04, 0.08, 0.16, 0.32)
@@ -79,8 +82,9 @@ def main(argv: list[str] | None = None) -> int:
     for name, rig in truths().items():
         if args.only and not name.startswith(args.only):
             continue
-        runs = motion_runs(rig, speeds, 7, cruise_time=10.0 if not args.quick else 4.0)
-        runs += presliding_runs(rig, amplitudes=(0.01, 0.03), frequencies=(0.1, 0.25), seed=7)
+        step = {} if args.max_step is None else {"max_step": args.max_step}
+        runs = motion_runs(rig, speeds, 7, cruise_time=10.0 if not args.quick else 4.0, **step)
+        runs += presliding_runs(rig, amplitudes=(0.01, 0.03), frequencies=(0.1, 0.25), seed=7, **step)
         stuck = [r.name for r in runs if r.experiment["kind"] == "motion" and _sticks(r)]
         for fmt in formats:
             with tempfile.TemporaryDirectory() as tmp:

@@ -23,7 +23,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-o", "--output", metavar="BUNDLE",
                         help="bundle file: created, or only its friction section replaced")
     parser.add_argument("--asymmetric", action="store_true",
-                        help="also fit the friction-velocity map per direction (reported; the bundle stays symmetric)")
+                        help="also fit the friction-velocity map per direction (reported; the bundle stays symmetric); "
+                             "no per-log force offsets (pressure-sensor offsets) are estimated then: they are found as "
+                             "the part of the friction that does not change sign with v, which a per-direction map "
+                             "absorbs as asymmetry")
     parser.add_argument("--plots", metavar="DIR", help="write figures (friction-velocity map, presliding, "
                         "simulated vs measured position) into DIR")
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")

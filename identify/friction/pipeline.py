@@ -60,6 +60,8 @@ CALIBRATION = 1e-3
 METHOD_UNCERTAINTY: Mapping[str, float] = MappingProxyType({"sigma0": 0.01, "sigma1": 0.05})
 #: below sigma2/sigma0 of this many samples sigma1 is declared not identifiable (_identifiability)
 SIGMA1_SAMPLES = 3.0
+#: a per-log force offset beyond this fraction of Fc is reported as a warning (_offset_warnings)
+OFFSET_WARNING = 0.01
 #: sigma0 grid [N/m] of stage 3 (seals to soft bristles)
 SIGMA0_GRID = tuple(float(x) for x in np.geomspace(1e3, 3e5, 11))
 
@@ -170,7 +172,10 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     rig : the rig's geometry (RigGeometry), or a rig file (path or RigFile) — needed for logs that do not
         carry their rig; its ``[rig]`` must name ``moving_mass``
     asymmetric : also fit the friction-velocity map per direction (reported in ``static`` and the fit
-        record; the bundle's LuGre model is symmetric and takes the joint fit of both directions)
+        record; the bundle's LuGre model is symmetric and takes the joint fit of both directions).
+        Without it, a constant force offset per log (a pressure-sensor offset, A dp) is estimated with
+        the symmetric map from the two directions of each log, removed from the forces and reported
+        (``FrictionFit.offsets``); with it, none is: a per-direction map absorbs an offset as asymmetry
     max_windows : at most this many simulation-error windows in all (cost grows linearly)
     calibration : relative calibration uncertainty of the sensors (pressure and position gain) [-], added
         in quadrature to every relative stderr: the data cannot average it away
@@ -211,7 +216,14 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
 
     # stage 2: the friction-velocity map, transient skipped by half of each plateau until sigma0 is known
     segments = _segments(signals, moving, None)
-    static = fit_static(friction_points(segments), "logs")
+    static = fit_static(friction_points(segments), "logs", offsets=not asymmetric)
+    applied = dict(static.offsets)
+    if applied:
+        # a pressure offset biases the force the windows are driven by as much as the map: remove it
+        # from the signals once, then every later stage sees corrected forces
+        signals = [_shifted(s, applied.get(s.name, 0.0)) for s in signals]
+        segments = _segments(signals, moving, None)
+        static = fit_static(friction_points(segments), "logs", offsets=True)
     say(f"friction: map from {len(static.points)} steady segments: Fc {static.values['Fc']:.4g} N, "
         f"Fs {static.values['Fs']:.4g} N, vs {1e3 * static.values['vs']:.3g} mm/s, "
         f"sigma2 {static.values['sigma2']:.4g} N s/m")
@@ -263,10 +275,13 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     skip = TRANSIENT_LENGTHS * dyn.Fs / dyn.sigma0
     segments = _segments(signals, moving, skip)
     try:
-        static = fit_static(friction_points(segments), "logs")
+        static = fit_static(friction_points(segments), "logs", offsets=not asymmetric)
     except InputError:
         segments = _segments(signals, moving, None)   # too little left after the skip: keep pass 1
     static_dirs = {"both": _static_record(static)}
+    offsets = {log: {"N": applied.get(log, 0.0) + b, "stderr_N": static.offset_stderr.get(log, 0.0),
+                     "Pa": (applied.get(log, 0.0) + b) / signals[0].area}
+               for log, b in static.offsets.items()}
     if asymmetric:
         pts = static.points
         for label, sel in (("positive", pts["v"] > 0), ("negative", pts["v"] < 0)):
@@ -342,6 +357,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
 
     warnings = list(static.warnings) + [f"joint fit: {w}" for w in joint.warnings]
     warnings += _identifiability(final, stderr, cov, static, windows, segments)
+    warnings += _offset_warnings(offsets, final)
     passivity = passivity_warning(final)
     if passivity:
         warnings.append(passivity)
@@ -352,7 +368,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
         residual_unit="1", data=[{**rec, "segments": [s.to_dict() for s in segments if s.log == name and s.used]}
                                  for name, _, _, rec in loaded],
         settings={"asymmetric": bool(asymmetric), "calibration": calibration, "method_uncertainty": dict(METHOD_UNCERTAINTY),
-                  "windows_left_out": dropped, "jackknife_stderr": jack, "window_s": windows[0].y.size * windows[0].dt,
+                  "windows_left_out": dropped, "jackknife_stderr": jack, "force_offsets": offsets, "window_s": windows[0].y.size * windows[0].dt,
                   "windows": len(windows), "v_slow": v_slow, "transient_skip_m": skip,
                   "weights": {"dynamic_rms_m": rms_d * scale, "static_rms_N": rms_s},
                   "static": static_dirs, "lmfit_stderr": {p.name: p.stderr for p in joint.parameters}})
@@ -364,7 +380,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     say(f"friction: done in {time.perf_counter() - clock:.1f} s")
     return FrictionFit(friction, NAMES, cov, tuple(segments), tuple(w.to_dict() for w in windows),
                        tuple(dict.fromkeys(warnings)), curves, static_dirs, loaded[0][2],
-                       tuple(rec for *_, rec in loaded), timings)
+                       tuple(rec for *_, rec in loaded), timings, offsets)
 
 
 #: a window whose error RMS exceeds this multiple of the median window's is chaotic (see _coherent)
@@ -450,6 +466,26 @@ def _jackknife(all_windows: Sequence[Window], dyn: LuGre, mass: float, dt: float
     g = len(logs)
     var = (g - 1) / g * np.sum((est - est.mean(axis=0)) ** 2, axis=0)
     return {"sigma0": float(math.sqrt(var[0])), "sigma1": float(math.sqrt(var[1]))}
+
+
+def _shifted(sig: Signals, offset: float) -> Signals:
+    """``sig`` with a force offset [N] removed from its pneumatic force and its friction."""
+    if offset == 0.0:
+        return sig
+    return dataclasses.replace(sig, force=sig.force - offset, friction=sig.friction - offset)
+
+
+def _offset_warnings(offsets: Mapping[str, Mapping[str, float]], lugre: LuGre) -> list[str]:
+    """One line when the force offsets found are large: beyond OFFSET_WARNING of Fc (a third of
+    the issue's Fc tolerance) they would have biased the map had they not been estimated."""
+    big = {log: o for log, o in offsets.items()
+           if abs(o["N"]) > OFFSET_WARNING * lugre.Fc and abs(o["N"]) > 3 * o["stderr_N"]}
+    if not big:
+        return []
+    worst = max(big, key=lambda log: abs(big[log]["N"]))
+    return [f"force offsets estimated in {len(big)} of {len(offsets)} logs (largest {big[worst]['N']:+.3g} N, "
+            f"{big[worst]['Pa']:+.4g} Pa of p1 - p2, in {worst}): the pressure sensors are offset or drift; they "
+            f"were removed assuming symmetric friction; zero both sensors at one common pressure before logging"]
 
 
 def _log_clusters(windows: Sequence[Window], points: pd.DataFrame, n: int) -> list[np.ndarray]:

@@ -35,7 +35,10 @@ class FrictionFit:
       friction_measured, friction_simulated [N]);
     static : the map-only estimates (``{"both": {...}}``, or per direction ``positive``/``negative``
       with ``asymmetric``), values and stderr; rig : the rig geometry the logs were read with;
-    logs : the logs used (``path``, ``sha256`` where read from a file).
+    logs : the logs used (``path``, ``sha256`` where read from a file);
+    offsets : per log with steady motion in both directions, the force offset removed (``N``, its
+      ``stderr_N``, and ``Pa`` = N / A, the implied p1 - p2 sensor offset); empty with ``asymmetric``,
+      whose per-direction maps cannot tell an offset from an asymmetry.
     """
 
     friction: LuGre
@@ -49,6 +52,7 @@ class FrictionFit:
     rig: RigGeometry
     logs: tuple[Mapping[str, Any], ...] = ()
     timings: Mapping[str, float] = field(default_factory=dict)
+    offsets: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
 
     def correlation(self) -> np.ndarray:
         """Correlation matrix of the parameters.
@@ -105,6 +109,10 @@ class FrictionFit:
                 lines.append(f"  map, {direction} direction only: Fc {d['Fc']['value']:.5g} N, Fs {d['Fs']['value']:.5g} N, "
                              f"vs {1e3 * d['vs']['value']:.4g} mm/s, sigma2 {d['sigma2']['value']:.5g} N s/m "
                              f"({d['points']} points)")
+        if self.offsets:
+            worst = max(self.offsets.values(), key=lambda o: abs(o["N"]))
+            lines.append(f"  force offsets (pressure sensors) in {len(self.offsets)} logs, removed: largest "
+                         f"{worst['N']:+.3g} N ({worst['Pa']:+.4g} Pa)")
         lines.append(f"  passive (sigma2 > sigma1 (Fs - Fc)/Fc): {'yes' if self.friction.is_passive() else 'NO'}")
         for w in self.warnings:
             lines.append(f"  warning: {w}")

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import warnings as warnings_module
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Mapping, Sequence
 
@@ -46,6 +46,9 @@ class StaticFit:
     result: FitResult
     points: pd.DataFrame
     warnings: tuple[str, ...]
+    #: force offset [N] per log (fit_static(offsets=True)) and its stderr [N]; empty otherwise
+    offsets: Mapping[str, float] = field(default_factory=dict)
+    offset_stderr: Mapping[str, float] = field(default_factory=dict)
 
     def residual(self, values: dict[str, float]) -> np.ndarray:
         """Measured minus model friction at the points [N] for ``values`` (Fc, Fs, vs, sigma2)."""
@@ -68,13 +71,28 @@ def static_parameters(Fc: float, Fs_excess: float, vs: float, sigma2: float) -> 
             Parameter("Fs", Fc + Fs_excess, "N", bounds=Bounds(0.0, math.inf))]
 
 
-def fit_static(points: pd.DataFrame, where: str = "logs") -> StaticFit:
+def offset_logs(points: pd.DataFrame) -> list[str]:
+    """The logs whose points include both directions: their force offset is identifiable."""
+    out = []
+    for log, part in points.groupby("log", sort=False):
+        v = part["v"].to_numpy(dtype=float)
+        if (v > 1e-4).any() and (v < -1e-4).any():
+            out.append(str(log))
+    return out
+
+
+def fit_static(points: pd.DataFrame, where: str = "logs", offsets: bool = False) -> StaticFit:
     """Fit Fc, Fs, vs, sigma2 to friction-velocity points (both directions, symmetric map).
 
     Parameters
     ----------
     points : :func:`friction_points` rows (v [m/s], friction [N]); v of either sign
     where : what the points came from, for messages
+    offsets : also fit a constant force offset b [N] per log that has points in both directions,
+        ``F_measured = F_ss(v) + b``: a pressure-sensor offset dp biases F = A (p1 - p2) - M a by
+        A dp in both directions alike, while the symmetric map changes sign with v, so the two
+        directions of one log separate them (an asymmetric map could not: its per-direction
+        levels absorb any offset)
 
     Returns
     -------
@@ -104,6 +122,17 @@ def fit_static(points: pd.DataFrame, where: str = "logs") -> StaticFit:
     Fs_excess = max(float(F[slow].mean() - Fc - sigma2 * speeds[slow].mean()), 0.05 * Fc)
     warnings: list[str] = []
     result = None
+    logs = offset_logs(points) if offsets else []
+    index = {log: k for k, log in enumerate(logs)}
+    which = np.array([index.get(str(log), -1) for log in points["log"]]) if logs else np.zeros(0, int)
+    names = [f"offset_{k}" for k in range(len(logs))]
+
+    def residual(p: dict[str, float]) -> np.ndarray:
+        r = static_residual(points, p)
+        if names:
+            b = np.array([p[n] for n in names] + [0.0])
+            r = r + b[which]
+        return r
     # the map is not convex in vs: start from several Stribeck velocities across the measured speeds
     moving = speeds[speeds > 1e-4]          # break-away points sit at v ~ 0: not a speed scale
     lo_v = float(moving.min()) if moving.size else 1e-3
@@ -111,8 +140,8 @@ def fit_static(points: pd.DataFrame, where: str = "logs") -> StaticFit:
         with warnings_module.catch_warnings():
             # lmfit's sqrt of a degenerate covariance at an exploratory start: the kept fit reports it
             warnings_module.simplefilter("ignore", RuntimeWarning)
-            trial = fit_least_squares(lambda p: static_residual(points, p),
-                                      static_parameters(Fc, Fs_excess, float(vs), sigma2),
+            trial = fit_least_squares(residual, static_parameters(Fc, Fs_excess, float(vs), sigma2)
+                                      + [Parameter(n, 0.0, "N") for n in names],
                                       expressions={"Fs": "Fc + Fs_excess"}, x_scale="jac")
         if result is None or trial.chisqr < result.chisqr:
             result = trial
@@ -123,4 +152,6 @@ def fit_static(points: pd.DataFrame, where: str = "logs") -> StaticFit:
         warnings.append(f"vs and Fs are poorly determined by the map: no steady segment below 2 vs = "
                         f"{2e3 * values['vs']:.3g} mm/s (slowest {1e3 * slowest:.3g} mm/s); record "
                         f"constant-velocity runs down to about vs/2")
-    return StaticFit(values, result, points, tuple(warnings))
+    found = {log: float(result[n].value) for log, n in zip(logs, names)}
+    found_se = {log: float(result[n].stderr or 0.0) for log, n in zip(logs, names)}
+    return StaticFit(values, result, points, tuple(warnings), MappingProxyType(found), MappingProxyType(found_se))

@@ -71,6 +71,28 @@ def test_static_map_recovers_exact_points() -> None:
     assert not fit.warnings
 
 
+def test_static_map_separates_a_force_offset_per_log_from_the_symmetric_map() -> None:
+    # one log per speed, out and back (as motion_runs records them), each with its own pressure-sensor
+    # offset b: F = F_ss(v) + b; 0.05 N of point noise (seeded)
+    rng = np.random.default_rng(5)
+    speeds = np.geomspace(0.003, 0.4, 9)
+    bias = rng.normal(0.0, 0.6, speeds.size)          # ~ A * 1.4 kPa, the sticky rig's offsets
+    rows = []
+    for k, (v, b) in enumerate(zip(speeds, bias)):
+        for vv in (v, -v):
+            rows.append({"log": f"log{k}", "t0": 0.0, "t1": 1.0, "v": vv, "friction_std": 0.0, "samples": 100,
+                         "friction": float(STIFF.steady_state(vv)) + b + rng.normal(0.0, 0.05)})
+    pts = pd.DataFrame(rows)
+    plain, fit = fit_static(pts), fit_static(pts, offsets=True)
+    for k, b in enumerate(bias):
+        found, se = fit.offsets[f"log{k}"], fit.offset_stderr[f"log{k}"]
+        assert abs(found - b) < max(3 * se, 1e-3) and se < 0.1, (k, found, b, se)
+    for name, tol in (("Fc", 0.01), ("sigma2", 0.02)):
+        assert fit.values[name] == pytest.approx(getattr(STIFF, name), rel=tol)
+    # ignoring the offsets the map's residual is several times larger: the offsets are real signal
+    assert np.std(plain.residual(plain.values)) > 3 * np.std(fit.result.residual)
+
+
 def test_static_map_needs_three_speeds() -> None:
     pts = pd.DataFrame({"log": "x", "t0": 0.0, "t1": 1.0, "v": [0.01, -0.01, 0.02, -0.02],
                         "friction": [30.0, -30.0, 31.0, -31.0], "friction_std": 0.0, "samples": 10})
