@@ -30,7 +30,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from servopneu.plant import Bounds, LuGre, Parameter, RigGeometry
+from servopneu.plant import LuGre, RigGeometry
 from servopneu.plant.errors import InputError
 from servopneu.plant.files import sha256_file
 from servopneu.plant.parameters import check_number
@@ -44,6 +44,8 @@ from .result import NAMES, FrictionFit
 from .segments import Segment, Signals, find_segments, signals_from_frame
 from .static import StaticFit, fit_static, friction_points, static_residual
 from .uncertainty import cluster_covariance, jacobian
+from .windowfit import (DYNAMIC_ROUNDS, SIGMA1_STARTS, START_ROUNDS, coherent, fit_dynamic, jackknife,
+                        joint_parameters, lugre_of, trimmed_cost)
 
 #: plausible moving mass [kg] of a pneumatic positioning rig (carriage and payload)
 MASS_RANGE = (0.05, 500.0)
@@ -108,23 +110,6 @@ def _load(logs: Sequence[Any], rig: Any, salvage: bool) -> list[tuple[str, pd.Da
         check_number(f"log {name}: rig moving_mass", geo.moving_mass, "kg", lower=MASS_RANGE[0], upper=MASS_RANGE[1])
         out.append((name, frame, geo, record))
     return out
-
-
-def _joint_parameters(lugre: LuGre) -> list[Parameter]:
-    inf = math.inf
-    return [Parameter("sigma0", lugre.sigma0, "N/m", bounds=Bounds(1.0, 1e9)),
-            Parameter("sigma1", max(lugre.sigma1, 1e-3), "N s/m", bounds=Bounds(0.0, 1e7)),
-            Parameter("sigma2", lugre.sigma2, "N s/m", bounds=Bounds(0.0, inf)),
-            Parameter("Fc", max(lugre.Fc, 1e-6), "N", bounds=Bounds(1e-6, inf)),
-            Parameter("Fs_excess", max(lugre.Fs - lugre.Fc, 1e-6), "N", bounds=Bounds(0.0, inf)),
-            Parameter("vs", lugre.vs, "m/s", bounds=Bounds(1e-5, 10.0)),
-            Parameter("Fs", lugre.Fs, "N", bounds=Bounds(0.0, inf))]
-
-
-def _lugre(values: dict[str, float]) -> LuGre:
-    Fs = values["Fc"] + values["Fs_excess"] if "Fs_excess" in values else values["Fs"]
-    return LuGre(values["sigma0"], values["sigma1"], values["sigma2"], values["Fc"], max(Fs, values["Fc"]),
-                 values["vs"])
 
 
 def _segments(signals: Sequence[Signals], moving: Sequence[bool], skip: float | None) -> list[Segment]:
@@ -261,14 +246,14 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     best_dyn = None
     for factor in SIGMA1_STARTS:
         trial = dataclasses.replace(start, sigma1=factor * math.sqrt(start.sigma0 * mass))
-        found = _fit_dynamic(all_windows, trial, mass, signals[0].dt, START_ROUNDS, evaluate, say)
-        cost = _trimmed_cost(all_windows, found[0], mass, fixed_substeps(found[0], mass, signals[0].dt))
+        found = fit_dynamic(all_windows, trial, mass, signals[0].dt, START_ROUNDS, evaluate, say)
+        cost = trimmed_cost(all_windows, found[0], mass, fixed_substeps(found[0], mass, signals[0].dt))
         if best_dyn is None or cost < best_dyn[0]:
             best_dyn = (cost, found)
-    dyn, windows, dropped = _fit_dynamic(all_windows, best_dyn[1][0], mass, signals[0].dt, DYNAMIC_ROUNDS,
+    dyn, windows, dropped = fit_dynamic(all_windows, best_dyn[1][0], mass, signals[0].dt, DYNAMIC_ROUNDS,
                                          evaluate, say)
     say("friction: jackknife over the logs for the stderr of sigma0, sigma1")
-    jack = _jackknife(all_windows, dyn, mass, signals[0].dt, evaluate)
+    jack = jackknife(all_windows, dyn, mass, signals[0].dt, evaluate)
     timings["dynamic"] = time.perf_counter() - clock
 
     # stage 4: the map again, the bristle transient now known
@@ -291,7 +276,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
 
     # stage 5: joint refinement of all six
     nsub = fixed_substeps(dyn, mass, signals[0].dt)
-    windows, dropped = _coherent(all_windows, dyn, mass, nsub)
+    windows, dropped = coherent(all_windows, dyn, mass, nsub)
     dyn_res = window_residual(windows, mass, scale, nsub)
     rms_d = max(float(np.sqrt(np.mean(dyn_res(dyn) ** 2))), 1e-12)
     rms_s = max(float(np.sqrt(np.mean(static.residual(static.values) ** 2))), 1e-9)
@@ -301,15 +286,15 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
         counter["n"] += 1
         if counter["n"] % 20 == 0:
             say(f"friction: joint fit, {counter['n']} evaluations")
-        lugre = _lugre(values)
+        lugre = lugre_of(values)
         sv = {"Fc": lugre.Fc, "Fs": lugre.Fs, "vs": lugre.vs, "sigma2": lugre.sigma2}
         return np.concatenate([dyn_res(lugre) / rms_d, static_residual(points, sv) / rms_s])
 
     init = LuGre(dyn.sigma0, dyn.sigma1, static.values["sigma2"], static.values["Fc"], static.values["Fs"],
                  static.values["vs"])
-    joint = fit_least_squares(joint_residual, _joint_parameters(init), expressions={"Fs": "Fc + Fs_excess"},
+    joint = fit_least_squares(joint_residual, joint_parameters(init), expressions={"Fs": "Fc + Fs_excess"},
                               x_scale="jac", diff_step=1e-4, ftol=1e-7, xtol=1e-7)
-    final = _lugre(joint.values())
+    final = lugre_of(joint.values())
     timings["joint"] = time.perf_counter() - clock
 
     # uncertainty: cluster-robust covariance, clusters = windows and map points
@@ -381,91 +366,6 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     return FrictionFit(friction, NAMES, cov, tuple(segments), tuple(w.to_dict() for w in windows),
                        tuple(dict.fromkeys(warnings)), curves, static_dirs, loaded[0][2],
                        tuple(rec for *_, rec in loaded), timings, offsets)
-
-
-#: a window whose error RMS exceeds this multiple of the median window's is chaotic (see _coherent)
-CHAOTIC = 4.0
-#: at most this many fit-and-reselect rounds of the dynamic fit, and per jackknife refit
-DYNAMIC_ROUNDS = 6
-#: rounds per start before the starts are compared (the best one then runs to DYNAMIC_ROUNDS)
-START_ROUNDS = 2
-JACKKNIFE_ROUNDS = 2
-#: starting sigma1 of the dynamic fit, in units of the critical-damping scale sqrt(sigma0 M)
-SIGMA1_STARTS = (0.1, 0.3, 1.0)
-
-
-def _coherent(windows: Sequence[Window], lugre: LuGre, mass: float, nsub: int) -> tuple[list[Window], int]:
-    """The windows whose simulation follows the data, and how many were left out.
-
-    Near break-away the friction peak is flat in time while the force rises slowly, so a tiny force
-    or start-state error moves the simulated slip by many milliseconds and the position error by
-    millimetres: such windows carry timing, not parameter information, and would dominate a least-
-    squares cost. A window whose error RMS exceeds CHAOTIC times the median (at the current
-    estimate) is left out; at most a third of them. The selection depends on the estimate, so
-    :func:`_fit_dynamic` iterates it to a fixed point and the jackknife repeats it per left-out log.
-    """
-    rms = np.array([float(np.sqrt(np.mean(window_error(w, lugre, mass, nsub) ** 2))) for w in windows])
-    rms = np.where(np.isfinite(rms), rms, np.inf)
-    limit = max(CHAOTIC * float(np.median(rms)), float(np.quantile(rms, 2 / 3)))
-    keep = [w for w, r in zip(windows, rms) if r <= limit]
-    return keep, len(windows) - len(keep)
-
-
-def _trimmed_cost(windows: Sequence[Window], lugre: LuGre, mass: float, nsub: int) -> float:
-    """Mean squared simulation error [m^2] of the best two thirds of the windows (least trimmed squares)."""
-    mse = np.sort([float(np.mean(window_error(w, lugre, mass, nsub) ** 2)) for w in windows])
-    mse = np.where(np.isfinite(mse), mse, np.inf)
-    return float(np.mean(mse[: max(1, (2 * mse.size) // 3)]))
-
-
-def _fit_dynamic(all_windows: Sequence[Window], start: LuGre, mass: float, dt: float, rounds: int,
-                 evaluate: Callable[[], None], say: Progress) -> tuple[LuGre, list[Window], int]:
-    """sigma0, sigma1 by simulation error (map held), re-selecting the coherent windows at each new
-    estimate until the selection holds or ``rounds`` fits were made; (estimate, windows, left out)."""
-    selected: list[int] = []
-    windows, dropped = list(all_windows), 0
-    for _ in range(rounds):
-        nsub = fixed_substeps(start, mass, dt)
-        windows, dropped = _coherent(all_windows, start, mass, nsub)
-        ids = [id(w) for w in windows]
-        if ids == selected:
-            break
-        selected = ids
-        dyn_res = window_residual(windows, mass, 2e-5, nsub)
-
-        def residual(values: dict[str, float], dyn_res=dyn_res) -> np.ndarray:
-            evaluate()
-            return dyn_res(_lugre(values))
-
-        fit = fit_least_squares(residual, _joint_parameters(start), fixed=("sigma2", "Fc", "Fs_excess", "vs"),
-                                expressions={"Fs": "Fc + Fs_excess"}, x_scale="jac", diff_step=1e-4,
-                                ftol=1e-4, xtol=1e-4)
-        start = _lugre(fit.values())
-        say(f"friction: sigma0 {start.sigma0:.4g} N/m, sigma1 {start.sigma1:.4g} N s/m on {len(windows)} windows "
-            f"({dropped} chaotic ones left out)")
-    return start, windows, dropped
-
-
-def _jackknife(all_windows: Sequence[Window], dyn: LuGre, mass: float, dt: float,
-               evaluate: Callable[[], None]) -> dict[str, float]:
-    """Delete-one-log jackknife stderr [N/m, N s/m] of sigma0 and sigma1: the dynamic fit (window
-    selection included) repeated with each log's windows left out, from the full-data estimate.
-
-    The cluster-robust covariance linearises at one window selection; sigma1 rests on a few
-    windows whose inclusion flips with the estimate, which only a refit shows (Efron & Stein 1981).
-    """
-    logs = list(dict.fromkeys(w.log for w in all_windows))
-    if len(logs) < 3:
-        return {}
-    estimates = []
-    for log in logs:
-        rest = [w for w in all_windows if w.log != log]
-        lugre, _, _ = _fit_dynamic(rest, dyn, mass, dt, JACKKNIFE_ROUNDS, evaluate, _quiet)
-        estimates.append((lugre.sigma0, lugre.sigma1))
-    est = np.array(estimates)
-    g = len(logs)
-    var = (g - 1) / g * np.sum((est - est.mean(axis=0)) ** 2, axis=0)
-    return {"sigma0": float(math.sqrt(var[0])), "sigma1": float(math.sqrt(var[1]))}
 
 
 def _shifted(sig: Signals, offset: float) -> Signals:
