@@ -378,14 +378,15 @@ def _shifted(sig: Signals, offset: float) -> Signals:
 def _offset_warnings(offsets: Mapping[str, Mapping[str, float]], lugre: LuGre) -> list[str]:
     """One line when the force offsets found are large: beyond OFFSET_WARNING of Fc (a third of
     the issue's Fc tolerance) they would have biased the map had they not been estimated."""
-    big = {log: o for log, o in offsets.items()
-           if abs(o["N"]) > OFFSET_WARNING * lugre.Fc and abs(o["N"]) > 3 * o["stderr_N"]}
+    big = {log: o for log, o in offsets.items() if abs(o["N"]) > OFFSET_WARNING * lugre.Fc}
     if not big:
         return []
     worst = max(big, key=lambda log: abs(big[log]["N"]))
-    return [f"force offsets estimated in {len(big)} of {len(offsets)} logs (largest {big[worst]['N']:+.3g} N, "
-            f"{big[worst]['Pa']:+.4g} Pa of p1 - p2, in {worst}): the pressure sensors are offset or drift; they "
-            f"were removed assuming symmetric friction; zero both sensors at one common pressure before logging"]
+    o = big[worst]
+    return [f"force offsets above {100 * OFFSET_WARNING:g} % of Fc in {len(big)} of {len(offsets)} logs (largest "
+            f"{o['N']:+.3g} +- {o['stderr_N']:.2g} N, {o['Pa']:+.4g} Pa of p1 - p2, in {worst}): the pressure "
+            f"sensors are offset or drift; removed assuming symmetric friction; zero both sensors at one common "
+            f"pressure before logging"]
 
 
 def _log_clusters(windows: Sequence[Window], points: pd.DataFrame, n: int) -> list[np.ndarray]:
