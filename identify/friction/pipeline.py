@@ -252,6 +252,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
             best_dyn = (cost, found)
     dyn, windows, dropped = fit_dynamic(all_windows, best_dyn[1][0], mass, signals[0].dt, DYNAMIC_ROUNDS,
                                          evaluate, say)
+    timings["dynamic_fit"] = time.perf_counter() - clock
     say("friction: jackknife over the logs for the stderr of sigma0, sigma1")
     jack = jackknife(all_windows, dyn, mass, signals[0].dt, evaluate)
     timings["dynamic"] = time.perf_counter() - clock

@@ -43,9 +43,9 @@ CHAOTIC = 4.0
 DYNAMIC_ROUNDS = 6
 #: rounds per start before the starts are compared (the best one then runs to DYNAMIC_ROUNDS)
 START_ROUNDS = 2
-JACKKNIFE_ROUNDS = 2
-#: starting sigma1 of the dynamic fit, in units of the critical-damping scale sqrt(sigma0 M)
-SIGMA1_STARTS = (0.1, 0.3, 1.0)
+JACKKNIFE_ROUNDS = 1
+#: starting sigma1 of the dynamic fit, a decade apart, in units of the critical-damping scale sqrt(sigma0 M)
+SIGMA1_STARTS = (0.1, 1.0)
 
 
 def coherent(windows: Sequence[Window], lugre: LuGre, mass: float, nsub: int) -> tuple[list[Window], int]:
