@@ -5,16 +5,20 @@ Stages (each on signals alone; a log's workbench metadata is never needed):
 1. signals: Savitzky-Golay velocity and acceleration (centred, no lag), measured friction
    ``F_a = A (p1 - p2) - M a`` (eq. 12, F_e = 0) — :mod:`.segments`;
 2. segments: steady sliding, stick-slip, end stops; the friction-velocity map of the steady ones
-   gives Fc, Fs, vs, sigma2 — :mod:`.static`;
+   gives Fc, Fs, vs, sigma2 — :mod:`.static` — jointly with a force offset per log (a pressure-
+   sensor offset; symmetric map only), which is then removed from that log's forces;
 3. simulation-error windows (reversals, sticks, slips, presliding swings) give sigma0 and sigma1
-   with the map held — :mod:`.dynamic`; a coarse sigma0 grid first (the cost is far from
-   quadratic across decades of stiffness);
+   with the map held — :mod:`.dynamic`, :mod:`.windowfit`; a coarse sigma0 grid first (the cost is
+   far from quadratic across decades of stiffness), then fit-and-reselect of the coherent windows
+   to a fixed point from two sigma1 starts, the smallest trimmed cost kept;
 4. the steady segments are re-cut with the bristle transient known (5 g/sigma0 of travel skipped)
    and the map refitted;
 5. a joint refinement of all six on the windows and the map together (each part weighted by its
    own residual RMS), with cluster-robust standard errors (:mod:`.uncertainty`; clusters are the
-   logs), never below the map-only stderr for Fc, Fs, vs, sigma2, plus Type B terms in quadrature:
-   the sensors' calibration (all six) and the method's own systematic error (sigma0, sigma1).
+   logs), raised where less certain to: the map-only stderr combined with the joint-vs-map shift
+   (Fc, Fs, vs, sigma2) and the delete-one-log jackknife of stage 3 (sigma0, sigma1); plus Type B
+   terms in quadrature: the sensors' calibration (all six) and the method's own systematic error
+   (sigma0, sigma1).
 """
 
 from __future__ import annotations
