@@ -148,6 +148,13 @@ def fit_static(points: pd.DataFrame, where: str = "logs", offsets: bool = False)
     warnings += [f"static map: {w}" for w in result.warnings]
     values = {k: result[k].value for k in ("Fc", "Fs", "vs", "sigma2")}
     slowest = float(speeds[speeds > 1e-4].min()) if (speeds > 1e-4).any() else math.inf
+    below = np.unique(np.round(np.log(moving[moving < values["vs"]]), 1)) if moving.size else np.array([])
+    if slowest <= 2.0 * values["vs"] and below.size < 2:
+        # the Stribeck drop's width rests on the points below vs: one speed there cannot show its shape
+        warnings.append(f"vs and Fs rest on {below.size} speed{'s' if below.size != 1 else ''} below vs = "
+                        f"{1e3 * values['vs']:.3g} mm/s in the map; record constant-velocity runs at about vs/2 and "
+                        f"vs/4 ({0.5e3 * values['vs']:.2g} and {0.25e3 * values['vs']:.2g} mm/s) for a reliable "
+                        f"Stribeck curve")
     if slowest > 2.0 * values["vs"]:
         warnings.append(f"vs and Fs are poorly determined by the map: no steady segment below 2 vs = "
                         f"{2e3 * values['vs']:.3g} mm/s (slowest {1e3 * slowest:.3g} mm/s); record "

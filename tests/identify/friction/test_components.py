@@ -93,6 +93,16 @@ def test_static_map_separates_a_force_offset_per_log_from_the_symmetric_map() ->
     assert np.std(plain.residual(plain.values)) > 3 * np.std(fit.result.residual)
 
 
+def test_static_map_names_the_missing_slow_runs() -> None:
+    # exact points, but only 5 mm/s below vs = 15 mm/s: the map says which runs to add
+    v = np.array([0.005, 0.02, 0.04, 0.08, 0.16, 0.32])
+    v = np.concatenate([v, -v])
+    pts = pd.DataFrame({"log": "x", "t0": 0.0, "t1": 1.0, "v": v, "friction": STIFF.steady_state(v),
+                        "friction_std": 0.0, "samples": 100})
+    (warning,) = fit_static(pts).warnings
+    assert warning.startswith("vs and Fs rest on 1 speed below vs = 15 mm/s") and "7.5 and 3.7 mm/s" in warning
+
+
 def test_static_map_needs_three_speeds() -> None:
     pts = pd.DataFrame({"log": "x", "t0": 0.0, "t1": 1.0, "v": [0.01, -0.01, 0.02, -0.02],
                         "friction": [30.0, -30.0, 31.0, -31.0], "friction_std": 0.0, "samples": 10})
