@@ -325,11 +325,14 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     # (pressure offsets, slow drift) that the windows share but cannot see within themselves; the
     # correlations are kept, the diagonal raised where the map alone is less certain
     floor = np.array([static.result[n].stderr or 0.0 if n in ("sigma2", "Fc", "Fs", "vs") else 0.0 for n in NAMES])
+    map_jack = _map_jackknife(static.points, not asymmetric)
     for n in ("sigma2", "Fc", "Fs", "vs"):
-        # the windows and the map disagree where the model or the force balance is off: the joint
+        # a log's points may be off the steady map (a plateau still oscillating in the Stribeck region):
+        # the delete-one-log spread of the map shows it where the residual scatter does not; and the
+        # windows and the map disagree where the model or the force balance is off: the joint
         # estimate's shift from the map-only one is a measured systematic error of either
         i = NAMES.index(n)
-        floor[i] = math.hypot(floor[i], getattr(final, n) - static.values[n])
+        floor[i] = math.hypot(max(floor[i], map_jack.get(n, 0.0)), getattr(final, n) - static.values[n])
     for n, se in jack.items():
         # the jackknife's spread includes the window selection's; plus the same Type B terms
         i = NAMES.index(n)
@@ -339,6 +342,11 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
         # break-away falls with the loading rate (NOTES.md): the peaks' spread, not their mean's
         # stderr, is how well they locate Fs
         floor[NAMES.index("Fs")] = max(floor[NAMES.index("Fs")], float(np.std(peaks)))
+    if final.sigma2 / final.sigma0 < SIGMA1_SAMPLES * windows[0].dt:
+        # declared not identifiable (_identifiability): the windows then bound sigma1 only to its order
+        # of magnitude, with a bias common to all logs that no spread between them shows (stick-slip
+        # truth: +190 % with the jackknife at 33 %), so its stderr is at least its value
+        floor[NAMES.index("sigma1")] = max(floor[NAMES.index("sigma1")], final.sigma1)
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
     factor = np.where((floor > sd) & (sd > 0), floor / np.where(sd > 0, sd, 1.0), 1.0)
     cov = cov * np.outer(factor, factor)
@@ -358,7 +366,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
         residual_unit="1", data=[{**rec, "segments": [s.to_dict() for s in segments if s.log == name and s.used]}
                                  for name, _, _, rec in loaded],
         settings={"asymmetric": bool(asymmetric), "calibration": calibration, "method_uncertainty": dict(METHOD_UNCERTAINTY),
-                  "windows_left_out": dropped, "jackknife_stderr": jack, "force_offsets": offsets, "window_s": windows[0].y.size * windows[0].dt,
+                  "windows_left_out": dropped, "jackknife_stderr": {**jack, **map_jack}, "force_offsets": offsets, "window_s": windows[0].y.size * windows[0].dt,
                   "windows": len(windows), "v_slow": v_slow, "transient_skip_m": skip,
                   "weights": {"dynamic_rms_m": rms_d * scale, "static_rms_N": rms_s},
                   "static": static_dirs, "lmfit_stderr": {p.name: p.stderr for p in joint.parameters}})
@@ -371,6 +379,26 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     return FrictionFit(friction, NAMES, cov, tuple(segments), tuple(w.to_dict() for w in windows),
                        tuple(dict.fromkeys(warnings)), curves, static_dirs, loaded[0][2],
                        tuple(rec for *_, rec in loaded), timings, offsets)
+
+
+def _map_jackknife(points: pd.DataFrame, offsets: bool) -> dict[str, float]:
+    """Delete-one-log jackknife stderr of the map's Fc, Fs, vs, sigma2 (refits that fail for too few
+    points are left out); empty with fewer than 3 refits."""
+    logs = list(dict.fromkeys(str(x) for x in points["log"]))
+    estimates = []
+    for log in logs:
+        rest = points[points["log"].astype(str) != log].reset_index(drop=True)
+        try:
+            fit = fit_static(rest, "logs", offsets=offsets)
+        except InputError:
+            continue
+        estimates.append([fit.values[n] for n in ("sigma2", "Fc", "Fs", "vs")])
+    if len(estimates) < 3:
+        return {}
+    est = np.array(estimates)
+    g = len(estimates)
+    sd = np.sqrt((g - 1) / g * np.sum((est - est.mean(axis=0)) ** 2, axis=0))
+    return {n: float(v) for n, v in zip(("sigma2", "Fc", "Fs", "vs"), sd)}
 
 
 def _shifted(sig: Signals, offset: float) -> Signals:
