@@ -5,16 +5,20 @@ Stages (each on signals alone; a log's workbench metadata is never needed):
 1. signals: Savitzky-Golay velocity and acceleration (centred, no lag), measured friction
    ``F_a = A (p1 - p2) - M a`` (eq. 12, F_e = 0) — :mod:`.segments`;
 2. segments: steady sliding, stick-slip, end stops; the friction-velocity map of the steady ones
-   gives Fc, Fs, vs, sigma2 — :mod:`.static`;
+   gives Fc, Fs, vs, sigma2 — :mod:`.static` — jointly with a force offset per log (a pressure-
+   sensor offset; symmetric map only), which is then removed from that log's forces;
 3. simulation-error windows (reversals, sticks, slips, presliding swings) give sigma0 and sigma1
-   with the map held — :mod:`.dynamic`; a coarse sigma0 grid first (the cost is far from
-   quadratic across decades of stiffness);
+   with the map held — :mod:`.dynamic`, :mod:`.windowfit`; a coarse sigma0 grid first (the cost is
+   far from quadratic across decades of stiffness), then fit-and-reselect of the coherent windows
+   to a fixed point from two sigma1 starts, the smallest trimmed cost kept;
 4. the steady segments are re-cut with the bristle transient known (5 g/sigma0 of travel skipped)
    and the map refitted;
 5. a joint refinement of all six on the windows and the map together (each part weighted by its
    own residual RMS), with cluster-robust standard errors (:mod:`.uncertainty`; clusters are the
-   logs), never below the map-only stderr for Fc, Fs, vs, sigma2, plus Type B terms in quadrature:
-   the sensors' calibration (all six) and the method's own systematic error (sigma0, sigma1).
+   logs), raised where less certain to: the map-only stderr combined with the joint-vs-map shift
+   (Fc, Fs, vs, sigma2) and the delete-one-log jackknife of stage 3 (sigma0, sigma1); plus Type B
+   terms in quadrature: the sensors' calibration (all six) and the method's own systematic error
+   (sigma0, sigma1).
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from servopneu.plant import Bounds, LuGre, Parameter, RigGeometry
+from servopneu.plant import LuGre, RigGeometry
 from servopneu.plant.errors import InputError
 from servopneu.plant.files import sha256_file
 from servopneu.plant.parameters import check_number
@@ -44,6 +48,8 @@ from .result import NAMES, FrictionFit
 from .segments import Segment, Signals, find_segments, signals_from_frame
 from .static import StaticFit, fit_static, friction_points, static_residual
 from .uncertainty import cluster_covariance, jacobian
+from .windowfit import (DYNAMIC_ROUNDS, SIGMA1_STARTS, START_ROUNDS, coherent, fit_dynamic, jackknife,
+                        joint_parameters, lugre_of, trimmed_cost)
 
 #: plausible moving mass [kg] of a pneumatic positioning rig (carriage and payload)
 MASS_RANGE = (0.05, 500.0)
@@ -60,6 +66,8 @@ CALIBRATION = 1e-3
 METHOD_UNCERTAINTY: Mapping[str, float] = MappingProxyType({"sigma0": 0.01, "sigma1": 0.05})
 #: below sigma2/sigma0 of this many samples sigma1 is declared not identifiable (_identifiability)
 SIGMA1_SAMPLES = 3.0
+#: a per-log force offset beyond this fraction of Fc is reported as a warning (_offset_warnings)
+OFFSET_WARNING = 0.01
 #: sigma0 grid [N/m] of stage 3 (seals to soft bristles)
 SIGMA0_GRID = tuple(float(x) for x in np.geomspace(1e3, 3e5, 11))
 
@@ -108,23 +116,6 @@ def _load(logs: Sequence[Any], rig: Any, salvage: bool) -> list[tuple[str, pd.Da
     return out
 
 
-def _joint_parameters(lugre: LuGre) -> list[Parameter]:
-    inf = math.inf
-    return [Parameter("sigma0", lugre.sigma0, "N/m", bounds=Bounds(1.0, 1e9)),
-            Parameter("sigma1", max(lugre.sigma1, 1e-3), "N s/m", bounds=Bounds(0.0, 1e7)),
-            Parameter("sigma2", lugre.sigma2, "N s/m", bounds=Bounds(0.0, inf)),
-            Parameter("Fc", max(lugre.Fc, 1e-6), "N", bounds=Bounds(1e-6, inf)),
-            Parameter("Fs_excess", max(lugre.Fs - lugre.Fc, 1e-6), "N", bounds=Bounds(0.0, inf)),
-            Parameter("vs", lugre.vs, "m/s", bounds=Bounds(1e-5, 10.0)),
-            Parameter("Fs", lugre.Fs, "N", bounds=Bounds(0.0, inf))]
-
-
-def _lugre(values: dict[str, float]) -> LuGre:
-    Fs = values["Fc"] + values["Fs_excess"] if "Fs_excess" in values else values["Fs"]
-    return LuGre(values["sigma0"], values["sigma1"], values["sigma2"], values["Fc"], max(Fs, values["Fc"]),
-                 values["vs"])
-
-
 def _segments(signals: Sequence[Signals], moving: Sequence[bool], skip: float | None) -> list[Segment]:
     out: list[Segment] = []
     for sig, moves in zip(signals, moving):
@@ -170,7 +161,10 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     rig : the rig's geometry (RigGeometry), or a rig file (path or RigFile) — needed for logs that do not
         carry their rig; its ``[rig]`` must name ``moving_mass``
     asymmetric : also fit the friction-velocity map per direction (reported in ``static`` and the fit
-        record; the bundle's LuGre model is symmetric and takes the joint fit of both directions)
+        record; the bundle's LuGre model is symmetric and takes the joint fit of both directions).
+        Without it, a constant force offset per log (a pressure-sensor offset, A dp) is estimated with
+        the symmetric map from the two directions of each log, removed from the forces and reported
+        (``FrictionFit.offsets``); with it, none is: a per-direction map absorbs an offset as asymmetry
     max_windows : at most this many simulation-error windows in all (cost grows linearly)
     calibration : relative calibration uncertainty of the sensors (pressure and position gain) [-], added
         in quadrature to every relative stderr: the data cannot average it away
@@ -211,7 +205,14 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
 
     # stage 2: the friction-velocity map, transient skipped by half of each plateau until sigma0 is known
     segments = _segments(signals, moving, None)
-    static = fit_static(friction_points(segments), "logs")
+    static = fit_static(friction_points(segments), "logs", offsets=not asymmetric)
+    applied = dict(static.offsets)
+    if applied:
+        # a pressure offset biases the force the windows are driven by as much as the map: remove it
+        # from the signals once, then every later stage sees corrected forces
+        signals = [_shifted(s, applied.get(s.name, 0.0)) for s in signals]
+        segments = _segments(signals, moving, None)
+        static = fit_static(friction_points(segments), "logs", offsets=True)
     say(f"friction: map from {len(static.points)} steady segments: Fc {static.values['Fc']:.4g} N, "
         f"Fs {static.values['Fs']:.4g} N, vs {1e3 * static.values['vs']:.3g} mm/s, "
         f"sigma2 {static.values['sigma2']:.4g} N s/m")
@@ -237,39 +238,40 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     all_windows = windows
     counter = {"n": 0}
     say(f"friction: {len(all_windows)} candidate simulation windows; sigma0 grid best {start.sigma0:.4g} N/m")
-    selected: list[int] = []
-    for round_ in range(2):   # fit, re-select the coherent windows at the new estimate, until the selection holds
-        nsub = fixed_substeps(start, mass, signals[0].dt)
-        windows, dropped = _coherent(all_windows, start, mass, nsub)
-        ids = [id(w) for w in windows]
-        if ids == selected:
-            break
-        selected = ids
-        dyn_res = window_residual(windows, mass, scale, nsub)
 
-        def dynamic_residual(values: dict[str, float], dyn_res=dyn_res) -> np.ndarray:
-            counter["n"] += 1
-            if counter["n"] % 20 == 0:
-                say(f"friction: simulation-error fit, {counter['n']} evaluations")
-            return dyn_res(_lugre(values))
+    def evaluate() -> None:
+        counter["n"] += 1
+        if counter["n"] % 20 == 0:
+            say(f"friction: simulation-error fit, {counter['n']} evaluations")
 
-        stage3 = fit_least_squares(dynamic_residual, _joint_parameters(start),
-                                   fixed=("sigma2", "Fc", "Fs_excess", "vs"), expressions={"Fs": "Fc + Fs_excess"},
-                                   x_scale="jac", diff_step=1e-4, ftol=1e-4, xtol=1e-4)
-        start = _lugre(stage3.values())
-        say(f"friction: sigma0 {start.sigma0:.4g} N/m, sigma1 {start.sigma1:.4g} N s/m on {len(windows)} windows "
-            f"({dropped} chaotic ones left out)")
-    dyn = start
+    # the selection's fixed point depends on where it starts (sigma1 is weakly determined): as in
+    # FAST-LTS (Rousseeuw & Van Driessen 2006) run it from several sigma1 and keep the fixed point
+    # of the smallest trimmed cost over all windows, a criterion that does not depend on a selection
+    best_dyn = None
+    for factor in SIGMA1_STARTS:
+        trial = dataclasses.replace(start, sigma1=factor * math.sqrt(start.sigma0 * mass))
+        found = fit_dynamic(all_windows, trial, mass, signals[0].dt, START_ROUNDS, evaluate, say)
+        cost = trimmed_cost(all_windows, found[0], mass, fixed_substeps(found[0], mass, signals[0].dt))
+        if best_dyn is None or cost < best_dyn[0]:
+            best_dyn = (cost, found)
+    dyn, windows, dropped = fit_dynamic(all_windows, best_dyn[1][0], mass, signals[0].dt, DYNAMIC_ROUNDS,
+                                         evaluate, say)
+    timings["dynamic_fit"] = time.perf_counter() - clock
+    say("friction: jackknife over the logs for the stderr of sigma0, sigma1")
+    jack = jackknife(all_windows, dyn, mass, signals[0].dt, evaluate)
     timings["dynamic"] = time.perf_counter() - clock
 
     # stage 4: the map again, the bristle transient now known
     skip = TRANSIENT_LENGTHS * dyn.Fs / dyn.sigma0
     segments = _segments(signals, moving, skip)
     try:
-        static = fit_static(friction_points(segments), "logs")
+        static = fit_static(friction_points(segments), "logs", offsets=not asymmetric)
     except InputError:
         segments = _segments(signals, moving, None)   # too little left after the skip: keep pass 1
     static_dirs = {"both": _static_record(static)}
+    offsets = {log: {"N": applied.get(log, 0.0) + b, "stderr_N": static.offset_stderr.get(log, 0.0),
+                     "Pa": (applied.get(log, 0.0) + b) / signals[0].area}
+               for log, b in static.offsets.items()}
     if asymmetric:
         pts = static.points
         for label, sel in (("positive", pts["v"] > 0), ("negative", pts["v"] < 0)):
@@ -279,7 +281,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
 
     # stage 5: joint refinement of all six
     nsub = fixed_substeps(dyn, mass, signals[0].dt)
-    windows, dropped = _coherent(all_windows, dyn, mass, nsub)
+    windows, dropped = coherent(all_windows, dyn, mass, nsub)
     dyn_res = window_residual(windows, mass, scale, nsub)
     rms_d = max(float(np.sqrt(np.mean(dyn_res(dyn) ** 2))), 1e-12)
     rms_s = max(float(np.sqrt(np.mean(static.residual(static.values) ** 2))), 1e-9)
@@ -289,15 +291,15 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
         counter["n"] += 1
         if counter["n"] % 20 == 0:
             say(f"friction: joint fit, {counter['n']} evaluations")
-        lugre = _lugre(values)
+        lugre = lugre_of(values)
         sv = {"Fc": lugre.Fc, "Fs": lugre.Fs, "vs": lugre.vs, "sigma2": lugre.sigma2}
         return np.concatenate([dyn_res(lugre) / rms_d, static_residual(points, sv) / rms_s])
 
     init = LuGre(dyn.sigma0, dyn.sigma1, static.values["sigma2"], static.values["Fc"], static.values["Fs"],
                  static.values["vs"])
-    joint = fit_least_squares(joint_residual, _joint_parameters(init), expressions={"Fs": "Fc + Fs_excess"},
+    joint = fit_least_squares(joint_residual, joint_parameters(init), expressions={"Fs": "Fc + Fs_excess"},
                               x_scale="jac", diff_step=1e-4, ftol=1e-7, xtol=1e-7)
-    final = _lugre(joint.values())
+    final = lugre_of(joint.values())
     timings["joint"] = time.perf_counter() - clock
 
     # uncertainty: cluster-robust covariance, clusters = windows and map points
@@ -323,11 +325,28 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     # (pressure offsets, slow drift) that the windows share but cannot see within themselves; the
     # correlations are kept, the diagonal raised where the map alone is less certain
     floor = np.array([static.result[n].stderr or 0.0 if n in ("sigma2", "Fc", "Fs", "vs") else 0.0 for n in NAMES])
+    map_jack = _map_jackknife(static.points, not asymmetric)
+    for n in ("sigma2", "Fc", "Fs", "vs"):
+        # a log's points may be off the steady map (a plateau still oscillating in the Stribeck region):
+        # the delete-one-log spread of the map shows it where the residual scatter does not; and the
+        # windows and the map disagree where the model or the force balance is off: the joint
+        # estimate's shift from the map-only one is a measured systematic error of either
+        i = NAMES.index(n)
+        floor[i] = math.hypot(max(floor[i], map_jack.get(n, 0.0)), getattr(final, n) - static.values[n])
+    for n, se in jack.items():
+        # the jackknife's spread includes the window selection's; plus the same Type B terms
+        i = NAMES.index(n)
+        floor[i] = math.hypot(se, math.hypot(calibration, METHOD_UNCERTAINTY.get(n, 0.0)) * values[i])
     peaks = [abs(s.friction_mean) for s in segments if s.kind == "break-away"]
     if len(peaks) > 1:
         # break-away falls with the loading rate (NOTES.md): the peaks' spread, not their mean's
         # stderr, is how well they locate Fs
         floor[NAMES.index("Fs")] = max(floor[NAMES.index("Fs")], float(np.std(peaks)))
+    if final.sigma2 / final.sigma0 < SIGMA1_SAMPLES * windows[0].dt:
+        # declared not identifiable (_identifiability): the windows then bound sigma1 only to its order
+        # of magnitude, with a bias common to all logs that no spread between them shows (stick-slip
+        # truth: +190 % with the jackknife at 33 %), so its stderr is at least its value
+        floor[NAMES.index("sigma1")] = max(floor[NAMES.index("sigma1")], final.sigma1)
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
     factor = np.where((floor > sd) & (sd > 0), floor / np.where(sd > 0, sd, 1.0), 1.0)
     cov = cov * np.outer(factor, factor)
@@ -336,6 +355,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
 
     warnings = list(static.warnings) + [f"joint fit: {w}" for w in joint.warnings]
     warnings += _identifiability(final, stderr, cov, static, windows, segments)
+    warnings += _offset_warnings(offsets, final)
     passivity = passivity_warning(final)
     if passivity:
         warnings.append(passivity)
@@ -346,7 +366,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
         residual_unit="1", data=[{**rec, "segments": [s.to_dict() for s in segments if s.log == name and s.used]}
                                  for name, _, _, rec in loaded],
         settings={"asymmetric": bool(asymmetric), "calibration": calibration, "method_uncertainty": dict(METHOD_UNCERTAINTY),
-                  "windows_left_out": dropped, "window_s": windows[0].y.size * windows[0].dt,
+                  "windows_left_out": dropped, "jackknife_stderr": {**jack, **map_jack}, "force_offsets": offsets, "window_s": windows[0].y.size * windows[0].dt,
                   "windows": len(windows), "v_slow": v_slow, "transient_skip_m": skip,
                   "weights": {"dynamic_rms_m": rms_d * scale, "static_rms_N": rms_s},
                   "static": static_dirs, "lmfit_stderr": {p.name: p.stderr for p in joint.parameters}})
@@ -358,27 +378,48 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     say(f"friction: done in {time.perf_counter() - clock:.1f} s")
     return FrictionFit(friction, NAMES, cov, tuple(segments), tuple(w.to_dict() for w in windows),
                        tuple(dict.fromkeys(warnings)), curves, static_dirs, loaded[0][2],
-                       tuple(rec for *_, rec in loaded), timings)
+                       tuple(rec for *_, rec in loaded), timings, offsets)
 
 
-#: a window whose error RMS exceeds this multiple of the median window's is chaotic (see _coherent)
-CHAOTIC = 4.0
+def _map_jackknife(points: pd.DataFrame, offsets: bool) -> dict[str, float]:
+    """Delete-one-log jackknife stderr of the map's Fc, Fs, vs, sigma2 (refits that fail for too few
+    points are left out); empty with fewer than 3 refits."""
+    logs = list(dict.fromkeys(str(x) for x in points["log"]))
+    estimates = []
+    for log in logs:
+        rest = points[points["log"].astype(str) != log].reset_index(drop=True)
+        try:
+            fit = fit_static(rest, "logs", offsets=offsets)
+        except InputError:
+            continue
+        estimates.append([fit.values[n] for n in ("sigma2", "Fc", "Fs", "vs")])
+    if len(estimates) < 3:
+        return {}
+    est = np.array(estimates)
+    g = len(estimates)
+    sd = np.sqrt((g - 1) / g * np.sum((est - est.mean(axis=0)) ** 2, axis=0))
+    return {n: float(v) for n, v in zip(("sigma2", "Fc", "Fs", "vs"), sd)}
 
 
-def _coherent(windows: Sequence[Window], lugre: LuGre, mass: float, nsub: int) -> tuple[list[Window], int]:
-    """The windows whose simulation follows the data, and how many were left out.
+def _shifted(sig: Signals, offset: float) -> Signals:
+    """``sig`` with a force offset [N] removed from its pneumatic force and its friction."""
+    if offset == 0.0:
+        return sig
+    return dataclasses.replace(sig, force=sig.force - offset, friction=sig.friction - offset)
 
-    Near break-away the friction peak is flat in time while the force rises slowly, so a tiny force
-    or start-state error moves the simulated slip by many milliseconds and the position error by
-    millimetres: such windows carry timing, not parameter information, and would dominate a least-
-    squares cost. A window whose error RMS exceeds CHAOTIC times the median (at the current
-    estimate) is left out; at most a third of them.
-    """
-    rms = np.array([float(np.sqrt(np.mean(window_error(w, lugre, mass, nsub) ** 2))) for w in windows])
-    rms = np.where(np.isfinite(rms), rms, np.inf)
-    limit = max(CHAOTIC * float(np.median(rms)), float(np.quantile(rms, 2 / 3)))
-    keep = [w for w, r in zip(windows, rms) if r <= limit]
-    return keep, len(windows) - len(keep)
+
+def _offset_warnings(offsets: Mapping[str, Mapping[str, float]], lugre: LuGre) -> list[str]:
+    """One line when the force offsets found are large: beyond OFFSET_WARNING of Fc (a third of
+    the issue's Fc tolerance) they would have biased the map had they not been estimated."""
+    big = {log: o for log, o in offsets.items() if abs(o["N"]) > OFFSET_WARNING * lugre.Fc}
+    if not big:
+        return []
+    worst = max(big, key=lambda log: abs(big[log]["N"]))
+    o = big[worst]
+    return [f"force offsets above {100 * OFFSET_WARNING:g} % of Fc in {len(big)} of {len(offsets)} logs (largest "
+            f"{o['N']:+.3g} +- {o['stderr_N']:.2g} N, {o['Pa']:+.4g} Pa of p1 - p2, in {worst}): the pressure "
+            f"sensors are offset or drift; removed assuming symmetric friction; zero both sensors at one common "
+            f"pressure before logging"]
 
 
 def _log_clusters(windows: Sequence[Window], points: pd.DataFrame, n: int) -> list[np.ndarray]:
@@ -450,8 +491,10 @@ def _identifiability(lugre: LuGre, stderr: dict[str, float], cov: np.ndarray, st
     dt = windows[0].dt if windows else 1e-3
     if lugre.sigma2 / lugre.sigma0 < SIGMA1_SAMPLES * dt:
         # sigma1 damps the bristle mode within ~ (sigma1 + sigma2)/sigma0; when even sigma2/sigma0 is a
-        # few samples, sigma1 moves the position by ~1 um (below the sensor noise and a simulator's
-        # own integration error): the fit cannot tell it, whatever its stderr says
+        # few samples, sigma1 moves the position by ~1 um, far below the 20 um position noise. Not the
+        # synthetic plant's integration error: with a 10x finer plant step the stick-slip truth's sigma1
+        # stayed +214 % (+254 % at 0.5 ms), so the bias is the method's at 1 kHz, and the jackknife
+        # stderr is what reports it
         out.append(f"sigma1 is not identifiable at this sample rate: the bristles are stiff (sigma2/sigma0 = "
                    f"{1e3 * lugre.sigma2 / lugre.sigma0:.2g} ms < {SIGMA1_SAMPLES:g} samples of {1e3 * dt:g} ms), so "
                    f"their damping changes the position by about a micrometre; log at a higher rate (>= 5 kHz) or "
