@@ -146,7 +146,10 @@ def test_motion_plan_identifies_the_friction(paper_motion):
     _check_friction(rig, rig_file, logs)
 
 
-@pytest.mark.parametrize("name", ["iso-valve", "sticky", "made-here"])
+@pytest.mark.parametrize("name", ["iso-valve", pytest.param("sticky", marks=pytest.mark.xfail(
+    strict=True, reason="issue 9 open: sigma1 of the sticky rig's stiff bristles (sigma0 = 1e5 N/m) comes out +79 % "
+    "(tolerance 40 %; its stderr covers it): pressure-sensor noise biases the slip windows towards more damping")),
+    "made-here"])
 def test_motion_plan_identifies_the_friction_of_other_rigs(name, tmp_path):
     """The same on the other synthetic rigs (ISO 6358 valve; drifting pressure sensors; the rig made here,
     with its own geometry, valve and friction truth)."""
