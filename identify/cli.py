@@ -55,6 +55,21 @@ def add_log_arguments(parser: argparse.ArgumentParser, *, rig_required: bool = F
                         help="use the readable part of damaged logs (with a warning) instead of failing")
 
 
+def add_executor_arguments(parser: argparse.ArgumentParser, what: str) -> None:
+    """Add ``--jobs N | --executor dask://HOST:PORT``, shared by the subcommands with batch work.
+
+    Parameters
+    ----------
+    parser : the subcommand's parser.
+    what : what runs in parallel, for the help ("the Monte Carlo runs").
+    """
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--jobs", type=int, default=1, metavar="N",
+                       help=f"local processes for {what} (default 1: this process)")
+    where.add_argument("--executor", default=None, metavar="dask://HOST:PORT",
+                       help=f"run {what} on a Dask scheduler (pip install -e '.[dask]')")
+
+
 def _configure_inspect(parser: argparse.ArgumentParser) -> None:
     add_log_arguments(parser)
     parser.add_argument("--check", action="store_true",

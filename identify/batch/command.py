@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..cli import add_executor_arguments
+
 
 def configure(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``identify batch``.
@@ -15,9 +17,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         The subcommand's parser.
     """
     parser.add_argument("manifest", metavar="RIGS.toml", help="the batch manifest: one [[rig]] table per rig")
-    where = parser.add_mutually_exclusive_group()
-    where.add_argument("--jobs", type=int, default=1, metavar="N", help="local processes, one rig each at a time (default 1)")
-    where.add_argument("--executor", metavar="dask://HOST:PORT", help="run the rigs on a Dask scheduler instead")
+    add_executor_arguments(parser, "the rigs (one task per rig)")
     parser.add_argument("--only", metavar="STEPS", help="comma-separated subset of valve,friction,validate (default all)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the validation replay's sensor noise (default 0)")
     parser.add_argument("--out", metavar="DIR", help="folder for batch.json and batch.csv (default: the manifest's)")

@@ -1,4 +1,5 @@
-"""``identify friction LOGS... [--rig RIG] [-o BUNDLE] [--asymmetric] [--plots DIR]`` (DESIGN.md).
+"""``identify friction LOGS... [--rig RIG] [-o BUNDLE] [--asymmetric] [--plots DIR] [--jobs N | --executor dask://HOST:PORT]``
+(DESIGN.md).
 
 Prints the fit summary on stdout and the progress of the simulation-error fit on stderr; with
 ``-o`` writes (or replaces) only the bundle's ``friction`` section, atomically, after everything
@@ -14,7 +15,7 @@ from pathlib import Path
 
 from servopneu.plant import write_bundle_section
 
-from ..cli import add_log_arguments
+from ..cli import add_executor_arguments, add_log_arguments
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -30,6 +31,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plots", metavar="DIR", help="write figures (friction-velocity map, presliding, "
                         "simulated vs measured position) into DIR")
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    add_executor_arguments(parser, "the sigma1 starts and the jackknife refits (same results)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -38,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
 
     progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     fit = identify_friction(list(args.logs), args.rig, asymmetric=args.asymmetric, salvage=args.salvage,
-                            progress=progress)
+                            progress=progress, jobs=args.jobs, executor=args.executor)
     print(fit.summary())
     if args.plots:
         from .plots import write_plots

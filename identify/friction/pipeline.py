@@ -27,6 +27,7 @@ import dataclasses
 import math
 import os
 import time
+from concurrent.futures import Executor
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Callable, Mapping, Sequence
@@ -39,6 +40,7 @@ from servopneu.plant.errors import InputError
 from servopneu.plant.files import sha256_file
 from servopneu.plant.parameters import check_number
 
+from ..executor import map_tasks, open_executor
 from ..fitting import fit_least_squares
 from ..logs.reader import read_logs, split_rig
 from ..logs.rigfile import RigFile
@@ -48,8 +50,8 @@ from .result import NAMES, FrictionFit
 from .segments import Segment, Signals, find_segments, signals_from_frame
 from .static import StaticFit, fit_static, friction_points, static_residual
 from .uncertainty import cluster_covariance, jacobian
-from .windowfit import (DYNAMIC_ROUNDS, SIGMA1_STARTS, START_ROUNDS, coherent, fit_dynamic, jackknife,
-                        joint_parameters, lugre_of, trimmed_cost)
+from .windowfit import (DYNAMIC_ROUNDS, SIGMA1_STARTS, START_ROUNDS, DynamicTask, coherent, fit_dynamic, jackknife,
+                        joint_parameters, lugre_of, run_dynamic_task, trimmed_cost)
 
 #: plausible moving mass [kg] of a pneumatic positioning rig (carriage and payload)
 MASS_RANGE = (0.05, 500.0)
@@ -150,7 +152,8 @@ def _windows(signals: Sequence[Signals], moving: Sequence[bool], v_slow: float, 
 def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | str | os.PathLike[str] | None = None,
                       *, asymmetric: bool = False, max_windows: int = MAX_WINDOWS,
                       calibration: float = CALIBRATION, salvage: bool = False,
-                      progress: Progress | None = None) -> FrictionFit:
+                      progress: Progress | None = None, jobs: int | None = 1,
+                      executor: str | Executor | None = None) -> FrictionFit:
     """Identify the six LuGre parameters (sigma0, sigma1, sigma2, Fc, Fs, vs) from motion logs.
 
     Parameters
@@ -170,6 +173,9 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
         in quadrature to every relative stderr: the data cannot average it away
     salvage : use the readable part of damaged logs (see :func:`servopneu.identify.read_log`)
     progress : called with one line per stage and per fit iteration block (the CLI prints them)
+    jobs, executor : where the sigma1 starts and the jackknife refits run (independent fits):
+        ``jobs`` local processes, or ``executor`` (``"dask://HOST:PORT"`` or an Executor); see
+        :func:`servopneu.identify.executor.open_executor`. The results do not depend on it
 
     Returns
     -------
@@ -248,17 +254,19 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     # FAST-LTS (Rousseeuw & Van Driessen 2006) run it from several sigma1 and keep the fixed point
     # of the smallest trimmed cost over all windows, a criterion that does not depend on a selection
     best_dyn = None
-    for factor in SIGMA1_STARTS:
-        trial = dataclasses.replace(start, sigma1=factor * math.sqrt(start.sigma0 * mass))
-        found = fit_dynamic(all_windows, trial, mass, signals[0].dt, START_ROUNDS, evaluate, say)
-        cost = trimmed_cost(all_windows, found[0], mass, fixed_substeps(found[0], mass, signals[0].dt))
-        if best_dyn is None or cost < best_dyn[0]:
-            best_dyn = (cost, found)
-    dyn, windows, dropped = fit_dynamic(all_windows, best_dyn[1][0], mass, signals[0].dt, DYNAMIC_ROUNDS,
-                                         evaluate, say)
-    timings["dynamic_fit"] = time.perf_counter() - clock
-    say("friction: jackknife over the logs for the stderr of sigma0, sigma1")
-    jack = jackknife(all_windows, dyn, mass, signals[0].dt, evaluate)
+    with open_executor(jobs, executor) as pool:
+        say(f"friction: {len(SIGMA1_STARTS)} sigma1 starts, {START_ROUNDS} rounds each")
+        starts = [DynamicTask(tuple(all_windows), dataclasses.replace(start, sigma1=f * math.sqrt(start.sigma0 * mass)),
+                              mass, signals[0].dt, START_ROUNDS) for f in SIGMA1_STARTS]
+        for found in map_tasks(run_dynamic_task, starts, pool):
+            cost = trimmed_cost(all_windows, found, mass, fixed_substeps(found, mass, signals[0].dt))
+            if best_dyn is None or cost < best_dyn[0]:
+                best_dyn = (cost, found)
+        dyn, windows, dropped = fit_dynamic(all_windows, best_dyn[1], mass, signals[0].dt, DYNAMIC_ROUNDS,
+                                             evaluate, say)
+        timings["dynamic_fit"] = time.perf_counter() - clock
+        say("friction: jackknife over the logs for the stderr of sigma0, sigma1")
+        jack = jackknife(all_windows, dyn, mass, signals[0].dt, pool)
     timings["dynamic"] = time.perf_counter() - clock
 
     # stage 4: the map again, the bristle transient now known

@@ -1,15 +1,20 @@
 """The simulation-error fit of sigma0, sigma1 (map held): robust window selection, several starts,
-and the delete-one-log jackknife of its estimates (used by :mod:`.pipeline`, stage 3)."""
+and the delete-one-log jackknife of its estimates (used by :mod:`.pipeline`, stage 3). The starts and
+the jackknife refits are independent fits: they run as :class:`DynamicTask` on any executor
+(:mod:`servopneu.identify.executor`), with the same results as in this process."""
 
 from __future__ import annotations
 
 import math
+from concurrent.futures import Executor
+from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
 
 from servopneu.plant import Bounds, LuGre, Parameter
 
+from ..executor import SerialExecutor, map_tasks
 from ..fitting import fit_least_squares
 from .dynamic import Window, fixed_substeps, window_error, window_residual
 
@@ -100,8 +105,39 @@ def fit_dynamic(all_windows: Sequence[Window], start: LuGre, mass: float, dt: fl
     return start, windows, dropped
 
 
+@dataclass(frozen=True)
+class DynamicTask:
+    """One dynamic fit to run on an executor (a sigma1 start, a jackknife refit): the windows, the
+    start, the mass [kg], the sample time [s] and the number of fit-and-reselect rounds."""
+
+    windows: tuple[Window, ...]
+    start: LuGre
+    mass: float
+    dt: float
+    rounds: int
+
+
+def _no_count() -> None:
+    return None
+
+
+def run_dynamic_task(task: DynamicTask) -> LuGre:
+    """The estimate of :func:`fit_dynamic` for ``task`` (a module-level function: it is pickled to workers).
+
+    Parameters
+    ----------
+    task : DynamicTask
+
+    Returns
+    -------
+    LuGre
+        The fitted parameters (sigma0, sigma1 fitted; the map held).
+    """
+    return fit_dynamic(task.windows, task.start, task.mass, task.dt, task.rounds, _no_count, _quiet)[0]
+
+
 def jackknife(all_windows: Sequence[Window], dyn: LuGre, mass: float, dt: float,
-               evaluate: Callable[[], None]) -> dict[str, float]:
+               executor: Executor | None = None) -> dict[str, float]:
     """Delete-one-log jackknife stderr [N/m, N s/m] of sigma0 and sigma1: the dynamic fit (window
     selection included) repeated with each log's windows left out, from the full-data estimate.
 
@@ -111,12 +147,10 @@ def jackknife(all_windows: Sequence[Window], dyn: LuGre, mass: float, dt: float,
     logs = list(dict.fromkeys(w.log for w in all_windows))
     if len(logs) < 3:
         return {}
-    estimates = []
-    for log in logs:
-        rest = [w for w in all_windows if w.log != log]
-        lugre, _, _ = fit_dynamic(rest, dyn, mass, dt, JACKKNIFE_ROUNDS, evaluate, _quiet)
-        estimates.append((lugre.sigma0, lugre.sigma1))
-    est = np.array(estimates)
+    tasks = [DynamicTask(tuple(w for w in all_windows if w.log != log), dyn, mass, dt, JACKKNIFE_ROUNDS)
+             for log in logs]
+    fits = map_tasks(run_dynamic_task, tasks, executor if executor is not None else SerialExecutor())
+    est = np.array([(lugre.sigma0, lugre.sigma1) for lugre in fits])
     g = len(logs)
     var = (g - 1) / g * np.sum((est - est.mean(axis=0)) ** 2, axis=0)
     return {"sigma0": float(math.sqrt(var[0])), "sigma1": float(math.sqrt(var[1]))}

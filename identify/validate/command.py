@@ -14,7 +14,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser : argparse.ArgumentParser
         The subcommand's parser.
     """
-    from ..cli import add_log_arguments
+    from ..cli import add_executor_arguments, add_log_arguments
 
     add_log_arguments(parser)
     parser.add_argument("--bundle", required=True, metavar="B", help="the bundle to validate (needs valve and friction)")
@@ -26,11 +26,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              "(default 0: none)")
     parser.add_argument("--covariance-scale", type=float, default=1.0, metavar="S",
                         help="draw from N(value, S x covariance) (default 1; 0: every run the nominal replay)")
-    where = parser.add_mutually_exclusive_group()
-    where.add_argument("--jobs", type=int, default=1, metavar="N",
-                       help="local processes for the Monte Carlo runs (default 1: this process)")
-    where.add_argument("--executor", default=None, metavar="dask://HOST:PORT",
-                       help="run the Monte Carlo runs on a Dask scheduler (pip install -e '.[dask]')")
+    add_executor_arguments(parser, "the Monte Carlo runs")
     parser.add_argument("--open", action="store_true", help="open the report in the web browser")
 
 

@@ -65,6 +65,18 @@ def test_asymmetric_maps_each_direction(cli_run: dict) -> None:
         assert static[direction]["sigma2"]["value"] == pytest.approx(STIFF.sigma2, rel=TOLERANCE["sigma2"])
 
 
+def test_two_processes_give_the_serial_fit(cli_run: dict, stiff_ros2: dict, tmp_path: Path) -> None:
+    """The sigma1 starts and the jackknife refits on 2 local processes (issue 12): the same numbers."""
+    bundle = tmp_path / "bundle.json"
+    args = ["friction", *map(str, stiff_ros2["logs"]), "--rig", str(stiff_ros2["rig"]), "-o", str(bundle),
+            "--asymmetric", "--quiet", "--jobs", "2"]
+    assert main(args) == 0
+    serial = json.loads(cli_run["bundle"].read_text())["friction"]
+    parallel = json.loads(bundle.read_text())["friction"]
+    assert parallel["parameters"] == serial["parameters"]
+    assert parallel["fit"]["covariance"] == serial["fit"]["covariance"]
+
+
 def test_passivity_is_checked() -> None:
     assert passivity_warning(STIFF) is None
     message = passivity_warning(LuGre.canudas1995())      # the classic 1995 set is not passive (NOTES.md)
