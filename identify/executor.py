@@ -28,7 +28,8 @@ R = TypeVar("R")
 DASK_SCHEME = "dask://"
 #: modules a local worker process imports before its first task (compiled kernels load from cache;
 #: the Monte Carlo replay's module, so a worker does not import the validation stack itself)
-WORKER_PRELOAD = ("servopneu.plant.simulator", "servopneu.controller.loop", "servopneu.identify.validate.montecarlo")
+WORKER_PRELOAD = ("servopneu.plant.simulator", "servopneu.controller.loop", "servopneu.identify.validate.montecarlo",
+                  "servopneu.identify.friction.windowfit")
 #: seconds to wait for a Dask scheduler before giving up
 DASK_CONNECT_TIMEOUT = 10.0
 
