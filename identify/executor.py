@@ -199,6 +199,15 @@ def map_tasks(fn: Callable[[T], R], tasks: Iterable[T], executor: Executor,
     Exception
         The first failing task's exception (in task order), after cancelling the rest.
     """
+    if isinstance(executor, SerialExecutor):
+        # it would run every task at submission: run them in turn so progress is reported as each ends
+        tasks = list(tasks)
+        results = []
+        for done, task in enumerate(tasks, start=1):
+            results.append(fn(task))
+            if progress is not None:
+                progress(done, len(tasks))
+        return results
     futures = [executor.submit(fn, task) for task in tasks]
     results = []
     try:

@@ -412,7 +412,7 @@ def run_batch(manifest: Manifest | str | os.PathLike[str], jobs: int | None = 1,
     UsageError
         Bad ``jobs``, ``executor`` or ``only``.
     """
-    from ..executor import SerialExecutor, map_tasks, open_executor
+    from ..executor import map_tasks, open_executor
 
     steps = check_steps(only)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
@@ -427,12 +427,5 @@ def run_batch(manifest: Manifest | str | os.PathLike[str], jobs: int | None = 1,
             progress(f"[{time.perf_counter() - clock:6.1f} s] {done}/{total} rigs done ({parsed.rigs[done - 1].name})")
 
     with open_executor(jobs, executor) as pool:
-        if isinstance(pool, SerialExecutor):
-            # it runs a task when submitted: one at a time, so each rig is reported when it is done
-            results = []
-            for task in tasks:
-                results += map_tasks(run_rig, [task], pool)
-                arrived(len(results), len(tasks))
-        else:
-            results = map_tasks(run_rig, tasks, pool, progress=arrived)
+        results = map_tasks(run_rig, tasks, pool, progress=arrived)
     return BatchResult(str(parsed.path), tuple(results), {"steps": list(steps), "seed": seed, "where": where})
