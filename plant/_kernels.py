@@ -236,6 +236,29 @@ def mechanics_kernel(force, dt, nsub, y0, v0, z0, M, fr):
     return out
 
 
+@jit
+def mechanics_windows_kernel(force, offsets, dt, nsub, y0, v0, z0, M, fr):
+    """:func:`mechanics_kernel` over many independent windows in one call: window w is the samples
+    offsets[w]:offsets[w + 1] of the concatenated ``force``, started from (y0[w], v0[w], z0[w]).
+
+    Returns the positions y [m] at every sample, concatenated like ``force``.
+    """
+    out = np.empty(force.shape[0])
+    h = dt / nsub
+    for w in range(offsets.shape[0] - 1):
+        a = offsets[w]
+        b = offsets[w + 1]
+        y, v, z = y0[w], v0[w], z0[w]
+        for k in range(a, b):
+            out[k] = y
+            if k == b - 1:
+                break
+            for j in range(nsub):
+                f = force[k] + (force[k + 1] - force[k]) * (j / nsub)
+                y, v, z = piston_update(y, v, z, f, h, M, fr, -np.inf, np.inf)
+    return out
+
+
 def _mechanics_callable(force_fn, n, dt, nsub, y0, v0, z0, M, fr):
     """As :func:`mechanics_kernel`, with force_fn(t [s], y [m], v [m/s]) -> [N] evaluated every substep."""
     out = np.empty((n, 4))

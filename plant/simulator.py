@@ -248,6 +248,32 @@ def mechanics_samples(friction: LuGre, mass: float, force: np.ndarray, dt: float
     return _kernels.mechanics_kernel(force, dt, nsub, y0, v0, z0, mass, friction.as_array())
 
 
+def mechanics_windows(friction: LuGre, mass: float, force: np.ndarray, offsets: np.ndarray, dt: float, nsub: int,
+                       y0: np.ndarray, v0: np.ndarray, z0: np.ndarray) -> np.ndarray:
+    """Positions of :func:`mechanics_samples` for many independent windows in one compiled call.
+
+    Mass with LuGre friction (eqs 7-9) driven by force samples, M y'' = force - F_a (eq. 12 with
+    the pneumatic force given), window by window: a fit that simulates hundreds of short windows
+    per evaluation would otherwise spend most of its time entering the compiled code.
+
+    Parameters
+    ----------
+    friction : LuGre parameters
+    mass : moving mass M [kg]
+    force : contiguous float64 force samples [N] of all windows, concatenated (each every dt, linear in between)
+    offsets : int64 window boundaries into ``force``: window w is ``offsets[w]:offsets[w + 1]``
+    dt : sample period [s]
+    nsub : substeps per sample (:func:`substeps_for` of :func:`default_mechanics_step`)
+    y0, v0, z0 : per-window initial position [m], velocity [m/s], bristle deflection [m]
+
+    Returns
+    -------
+    numpy.ndarray
+        y [m] at every sample, concatenated like ``force``.
+    """
+    return _kernels.mechanics_windows_kernel(force, offsets, dt, nsub, y0, v0, z0, mass, friction.as_array())
+
+
 def _is_numba_function(obj: Any) -> bool:
     try:
         from numba.core.registry import CPUDispatcher

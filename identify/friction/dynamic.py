@@ -16,11 +16,12 @@ Initial bristle state, from the force balance at the window's start (eqs 7-8 sol
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
-from scipy.signal import savgol_filter
+from scipy.signal import savgol_coeffs, savgol_filter
 
 from servopneu.plant import LuGre, simulate_mechanics
 from servopneu.plant.simulator import default_mechanics_step, mechanics_samples, substeps_for
@@ -38,8 +39,10 @@ MAX_WINDOWS = 400
 @dataclass(frozen=True)
 class Window:
     """One simulation window: samples [i0, i1) of log ``log``; kind "reversal", "stick-slip",
-    "presliding" or "low-speed"; the measured force [N] and position [m] over it, the measured
-    start state (y0 [m], v0 [m/s], friction0 [N])."""
+    "presliding" or "low-speed"; the measured force [N] and position [m] over it, the start state
+    the simulation uses (y0 [m], v0 [m/s], friction0 [N]), the measured one (``measured_v0``,
+    ``measured_friction0``; the same until :mod:`.startstate` estimates the start) with its standard
+    deviations ``v0_std`` [m/s], ``friction0_std`` [N], and the position noise ``y_std`` [m]."""
 
     log: str
     kind: str
@@ -52,6 +55,19 @@ class Window:
     friction0: float
     dt: float
     friction: np.ndarray | None = None
+    v0_std: float = 5e-4
+    friction0_std: float = 0.1
+    y_std: float = 2e-5
+    measured_v0: float | None = None
+    measured_friction0: float | None = None
+
+    def __post_init__(self) -> None:
+        # v0, friction0 start the simulation (estimated by startstate.fit_with_starts); the measured
+        # ones stay the prior's centre
+        if self.measured_v0 is None:
+            object.__setattr__(self, "measured_v0", self.v0)
+        if self.measured_friction0 is None:
+            object.__setattr__(self, "measured_friction0", self.friction0)
 
     def to_dict(self) -> dict:
         return {"log": self.log, "kind": self.kind, "t0": round(float(self.t0), 6), "t1": round(float(self.t1), 6)}
@@ -111,11 +127,39 @@ def find_windows(sig: Signals, *, v_slow: float, kind_hint: str | None = None, w
     if len(out) > max_windows:
         pick = np.unique(np.linspace(0, len(out) - 1, max_windows).round().astype(int))
         out = [out[k] for k in pick]
+    v0_std, friction0_std, y_std = start_state_noise(sig)
     return [Window(sig.name, kind, float(sig.t[i0]), float(sig.t[i0 + n - 1]),
                    np.ascontiguousarray(sig.force[i0:i0 + n]), np.ascontiguousarray(sig.y[i0:i0 + n]),
                    float(y_s[i0]), float(sig.v[i0]), float(sig.friction[i0]), sig.dt,
-                   np.ascontiguousarray(sig.friction[i0:i0 + n]))
+                   np.ascontiguousarray(sig.friction[i0:i0 + n]), v0_std, friction0_std, y_std)
             for i0, kind in out]
+
+
+def white_noise_std(x: np.ndarray) -> float:
+    """Standard deviation of the white noise on a smooth signal sampled fast [same unit]: from the
+    second differences (noise variance times 6, the signal's part negligible at 1 kHz), by the
+    median absolute deviation so that steps and slips do not count."""
+    d2 = np.diff(x, 2)
+    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / math.sqrt(6.0))
+
+
+def start_state_noise(sig: Signals) -> tuple[float, float, float]:
+    """Standard deviations of a window's measured start velocity [m/s] and friction [N] and of the
+    position [m], from the log's own noise (:func:`white_noise_std` of y and of the force) through the
+    Savitzky-Golay filters of :func:`~.segments.signals_from_frame` (noise gain ||h||):
+    sd_v = sd_y ||h_v||, sd_F^2 = (sd_force ||h_0||)^2 + (M sd_y ||h_a||)^2.
+
+    Each at least the position's ADC-like floor (a noise-free log would otherwise pin the start states)."""
+    nv = int(round(sig.windows["velocity"] / sig.dt))
+    na = int(round(sig.windows["acceleration"] / sig.dt))
+    y_std = max(white_noise_std(sig.y), 1e-7)
+    f_std = white_noise_std(sig.force)
+    h_v = float(np.linalg.norm(savgol_coeffs(nv, 3, deriv=1, delta=sig.dt)))
+    h_0 = float(np.linalg.norm(savgol_coeffs(na, 3)))
+    h_a = float(np.linalg.norm(savgol_coeffs(na, 3, deriv=2, delta=sig.dt)))
+    v_std = y_std * h_v
+    friction_std = math.hypot(f_std * h_0, sig.mass * y_std * h_a)
+    return v_std, max(friction_std, 1e-6), y_std
 
 
 def simulate_window(win: Window, lugre: LuGre, mass: float, *, v0: float | None = None,

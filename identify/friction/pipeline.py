@@ -50,8 +50,9 @@ from .result import NAMES, FrictionFit
 from .segments import Segment, Signals, find_segments, signals_from_frame
 from .static import StaticFit, fit_static, friction_points, static_residual
 from .uncertainty import cluster_covariance, jacobian
-from .windowfit import (DYNAMIC_ROUNDS, SIGMA1_STARTS, START_ROUNDS, DynamicTask, coherent, fit_dynamic, jackknife,
-                        joint_parameters, lugre_of, run_dynamic_task, trimmed_cost)
+from .startstate import with_starts
+from .windowfit import (DYNAMIC_ROUNDS, SIGMA1_STARTS, DynamicTask, coherent, jackknife, joint_parameters, lugre_of,
+                        run_dynamic_task)
 
 #: plausible moving mass [kg] of a pneumatic positioning rig (carriage and payload)
 MASS_RANGE = (0.05, 500.0)
@@ -245,28 +246,25 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     counter = {"n": 0}
     say(f"friction: {len(all_windows)} candidate simulation windows; sigma0 grid best {start.sigma0:.4g} N/m")
 
-    def evaluate() -> None:
-        counter["n"] += 1
-        if counter["n"] % 20 == 0:
-            say(f"friction: simulation-error fit, {counter['n']} evaluations")
-
-    # the selection's fixed point depends on where it starts (sigma1 is weakly determined): as in
-    # FAST-LTS (Rousseeuw & Van Driessen 2006) run it from several sigma1 and keep the fixed point
-    # of the smallest trimmed cost over all windows, a criterion that does not depend on a selection
-    best_dyn = None
+    # sigma1 is weakly determined and its cost has local minima: as in FAST-LTS (Rousseeuw & Van
+    # Driessen 2006) fit from several sigma1 and keep the fit whose first pass over all windows has the
+    # smallest trimmed cost, a criterion that does not depend on a selection
     with open_executor(jobs, executor) as pool:
-        say(f"friction: {len(SIGMA1_STARTS)} sigma1 starts, {START_ROUNDS} rounds each")
+        say(f"friction: {len(SIGMA1_STARTS)} sigma1 starts, start states of {len(all_windows)} windows estimated")
         starts = [DynamicTask(tuple(all_windows), dataclasses.replace(start, sigma1=f * math.sqrt(start.sigma0 * mass)),
-                              mass, signals[0].dt, START_ROUNDS) for f in SIGMA1_STARTS]
-        for found in map_tasks(run_dynamic_task, starts, pool):
-            cost = trimmed_cost(all_windows, found, mass, fixed_substeps(found, mass, signals[0].dt))
-            if best_dyn is None or cost < best_dyn[0]:
-                best_dyn = (cost, found)
-        dyn, windows, dropped = fit_dynamic(all_windows, best_dyn[1], mass, signals[0].dt, DYNAMIC_ROUNDS,
-                                             evaluate, say)
+                              mass, signals[0].dt, DYNAMIC_ROUNDS) for f in SIGMA1_STARTS]
+        found = map_tasks(run_dynamic_task, starts, pool,
+                          lambda done, total: say(f"friction: sigma1 start {done} of {total} fitted"))
+        outcome = min(found, key=lambda fit: fit.trimmed)
+        dyn = outcome.lugre
+        say(f"friction: sigma0 {dyn.sigma0:.4g} N/m, sigma1 {dyn.sigma1:.4g} N s/m on {int(outcome.kept.sum())} "
+            f"windows ({int((~outcome.kept).sum())} chaotic ones left out)")
         timings["dynamic_fit"] = time.perf_counter() - clock
         say("friction: jackknife over the logs for the stderr of sigma0, sigma1")
-        jack = jackknife(all_windows, dyn, mass, signals[0].dt, pool)
+        jack = jackknife(all_windows, outcome, mass, signals[0].dt, pool,
+                         lambda done, total: say(f"friction: jackknife refit {done} of {total}"))
+    # from here on the windows start from their estimated states
+    all_windows = with_starts(all_windows, outcome.starts)
     timings["dynamic"] = time.perf_counter() - clock
 
     # stage 4: the map again, the bristle transient now known

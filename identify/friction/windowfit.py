@@ -1,5 +1,5 @@
-"""The simulation-error fit of sigma0, sigma1 (map held): robust window selection, several starts,
-and the delete-one-log jackknife of its estimates (used by :mod:`.pipeline`, stage 3). The starts and
+"""The simulation-error fit of sigma0, sigma1 (map held, every window's start state estimated:
+:mod:`.startstate`): robust window selection, several starts, and the delete-one-log jackknife of its estimates (used by :mod:`.pipeline`, stage 3). The starts and
 the jackknife refits are independent fits: they run as :class:`DynamicTask` on any executor
 (:mod:`servopneu.identify.executor`), with the same results as in this process."""
 
@@ -15,8 +15,8 @@ import numpy as np
 from servopneu.plant import Bounds, LuGre, Parameter
 
 from ..executor import SerialExecutor, map_tasks
-from ..fitting import fit_least_squares
-from .dynamic import Window, fixed_substeps, window_error, window_residual
+from .dynamic import Window, fixed_substeps, window_error
+from .startstate import WindowBatch, fit_with_starts
 
 Progress = Callable[[str], None]
 
@@ -42,13 +42,12 @@ def lugre_of(values: dict[str, float]) -> LuGre:
                  values["vs"])
 
 
-#: a window whose error RMS exceeds this multiple of the median window's is chaotic (see _coherent)
+#: a window whose error RMS exceeds this multiple of the median window's is chaotic (see coherent)
 CHAOTIC = 4.0
-#: at most this many fit-and-reselect rounds of the dynamic fit, and per jackknife refit
-DYNAMIC_ROUNDS = 6
-#: rounds per start before the starts are compared (the best one then runs to DYNAMIC_ROUNDS)
-START_ROUNDS = 2
-JACKKNIFE_ROUNDS = 1
+#: at most this many fit-and-reselect rounds of the dynamic fit (the first on all windows)
+DYNAMIC_ROUNDS = 3
+#: iterations of a jackknife refit (warm-started from the full-data estimate and start states)
+JACKKNIFE_ITERATIONS = 20
 #: starting sigma1 of the dynamic fit, a decade apart, in units of the critical-damping scale sqrt(sigma0 M)
 SIGMA1_STARTS = (0.1, 1.0)
 
@@ -60,69 +59,99 @@ def coherent(windows: Sequence[Window], lugre: LuGre, mass: float, nsub: int) ->
     or start-state error moves the simulated slip by many milliseconds and the position error by
     millimetres: such windows carry timing, not parameter information, and would dominate a least-
     squares cost. A window whose error RMS exceeds CHAOTIC times the median (at the current
-    estimate) is left out; at most a third of them. The selection depends on the estimate, so
-    :func:`fit_dynamic` iterates it to a fixed point and the jackknife repeats it per left-out log.
+    estimate) is left out; at most a third of them.
     """
     rms = np.array([float(np.sqrt(np.mean(window_error(w, lugre, mass, nsub) ** 2))) for w in windows])
-    rms = np.where(np.isfinite(rms), rms, np.inf)
-    limit = max(CHAOTIC * float(np.median(rms)), float(np.quantile(rms, 2 / 3)))
-    keep = [w for w, r in zip(windows, rms) if r <= limit]
-    return keep, len(windows) - len(keep)
+    keep = _coherent_mask(rms ** 2)
+    return [w for w, k in zip(windows, keep) if k], int((~keep).sum())
 
 
-def trimmed_cost(windows: Sequence[Window], lugre: LuGre, mass: float, nsub: int) -> float:
-    """Mean squared simulation error [m^2] of the best two thirds of the windows (least trimmed squares)."""
-    mse = np.sort([float(np.mean(window_error(w, lugre, mass, nsub) ** 2)) for w in windows])
+def _coherent_mask(mse: np.ndarray) -> np.ndarray:
     mse = np.where(np.isfinite(mse), mse, np.inf)
-    return float(np.mean(mse[: max(1, (2 * mse.size) // 3)]))
+    limit = max(CHAOTIC ** 2 * float(np.median(mse)), float(np.quantile(mse, 2 / 3)))
+    return mse <= limit
 
 
-def fit_dynamic(all_windows: Sequence[Window], start: LuGre, mass: float, dt: float, rounds: int,
-                 evaluate: Callable[[], None], say: Progress) -> tuple[LuGre, list[Window], int]:
-    """sigma0, sigma1 by simulation error (map held), re-selecting the coherent windows at each new
-    estimate until the selection holds or ``rounds`` fits were made; (estimate, windows, left out)."""
-    selected: list[int] = []
-    windows, dropped = list(all_windows), 0
-    for _ in range(rounds):
-        nsub = fixed_substeps(start, mass, dt)
-        windows, dropped = coherent(all_windows, start, mass, nsub)
-        ids = [id(w) for w in windows]
-        if ids == selected:
+@dataclass(frozen=True)
+class DynamicOutcome:
+    """A dynamic fit: the estimate (map held), the start state of every window it was given (W, 2, in
+    prior standard deviations; see :mod:`.startstate`), which windows it kept, the trimmed mean cost
+    per sample of its first pass over all windows [-] (comparable between starts), and iterations."""
+
+    lugre: LuGre
+    starts: np.ndarray
+    kept: np.ndarray
+    trimmed: float
+    iterations: int
+
+
+def fit_dynamic(windows: Sequence[Window], start: LuGre, mass: float, dt: float, rounds: int,
+                evaluate: Callable[[], None], say: Progress, *, starts: np.ndarray | None = None,
+                max_iterations: int = 60) -> DynamicOutcome:
+    """sigma0, sigma1, Fs by simulation error with every window's start state estimated
+    (:func:`~.startstate.fit_with_starts`, Fc, vs, sigma2 held), on the coherent windows: each round
+    first gives every window its best start state at the current estimate, leaves out the chaotic ones
+    (per-sample cost above CHAOTIC^2 times the median, at most a third: a window whose simulated slip
+    is milliseconds off costs thousands of times the others and would stall the fit) and refits on
+    the rest, until the selection holds or ``rounds`` fits were made."""
+    nsub = fixed_substeps(start, mass, dt)
+    batch_all = WindowBatch.of(windows)
+    count = {"n": 0}
+
+    def progress(lugre: LuGre, cost: float) -> None:
+        evaluate()
+        count["n"] += 1
+        if count["n"] % 10 == 0:
+            say(f"friction: simulation-error fit, iteration {count['n']}: sigma0 {lugre.sigma0:.4g} N/m, "
+                f"sigma1 {lugre.sigma1:.4g} N s/m")
+
+    estimate = start
+    all_starts = None if starts is None else np.array(starts, dtype=float)
+    kept = np.zeros(len(windows), dtype=bool)
+    iterations = 0
+    trimmed = math.inf
+    for _ in range(max(1, rounds)):
+        everyone = fit_with_starts(batch_all, estimate, mass, nsub, starts=all_starts, fit_parameters=False,
+                                   max_iterations=max_iterations)
+        all_starts = everyone.starts
+        per_sample = everyone.window_cost / batch_all.sizes
+        trimmed = float(np.mean(np.sort(per_sample)[: max(1, (2 * per_sample.size) // 3)]))
+        mask = _coherent_mask(per_sample)
+        if np.array_equal(mask, kept):
             break
-        selected = ids
-        dyn_res = window_residual(windows, mass, 2e-5, nsub)
-
-        def residual(values: dict[str, float], dyn_res=dyn_res) -> np.ndarray:
-            evaluate()
-            return dyn_res(lugre_of(values))
-
-        fit = fit_least_squares(residual, joint_parameters(start), fixed=("sigma2", "Fc", "Fs_excess", "vs"),
-                                expressions={"Fs": "Fc + Fs_excess"}, x_scale="jac", diff_step=1e-4,
-                                ftol=1e-4, xtol=1e-4)
-        start = lugre_of(fit.values())
-        say(f"friction: sigma0 {start.sigma0:.4g} N/m, sigma1 {start.sigma1:.4g} N s/m on {len(windows)} windows "
-            f"({dropped} chaotic ones left out)")
-    return start, windows, dropped
+        kept = mask
+        batch = WindowBatch.of([w for w, k in zip(windows, kept) if k])
+        fit = fit_with_starts(batch, estimate, mass, nsub, starts=all_starts[kept], free_rounds=0,
+                              max_iterations=max_iterations, on_iteration=progress)
+        estimate = fit.lugre
+        all_starts[kept] = fit.starts
+        iterations += fit.iterations
+    say(f"friction: sigma0 {estimate.sigma0:.4g} N/m, sigma1 {estimate.sigma1:.4g} N s/m, Fs {estimate.Fs:.4g} N on "
+        f"{int(kept.sum())} windows with their start states estimated ({int((~kept).sum())} chaotic ones left out)")
+    return DynamicOutcome(estimate, all_starts, kept, trimmed, iterations)
 
 
 @dataclass(frozen=True)
 class DynamicTask:
     """One dynamic fit to run on an executor (a sigma1 start, a jackknife refit): the windows, the
-    start, the mass [kg], the sample time [s] and the number of fit-and-reselect rounds."""
+    start, the mass [kg], the sample time [s], the number of fit-and-reselect rounds, warm start
+    states (W, 2) or None, and the iteration cap."""
 
     windows: tuple[Window, ...]
     start: LuGre
     mass: float
     dt: float
     rounds: int
+    starts: np.ndarray | None = None
+    max_iterations: int = 60
 
 
 def _no_count() -> None:
     return None
 
 
-def run_dynamic_task(task: DynamicTask) -> LuGre:
-    """The estimate of :func:`fit_dynamic` for ``task`` (a module-level function: it is pickled to workers).
+def run_dynamic_task(task: DynamicTask) -> DynamicOutcome:
+    """:func:`fit_dynamic` for ``task`` (a module-level function: it is pickled to workers).
 
     Parameters
     ----------
@@ -130,27 +159,34 @@ def run_dynamic_task(task: DynamicTask) -> LuGre:
 
     Returns
     -------
-    LuGre
-        The fitted parameters (sigma0, sigma1 fitted; the map held).
+    DynamicOutcome
+        The fitted parameters (sigma0, sigma1 fitted; the map held) and start states.
     """
-    return fit_dynamic(task.windows, task.start, task.mass, task.dt, task.rounds, _no_count, _quiet)[0]
+    return fit_dynamic(task.windows, task.start, task.mass, task.dt, task.rounds, _no_count, _quiet,
+                       starts=task.starts, max_iterations=task.max_iterations)
 
 
-def jackknife(all_windows: Sequence[Window], dyn: LuGre, mass: float, dt: float,
-               executor: Executor | None = None) -> dict[str, float]:
-    """Delete-one-log jackknife stderr [N/m, N s/m] of sigma0 and sigma1: the dynamic fit (window
-    selection included) repeated with each log's windows left out, from the full-data estimate.
+def jackknife(windows: Sequence[Window], outcome: DynamicOutcome, mass: float, dt: float,
+              executor: Executor | None = None,
+              progress: Callable[[int, int], None] | None = None) -> dict[str, float]:
+    """Delete-one-log jackknife stderr [N/m, N s/m] of sigma0 and sigma1: the dynamic fit of the kept
+    windows repeated with each log's windows left out, warm-started from the full-data estimate and
+    start states.
 
-    The cluster-robust covariance linearises at one window selection; sigma1 rests on a few
-    windows whose inclusion flips with the estimate, which only a refit shows (Efron & Stein 1981).
+    The cluster-robust covariance linearises at one estimate of hundreds of start states; sigma1
+    rests on a few slip windows, which only a refit shows (Efron & Stein 1981).
     """
-    logs = list(dict.fromkeys(w.log for w in all_windows))
+    kept = [k for k in range(len(windows)) if outcome.kept[k]]
+    logs = list(dict.fromkeys(windows[k].log for k in kept))
     if len(logs) < 3:
         return {}
-    tasks = [DynamicTask(tuple(w for w in all_windows if w.log != log), dyn, mass, dt, JACKKNIFE_ROUNDS)
-             for log in logs]
-    fits = map_tasks(run_dynamic_task, tasks, executor if executor is not None else SerialExecutor())
-    est = np.array([(lugre.sigma0, lugre.sigma1) for lugre in fits])
+    tasks = []
+    for log in logs:
+        pick = [k for k in kept if windows[k].log != log]
+        tasks.append(DynamicTask(tuple(windows[k] for k in pick), outcome.lugre, mass, dt, 1,
+                                 outcome.starts[pick], JACKKNIFE_ITERATIONS))
+    fits = map_tasks(run_dynamic_task, tasks, executor if executor is not None else SerialExecutor(), progress)
+    est = np.array([(fit.lugre.sigma0, fit.lugre.sigma1) for fit in fits])
     g = len(logs)
     var = (g - 1) / g * np.sum((est - est.mean(axis=0)) ** 2, axis=0)
     return {"sigma0": float(math.sqrt(var[0])), "sigma1": float(math.sqrt(var[1]))}
