@@ -10,7 +10,7 @@ scipy_baseline_realtime_factor the same loop with the plant integrated by scipy.
 speedup_vs_scipy               ratio of the two
 scipy_max_position_difference_mm  how far the baseline's trajectory is from ours (same model, same accuracy)
 friction_identify_s            identify_friction on ~2.5 min of 1 kHz paper-rig logs, reading included (target < 60 s)
-friction_identify_jobs2_s      the same with jobs=2 (sigma1 starts and jackknife refits on 2 processes, pool start-up
+friction_identify_jobs2_s      the same with jobs=2 (the two sigma1 starts on 2 processes, pool start-up
                                included); friction_speedup_2proc the ratio (the fit must be the serial one)
 log_read_*                     reading a 100 s, 1 kHz, six-topic ROS 2 MCAP log (scripts/bench_logs.py)
 log_read_speedup_vs_mcap_ros2  ... against looping over mcap's iter_decoded_messages (mcap_ros2 decoder), same file
@@ -215,7 +215,7 @@ def bench_friction(quick: bool) -> list[tuple[str, float]]:
         fit = identify_friction(paths)
         elapsed = time.perf_counter() - t0
         t0 = time.perf_counter()
-        fit2 = identify_friction(paths, jobs=2)   # sigma1 starts and jackknife refits on 2 processes
+        fit2 = identify_friction(paths, jobs=2)   # the two sigma1 starts on 2 processes
         elapsed2 = time.perf_counter() - t0
     assert fit2.friction == fit.friction, "2 processes must give the serial fit"
     truth = rig.truth.friction

@@ -31,7 +31,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plots", metavar="DIR", help="write figures (friction-velocity map, presliding, "
                         "simulated vs measured position) into DIR")
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
-    add_executor_arguments(parser, "the sigma1 starts and the jackknife refits (same results)")
+    add_executor_arguments(parser, "the sigma1 starts (same results)")
 
 
 def run(args: argparse.Namespace) -> int:

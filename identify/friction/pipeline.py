@@ -7,16 +7,19 @@ Stages (each on signals alone; a log's workbench metadata is never needed):
 2. segments: steady sliding, stick-slip, end stops; the friction-velocity map of the steady ones
    gives Fc, Fs, vs, sigma2 — :mod:`.static` — jointly with a force offset per log (a pressure-
    sensor offset; symmetric map only), which is then removed from that log's forces;
-3. simulation-error windows (reversals, sticks, slips, presliding swings) give sigma0 and sigma1
-   with the map held — :mod:`.dynamic`, :mod:`.windowfit`; a coarse sigma0 grid first (the cost is
-   far from quadratic across decades of stiffness), then fit-and-reselect of the coherent windows
-   to a fixed point from two sigma1 starts, the smallest trimmed cost kept;
+3. simulation-error windows (reversals, sticks, slips, presliding swings) give sigma0, sigma1 and Fs
+   (Fc, vs, sigma2 of the map held), every window's start velocity and friction estimated with the
+   measured ones as a prior (errors in variables, :mod:`.startstate`) — :mod:`.dynamic`,
+   :mod:`.windowfit`; a coarse sigma0 grid first (the cost is far from quadratic across decades of
+   stiffness), then fit-and-reselect of the coherent windows from two sigma1 starts, the smallest
+   trimmed cost kept;
 4. the steady segments are re-cut with the bristle transient known (5 g/sigma0 of travel skipped)
    and the map refitted;
 5. a joint refinement of all six on the windows and the map together (each part weighted by its
    own residual RMS), with cluster-robust standard errors (:mod:`.uncertainty`; clusters are the
    logs), raised where less certain to: the map-only stderr combined with the joint-vs-map shift
-   (Fc, Fs, vs, sigma2) and the delete-one-log jackknife of stage 3 (sigma0, sigma1); plus Type B
+   (Fc, Fs, vs, sigma2) and the cluster-robust stderr of stage 3 with the start states profiled out
+   (sigma0, sigma1); plus Type B
    terms in quadrature: the sensors' calibration (all six) and the method's own systematic error
    (sigma0, sigma1).
 """
@@ -50,9 +53,8 @@ from .result import NAMES, FrictionFit
 from .segments import Segment, Signals, find_segments, signals_from_frame
 from .static import StaticFit, fit_static, friction_points, static_residual
 from .uncertainty import cluster_covariance, jacobian
-from .startstate import with_starts
-from .windowfit import (DYNAMIC_ROUNDS, SIGMA1_STARTS, DynamicTask, coherent, jackknife, joint_parameters, lugre_of,
-                        run_dynamic_task)
+from .startstate import WindowBatch, profiled_stderr, with_starts
+from .windowfit import DYNAMIC_ROUNDS, SIGMA1_STARTS, DynamicTask, coherent, joint_parameters, lugre_of, run_dynamic_task
 
 #: plausible moving mass [kg] of a pneumatic positioning rig (carriage and payload)
 MASS_RANGE = (0.05, 500.0)
@@ -174,7 +176,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
         in quadrature to every relative stderr: the data cannot average it away
     salvage : use the readable part of damaged logs (see :func:`servopneu.identify.read_log`)
     progress : called with one line per stage and per fit iteration block (the CLI prints them)
-    jobs, executor : where the sigma1 starts and the jackknife refits run (independent fits):
+    jobs, executor : where the two sigma1 starts run (independent fits):
         ``jobs`` local processes, or ``executor`` (``"dask://HOST:PORT"`` or an Executor); see
         :func:`servopneu.identify.executor.open_executor`. The results do not depend on it
 
@@ -260,9 +262,12 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
         say(f"friction: sigma0 {dyn.sigma0:.4g} N/m, sigma1 {dyn.sigma1:.4g} N s/m on {int(outcome.kept.sum())} "
             f"windows ({int((~outcome.kept).sum())} chaotic ones left out)")
         timings["dynamic_fit"] = time.perf_counter() - clock
-        say("friction: jackknife over the logs for the stderr of sigma0, sigma1")
-        jack = jackknife(all_windows, outcome, mass, signals[0].dt, pool,
-                         lambda done, total: say(f"friction: jackknife refit {done} of {total}"))
+    # stderr of sigma0, sigma1 with the start states profiled out, clusters = logs (a delete-one-log
+    # jackknife of this fit would cost one fit per log: ~10 s each)
+    kept_windows = [w for w, k in zip(all_windows, outcome.kept) if k]
+    jack = profiled_stderr(WindowBatch.of(kept_windows), dyn, mass, fixed_substeps(dyn, mass, signals[0].dt),
+                           outcome.starts[outcome.kept], [w.log for w in kept_windows])
+    jack.pop("Fs", None)
     # from here on the windows start from their estimated states
     all_windows = with_starts(all_windows, outcome.starts)
     timings["dynamic"] = time.perf_counter() - clock
@@ -301,8 +306,9 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
         sv = {"Fc": lugre.Fc, "Fs": lugre.Fs, "vs": lugre.vs, "sigma2": lugre.sigma2}
         return np.concatenate([dyn_res(lugre) / rms_d, static_residual(points, sv) / rms_s])
 
-    init = LuGre(dyn.sigma0, dyn.sigma1, static.values["sigma2"], static.values["Fc"], static.values["Fs"],
-                 static.values["vs"])
+    # Fs from the windows' break-aways (stage 3), which the start states were estimated with
+    init = LuGre(dyn.sigma0, dyn.sigma1, static.values["sigma2"], static.values["Fc"],
+                 max(dyn.Fs, static.values["Fc"]), static.values["vs"])
     joint = fit_least_squares(joint_residual, joint_parameters(init), expressions={"Fs": "Fc + Fs_excess"},
                               x_scale="jac", diff_step=1e-4, ftol=1e-7, xtol=1e-7)
     final = lugre_of(joint.values())
@@ -349,9 +355,10 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
         # stderr, is how well they locate Fs
         floor[NAMES.index("Fs")] = max(floor[NAMES.index("Fs")], float(np.std(peaks)))
     if final.sigma2 / final.sigma0 < SIGMA1_SAMPLES * windows[0].dt:
-        # declared not identifiable (_identifiability): the windows then bound sigma1 only to its order
-        # of magnitude, with a bias common to all logs that no spread between them shows (stick-slip
-        # truth: +190 % with the jackknife at 33 %), so its stderr is at least its value
+        # stiff bristles: sigma1 rests on the break-away timing of a few slip windows. With the windows'
+        # start states estimated (stage 3) it came out +20 % on the stick-slip truth (+300 % with them
+        # held at the measured values), but its cost has local minima a few tens of percent apart that
+        # no spread between logs shows, so its stderr stays at least its value
         floor[NAMES.index("sigma1")] = max(floor[NAMES.index("sigma1")], final.sigma1)
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
     factor = np.where((floor > sd) & (sd > 0), floor / np.where(sd > 0, sd, 1.0), 1.0)
@@ -497,14 +504,12 @@ def _identifiability(lugre: LuGre, stderr: dict[str, float], cov: np.ndarray, st
     dt = windows[0].dt if windows else 1e-3
     if lugre.sigma2 / lugre.sigma0 < SIGMA1_SAMPLES * dt:
         # sigma1 damps the bristle mode within ~ (sigma1 + sigma2)/sigma0; when even sigma2/sigma0 is a
-        # few samples, sigma1 moves the position by ~1 um, far below the 20 um position noise. Not the
-        # synthetic plant's integration error: with a 10x finer plant step the stick-slip truth's sigma1
-        # stayed +214 % (+254 % at 0.5 ms), so the bias is the method's at 1 kHz, and the jackknife
-        # stderr is what reports it
-        out.append(f"sigma1 is not identifiable at this sample rate: the bristles are stiff (sigma2/sigma0 = "
+        # few samples, sigma1 moves a stick's position by ~1 um, far below the position noise, and only
+        # the slips' break-away timing carries it (stage 3)
+        out.append(f"sigma1 is poorly determined at this sample rate: the bristles are stiff (sigma2/sigma0 = "
                    f"{1e3 * lugre.sigma2 / lugre.sigma0:.2g} ms < {SIGMA1_SAMPLES:g} samples of {1e3 * dt:g} ms), so "
-                   f"their damping changes the position by about a micrometre; log at a higher rate (>= 5 kHz) or "
-                   f"take sigma1 from a dedicated presliding step-response test")
+                   f"only the break-away timing of stick-slip carries it and its stderr is set to its value; log at "
+                   f"a higher rate (>= 5 kHz) or take sigma1 from a dedicated presliding step-response test")
     if not any(w.kind in ("stick", "reversal") for w in windows):
         out.append("no stick or reversal window: sigma0 rests on slow slips only; add presliding runs")
     return out

@@ -1,12 +1,11 @@
-"""The simulation-error fit of sigma0, sigma1 (map held, every window's start state estimated:
-:mod:`.startstate`): robust window selection, several starts, and the delete-one-log jackknife of its estimates (used by :mod:`.pipeline`, stage 3). The starts and
-the jackknife refits are independent fits: they run as :class:`DynamicTask` on any executor
+"""The simulation-error fit of sigma0, sigma1, Fs (Fc, vs, sigma2 held; every window's start state
+estimated: :mod:`.startstate`): robust window selection and several starts (used by :mod:`.pipeline`,
+stage 3). The starts are independent fits: they run as :class:`DynamicTask` on any executor
 (:mod:`servopneu.identify.executor`), with the same results as in this process."""
 
 from __future__ import annotations
 
 import math
-from concurrent.futures import Executor
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
@@ -14,7 +13,6 @@ import numpy as np
 
 from servopneu.plant import Bounds, LuGre, Parameter
 
-from ..executor import SerialExecutor, map_tasks
 from .dynamic import Window, fixed_substeps, window_error
 from .startstate import WindowBatch, fit_with_starts
 
@@ -46,8 +44,6 @@ def lugre_of(values: dict[str, float]) -> LuGre:
 CHAOTIC = 4.0
 #: at most this many fit-and-reselect rounds of the dynamic fit (the first on all windows)
 DYNAMIC_ROUNDS = 3
-#: iterations of a jackknife refit (warm-started from the full-data estimate and start states)
-JACKKNIFE_ITERATIONS = 20
 #: starting sigma1 of the dynamic fit, a decade apart, in units of the critical-damping scale sqrt(sigma0 M)
 SIGMA1_STARTS = (0.1, 1.0)
 
@@ -133,7 +129,7 @@ def fit_dynamic(windows: Sequence[Window], start: LuGre, mass: float, dt: float,
 
 @dataclass(frozen=True)
 class DynamicTask:
-    """One dynamic fit to run on an executor (a sigma1 start, a jackknife refit): the windows, the
+    """One dynamic fit to run on an executor (a sigma1 start): the windows, the
     start, the mass [kg], the sample time [s], the number of fit-and-reselect rounds, warm start
     states (W, 2) or None, and the iteration cap."""
 
@@ -164,29 +160,3 @@ def run_dynamic_task(task: DynamicTask) -> DynamicOutcome:
     """
     return fit_dynamic(task.windows, task.start, task.mass, task.dt, task.rounds, _no_count, _quiet,
                        starts=task.starts, max_iterations=task.max_iterations)
-
-
-def jackknife(windows: Sequence[Window], outcome: DynamicOutcome, mass: float, dt: float,
-              executor: Executor | None = None,
-              progress: Callable[[int, int], None] | None = None) -> dict[str, float]:
-    """Delete-one-log jackknife stderr [N/m, N s/m] of sigma0 and sigma1: the dynamic fit of the kept
-    windows repeated with each log's windows left out, warm-started from the full-data estimate and
-    start states.
-
-    The cluster-robust covariance linearises at one estimate of hundreds of start states; sigma1
-    rests on a few slip windows, which only a refit shows (Efron & Stein 1981).
-    """
-    kept = [k for k in range(len(windows)) if outcome.kept[k]]
-    logs = list(dict.fromkeys(windows[k].log for k in kept))
-    if len(logs) < 3:
-        return {}
-    tasks = []
-    for log in logs:
-        pick = [k for k in kept if windows[k].log != log]
-        tasks.append(DynamicTask(tuple(windows[k] for k in pick), outcome.lugre, mass, dt, 1,
-                                 outcome.starts[pick], JACKKNIFE_ITERATIONS))
-    fits = map_tasks(run_dynamic_task, tasks, executor if executor is not None else SerialExecutor(), progress)
-    est = np.array([(fit.lugre.sigma0, fit.lugre.sigma1) for fit in fits])
-    g = len(logs)
-    var = (g - 1) / g * np.sum((est - est.mean(axis=0)) ** 2, axis=0)
-    return {"sigma0": float(math.sqrt(var[0])), "sigma1": float(math.sqrt(var[1]))}

@@ -66,7 +66,7 @@ def test_asymmetric_maps_each_direction(cli_run: dict) -> None:
 
 
 def test_two_processes_give_the_serial_fit(cli_run: dict, stiff_ros2: dict, tmp_path: Path) -> None:
-    """The sigma1 starts and the jackknife refits on 2 local processes (issue 12): the same numbers."""
+    """The sigma1 starts on 2 local processes (issue 12): the same numbers."""
     bundle = tmp_path / "bundle.json"
     args = ["friction", *map(str, stiff_ros2["logs"]), "--rig", str(stiff_ros2["rig"]), "-o", str(bundle),
             "--asymmetric", "--quiet", "--jobs", "2"]

@@ -171,12 +171,7 @@ def test_motion_plan_identifies_the_friction_of_other_rigs(name, other_rig_fits)
     assert abs(fit.friction.sigma1 - true) < 3 * fit.stderr["sigma1"], (name, fit.friction.sigma1, fit.stderr["sigma1"])
 
 
-SIGMA1_OPEN = pytest.mark.xfail(strict=True, reason="issue 9 open: sigma1 not within 40 % (sticky, sigma0 = 1e5 N/m: "
-                                "+79 %, the pressure-noise bias of the slip windows; made-here: -40.3 %)")
-
-
-@pytest.mark.parametrize("name", ["iso-valve", pytest.param("sticky", marks=SIGMA1_OPEN),
-                                  pytest.param("made-here", marks=SIGMA1_OPEN)])
+@pytest.mark.parametrize("name", ["iso-valve", "sticky", "made-here"])
 def test_motion_plan_identifies_sigma1_of_other_rigs(name, other_rig_fits):
     rig, fit = other_rig_fits(name)
     _check_friction(rig, fit, ["sigma1"])
