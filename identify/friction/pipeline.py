@@ -65,10 +65,11 @@ TRANSIENT_LENGTHS = 5.0
 #: default relative calibration uncertainty of the sensors [-] (0.1 %: a calibrated pressure transducer's gain)
 CALIBRATION = 1e-3
 #: Type B (systematic) relative uncertainty of the simulation-error method itself [-], added in quadrature:
-#: on synthetic truths (tests, scripts/friction_acceptance.py) sigma0 and sigma1 came out up to ~1 % and
-#: ~7 % off with cluster-robust stderr 3-4x smaller: the error is common to all logs (window start
-#: states, the left-out chaotic windows), so no scatter between logs can reveal it
-METHOD_UNCERTAINTY: Mapping[str, float] = MappingProxyType({"sigma0": 0.01, "sigma1": 0.05})
+#: on synthetic truths (tests, scripts/friction_acceptance.py) sigma0 came out up to ~1 % off and sigma1
+#: up to 22 % (the stiff truth, sigma2/sigma0 = 4.7 samples: +22 % in both log formats) with cluster-robust
+#: stderr of 7-8 %: an error common to all logs (the start-state priors, the left-out chaotic windows, the
+#: force's linear interpolation between samples), so no scatter between logs can reveal it
+METHOD_UNCERTAINTY: Mapping[str, float] = MappingProxyType({"sigma0": 0.01, "sigma1": 0.15})
 #: below sigma2/sigma0 of this many samples sigma1 is declared not identifiable (_identifiability)
 SIGMA1_SAMPLES = 3.0
 #: a per-log force offset beyond this fraction of Fc is reported as a warning (_offset_warnings)

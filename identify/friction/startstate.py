@@ -45,6 +45,10 @@ MAX_LOG_STEP = 0.3
 MAX_LOG_FS_STEP = 0.05
 #: scaled error [-] of a window whose simulation runs away (non-finite)
 RUNAWAY = 1e3
+#: start-state grid [prior standard deviations] searched for every window before a fit: a slip's cost is
+#: multimodal in its start (the slip a cycle early or late), and Levenberg-Marquardt from the measured
+#: start stayed in a minimum 20x the best one on some windows, which made the profile in sigma1 rugged
+START_GRID = (-3.0, -1.5, 0.0, 1.5, 3.0)
 
 
 @dataclass(frozen=True)
@@ -144,16 +148,16 @@ class _Problem:
         self.evaluations += 1
         return batch_errors(self.batch, self.lugre(theta), self.mass, self.nsub, s)
 
-    def jacobians(self, theta: np.ndarray, s: np.ndarray, e: np.ndarray,
-                  with_theta: bool) -> tuple[np.ndarray, np.ndarray | None]:
-        """(B, A): d e / d start states (N, 2) and, with ``with_theta``, d e / d theta (N, 3)."""
+    def jacobians(self, theta: np.ndarray, s: np.ndarray, e: np.ndarray, with_theta: bool,
+                  columns: Sequence[int] = (0, 1, 2)) -> tuple[np.ndarray, np.ndarray | None]:
+        """(B, A): d e / d start states (N, 2) and, with ``with_theta``, d e / d theta[columns] (N, k)."""
         jobs = []
         for k in range(2):
             ds = s.copy()
             ds[:, k] += START_STEP
             jobs.append((theta, ds, START_STEP))
         if with_theta:
-            for j in range(theta.size):
+            for j in columns:
                 dx = theta.copy()
                 dx[j] += THETA_STEP
                 jobs.append((dx, s, THETA_STEP))
@@ -163,10 +167,32 @@ class _Problem:
         return B, (np.stack(cols[2:], axis=1) if with_theta else None)
 
 
+def batch_window_cost(batch: WindowBatch, lugre: LuGre, mass: float, nsub: int, starts: np.ndarray) -> np.ndarray:
+    """Each window's cost [-]: its squared scaled errors and prior terms at ``lugre`` and ``starts`` (W, 2)."""
+    e = batch_errors(batch, lugre, mass, nsub, starts)
+    return _window_sums(e * e, batch.offsets) + np.sum(starts * starts, axis=1)
+
+
+def search_starts(batch: WindowBatch, lugre: LuGre, mass: float, nsub: int, starts: np.ndarray) -> np.ndarray:
+    """Every window's best start state (W, 2) at ``lugre`` among ``starts`` and the START_GRID points
+    (each window chooses its own; prior terms included)."""
+    def window_cost(s: np.ndarray) -> np.ndarray:
+        return batch_window_cost(batch, lugre, mass, nsub, s)
+    best, best_cost = starts.copy(), window_cost(starts)
+    for a in START_GRID:
+        for b in START_GRID:
+            trial = np.broadcast_to(np.array([a, b]), starts.shape)
+            cost = window_cost(trial)
+            better = cost < best_cost
+            best[better], best_cost[better] = trial[better], cost[better]
+    return best
+
+
 def fit_with_starts(batch: WindowBatch, start: LuGre, mass: float, nsub: int, *,
                     starts: np.ndarray | None = None, free_rounds: int = 8, max_iterations: int = 40,
                     rtol: float = 1e-4, on_iteration: Callable[[LuGre, float], None] | None = None,
-                    fit_parameters: bool = True) -> StartStateFit:
+                    fit_parameters: bool = True, vary: tuple[bool, bool, bool] = (True, True, True),
+                    search: bool = False) -> StartStateFit:
     """sigma0, sigma1, Fs (Fc, vs, sigma2 of ``start`` held) and every window's start state by
     Levenberg-Marquardt (module docstring); the first ``free_rounds`` iterations move the start states
     alone (from the measured ones a joint step is poorly scaled: sigma1 ran to zero before the starts
@@ -178,8 +204,11 @@ def fit_with_starts(batch: WindowBatch, start: LuGre, mass: float, nsub: int, *,
     nwin = batch.offsets.size - 1
     problem = _Problem(batch, start, mass, nsub)
     x = np.array([math.log(start.sigma0), math.log(max(start.sigma1, 1e-6)), math.log(start.Fs)])
-    max_step = np.array([MAX_LOG_STEP, MAX_LOG_STEP, MAX_LOG_FS_STEP])
+    columns = [j for j in range(3) if vary[j]]
+    max_step = np.array([MAX_LOG_STEP, MAX_LOG_STEP, MAX_LOG_FS_STEP])[columns]
     s = np.zeros((nwin, 2)) if starts is None else np.array(starts, dtype=float)
+    if search:
+        s = search_starts(batch, start, mass, nsub, s)
 
     def total(e: np.ndarray, s: np.ndarray) -> float:
         return float(e @ e) + float(np.sum(s * s))
@@ -189,25 +218,29 @@ def fit_with_starts(batch: WindowBatch, start: LuGre, mass: float, nsub: int, *,
     lam, it, rel = 1e-2, 0, 1.0
     eye = np.eye(2)
     offsets = batch.offsets
+    fit_parameters = fit_parameters and bool(columns)
     joint = fit_parameters and free_rounds <= 0
     for it in range(1, max_iterations + 1):
-        B, A = problem.jacobians(x, s, e, joint)
+        B, A = problem.jacobians(x, s, e, joint, columns)
         BB = _window_sums(B[:, :, None] * B[:, None, :], offsets) + eye
         gb = _window_sums(B * e[:, None], offsets) + s
         if A is not None:
             U = A.T @ A
             ga = A.T @ e
-            W = _window_sums(A[:, :, None] * B[:, None, :], offsets)     # (W, 3 theta, 2 start)
+            W = _window_sums(A[:, :, None] * B[:, None, :], offsets)     # (W, k theta, 2 start)
         improved = False
         dx = np.zeros(x.size)
+        step = np.zeros(len(columns))
         while lam < 1e8:
             Vi = np.linalg.inv(BB + lam * BB * eye)
             if A is not None:
                 WVi = W @ Vi
                 schur = U + lam * np.diag(np.diag(U)) - np.einsum("wij,wkj->ik", WVi, W)
                 rhs = -ga + np.einsum("wij,wj->i", WVi, gb)
-                dx = np.clip(np.linalg.solve(schur, rhs), -max_step, max_step)
-                ds = -np.einsum("wij,wj->wi", Vi, gb + np.einsum("wji,j->wi", W, dx))
+                step = np.clip(np.linalg.solve(schur, rhs), -max_step, max_step)
+                dx = np.zeros(x.size)
+                dx[columns] = step
+                ds = -np.einsum("wij,wj->wi", Vi, gb + np.einsum("wji,j->wi", W, step))
             else:
                 ds = -np.einsum("wij,wj->wi", Vi, gb)
             e_new = problem.errors(x + dx, s + ds)

@@ -14,7 +14,7 @@ import numpy as np
 from servopneu.plant import Bounds, LuGre, Parameter
 
 from .dynamic import Window, fixed_substeps, window_error
-from .startstate import WindowBatch, fit_with_starts
+from .startstate import WindowBatch, batch_window_cost, fit_with_starts
 
 Progress = Callable[[str], None]
 
@@ -105,16 +105,15 @@ def fit_dynamic(windows: Sequence[Window], start: LuGre, mass: float, dt: float,
     all_starts = None if starts is None else np.array(starts, dtype=float)
     kept = np.zeros(len(windows), dtype=bool)
     iterations = 0
-    trimmed = math.inf
+    last = math.inf
     for _ in range(max(1, rounds)):
         everyone = fit_with_starts(batch_all, estimate, mass, nsub, starts=all_starts, fit_parameters=False,
-                                   max_iterations=max_iterations)
+                                   max_iterations=max_iterations, search=True)
+        searched = float(everyone.window_cost.sum())
         all_starts = everyone.starts
-        per_sample = everyone.window_cost / batch_all.sizes
-        trimmed = float(np.mean(np.sort(per_sample)[: max(1, (2 * per_sample.size) // 3)]))
-        mask = _coherent_mask(per_sample)
-        if np.array_equal(mask, kept):
-            break
+        mask = _coherent_mask(everyone.window_cost / batch_all.sizes)
+        if np.array_equal(mask, kept) and searched >= last * (1 - 1e-3):
+            break   # same windows, and the search found no better starts than the last fit ended with
         kept = mask
         batch = WindowBatch.of([w for w, k in zip(windows, kept) if k])
         fit = fit_with_starts(batch, estimate, mass, nsub, starts=all_starts[kept], free_rounds=0,
@@ -122,6 +121,9 @@ def fit_dynamic(windows: Sequence[Window], start: LuGre, mass: float, dt: float,
         estimate = fit.lugre
         all_starts[kept] = fit.starts
         iterations += fit.iterations
+        last = float(batch_window_cost(batch_all, estimate, mass, nsub, all_starts).sum())
+    per_sample = batch_window_cost(batch_all, estimate, mass, nsub, all_starts) / batch_all.sizes
+    trimmed = float(np.mean(np.sort(per_sample)[: max(1, (2 * per_sample.size) // 3)]))
     say(f"friction: sigma0 {estimate.sigma0:.4g} N/m, sigma1 {estimate.sigma1:.4g} N s/m, Fs {estimate.Fs:.4g} N on "
         f"{int(kept.sum())} windows with their start states estimated ({int((~kept).sum())} chaotic ones left out)")
     return DynamicOutcome(estimate, all_starts, kept, trimmed, iterations)
