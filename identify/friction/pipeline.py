@@ -135,9 +135,11 @@ def _segments(signals: Sequence[Signals], moving: Sequence[bool], skip: float | 
         # F_ss(v) >= Fc everywhere and a break-away peak is near Fs: a "peak" below the lowest steady
         # friction was a creep during a transient (e.g. catching up after a reversal), not a break-away
         low = 0.9 * min(steady)
+        # (signed: a peak must oppose its move)
         out = [dataclasses.replace(s, used=False, reason=f"peak {abs(s.friction_mean):.3g} N below the steady "
-                                   f"friction level ({min(steady):.3g} N): not a break-away")
-               if s.kind == "break-away" and abs(s.friction_mean) < low else s for s in out]
+                                   f"friction level ({min(steady):.3g} N) or not opposing the move: not a break-away")
+               if s.kind == "break-away" and s.friction_mean * math.copysign(1.0, s.v_mean) < low else s
+               for s in out]
     return out
 
 

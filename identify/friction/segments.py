@@ -261,6 +261,8 @@ def break_aways(sig: Signals, i0: int, i1: int, sign: float, *, lead: float = 0.
         p = k - lead_n + int(np.argmax(f[k - lead_n:k]))
         if p <= last_peak:
             continue   # the same slip seen again (the velocity chattering about the threshold)
+        if f[p] <= 0.0:
+            continue   # friction not opposing the move (a reversal's force still from the other way)
         last_peak = p
         after = f[k:k + lead_n]
         if after.size == 0 or float(after.min()) > (1.0 - SLIP_DROP) * float(f[p]):

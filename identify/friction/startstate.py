@@ -43,6 +43,9 @@ START_STEP = 0.05
 #: largest change of log sigma0 or log sigma1 in one iteration [-] (a factor 1.35), and of log Fs (5 %)
 MAX_LOG_STEP = 0.3
 MAX_LOG_FS_STEP = 0.05
+#: bounds of sigma0 [N/m] and sigma1 [N s/m] (those of the joint fit, windowfit.joint_parameters); Fs >= Fc
+SIGMA0_BOUNDS = (1.0, 1e9)
+SIGMA1_BOUNDS = (1e-3, 1e7)
 #: scaled error [-] of a window whose simulation runs away (non-finite)
 RUNAWAY = 1e3
 #: start-state grid [prior standard deviations] searched for every window before a fit: a slip's cost is
@@ -203,8 +206,10 @@ def fit_with_starts(batch: WindowBatch, start: LuGre, mass: float, nsub: int, *,
     """
     nwin = batch.offsets.size - 1
     problem = _Problem(batch, start, mass, nsub)
-    x = np.array([math.log(start.sigma0), math.log(max(start.sigma1, 1e-6)), math.log(start.Fs)])
+    x = np.array([math.log(start.sigma0), math.log(max(start.sigma1, SIGMA1_BOUNDS[0])), math.log(start.Fs)])
     columns = [j for j in range(3) if vary[j]]
+    lower = np.log([SIGMA0_BOUNDS[0], SIGMA1_BOUNDS[0], max(start.Fc, 1e-300)])
+    upper = np.array([math.log(SIGMA0_BOUNDS[1]), math.log(SIGMA1_BOUNDS[1]), np.inf])
     max_step = np.array([MAX_LOG_STEP, MAX_LOG_STEP, MAX_LOG_FS_STEP])[columns]
     s = np.zeros((nwin, 2)) if starts is None else np.array(starts, dtype=float)
     if search:
@@ -238,6 +243,8 @@ def fit_with_starts(batch: WindowBatch, start: LuGre, mass: float, nsub: int, *,
                 schur = U + lam * np.diag(np.diag(U)) - np.einsum("wij,wkj->ik", WVi, W)
                 rhs = -ga + np.einsum("wij,wj->i", WVi, gb)
                 step = np.clip(np.linalg.solve(schur, rhs), -max_step, max_step)
+                # projected onto the bounds (a step that would leave them stops at them)
+                step = np.clip(x[columns] + step, lower[columns], upper[columns]) - x[columns]
                 dx = np.zeros(x.size)
                 dx[columns] = step
                 ds = -np.einsum("wij,wj->wi", Vi, gb + np.einsum("wji,j->wi", W, step))

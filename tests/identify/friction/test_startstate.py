@@ -112,3 +112,16 @@ def test_schur_lm_reaches_scipy_least_squares_optimum():
     assert math.exp(ref.x[0]) == pytest.approx(ours.lugre.sigma0, rel=0.005)
     assert math.exp(ref.x[1]) == pytest.approx(ours.lugre.sigma1, rel=0.05)
     assert 2 * ref.cost >= ours.cost * (1 - 1e-3)
+
+
+def test_the_fit_stops_at_its_bounds():
+    """Windows of a truth below the bounds (sigma0 0.3 N/m, sigma1 0.002 N s/m): the fit ends on the bounds
+    [1, 1e9] N/m and [1e-3, 1e7] N s/m instead of leaving them (it once ran sigma0 to 4e-10 on a degenerate
+    map and the joint stage raised a traceback)."""
+    truth = LuGre(0.3, 0.002, 40.0, 20.0, 26.0, 0.01)
+    wins = _windows(truth, seed=6, count=6)
+    fit = fit_with_starts(WindowBatch.of(wins), dataclasses.replace(truth, sigma0=3.0, sigma1=0.02), MASS, NSUB,
+                          max_iterations=80)
+    assert fit.lugre.sigma0 == pytest.approx(1.0)
+    assert fit.lugre.sigma1 == pytest.approx(1e-3)
+    assert fit.lugre.Fs >= truth.Fc

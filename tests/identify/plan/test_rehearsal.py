@@ -175,3 +175,22 @@ def test_motion_plan_identifies_the_friction_of_other_rigs(name, other_rig_fits)
 def test_motion_plan_identifies_sigma1_of_other_rigs(name, other_rig_fits):
     rig, fit = other_rig_fits(name)
     _check_friction(rig, fit, ["sigma1"])
+
+
+def test_motion_plan_identifies_a_soft_friction_truth(tmp_path):
+    """The plan's motion and presliding runs on the paper rig with soft bristles and high friction (a truth of
+    scripts/friction_acceptance.py: sigma0 3000 N/m, Fc 45 N, Fs 52 N, vs 30 mm/s, sigma2 120 N s/m): all six
+    within issue 9's tolerances and +-3 stderr. Its return ramps start with the piston stuck while the force
+    still pushes the other way; a "break-away" peak of that friction (not opposing the move) once entered
+    the map and took Fc to 1e-5 N."""
+    from servopneu.identify.friction import identify_friction
+
+    paper = Bundle.paper()
+    friction = LuGre(3000.0, 60.0, 120.0, 45.0, 52.0, 0.03)
+    rig = SyntheticRig("soft", paper.replace(friction=friction), SensorModel.typical(paper.rig.stroke))
+    _, rig_file, _, logs = _rehearse_motion(tmp_path, rig)
+    fit = identify_friction(logs["motion"] + logs["presliding"], rig_file)
+    _check_friction(rig, fit)
+    for name in FRICTION_TOLERANCE:
+        value, true = getattr(fit.friction, name), getattr(friction, name)
+        assert abs(value - true) < 3 * fit.stderr[name], (name, value, fit.stderr[name])
