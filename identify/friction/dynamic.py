@@ -73,14 +73,18 @@ class Window:
         return {"log": self.log, "kind": self.kind, "t0": round(float(self.t0), 6), "t1": round(float(self.t1), 6)}
 
 
-def initial_bristle(friction0: float, v0: float, lugre: LuGre) -> float:
-    """Bristle deflection z0 [m] from the measured friction [N] and velocity [m/s] (force balance,
-    module docstring), bounded by g(v0)/sigma0 (paper eqs 10-11)."""
-    g = float(stribeck(v0, lugre.Fc, lugre.Fs, lugre.vs))
-    den = lugre.sigma0 * max(1.0 - lugre.sigma1 * abs(v0) / g, 0.05)
-    z = (friction0 - (lugre.sigma1 + lugre.sigma2) * v0) / den
+def start_bristles(friction0: np.ndarray, v0: np.ndarray, lugre: LuGre) -> np.ndarray:
+    """Bristle deflection z0 [m] from the start friction [N] and velocity [m/s] (force balance of eqs
+    7-8, module docstring), bounded by Fs/sigma0 (paper eqs 10-11); element-wise."""
+    g = stribeck(v0, lugre.Fc, lugre.Fs, lugre.vs)
+    den = lugre.sigma0 * np.maximum(1.0 - lugre.sigma1 * np.abs(v0) / g, 0.05)
     bound = lugre.Fs / lugre.sigma0
-    return min(max(z, -bound), bound)
+    return np.clip((friction0 - (lugre.sigma1 + lugre.sigma2) * v0) / den, -bound, bound)
+
+
+def initial_bristle(friction0: float, v0: float, lugre: LuGre) -> float:
+    """:func:`start_bristles` of one window [m]."""
+    return float(start_bristles(np.float64(friction0), np.float64(v0), lugre))
 
 
 def find_windows(sig: Signals, *, v_slow: float, kind_hint: str | None = None, window: float = WINDOW,

@@ -359,9 +359,9 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
         floor[NAMES.index("Fs")] = max(floor[NAMES.index("Fs")], float(np.std(peaks)))
     if final.sigma2 / final.sigma0 < SIGMA1_SAMPLES * windows[0].dt:
         # stiff bristles: sigma1 rests on the break-away timing of a few slip windows. With the windows'
-        # start states estimated (stage 3) it came out +20 % on the stick-slip truth (+300 % with them
-        # held at the measured values), but its cost has local minima a few tens of percent apart that
-        # no spread between logs shows, so its stderr stays at least its value
+        # start states estimated (stage 3) the +130-300 % bias of the measured starts is gone, but on the
+        # stick-slip truth and the sticky rig sigma1 still scatters -70 ... +100 % between data sets, a
+        # spread no scatter between the logs of one data set shows, so its stderr stays at least its value
         floor[NAMES.index("sigma1")] = max(floor[NAMES.index("sigma1")], final.sigma1)
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
     factor = np.where((floor > sd) & (sd > 0), floor / np.where(sd > 0, sd, 1.0), 1.0)

@@ -32,10 +32,9 @@ from typing import Callable, Sequence
 import numpy as np
 
 from servopneu.plant import LuGre
-from servopneu.plant.friction import stribeck
 from servopneu.plant.simulator import mechanics_windows
 
-from .dynamic import Window
+from .dynamic import Window, start_bristles
 
 #: finite-difference steps: log sigma0, log sigma1 [-]; start states [prior standard deviations]
 THETA_STEP = 1e-3
@@ -89,15 +88,6 @@ class WindowBatch:
     @property
     def sizes(self) -> np.ndarray:
         return np.diff(self.offsets)
-
-
-def start_bristles(friction0: np.ndarray, v0: np.ndarray, lugre: LuGre) -> np.ndarray:
-    """Vectorised :func:`~servopneu.identify.friction.dynamic.initial_bristle`: z0 [m] from the start
-    friction [N] and velocity [m/s] (force balance of eqs 7-8), bounded by Fs/sigma0 (eqs 10-11)."""
-    g = stribeck(v0, lugre.Fc, lugre.Fs, lugre.vs)
-    den = lugre.sigma0 * np.maximum(1.0 - lugre.sigma1 * np.abs(v0) / g, 0.05)
-    bound = lugre.Fs / lugre.sigma0
-    return np.clip((friction0 - (lugre.sigma1 + lugre.sigma2) * v0) / den, -bound, bound)
 
 
 def batch_errors(batch: WindowBatch, lugre: LuGre, mass: float, nsub: int, starts: np.ndarray) -> np.ndarray:
