@@ -51,7 +51,7 @@ from .dynamic import (MAX_WINDOWS, MAX_WINDOWS_PER_LOG, Window, find_windows, fi
                       window_error, window_residual)
 from .result import NAMES, FrictionFit
 from .segments import Segment, Signals, find_segments, signals_from_frame
-from .static import StaticFit, fit_static, friction_points, static_residual
+from .static import MIN_MAP_DOF, StaticFit, fit_static, friction_points, static_residual
 from .uncertainty import cluster_covariance, jacobian
 from .startstate import WindowBatch, profiled_stderr, with_starts
 from .windowfit import DYNAMIC_ROUNDS, SIGMA1_STARTS, DynamicTask, coherent, joint_parameters, lugre_of, run_dynamic_task
@@ -277,11 +277,15 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
 
     # stage 4: the map again, the bristle transient now known
     skip = TRANSIENT_LENGTHS * dyn.Fs / dyn.sigma0
+    first, first_segments = static, segments
     segments = _segments(signals, moving, skip)
     try:
         static = fit_static(friction_points(segments), "logs", offsets=not asymmetric)
+        if len(static.points) < len(first.points) and len(static.offsets) < len(first.offsets):
+            raise InputError("the skip cost the map its force offsets")
     except InputError:
-        segments = _segments(signals, moving, None)   # too little left after the skip: keep pass 1
+        # too little left after the skip: keep pass 1
+        static, segments = first, first_segments
     static_dirs = {"both": _static_record(static)}
     offsets = {log: {"N": applied.get(log, 0.0) + b, "stderr_N": static.offset_stderr.get(log, 0.0),
                      "Pa": (applied.get(log, 0.0) + b) / signals[0].area}
@@ -329,7 +333,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     # clusters are logs: a log's windows and map points share its slow sensor drift (pressure offsets
     # wander over tens of seconds), so they are not independent of each other, while logs are
     clusters = _log_clusters(windows, points, len(r))
-    cov_x = cluster_covariance(J, r, clusters, scale=x)
+    cov_x = cluster_covariance(J, r, clusters, scale=x, fine=_unit_clusters(windows, len(r)))
     T = np.eye(6)
     T[4, 3] = 1.0     # Fs = Fc + Fs_excess
     cov = T @ cov_x @ T.T
@@ -339,8 +343,12 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     # floor: the map's own stderr. Its scatter between segments measures the force-level errors
     # (pressure offsets, slow drift) that the windows share but cannot see within themselves; the
     # correlations are kept, the diagonal raised where the map alone is less certain
-    floor = np.array([static.result[n].stderr or 0.0 if n in ("sigma2", "Fc", "Fs", "vs") else 0.0 for n in NAMES])
-    map_jack = _map_jackknife(static.points, not asymmetric)
+    # (the larger of the linearised stderr and the profile likelihood's, which sees a Fs-vs valley)
+    # (the map's break-away peaks bound its Fs; the windows' break-aways do not replace them: on a
+    # sticky truth logged only above 1.5 vs they agreed with the map's Fs 13 % low, stderr 1 %)
+    floor = np.array([max(static.result[n].stderr or 0.0, static.profile_stderr.get(n, 0.0))
+                      if n in ("sigma2", "Fc", "Fs", "vs") else 0.0 for n in NAMES])
+    map_jack = _map_jackknife(static.points, static.offset_mode if not asymmetric else False)
     for n in ("sigma2", "Fc", "Fs", "vs"):
         # a log's points may be off the steady map (a plateau still oscillating in the Stribeck region):
         # the delete-one-log spread of the map shows it where the residual scatter does not; and the
@@ -397,9 +405,10 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
                        tuple(rec for *_, rec in loaded), timings, offsets)
 
 
-def _map_jackknife(points: pd.DataFrame, offsets: bool) -> dict[str, float]:
-    """Delete-one-log jackknife stderr of the map's Fc, Fs, vs, sigma2 (refits that fail for too few
-    points are left out); empty with fewer than 3 refits."""
+def _map_jackknife(points: pd.DataFrame, offsets: bool | str) -> dict[str, float]:
+    """Delete-one-log jackknife stderr of the map's Fc, Fs, vs, sigma2 (refits with the full fit's
+    offset mode; those that fail or fit exactly, too few points, are left out); empty with fewer than
+    3 refits."""
     logs = list(dict.fromkeys(str(x) for x in points["log"]))
     estimates = []
     for log in logs:
@@ -407,6 +416,11 @@ def _map_jackknife(points: pd.DataFrame, offsets: bool) -> dict[str, float]:
         try:
             fit = fit_static(rest, "logs", offsets=offsets)
         except InputError:
+            continue
+        if fit.result.ndata - fit.result.nvarys < MIN_MAP_DOF:
+            # a refit left with almost no degrees of freedom (a map of four speeds less one) scatters by
+            # its own indeterminacy, not the data's: no jackknife replicate (on a sticky truth logged at
+            # four speeds such replicates put sigma2's stderr at 104 %; its error was 2 %)
             continue
         estimates.append([fit.values[n] for n in ("sigma2", "Fc", "Fs", "vs")])
     if len(estimates) < 3:
@@ -452,6 +466,12 @@ def _log_clusters(windows: Sequence[Window], points: pd.DataFrame, n: int) -> li
     return out
 
 
+def _unit_clusters(windows: Sequence[Window], n: int) -> list[np.ndarray]:
+    """Residual indices per window, then per map point (joint residual layout)."""
+    bounds = np.cumsum([0] + [w.y.size for w in windows])
+    return [np.arange(a, b) for a, b in zip(bounds[:-1], bounds[1:])] + [np.array([k]) for k in range(bounds[-1], n)]
+
+
 def passivity_warning(lugre: LuGre) -> str | None:
     """One line if the parameters violate the passivity condition sigma2 > sigma1 (Fs - Fc)/Fc
     (NOTES.md; Astrom & Canudas de Wit 2008), else None."""
@@ -478,8 +498,8 @@ def _unit(name: str) -> str:
 
 
 def _static_record(fit: StaticFit) -> dict[str, Any]:
-    return {n: {"value": fit.values[n], "stderr": fit.result[n].stderr} for n in ("Fc", "Fs", "vs", "sigma2")} | \
-        {"points": len(fit.points)}
+    return {n: {"value": fit.values[n], "stderr": fit.result[n].stderr, "profile_stderr": fit.profile_stderr.get(n)}
+            for n in ("Fc", "Fs", "vs", "sigma2")} | {"points": len(fit.points)}
 
 
 def _identifiability(lugre: LuGre, stderr: dict[str, float], cov: np.ndarray, static: StaticFit,

@@ -285,14 +285,18 @@ def profiled_stderr(batch: WindowBatch, lugre: LuGre, mass: float, nsub: int, st
     score = _window_sums(A * e[:, None], offsets) - np.einsum("wij,wj->wi", WVi,
                                                               _window_sums(B * e[:, None], offsets) + starts)
     labels = list(dict.fromkeys(clusters))
-    g = len(labels)
-    if g < 2:
-        return {}
-    per = np.array([score[[c == lab for c in clusters]].sum(axis=0) for lab in labels])
-    meat = g / (g - 1) * per.T @ per
     Hi = np.linalg.pinv(H)
-    cov = Hi @ meat @ Hi
-    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+
+    def sandwich(per: np.ndarray) -> np.ndarray:
+        g = per.shape[0]
+        return np.sqrt(np.maximum(np.diag(Hi @ (g / max(g - 1, 1) * per.T @ per) @ Hi), 0.0))
+    if len(labels) < 2 and score.shape[0] < 2:
+        return {}
+    sd = sandwich(np.array([score[[c == lab for c in clusters]].sum(axis=0) for lab in labels]))
+    if len(labels) <= score.shape[1]:
+        # G clusters give a meat of rank <= G - 1 (uncertainty.cluster_covariance): the windows' own
+        # sandwich where it is larger
+        sd = np.maximum(sd, sandwich(score))
     # theta is in logs: d value = value d log value
     return {"sigma0": float(lugre.sigma0 * sd[0]), "sigma1": float(lugre.sigma1 * sd[1]), "Fs": float(lugre.Fs * sd[2])}
 

@@ -11,10 +11,12 @@ import math
 import warnings as warnings_module
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
+from scipy.optimize import lsq_linear
+from scipy.stats import f as f_distribution
 
 from servopneu.plant import Bounds, Parameter
 from servopneu.plant.errors import InputError
@@ -25,6 +27,13 @@ from ..fitting import FitResult, fit_least_squares
 from .segments import Segment
 
 STATIC_NAMES = ("Fc", "Fs_excess", "vs", "sigma2")
+#: degrees of freedom the map keeps at least: with fewer, the per-log force offsets are pooled into one
+#: common offset (a map fitted exactly, residual zero, would claim zero noise and no standard errors)
+MIN_MAP_DOF = 2
+#: Stribeck velocities of the profile likelihood, per decade
+PROFILE_PER_DECADE = 24
+#: coverage of a one-standard-error interval
+ONE_SIGMA = 0.6827
 #: the LuGre units (plant.friction.UNITS) and the fit's Fs - Fc parameter
 UNITS: Mapping[str, str] = MappingProxyType({**LUGRE_UNITS, "Fs_excess": "N"})
 
@@ -49,6 +58,11 @@ class StaticFit:
     #: force offset [N] per log (fit_static(offsets=True)) and its stderr [N]; empty otherwise
     offsets: Mapping[str, float] = field(default_factory=dict)
     offset_stderr: Mapping[str, float] = field(default_factory=dict)
+    #: half-widths of the one-stderr profile-likelihood interval along vs (:func:`stribeck_profile`) of
+    #: Fc, Fs, vs, sigma2 [SI]: unlike the linearised stderr they see a Fs-vs valley; empty if not computed
+    profile_stderr: Mapping[str, float] = field(default_factory=dict)
+    #: how offsets were fitted: "per-log", "pooled" (one common to the logs) or "none"
+    offset_mode: str = "none"
 
     def residual(self, values: dict[str, float]) -> np.ndarray:
         """Measured minus model friction at the points [N] for ``values`` (Fc, Fs, vs, sigma2)."""
@@ -81,7 +95,7 @@ def offset_logs(points: pd.DataFrame) -> list[str]:
     return out
 
 
-def fit_static(points: pd.DataFrame, where: str = "logs", offsets: bool = False) -> StaticFit:
+def fit_static(points: pd.DataFrame, where: str = "logs", offsets: bool | str = False) -> StaticFit:
     """Fit Fc, Fs, vs, sigma2 to friction-velocity points (both directions, symmetric map).
 
     Parameters
@@ -92,7 +106,8 @@ def fit_static(points: pd.DataFrame, where: str = "logs", offsets: bool = False)
         ``F_measured = F_ss(v) + b``: a pressure-sensor offset dp biases F = A (p1 - p2) - M a by
         A dp in both directions alike, while the symmetric map changes sign with v, so the two
         directions of one log separate them (an asymmetric map could not: its per-direction
-        levels absorb any offset)
+        levels absorb any offset). With fewer than MIN_MAP_DOF degrees of freedom left, one offset
+        common to the logs instead (or none); ``"per-log"`` or ``"pooled"`` forces a mode
 
     Returns
     -------
@@ -102,6 +117,7 @@ def fit_static(points: pd.DataFrame, where: str = "logs", offsets: bool = False)
     ------
     InputError : fewer than 5 points or fewer than 3 distinct speeds (the map has 4 parameters).
     """
+    warnings: list[str] = []
     speeds = np.abs(points["v"].to_numpy(dtype=float))
     distinct = np.unique(np.round(np.log(speeds[speeds > 1e-4]), 1)) if speeds.size else np.array([])
     if len(points) < 5 or distinct.size < 3:
@@ -120,12 +136,24 @@ def fit_static(points: pd.DataFrame, where: str = "logs", offsets: bool = False)
     Fc = max(float(Fc), 1e-3)
     slow = order[:2]
     Fs_excess = max(float(F[slow].mean() - Fc - sigma2 * speeds[slow].mean()), 0.05 * Fc)
-    warnings: list[str] = []
     result = None
     logs = offset_logs(points) if offsets else []
     index = {log: k for k, log in enumerate(logs)}
+    mode = offsets if isinstance(offsets, str) else "per-log" if logs else "none"
+    if offsets is True and logs and len(points) - 4 - len(logs) < MIN_MAP_DOF:
+        # too few points for an offset per log: one common offset (the same two sensors in every log)
+        pooled = len(points) - 5 >= MIN_MAP_DOF
+        warnings.append(f"static map: {len(points)} steady segments leave too few degrees of freedom for a force "
+                        f"offset per log ({len(logs)} logs + 4 map parameters); "
+                        + ("one offset common to all logs fitted" if pooled else "no offset fitted")
+                        + ": record more speeds per log")
+        mode = "pooled" if pooled else "none"
+    if mode == "pooled":
+        index = {log: 0 for log in logs}
+    elif mode == "none":
+        index, logs = {}, []
     which = np.array([index.get(str(log), -1) for log in points["log"]]) if logs else np.zeros(0, int)
-    names = [f"offset_{k}" for k in range(len(logs))]
+    names = [f"offset_{k}" for k in range(len(set(index.values())))]
 
     def residual(p: dict[str, float]) -> np.ndarray:
         r = static_residual(points, p)
@@ -159,6 +187,87 @@ def fit_static(points: pd.DataFrame, where: str = "logs", offsets: bool = False)
         warnings.append(f"vs and Fs are poorly determined by the map: no steady segment below 2 vs = "
                         f"{2e3 * values['vs']:.3g} mm/s (slowest {1e3 * slowest:.3g} mm/s); record "
                         f"constant-velocity runs down to about vs/2")
-    found = {log: float(result[n].value) for log, n in zip(logs, names)}
-    found_se = {log: float(result[n].stderr or 0.0) for log, n in zip(logs, names)}
-    return StaticFit(values, result, points, tuple(warnings), MappingProxyType(found), MappingProxyType(found_se))
+    design = np.zeros((len(points), len(names)))
+    if names:
+        rows = np.flatnonzero(which >= 0)
+        design[rows, which[rows]] = 1.0
+    # below a third of the slowest speed the Stribeck term is < 1e-4 of Fs - Fc at every point (Fs free),
+    # beyond three times the fastest it is flat over them (Fs - Fc merges with Fc): the grid ends there
+    hi_v = float(moving.max()) if moving.size else 1.0
+    grid = np.geomspace(max(1e-5, lo_v / 3), min(10.0, 3 * hi_v), PROFILE_PER_DECADE * 2 + 1)
+    spread, bounded = profile_halfwidths(points, design, values, grid, len(points) - 4 - len(names))
+    if spread and not all(bounded):
+        lo, hi = spread["vs_range"]
+        span = (f"{'up to' if not bounded[0] else f'from {1e3 * lo:.3g} to'} {1e3 * hi:.3g} mm/s"
+                f"{' or above' if not bounded[1] else ''}")
+        fs = (f"Fs from {spread['Fs_range'][0]:.4g} N up, not bounded" if not bounded[0]
+              else f"Fs {spread['Fs_range'][0]:.4g} to {spread['Fs_range'][1]:.4g} N")
+        warnings.append(f"vs and Fs are not determined by the map: any vs {span} fits its {len(points)} points "
+                        f"within one standard error (profile likelihood; {fs}); their stderr is set to at least "
+                        f"their value; record constant-velocity runs below the slowest ({1e3 * slowest:.3g} mm/s), "
+                        f"down to about a fifth of it")
+        # not determined on a side: at least 100 % (the convention of a non-identifiable parameter here)
+        spread["vs"] = max(spread["vs"], values["vs"])
+        # (below: Fs - Fc grows without bound as vs falls, its grid-end value is arbitrary)
+        spread["Fs"] = values["Fs"] if not bounded[0] else spread["Fs"]
+    found = {log: float(result[names[index[log]]].value) for log in logs}
+    found_se = {log: float(result[names[index[log]]].stderr or 0.0) for log in logs}
+    half = {n: spread[n] for n in ("Fc", "Fs", "vs", "sigma2")} if spread else {}
+    return StaticFit(values, result, points, tuple(warnings), MappingProxyType(found), MappingProxyType(found_se),
+                     MappingProxyType(half), mode if logs else "none")
+
+
+def stribeck_profile(points: pd.DataFrame, offsets: np.ndarray, vs_grid: np.ndarray) -> pd.DataFrame:
+    """The map's profile over the Stribeck velocity: for each vs [m/s] held, the least-squares
+    Fc, Fs [N], sigma2 [N s/m] and the residual sum of squares chi2 [N^2]. With vs held the map
+    (NOTES.md) is linear in Fc, Fs - Fc >= 0, sigma2 >= 0 and the offsets (``offsets``: the points'
+    (n, k) 0/1 design), so each is one bounded linear least-squares problem (scipy ``lsq_linear``)."""
+    v = points["v"].to_numpy(dtype=float)
+    F = points["friction"].to_numpy(dtype=float)
+    sign = np.sign(v)
+    lower = np.r_[1e-6, 0.0, 0.0, np.full(offsets.shape[1], -np.inf)]
+    rows = []
+    for vs in np.sort(np.asarray(vs_grid, dtype=float)):
+        # measured = model - b (the fit's residual is model + b - measured)
+        A = np.column_stack([sign, sign * np.exp(-(v / vs) ** 2), v, -offsets])
+        sol = lsq_linear(A, F, bounds=(lower, np.inf))
+        rows.append({"vs": vs, "chi2": float(np.sum((A @ sol.x - F) ** 2)), "Fc": sol.x[0],
+                     "Fs": sol.x[0] + sol.x[1], "sigma2": sol.x[2]})
+    return pd.DataFrame(rows)
+
+
+def profile_halfwidths(points: pd.DataFrame, offsets: np.ndarray, values: Mapping[str, float],
+                       vs_grid: np.ndarray, dof: int) -> tuple[dict[str, Any], tuple[bool, bool]]:
+    """One-stderr intervals from the :func:`stribeck_profile`: the vs whose chi2 lies within
+    ``chi2_min (1 + F_{1,dof}(0.683)/dof)`` (profile likelihood with the noise variance estimated,
+    Venzon & Moolgavkar 1988; for a linear model exactly the linearised interval times t_dof(0.841)),
+    the ends located between grid points by bisection, and the Fc, Fs, sigma2 along them. Returns
+    half-widths about ``values`` (keys Fc, Fs, vs, sigma2 [SI]) with the ranges (``vs_range``,
+    ``Fs_range``), and whether the interval ends inside the grid below and above (False: not
+    determined on that side); ({}, (True, True)) for dof < 1."""
+    if dof < 1:
+        return {}, (True, True)
+    profile = stribeck_profile(points, offsets, np.append(vs_grid, values["vs"]))
+    chi2 = profile["chi2"].to_numpy()
+    best = float(chi2.min())
+    level = best * (1.0 + f_distribution.ppf(ONE_SIGMA, 1, dof) / dof) + 1e-12 * max(best, 1.0)
+    inside = np.flatnonzero(chi2 <= level)
+    lo, hi = int(inside.min()), int(inside.max())
+    vs = profile["vs"].to_numpy()
+    ends = []
+    for a, b in ((lo - 1, lo), (hi + 1, hi)):
+        if 0 <= a < len(vs):
+            # bisection on log vs between the last grid point inside and the first outside
+            out_v, in_v = math.log(vs[a]), math.log(vs[b])
+            for _ in range(12):
+                mid = 0.5 * (out_v + in_v)
+                if float(stribeck_profile(points, offsets, np.array([math.exp(mid)]))["chi2"].iloc[0]) <= level:
+                    in_v = mid
+                else:
+                    out_v = mid
+            ends.append(math.exp(in_v))
+    part = pd.concat([profile.iloc[lo:hi + 1], stribeck_profile(points, offsets, np.array(ends))])
+    out: dict[str, Any] = {n: float(np.max(np.abs(part[n] - values[n]))) for n in ("Fc", "Fs", "vs", "sigma2")}
+    out["vs_range"] = (float(part["vs"].min()), float(part["vs"].max()))
+    out["Fs_range"] = (float(part["Fs"].min()), float(part["Fs"].max()))
+    return out, (lo > 0, hi < len(vs) - 1)

@@ -28,15 +28,28 @@ def jacobian(residual: Callable[[np.ndarray], np.ndarray], x: np.ndarray, rel_st
 
 
 def cluster_covariance(J: np.ndarray, r: np.ndarray, clusters: Sequence[slice | np.ndarray],
-                       scale: np.ndarray | None = None) -> np.ndarray:
+                       scale: np.ndarray | None = None,
+                       fine: Sequence[slice | np.ndarray] | None = None) -> np.ndarray:
     """Cluster-robust covariance of least-squares estimates (module docstring), with the small-sample
     factor G/(G - 1) for G clusters.
 
     J : (n, p) Jacobian of the residual at the solution; r : (n,) residual there; clusters : slices or index arrays of
     the residual that are independent of each other (together covering it); scale : typical magnitude
     of each parameter (the computation runs on J * scale, so that parameters of very different size,
-    sigma0 ~ 1e5 N/m beside vs ~ 1e-2 m/s, do not make J^T J numerically singular).
+    sigma0 ~ 1e5 N/m beside vs ~ 1e-2 m/s, do not make J^T J numerically singular); fine : smaller
+    clusters inside those (e.g. the windows of each log), used when there are too few clusters.
+
+    With G clusters the meat has rank at most G - 1 (the scores sum to zero at the optimum): for G <= p
+    some combinations of the p parameters would get zero variance. Then the covariance is the fine
+    clusters' (rank enough, blind to correlation between them) with each variance raised to the coarse
+    one where that is larger.
     """
+    if fine is not None and len(clusters) <= J.shape[1]:
+        coarse = cluster_covariance(J, r, clusters, scale)
+        cov = cluster_covariance(J, r, fine, scale)
+        sd, sd_coarse = np.sqrt(np.maximum(np.diag(cov), 0.0)), np.sqrt(np.maximum(np.diag(coarse), 0.0))
+        factor = np.where((sd_coarse > sd) & (sd > 0), sd_coarse / np.where(sd > 0, sd, 1.0), 1.0)
+        return cov * np.outer(factor, factor)
     s = np.ones(J.shape[1]) if scale is None else np.where(np.abs(scale) > 0, np.abs(scale), 1.0)
     J = J * s
     B = J.T @ J
