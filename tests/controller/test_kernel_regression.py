@@ -12,6 +12,7 @@ for nothing else.
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,7 +20,10 @@ import pytest
 from servopneu.controller import CascadeController, SensorNoise, closed_loop, tracking_error
 from servopneu.plant import Bundle, LuGre
 
-TRUTH = Bundle.paper()
+# the bundle as Bundle.paper() made it on main at 0d004ed, stored: its valve is a least-squares fit
+# made at import, which another LAPACK build (numpy 2.4.6) moves by ~1e-13, and the raw-difference run
+# amplifies that to 1e-5 over 3 s; read from the file the inputs are the recorded ones bit for bit
+TRUTH = Bundle.load(Path(__file__).resolve().parents[1] / "plant" / "data" / "bundle_main_0d004ed.json")
 _FR = TRUTH.friction
 NOMINAL = TRUTH.replace(friction=LuGre(sigma0=_FR.sigma0, sigma1=_FR.sigma1, sigma2=_FR.sigma2 * 1.3, Fc=_FR.Fc * 0.8,
                                        Fs=_FR.Fs, vs=_FR.vs))

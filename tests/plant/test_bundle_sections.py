@@ -248,12 +248,32 @@ def test_os_error_while_writing_leaves_the_file(tmp_path, monkeypatch):
     assert bundle_section_module.atomic_write_text  # the write goes through the atomic writer
 
 
+def _floats(obj) -> list[float]:
+    if isinstance(obj, dict):
+        return [x for k in sorted(obj) for x in _floats(obj[k])]
+    if isinstance(obj, (list, tuple)):
+        return [x for v in obj for x in _floats(v)]
+    return [float(obj)] if isinstance(obj, float) else []
+
+
+def _without_floats(obj):
+    if isinstance(obj, dict):
+        return {k: _without_floats(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_without_floats(v) for v in obj]
+    return None if isinstance(obj, float) else obj
+
+
 def test_bundle_written_by_main_still_loads_and_takes_a_section(tmp_path):
     """tests/plant/data/bundle_main_0d004ed.json is ``Bundle.paper().save()`` from main at 0d004ed
     (all three sections, free-form valve fit, top-level-only provenance)."""
     src = Path(__file__).parent / "data" / "bundle_main_0d004ed.json"
     old = Bundle.load(src)
-    assert old == PAPER
+    # Bundle.paper()'s valve is a least-squares fit made at import: another LAPACK build moves its
+    # coefficients by ~1e-13 relative (numpy 2.4.6 here), so the sections compare to rounding
+    assert old.rig == PAPER.rig and old.friction == PAPER.friction
+    assert _floats(old.valve.to_dict()) == pytest.approx(_floats(PAPER.valve.to_dict()), rel=1e-10, abs=1e-15)
+    assert _without_floats(old.valve.to_dict()) == _without_floats(PAPER.valve.to_dict())
     assert old.valve.fit["method"].startswith("least squares")
     assert old.provenance["source"] == "Bundle.paper()" and "sections" not in old.provenance
     # and a section written into it keeps everything else
