@@ -70,6 +70,10 @@ CALIBRATION = 1e-3
 #: stderr of 7-8 %: an error common to all logs (the start-state priors, the left-out chaotic windows, the
 #: force's linear interpolation between samples), so no scatter between logs can reveal it
 METHOD_UNCERTAINTY: Mapping[str, float] = MappingProxyType({"sigma0": 0.01, "sigma1": 0.15})
+#: Type B relative uncertainty of vs where the windows' stick-slip fitted it (the map leaving it free) [-]:
+#: the plan rehearsed on the sticky rig with seeds 3-6 gave vs -6.8, +6.9, -4.5, +3.6 % with cluster-robust
+#: stderr of 0.7-1 %: the scatter between data sets, which no scatter within one shows
+WINDOW_VS_UNCERTAINTY = 0.07
 #: below sigma2/sigma0 of this many samples sigma1 is declared not identifiable (_identifiability)
 SIGMA1_SAMPLES = 3.0
 #: a per-log force offset beyond this fraction of Fc is reported as a warning (_offset_warnings)
@@ -230,7 +234,11 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
         f"sigma2 {static.values['sigma2']:.4g} N s/m")
     timings["static"] = time.perf_counter() - clock
 
-    # stage 3: sigma0, sigma1 by simulation error on the slow windows
+    # stage 3: sigma0, sigma1 by simulation error on the slow windows; where the map cannot bound vs
+    # (no steady speed near or below it) and the slow runs stick-slip, their slips fit it too. Without
+    # stick-slip the windows (presliding sticks, reversals) do not locate vs: on a sticky truth logged
+    # from 1.5 vs up they put it at 4.6 vs with a stderr of 13 %
+    vs_from_windows = not static.vs_determined and any(s.kind == "break-away" and s.used for s in segments)
     v_slow = max(2.0 * static.values["vs"], 2e-3)
     windows = _windows(signals, moving, v_slow, max_windows)
     if not windows:
@@ -257,19 +265,20 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     with open_executor(jobs, executor) as pool:
         say(f"friction: {len(SIGMA1_STARTS)} sigma1 starts, start states of {len(all_windows)} windows estimated")
         starts = [DynamicTask(tuple(all_windows), dataclasses.replace(start, sigma1=f * math.sqrt(start.sigma0 * mass)),
-                              mass, signals[0].dt, DYNAMIC_ROUNDS) for f in SIGMA1_STARTS]
+                              mass, signals[0].dt, DYNAMIC_ROUNDS, vary_vs=vs_from_windows)
+                  for f in SIGMA1_STARTS]
         found = map_tasks(run_dynamic_task, starts, pool,
                           lambda done, total: say(f"friction: sigma1 start {done} of {total} fitted"))
         outcome = min(found, key=lambda fit: fit.trimmed)
         dyn = outcome.lugre
-        say(f"friction: sigma0 {dyn.sigma0:.4g} N/m, sigma1 {dyn.sigma1:.4g} N s/m on {int(outcome.kept.sum())} "
+        say(f"friction: sigma0 {dyn.sigma0:.4g} N/m, sigma1 {dyn.sigma1:.4g} N s/m, vs {1e3 * dyn.vs:.3g} mm/s on {int(outcome.kept.sum())} "
             f"windows ({int((~outcome.kept).sum())} chaotic ones left out)")
         timings["dynamic_fit"] = time.perf_counter() - clock
     # stderr of sigma0, sigma1 with the start states profiled out, clusters = logs (a delete-one-log
     # jackknife of this fit would cost one fit per log: ~10 s each)
     kept_windows = [w for w, k in zip(all_windows, outcome.kept) if k]
     jack = profiled_stderr(WindowBatch.of(kept_windows), dyn, mass, fixed_substeps(dyn, mass, signals[0].dt),
-                           outcome.starts[outcome.kept], [w.log for w in kept_windows])
+                           outcome.starts[outcome.kept], [w.log for w in kept_windows], vary_vs=vs_from_windows)
     jack.pop("Fs", None)
     # from here on the windows start from their estimated states
     all_windows = with_starts(all_windows, outcome.starts)
@@ -315,7 +324,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
 
     # Fs from the windows' break-aways (stage 3), which the start states were estimated with
     init = LuGre(dyn.sigma0, dyn.sigma1, static.values["sigma2"], static.values["Fc"],
-                 max(dyn.Fs, static.values["Fc"]), static.values["vs"])
+                 max(dyn.Fs, static.values["Fc"]), dyn.vs if vs_from_windows else static.values["vs"])
     joint = fit_least_squares(joint_residual, joint_parameters(init), expressions={"Fs": "Fc + Fs_excess"},
                               x_scale="jac", diff_step=1e-4, ftol=1e-7, xtol=1e-7)
     final = lugre_of(joint.values())
@@ -357,9 +366,12 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
         i = NAMES.index(n)
         floor[i] = math.hypot(max(floor[i], map_jack.get(n, 0.0)), getattr(final, n) - static.values[n])
     for n, se in jack.items():
-        # the jackknife's spread includes the window selection's; plus the same Type B terms
+        # the windows' cluster-robust stderr with the start states profiled out, plus the same Type B
+        # terms; vs (where the windows fitted it, the map leaving it free) also the joint stage's shift
         i = NAMES.index(n)
         floor[i] = math.hypot(se, math.hypot(calibration, METHOD_UNCERTAINTY.get(n, 0.0)) * values[i])
+        if n == "vs":
+            floor[i] = math.hypot(floor[i], WINDOW_VS_UNCERTAINTY * values[i], final.vs - dyn.vs)
     peaks = [abs(s.friction_mean) for s in segments if s.kind == "break-away"]
     if len(peaks) > 1:
         # break-away falls with the loading rate (NOTES.md): the peaks' spread, not their mean's
@@ -379,6 +391,9 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
 
     warnings = list(static.warnings) + [f"joint fit: {w}" for w in joint.warnings]
     warnings += _identifiability(final, stderr, cov, static, windows, segments)
+    if vs_from_windows:
+        warnings.append(f"vs fitted to the stick-slip of the simulation windows, the map leaving it free: "
+                        f"{1e3 * dyn.vs:.3g} mm/s there, {1e3 * final.vs:.3g} +- {1e3 * stderr['vs']:.2g} mm/s jointly")
     warnings += _offset_warnings(offsets, final)
     passivity = passivity_warning(final)
     if passivity:

@@ -42,6 +42,9 @@ START_STEP = 0.05
 #: largest change of log sigma0 or log sigma1 in one iteration [-] (a factor 1.35), and of log Fs (5 %)
 MAX_LOG_STEP = 0.3
 MAX_LOG_FS_STEP = 0.05
+#: largest change of log vs in one iteration [-] (15 %), and the bounds of vs [m/s] (the joint fit's)
+MAX_LOG_VS_STEP = 0.15
+VS_BOUNDS = (1e-5, 10.0)
 #: bounds of sigma0 [N/m] and sigma1 [N s/m] (those of the joint fit, windowfit.joint_parameters); Fs >= Fc
 SIGMA0_BOUNDS = (1.0, 1e9)
 SIGMA1_BOUNDS = (1e-3, 1e7)
@@ -125,17 +128,18 @@ def _window_sums(x: np.ndarray, offsets: np.ndarray) -> np.ndarray:
 
 
 class _Problem:
-    """The scaled errors of one batch as a function of theta = (log sigma0, log sigma1, log Fs) and the
-    start states, with forward-difference Jacobians; the perturbed simulations run on two threads
+    """The scaled errors of one batch as a function of theta = (log sigma0, log sigma1, log Fs, log vs) and
+    the start states, with forward-difference Jacobians; the perturbed simulations run on two threads
     (the compiled kernel releases the GIL)."""
 
-    def __init__(self, batch: WindowBatch, start: LuGre, mass: float, nsub: int) -> None:
-        self.batch, self.start, self.mass, self.nsub = batch, start, mass, nsub
+    def __init__(self, batch: WindowBatch, start: LuGre, mass: float, nsub: int, vary_vs: bool = False) -> None:
+        self.batch, self.start, self.mass, self.nsub, self.vary_vs = batch, start, mass, nsub, vary_vs
         self.evaluations = 0
 
     def lugre(self, theta: np.ndarray) -> LuGre:
         return dataclasses.replace(self.start, sigma0=math.exp(theta[0]), sigma1=math.exp(theta[1]),
-                                   Fs=max(math.exp(theta[2]), self.start.Fc), stderr={}, fit={})
+                                   Fs=max(math.exp(theta[2]), self.start.Fc),
+                                   vs=math.exp(theta[3]) if self.vary_vs else self.start.vs, stderr={}, fit={})
 
     def errors(self, theta: np.ndarray, s: np.ndarray) -> np.ndarray:
         self.evaluations += 1
@@ -184,23 +188,25 @@ def search_starts(batch: WindowBatch, lugre: LuGre, mass: float, nsub: int, star
 def fit_with_starts(batch: WindowBatch, start: LuGre, mass: float, nsub: int, *,
                     starts: np.ndarray | None = None, free_rounds: int = 8, max_iterations: int = 40,
                     rtol: float = 1e-4, on_iteration: Callable[[LuGre, float], None] | None = None,
-                    fit_parameters: bool = True, vary: tuple[bool, bool, bool] = (True, True, True),
+                    fit_parameters: bool = True, vary: Sequence[bool] = (True, True, True, False),
                     search: bool = False) -> StartStateFit:
-    """sigma0, sigma1, Fs (Fc, vs, sigma2 of ``start`` held) and every window's start state by
+    """sigma0, sigma1, Fs, and vs if ``vary[3]`` (Fc, sigma2 and else vs of ``start`` held) and every window's start state by
     Levenberg-Marquardt (module docstring); the first ``free_rounds`` iterations move the start states
     alone (from the measured ones a joint step is poorly scaled: sigma1 ran to zero before the starts
     settled). ``fit_parameters=False`` moves the start states alone (the windows' best starts at ``start``).
 
     Stops when an iteration lowers the cost by less than ``rtol`` (relative) and moves log sigma0,
-    log sigma1 and log Fs by less than 1e-3, after ``max_iterations`` or when no step lowers the cost.
+    log sigma1, log Fs (and log vs) by less than 1e-3, after ``max_iterations`` or when no step lowers the cost.
     """
     nwin = batch.offsets.size - 1
-    problem = _Problem(batch, start, mass, nsub)
-    x = np.array([math.log(start.sigma0), math.log(max(start.sigma1, SIGMA1_BOUNDS[0])), math.log(start.Fs)])
-    columns = [j for j in range(3) if vary[j]]
-    lower = np.log([SIGMA0_BOUNDS[0], SIGMA1_BOUNDS[0], max(start.Fc, 1e-300)])
-    upper = np.array([math.log(SIGMA0_BOUNDS[1]), math.log(SIGMA1_BOUNDS[1]), np.inf])
-    max_step = np.array([MAX_LOG_STEP, MAX_LOG_STEP, MAX_LOG_FS_STEP])[columns]
+    x = np.array([math.log(start.sigma0), math.log(max(start.sigma1, SIGMA1_BOUNDS[0])), math.log(start.Fs),
+                  math.log(start.vs)])
+    vary = tuple(vary) + (False,) * (4 - len(vary))
+    problem = _Problem(batch, start, mass, nsub, vary_vs=bool(vary[3]))
+    columns = [j for j in range(4) if vary[j]]
+    lower = np.log([SIGMA0_BOUNDS[0], SIGMA1_BOUNDS[0], max(start.Fc, 1e-300), VS_BOUNDS[0]])
+    upper = np.array([math.log(SIGMA0_BOUNDS[1]), math.log(SIGMA1_BOUNDS[1]), np.inf, math.log(VS_BOUNDS[1])])
+    max_step = np.array([MAX_LOG_STEP, MAX_LOG_STEP, MAX_LOG_FS_STEP, MAX_LOG_VS_STEP])[columns]
     s = np.zeros((nwin, 2)) if starts is None else np.array(starts, dtype=float)
     if search:
         s = search_starts(batch, start, mass, nsub, s)
@@ -268,15 +274,16 @@ def fit_with_starts(batch: WindowBatch, start: LuGre, mass: float, nsub: int, *,
 
 
 def profiled_stderr(batch: WindowBatch, lugre: LuGre, mass: float, nsub: int, starts: np.ndarray,
-                    clusters: Sequence[str]) -> dict[str, float]:
-    """Cluster-robust standard errors of sigma0 [N/m], sigma1 [N s/m] and Fs [N] with the start states
+                    clusters: Sequence[str], vary_vs: bool = False) -> dict[str, float]:
+    """Cluster-robust standard errors of sigma0 [N/m], sigma1 [N s/m], Fs [N] (and vs [m/s] with
+    ``vary_vs``, where the fit moved it) with the start states
     profiled out: the sandwich H^-1 (G/(G-1) sum_c g_c g_c^T) H^-1 of the Schur-complement Hessian H
     and the per-cluster scores g_c (each window's theta-gradient minus what its start state absorbs);
     clusters (one label per window, e.g. its log) are assumed independent of each other."""
-    problem = _Problem(batch, lugre, mass, nsub)
-    x = np.array([math.log(lugre.sigma0), math.log(max(lugre.sigma1, 1e-6)), math.log(lugre.Fs)])
+    problem = _Problem(batch, lugre, mass, nsub, vary_vs=vary_vs)
+    x = np.array([math.log(lugre.sigma0), math.log(max(lugre.sigma1, 1e-6)), math.log(lugre.Fs), math.log(lugre.vs)])
     e = problem.errors(x, starts)
-    B, A = problem.jacobians(x, starts, e, True)
+    B, A = problem.jacobians(x, starts, e, True, (0, 1, 2, 3) if vary_vs else (0, 1, 2))
     offsets = batch.offsets
     Vi = np.linalg.inv(_window_sums(B[:, :, None] * B[:, None, :], offsets) + np.eye(2))
     W = _window_sums(A[:, :, None] * B[:, None, :], offsets)
@@ -298,7 +305,8 @@ def profiled_stderr(batch: WindowBatch, lugre: LuGre, mass: float, nsub: int, st
         # sandwich where it is larger
         sd = np.maximum(sd, sandwich(score))
     # theta is in logs: d value = value d log value
-    return {"sigma0": float(lugre.sigma0 * sd[0]), "sigma1": float(lugre.sigma1 * sd[1]), "Fs": float(lugre.Fs * sd[2])}
+    out = {"sigma0": float(lugre.sigma0 * sd[0]), "sigma1": float(lugre.sigma1 * sd[1]), "Fs": float(lugre.Fs * sd[2])}
+    return out | ({"vs": float(lugre.vs * sd[3])} if vary_vs else {})
 
 
 def with_starts(windows: Sequence[Window], starts: np.ndarray) -> list[Window]:

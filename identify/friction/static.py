@@ -63,6 +63,8 @@ class StaticFit:
     profile_stderr: Mapping[str, float] = field(default_factory=dict)
     #: how offsets were fitted: "per-log", "pooled" (one common to the logs) or "none"
     offset_mode: str = "none"
+    #: False when the profile likelihood does not bound vs on both sides within the data's speeds
+    vs_determined: bool = True
 
     def residual(self, values: dict[str, float]) -> np.ndarray:
         """Measured minus model friction at the points [N] for ``values`` (Fc, Fs, vs, sigma2)."""
@@ -200,21 +202,21 @@ def fit_static(points: pd.DataFrame, where: str = "logs", offsets: bool | str = 
         lo, hi = spread["vs_range"]
         span = (f"{'up to' if not bounded[0] else f'from {1e3 * lo:.3g} to'} {1e3 * hi:.3g} mm/s"
                 f"{' or above' if not bounded[1] else ''}")
-        fs = (f"Fs from {spread['Fs_range'][0]:.4g} N up, not bounded" if not bounded[0]
+        # below the grid Fs - Fc grows without bound as vs falls, unless break-away peaks (v ~ 0) hold Fs
+        free_fs = not bounded[0] and not (speeds <= 1e-4).any()
+        fs = (f"Fs from {spread['Fs_range'][0]:.4g} N up, not bounded" if free_fs
               else f"Fs {spread['Fs_range'][0]:.4g} to {spread['Fs_range'][1]:.4g} N")
         warnings.append(f"vs and Fs are not determined by the map: any vs {span} fits its {len(points)} points "
-                        f"within one standard error (profile likelihood; {fs}); their stderr is set to at least "
-                        f"their value; record constant-velocity runs below the slowest ({1e3 * slowest:.3g} mm/s), "
-                        f"down to about a fifth of it")
+                        f"within one standard error (profile likelihood; {fs}); record constant-velocity runs "
+                        f"below the slowest ({1e3 * slowest:.3g} mm/s), down to about a fifth of it")
         # not determined on a side: at least 100 % (the convention of a non-identifiable parameter here)
         spread["vs"] = max(spread["vs"], values["vs"])
-        # (below: Fs - Fc grows without bound as vs falls, its grid-end value is arbitrary)
-        spread["Fs"] = values["Fs"] if not bounded[0] else spread["Fs"]
+        spread["Fs"] = values["Fs"] if free_fs else spread["Fs"]
     found = {log: float(result[names[index[log]]].value) for log in logs}
     found_se = {log: float(result[names[index[log]]].stderr or 0.0) for log in logs}
     half = {n: spread[n] for n in ("Fc", "Fs", "vs", "sigma2")} if spread else {}
     return StaticFit(values, result, points, tuple(warnings), MappingProxyType(found), MappingProxyType(found_se),
-                     MappingProxyType(half), mode if logs else "none")
+                     MappingProxyType(half), mode if logs else "none", not spread or all(bounded))
 
 
 def stribeck_profile(points: pd.DataFrame, offsets: np.ndarray, vs_grid: np.ndarray) -> pd.DataFrame:

@@ -83,13 +83,14 @@ class DynamicOutcome:
 
 def fit_dynamic(windows: Sequence[Window], start: LuGre, mass: float, dt: float, rounds: int,
                 evaluate: Callable[[], None], say: Progress, *, starts: np.ndarray | None = None,
-                max_iterations: int = 60) -> DynamicOutcome:
+                max_iterations: int = 60, vary_vs: bool = False) -> DynamicOutcome:
     """sigma0, sigma1, Fs by simulation error with every window's start state estimated
     (:func:`~.startstate.fit_with_starts`, Fc, vs, sigma2 held), on the coherent windows: each round
     first gives every window its best start state at the current estimate, leaves out the chaotic ones
     (per-sample cost above CHAOTIC^2 times the median, at most a third: a window whose simulated slip
     is milliseconds off costs thousands of times the others and would stall the fit) and refits on
-    the rest, until the selection holds or ``rounds`` fits were made."""
+    the rest, until the selection holds or ``rounds`` fits were made. ``vary_vs``: vs is fitted too
+    (where the map leaves it free: the slips' velocity profiles carry the Stribeck drop)."""
     nsub = fixed_substeps(start, mass, dt)
     batch_all = WindowBatch.of(windows)
     count = {"n": 0}
@@ -117,7 +118,8 @@ def fit_dynamic(windows: Sequence[Window], start: LuGre, mass: float, dt: float,
         kept = mask
         batch = WindowBatch.of([w for w, k in zip(windows, kept) if k])
         fit = fit_with_starts(batch, estimate, mass, nsub, starts=all_starts[kept], free_rounds=0,
-                              max_iterations=max_iterations, on_iteration=progress)
+                              max_iterations=max_iterations, on_iteration=progress,
+                              vary=(True, True, True, vary_vs))
         estimate = fit.lugre
         all_starts[kept] = fit.starts
         iterations += fit.iterations
@@ -133,7 +135,7 @@ def fit_dynamic(windows: Sequence[Window], start: LuGre, mass: float, dt: float,
 class DynamicTask:
     """One dynamic fit to run on an executor (a sigma1 start): the windows, the
     start, the mass [kg], the sample time [s], the number of fit-and-reselect rounds, warm start
-    states (W, 2) or None, and the iteration cap."""
+    states (W, 2) or None, the iteration cap, and whether vs is fitted too."""
 
     windows: tuple[Window, ...]
     start: LuGre
@@ -142,6 +144,7 @@ class DynamicTask:
     rounds: int
     starts: np.ndarray | None = None
     max_iterations: int = 60
+    vary_vs: bool = False
 
 
 def _no_count() -> None:
@@ -161,4 +164,4 @@ def run_dynamic_task(task: DynamicTask) -> DynamicOutcome:
         The fitted parameters (sigma0, sigma1 fitted; the map held) and start states.
     """
     return fit_dynamic(task.windows, task.start, task.mass, task.dt, task.rounds, _no_count, _quiet,
-                       starts=task.starts, max_iterations=task.max_iterations)
+                       starts=task.starts, max_iterations=task.max_iterations, vary_vs=task.vary_vs)

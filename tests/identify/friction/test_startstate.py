@@ -125,3 +125,21 @@ def test_the_fit_stops_at_its_bounds():
     assert fit.lugre.sigma0 == pytest.approx(1.0)
     assert fit.lugre.sigma1 == pytest.approx(1e-3)
     assert fit.lugre.Fs >= truth.Fc
+
+
+@pytest.mark.parametrize("truth, seed", [(LuGre(1e5, 90.0, 115.0, 42.8, 50.0, 0.010), 6),
+                                         (LuGre(3e4, 70.0, 50.0, 25.0, 34.0, 0.008), 7)])
+def test_start_state_fit_moves_vs_where_asked(truth, seed):
+    """With vs varied too (the pipeline does so where the map cannot bound it) the slips' velocity
+    profiles recover it: vs within 15 % (issue 9) from a start 2.5x too slow a Stribeck drop
+    (the sticky rig's map gave 2.4 mm/s for 10), sigma0 within 5 %, Fs within 5 % (issue 9; it trades
+    with vs: -4 % on the second truth); held, vs stays put."""
+    wins = _windows(truth, seed)
+    batch = WindowBatch.of(wins)
+    start = dataclasses.replace(truth, vs=truth.vs / 2.5, sigma0=1.2 * truth.sigma0)
+    fit = fit_with_starts(batch, start, MASS, NSUB, max_iterations=80, rtol=1e-7, vary=(True, True, True, True))
+    assert fit.lugre.vs == pytest.approx(truth.vs, rel=0.15)
+    assert fit.lugre.sigma0 == pytest.approx(truth.sigma0, rel=0.05)
+    assert fit.lugre.Fs == pytest.approx(truth.Fs, rel=0.05)
+    held = fit_with_starts(batch, start, MASS, NSUB, max_iterations=5)
+    assert held.lugre.vs == start.vs
