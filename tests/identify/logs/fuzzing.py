@@ -1,4 +1,4 @@
-"""Seeded mutations of small MCAP files for the reader's fuzz test (no test here: helpers).
+"""A small MCAP file and seeded mutations of it for the reader's fuzz and damage tests (no test here: helpers).
 
 A mutation is a truncation, byte flips, or a length/size field set to an extreme value; the
 fields are found by walking the original file's records (top level and inside uncompressed
@@ -7,14 +7,36 @@ chunks), so the extremes hit real framing.
 
 from __future__ import annotations
 
+import io
+import json
 import struct
 from collections.abc import Iterator
 
 import numpy as np
+from mcap.writer import Writer
 
 from servopneu.identify.logs.container import OP_CHUNK, OP_MESSAGE, U64, parse_chunk_header
 
 EXTREMES = (0, 1, 21, 22, (1 << 31), (1 << 63), (1 << 64) - 1)
+#: the small log's topics and values, and the rig file's [signals] for them
+TOPICS = {"/x/y": 0.4, "/x/p1": 3.0e5, "/x/p2": 2.5e5, "/x/u": 0.5}
+RIG = "".join(f'[signals.{t[3:]}]\ntopic = "{t}"\nfield = "v"\n' for t in TOPICS)
+
+
+def small_log(**options) -> bytes:
+    fh = io.BytesIO()
+    writer = Writer(fh, chunk_size=700, **options)
+    writer.start("fuzz", "servopneu tests")
+    ids = {topic: writer.register_channel(topic, "json", writer.register_schema(topic[3:], "jsonschema", b"{}"))
+           for topic in TOPICS}
+    for k in range(25):
+        for topic, value in TOPICS.items():
+            t = 1_000_000_000 + k * 10_000_000
+            writer.add_message(ids[topic], t, json.dumps({"v": value * (1 + 0.01 * k)}).encode(), t, sequence=k)
+    writer.add_metadata("note", {"k": "v"})
+    writer.finish()
+    return fh.getvalue()
+
 
 
 def length_fields(data: bytes) -> list[tuple[int, int]]:

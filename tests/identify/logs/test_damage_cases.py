@@ -15,7 +15,7 @@ from servopneu.identify.logs import LogError, LogWarning, read_log
 from servopneu.identify.logs.container import OP_CHUNK, OP_MESSAGE, U64, parse_chunk_header, read_mcap
 
 from log_fixtures import rig_toml
-from test_fuzz import RIG, small_log
+from fuzzing import RIG, small_log
 
 
 def first_chunk_message(data: bytes) -> int:

@@ -7,7 +7,6 @@ multiple of the file size."""
 from __future__ import annotations
 
 import io
-import json
 import signal
 import tracemalloc
 import warnings
@@ -23,10 +22,8 @@ from servopneu.identify.logs import LogError, LogWarning, inspect_log, read_log
 from servopneu.identify.logs.container import read_mcap
 
 from log_fixtures import rig_toml
-from fuzzing import mutations
+from fuzzing import RIG, TOPICS, mutations, small_log
 
-TOPICS = {"/x/y": 0.4, "/x/p1": 3.0e5, "/x/p2": 2.5e5, "/x/u": 0.5}
-RIG = "".join(f'[signals.{t[3:]}]\ntopic = "{t}"\nfield = "v"\n' for t in TOPICS)
 # (name, writer options, covered by CRCs: salvaged messages must be the original's)
 VARIANTS = [
     ("zstd", dict(compression=CompressionType.ZSTD), True),
@@ -36,21 +33,6 @@ VARIANTS = [
 ]
 CASES_PER_VARIANT = 90
 BUDGET_S = 5.0
-
-
-def small_log(**options) -> bytes:
-    fh = io.BytesIO()
-    writer = Writer(fh, chunk_size=700, **options)
-    writer.start("fuzz", "servopneu tests")
-    ids = {topic: writer.register_channel(topic, "json", writer.register_schema(topic[3:], "jsonschema", b"{}"))
-           for topic in TOPICS}
-    for k in range(25):
-        for topic, value in TOPICS.items():
-            t = 1_000_000_000 + k * 10_000_000
-            writer.add_message(ids[topic], t, json.dumps({"v": value * (1 + 0.01 * k)}).encode(), t, sequence=k)
-    writer.add_metadata("note", {"k": "v"})
-    writer.finish()
-    return fh.getvalue()
 
 
 def reference(data: bytes) -> list[tuple[int, int, int, bytes]] | None:

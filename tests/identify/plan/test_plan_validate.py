@@ -12,7 +12,7 @@ from servopneu.identify.plan import make_plan, rehearse
 from servopneu.identify.validate import validate_bundle
 from servopneu.identify.valve import identify_valve
 
-from test_rehearsal import _rig_file
+from plan_rigs import rig_file as _rig_file
 
 TRACKING_TOLERANCE = 0.15   # |simulated / logged tracking RMS - 1| (issue 10)
 PRESSURE_FIT = 95.0         # % (issue 10)

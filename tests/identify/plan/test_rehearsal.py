@@ -10,18 +10,18 @@ import numpy as np
 import pytest
 
 from servopneu.datasets import SensorModel, SyntheticRig, get_rig
-from servopneu.datasets.logformat import ros2_rig_toml
 from servopneu.identify.logs import read_log
 from servopneu.identify.plan import make_plan, rehearse
 from servopneu.identify.metrics import fit_percent
 from servopneu.identify.valve import identify_valve
 from servopneu.plant import Bundle, LuGre, Opening, PerondiGuenther, RigGeometry
 
+from plan_rigs import rig_file as _rig_file
+
 FIT_LIMIT = 97.0        # % against the true mass flow, per chamber and sign (issue 8)
 DEAD_ZONE_TOL = 0.05    # V (issue 8)
 PATH_OF = {"supply_to_chamber_1": (1, 1), "chamber_1_to_exhaust": (1, -1),
            "supply_to_chamber_2": (2, -1), "chamber_2_to_exhaust": (2, 1)}
-TOPICS = {"y": "/lab/axis/joint_states", "u": "/lab/mpye/command"}  # not the writer's defaults
 
 
 def made_here() -> SyntheticRig:
@@ -39,13 +39,6 @@ def made_here() -> SyntheticRig:
 
 RIGS = {"paper": (lambda: get_rig("paper"), 0.2), "iso-valve": (lambda: get_rig("iso-valve"), 0.2),
         "sticky": (lambda: get_rig("sticky"), 0.2), "made-here": (made_here, 0.25)}
-
-
-def _rig_file(tmp_path, rig: SyntheticRig):
-    path = tmp_path / f"{rig.name}.rig.toml"
-    path.write_text(ros2_rig_toml(("y", "p1", "p2", "ps", "u", "y_ref"), rig=rig.geometry, topics=TOPICS,
-                                  units={"u": (1.0, -5.0)}, controller={"KD": 40.0, "lambda": 20.0}))
-    return path
 
 
 def _true_dead_zone(opening: Opening, chamber: int, sign: int) -> float:
