@@ -7,7 +7,7 @@ Convention for README examples (the lead and every helper follow it when adding 
   fails here, with the output to paste.
 - A ```` ```console ```` block holds commands, each on a line starting with ``$ ``, each followed by
   what it prints; the commands it may run are ``identify ...`` and ``python -m servopneu.datasets ...``
-  (run in-process, in a scratch directory). Other blocks (```` ```bash ````, plain ```` ``` ````) are
+  (run in-process, in a scratch directory; ``*`` and ``?`` expand as in a shell). Other blocks (```` ```bash ````, plain ```` ``` ````) are
   not run.
 - Expected and printed output are compared line by line, blank lines and spacing ignored, token by
   token: a number with a decimal point or an exponent may differ by ``REL_TOL`` (1 %) of the shown
@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import difflib
+import glob
 import io
 import math
 import re
@@ -178,7 +179,9 @@ def test_readme_example_prints_what_the_readme_shows(index, tmp_path, monkeypatc
 
 
 def _run_command(command: str) -> tuple[int, str]:
-    argv = shlex.split(command)
+    # wildcards expand as a shell's do: sorted matches, an argument without a match kept as written
+    argv = [m for arg in shlex.split(command) for m in (sorted(glob.glob(arg)) if glob.has_magic(arg) else [])
+            or [arg]]
     if argv[0] == "identify":
         from servopneu.identify.cli import main
         argv = argv[1:]
