@@ -8,7 +8,8 @@ Stages (each on signals alone; a log's workbench metadata is never needed):
    gives Fc, Fs, vs, sigma2 — :mod:`.static` — jointly with a force offset per log (a pressure-
    sensor offset; symmetric map only), which is then removed from that log's forces;
 3. simulation-error windows (reversals, sticks, slips, presliding swings) give sigma0, sigma1 and Fs
-   (Fc, vs, sigma2 of the map held), every window's start velocity and friction estimated with the
+   (Fc, sigma2 of the map held; vs too where the map's profile likelihood leaves it free and the slow
+   runs stick-slip), every window's start velocity and friction estimated with the
    measured ones as a prior (errors in variables, :mod:`.startstate`) — :mod:`.dynamic`,
    :mod:`.windowfit`; a coarse sigma0 grid first (the cost is far from quadratic across decades of
    stiffness), then fit-and-reselect of the coherent windows from two sigma1 starts, the smallest
@@ -17,7 +18,9 @@ Stages (each on signals alone; a log's workbench metadata is never needed):
    and the map refitted;
 5. a joint refinement of all six on the windows and the map together (each part weighted by its
    own residual RMS), with cluster-robust standard errors (:mod:`.uncertainty`; clusters are the
-   logs), raised where less certain to: the map-only stderr combined with the joint-vs-map shift
+   logs), raised where less certain to: the map-only stderr (linearised or profile likelihood along
+   vs, the larger; offsets pooled where one per log would leave < 2 degrees of freedom) combined with
+   the joint-vs-map shift
    (Fc, Fs, vs, sigma2) and the cluster-robust stderr of stage 3 with the start states profiled out
    (sigma0, sigma1); plus Type B
    terms in quadrature: the sensors' calibration (all six) and the method's own systematic error

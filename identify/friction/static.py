@@ -230,8 +230,8 @@ def stribeck_profile(points: pd.DataFrame, offsets: np.ndarray, vs_grid: np.ndar
     lower = np.r_[1e-6, 0.0, 0.0, np.full(offsets.shape[1], -np.inf)]
     rows = []
     for vs in np.sort(np.asarray(vs_grid, dtype=float)):
-        # measured = model - b (the fit's residual is model + b - measured)
-        A = np.column_stack([sign, sign * np.exp(-(v / vs) ** 2), v, -offsets])
+        # measured = model + b (fit_static's residual is model + b - measured)
+        A = np.column_stack([sign, sign * np.exp(-(v / vs) ** 2), v, offsets])
         sol = lsq_linear(A, F, bounds=(lower, np.inf))
         rows.append({"vs": vs, "chi2": float(np.sum((A @ sol.x - F) ** 2)), "Fc": sol.x[0],
                      "Fs": sol.x[0] + sol.x[1], "sigma2": sol.x[2]})
