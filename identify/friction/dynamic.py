@@ -29,6 +29,10 @@ from servopneu.plant.friction import stribeck
 
 from .segments import END_STOP_MARGIN, Signals
 
+#: a log takes part in the windows only if its smoothed span exceeds this [m] and PRESLIDING_NOISE times
+#: its running mean's noise (takes_part)
+MIN_PRESLIDING = 1e-5
+PRESLIDING_NOISE = 10.0
 #: window length [s] of one simulation-error window
 WINDOW = 0.3
 #: at most this many windows per log (evenly spread over the candidates), and in all
@@ -137,6 +141,19 @@ def find_windows(sig: Signals, *, v_slow: float, kind_hint: str | None = None, w
                    float(y_s[i0]), float(sig.v[i0]), float(sig.friction[i0]), sig.dt,
                    np.ascontiguousarray(sig.friction[i0:i0 + n]), v0_std, friction0_std, y_std)
             for i0, kind in out]
+
+
+def smoothed_span(y: np.ndarray) -> float:
+    """Range [m] of the position y [m] after a 51-sample running mean (0 for shorter logs)."""
+    return float(np.ptp(np.convolve(y, np.ones(51) / 51, mode="valid"))) if y.size > 51 else 0.0
+
+
+def takes_part(y: np.ndarray) -> bool:
+    """Whether a log's position y [m] moves enough to take part in the fit. A presliding log moves less
+    than the pipeline's MIN_MOTION, 0.2 mm (the bristles deflect ~Fs/sigma0: 0.5 mm on stiff ones, and the sticky rig's lab loop
+    moved its 0.5 mm and 3 mm presliding sines by 23 and 74 um): it takes part where its smoothed span
+    clears PRESLIDING_NOISE times the running mean's own noise, which a clamped piston's does not."""
+    return smoothed_span(y) > max(MIN_PRESLIDING, PRESLIDING_NOISE * white_noise_std(y) / math.sqrt(51))
 
 
 def white_noise_std(x: np.ndarray) -> float:

@@ -51,7 +51,7 @@ from ..fitting import fit_least_squares
 from ..logs.reader import read_logs, split_rig
 from ..logs.rigfile import RigFile
 from .dynamic import (MAX_WINDOWS, MAX_WINDOWS_PER_LOG, Window, find_windows, fixed_substeps, simulate_window,
-                      window_error, window_residual)
+                      smoothed_span, takes_part, window_error, window_residual)
 from .result import NAMES, FrictionFit
 from .segments import Segment, Signals, find_segments, signals_from_frame
 from .static import MIN_MAP_DOF, StaticFit, fit_static, friction_points, static_residual
@@ -63,6 +63,9 @@ from .windowfit import DYNAMIC_ROUNDS, SIGMA1_STARTS, DynamicTask, coherent, joi
 MASS_RANGE = (0.05, 500.0)
 #: a log whose smoothed position spans less than this [m] has no motion (a clamped piston)
 MIN_MOTION = 2e-4
+#: a log moving less than MIN_MOTION joins the windows if it clears its noise (dynamic.takes_part) and its
+#: friction stays below this multiple of the map's Fs (else the piston was clamped)
+PRESLIDING_FORCE = 1.2
 #: bristle transient skipped at the start of a steady plateau, in units of g/sigma0 of travel
 TRANSIENT_LENGTHS = 5.0
 #: default relative calibration uncertainty of the sensors [-] (0.1 %: a calibrated pressure transducer's gain)
@@ -208,13 +211,12 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     timings: dict[str, float] = {}
     loaded = _load(logs, rig, salvage)
     signals = [signals_from_frame(frame, geo, name) for name, frame, geo, _ in loaded]
-    spans = [float(np.ptp(np.convolve(s.y, np.ones(51) / 51, mode="valid"))) if s.y.size > 51 else 0.0
-             for s in signals]
-    moving = [span > MIN_MOTION for span in spans]
-    if not any(moving):
+    spans = [smoothed_span(s.y) for s in signals]
+    if not any(span > MIN_MOTION for span in spans):
         raise InputError(f"{loaded[0][0]}: no motion: the piston moves at most {1e3 * max(spans):.3g} mm in "
                          f"{'any of the ' + str(len(loaded)) + ' logs' if len(loaded) > 1 else 'the log'}; friction "
                          f"needs motion logs (constant-velocity runs), not clamped-piston or resting logs")
+    moving = [span > MIN_MOTION for span in spans]
     masses = {s.mass for s in signals}
     if len(masses) > 1:
         raise InputError(f"logs: expected one rig, found moving masses {sorted(masses)} kg")
@@ -243,7 +245,11 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     # from 1.5 vs up they put it at 4.6 vs with a stderr of 13 %
     vs_from_windows = not static.vs_determined and any(s.kind == "break-away" and s.used for s in segments)
     v_slow = max(2.0 * static.values["vs"], 2e-3)
-    windows = _windows(signals, moving, v_slow, max_windows)
+    # presliding logs join the windows where they clear their noise and their friction stays below
+    # the break-away level (a clamped piston's "friction" is the clamp's force)
+    in_windows = [m or (takes_part(sig.y) and float(np.quantile(np.abs(sig.friction), 0.99))
+                        < PRESLIDING_FORCE * static.values["Fs"]) for m, sig in zip(moving, signals)]
+    windows = _windows(signals, in_windows, v_slow, max_windows)
     if not windows:
         raise InputError("logs: no reversal, stick or slow-motion window for the dynamic parameters sigma0, sigma1: "
                          "record motion runs that reverse or stop (or presliding runs)")

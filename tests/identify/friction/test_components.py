@@ -149,3 +149,17 @@ def test_cluster_covariance_covers_clustered_noise() -> None:
         errors.append(np.sqrt(np.diag(cov)))
     # the intercept carries the cluster-level noise: a naive stderr would be ~5x too small
     assert np.mean(errors, axis=0) == pytest.approx(np.std(estimates, axis=0), rel=0.15)
+
+
+def test_a_presliding_log_takes_part_and_a_clamped_one_does_not() -> None:
+    # the sticky rig's lab loop moved its 0.5 mm presliding sine by 23 um: below MIN_MOTION (0.2 mm), it
+    # was left out before; 15 um of position noise on a clamped piston must stay out (seeded)
+    from servopneu.identify.friction.dynamic import smoothed_span, takes_part
+    from servopneu.identify.friction.pipeline import MIN_MOTION
+
+    rng = np.random.default_rng(8)
+    t = np.arange(0, 9, 1e-3)
+    presliding = 0.5 + 12e-6 * np.sin(2 * np.pi * 0.25 * t) + rng.normal(0, 15e-6, t.size)
+    clamped = 0.5 + rng.normal(0, 15e-6, t.size)
+    assert smoothed_span(presliding) < MIN_MOTION
+    assert takes_part(presliding) and not takes_part(clamped)
