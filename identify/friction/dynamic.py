@@ -150,9 +150,10 @@ def smoothed_span(y: np.ndarray) -> float:
 
 def takes_part(y: np.ndarray) -> bool:
     """Whether a log's position y [m] moves enough to take part in the fit. A presliding log moves less
-    than the pipeline's MIN_MOTION, 0.2 mm (the bristles deflect ~Fs/sigma0: 0.5 mm on stiff ones, and the sticky rig's lab loop
-    moved its 0.5 mm and 3 mm presliding sines by 23 and 74 um): it takes part where its smoothed span
-    clears PRESLIDING_NOISE times the running mean's own noise, which a clamped piston's does not."""
+    than the pipeline's MIN_MOTION, 0.2 mm (the bristles deflect ~Fs/sigma0: 0.5 mm on stiff ones, and
+    the sticky rig's lab loop moved its 0.5 mm and 3 mm presliding sines by 23 and 74 um): it takes part
+    where its smoothed span clears PRESLIDING_NOISE times the running mean's own noise, which a clamped
+    piston's does not."""
     return smoothed_span(y) > max(MIN_PRESLIDING, PRESLIDING_NOISE * white_noise_std(y) / math.sqrt(51))
 
 

@@ -55,7 +55,7 @@ from .dynamic import (MAX_WINDOWS, MAX_WINDOWS_PER_LOG, Window, find_windows, fi
 from .result import NAMES, FrictionFit
 from .segments import Segment, Signals, find_segments, signals_from_frame
 from .static import MIN_MAP_DOF, StaticFit, fit_static, friction_points, static_residual
-from .uncertainty import cluster_covariance, jacobian
+from .uncertainty import cluster_covariance, jacobian, raised_to
 from .startstate import WindowBatch, profiled_stderr, with_starts
 from .windowfit import DYNAMIC_ROUNDS, SIGMA1_STARTS, DynamicTask, coherent, joint_parameters, lugre_of, run_dynamic_task
 
@@ -392,9 +392,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
         # stick-slip truth and the sticky rig sigma1 still scatters -70 ... +100 % between data sets, a
         # spread no scatter between the logs of one data set shows, so its stderr stays at least its value
         floor[NAMES.index("sigma1")] = max(floor[NAMES.index("sigma1")], final.sigma1)
-    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    factor = np.where((floor > sd) & (sd > 0), floor / np.where(sd > 0, sd, 1.0), 1.0)
-    cov = cov * np.outer(factor, factor)
+    cov = raised_to(cov, floor)
     stderr = {n: float(math.sqrt(max(cov[i, i], 0.0))) for i, n in enumerate(NAMES)}
     timings["covariance"] = time.perf_counter() - clock
 

@@ -27,6 +27,14 @@ def jacobian(residual: Callable[[np.ndarray], np.ndarray], x: np.ndarray, rel_st
     return np.column_stack(cols)
 
 
+def raised_to(cov: np.ndarray, floor: np.ndarray) -> np.ndarray:
+    """``cov`` with each standard deviation raised to ``floor`` where that is larger, the correlations
+    kept (rows and columns scaled); a zero variance stays zero."""
+    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    factor = np.where((floor > sd) & (sd > 0), floor / np.where(sd > 0, sd, 1.0), 1.0)
+    return cov * np.outer(factor, factor)
+
+
 def cluster_covariance(J: np.ndarray, r: np.ndarray, clusters: Sequence[slice | np.ndarray],
                        scale: np.ndarray | None = None,
                        fine: Sequence[slice | np.ndarray] | None = None) -> np.ndarray:
@@ -46,10 +54,7 @@ def cluster_covariance(J: np.ndarray, r: np.ndarray, clusters: Sequence[slice | 
     """
     if fine is not None and len(clusters) <= J.shape[1]:
         coarse = cluster_covariance(J, r, clusters, scale)
-        cov = cluster_covariance(J, r, fine, scale)
-        sd, sd_coarse = np.sqrt(np.maximum(np.diag(cov), 0.0)), np.sqrt(np.maximum(np.diag(coarse), 0.0))
-        factor = np.where((sd_coarse > sd) & (sd > 0), sd_coarse / np.where(sd > 0, sd, 1.0), 1.0)
-        return cov * np.outer(factor, factor)
+        return raised_to(cluster_covariance(J, r, fine, scale), np.sqrt(np.maximum(np.diag(coarse), 0.0)))
     s = np.ones(J.shape[1]) if scale is None else np.where(np.abs(scale) > 0, np.abs(scale), 1.0)
     J = J * s
     B = J.T @ J
