@@ -14,7 +14,8 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:  # static checkers and IDEs see the eager imports
     from .cascade import PAPER_GAINS, CascadeController, StabilityReport, smoothing_m  # noqa: F401
     from .loop import SensorNoise, closed_loop, tracking_error  # noqa: F401
-    from .references import CallableReference, PaperPolynomial, PaperSine, Reference, make_reference, smooth_step  # noqa: F401
+    from .references import (CallableReference, PaperPolynomial, PaperSine, Reference, StepTrain,  # noqa: F401
+                             make_reference, smooth_step)
     from .settings import ControllerSettings  # noqa: F401
 
 # public name -> module (relative to this package) that defines it
@@ -30,6 +31,7 @@ _LAZY = MappingProxyType({
     "PaperPolynomial": ".references",
     "PaperSine": ".references",
     "Reference": ".references",
+    "StepTrain": ".references",
     "make_reference": ".references",
     "smooth_step": ".references",
     "ControllerSettings": ".settings",

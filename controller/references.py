@@ -153,6 +153,54 @@ class PaperSine(Reference):
 
 
 @dataclass(frozen=True)
+class StepTrain(Reference):
+    """Position steps about ``centre`` [m]: after ``lead`` [s] at rest, ``steps`` moves alternately up to
+    centre + amplitude and back to centre, each along the paper's smooth step s(tau) (eq. 55, C3) over
+    ``rise`` [s] and followed by a ``hold`` [s] (a presliding step-response test: the position steps stay
+    below break-away, and each excites the bristle mode whose ring-down carries sigma1).
+
+    Raises
+    ------
+    InputError
+        A value that is not finite or out of range, named.
+    """
+
+    centre: float
+    amplitude: float
+    rise: float = 0.02
+    hold: float = 0.6
+    steps: int = 16
+    lead: float = 1.0
+
+    name = "step-train"
+
+    def __post_init__(self) -> None:
+        for key, unit, lower in (("centre", "m", -np.inf), ("amplitude", "m", 0.0), ("rise", "s", 1e-4),
+                                 ("hold", "s", 0.0), ("lead", "s", 0.0)):
+            object.__setattr__(self, key, check_number(f"reference.{key}", getattr(self, key), unit, lower=lower))
+        if isinstance(self.steps, bool) or not isinstance(self.steps, (int, np.integer)) or self.steps < 1:
+            raise InputError(f"reference.steps: expected a positive integer, found {self.steps!r}")
+
+    @property
+    def duration(self) -> float:
+        """Time to the end of the last hold [s]."""
+        return self.lead + self.steps * (self.rise + self.hold)
+
+    def evaluate(self, t: Any) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        out = np.zeros((4, t.size))
+        out[0] = self.centre
+        scale = np.array([1.0, 1.0 / self.rise, 1.0 / self.rise**2, 1.0 / self.rise**3])[:, None]
+        for k in range(self.steps):
+            t0 = self.lead + k * (self.rise + self.hold)
+            if t0 > t.max(initial=-np.inf):
+                break
+            sign = 1.0 if k % 2 == 0 else -1.0
+            out += sign * self.amplitude * scale * smooth_step((t - t0) / self.rise)
+        return out
+
+
+@dataclass(frozen=True)
 class CallableReference(Reference):
     """Wraps a user function f(t) -> (y_d, dy_d, ddy_d, dddy_d) for an array t [s].
 

@@ -33,7 +33,7 @@ import numpy as np
 import pandas as pd
 
 from servopneu.controller import CascadeController, Reference, closed_loop
-from servopneu.controller.references import make_reference, smooth_step
+from servopneu.controller.references import StepTrain, make_reference, smooth_step
 from servopneu.plant import simulate
 from servopneu.plant.errors import InputError
 from servopneu.plant.parameters import check_number
@@ -481,9 +481,16 @@ def presliding_runs(
     cycles: float = 2.0,
     lead: float = 1.0,
     max_step: float = DEFAULT_MAX_STEP,
+    step_amplitudes: Sequence[float] = (),
+    step_rise: float = 0.02,
+    step_hold: float = 0.6,
+    steps: int = 16,
 ) -> list[Run]:
     """Slow small sines of ``amplitudes`` [m] at ``frequencies`` [Hz] about ``centre`` [m], one log per
-    pair (kind ``"presliding"``): the data for sigma0 (stiffness) and sigma1 (damping).
+    pair (kind ``"presliding"``): the data for sigma0 (stiffness) and sigma1 (damping); and one log of
+    position steps per ``step_amplitudes`` [m] (a :class:`~servopneu.controller.references.StepTrain` of
+    ``steps`` steps up and back, ``step_rise`` [s], ``step_hold`` [s]; ``identify plan``'s presliding
+    steps), whose ring-downs carry sigma1 on stiff bristles.
 
     The cascade controller (compensation off) tracks a :class:`SlowSine` for ``cycles`` periods
     after ``lead`` [s] at rest. Without an integrator the loop is a spring (KD lambda = 800 N/m,
@@ -501,6 +508,7 @@ def presliding_runs(
     amplitudes : [m], positive; frequencies : [Hz], positive; centre : [m]
     cycles : periods per run [-]; lead : rest before the sine [s]
     max_step : the plant simulation's internal step [s] (as in :func:`motion_runs`)
+    step_amplitudes : [m], positive (default none); step_rise, step_hold : [s]; steps : per log
 
     Returns
     -------
@@ -521,6 +529,12 @@ def presliding_runs(
         runs.append(_closed_loop_run(
             rig, f"presliding-{amp * 1e6:04.0f}um-{freq * 1e3:04.0f}mHz", "presliding", ref, t_end, False, seed, index,
             y0=centre - amp, max_step=max_step, amplitude=amp, frequency=freq, centre=centre, cycles=cycles, lead=lead))
+    for amp in step_amplitudes:
+        ref = StepTrain(centre, _positive("step amplitude", amp, "m"), step_rise, step_hold, steps, lead)
+        runs.append(_closed_loop_run(
+            rig, f"presliding-steps-{amp * 1e6:04.0f}um", "presliding", ref, ref.duration + 0.5, False, seed,
+            len(runs), y0=centre, max_step=max_step, test="steps", amplitude=amp, rise=step_rise, hold=step_hold,
+            steps=steps, centre=centre, lead=lead))
     return _distinct_names(runs, "amplitudes and frequencies")
 
 

@@ -26,6 +26,8 @@ from servopneu.plant import Bundle, LuGre, RigGeometry
 #: presliding swings [m]: sub-millimetre and millimetre ones, as ``identify plan`` records (the bristle
 #: regime), plus 3 cm (mostly plastic; break-away free)
 PRESLIDING_AMPLITUDES = (5e-4, 3e-3, 3e-2)
+#: presliding position steps [m], as ``identify plan`` records them (their ring-downs give sigma1 on stiff bristles)
+STEP_AMPLITUDES = (1e-4, 3e-4)
 TOLERANCE = {"sigma0": 0.20, "sigma1": 0.40, "sigma2": 0.05, "Fc": 0.03, "Fs": 0.05, "vs": 0.15}
 
 
@@ -87,7 +89,8 @@ def main(argv: list[str] | None = None) -> int:
             continue
         step = {} if args.max_step is None else {"max_step": args.max_step}
         runs = motion_runs(rig, speeds, 7, cruise_time=10.0 if not args.quick else 4.0, **step)
-        runs += presliding_runs(rig, amplitudes=PRESLIDING_AMPLITUDES, frequencies=(0.1, 0.25), seed=7, **step)
+        runs += presliding_runs(rig, amplitudes=PRESLIDING_AMPLITUDES, frequencies=(0.1, 0.25), seed=7,
+                                step_amplitudes=STEP_AMPLITUDES, **step)
         stuck = [r.name for r in runs if r.experiment["kind"] == "motion" and _sticks(r)]
         for fmt in formats:
             with tempfile.TemporaryDirectory() as tmp:

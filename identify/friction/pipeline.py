@@ -53,6 +53,7 @@ from ..logs.rigfile import RigFile
 from .dynamic import (MAX_WINDOWS, MAX_WINDOWS_PER_LOG, Window, find_windows, fixed_substeps, simulate_window,
                       smoothed_span, takes_part, window_error, window_residual)
 from .result import NAMES, FrictionFit
+from .ringdown import fit_ringdown
 from .segments import Segment, Signals, find_segments, signals_from_frame
 from .static import MIN_MAP_DOF, StaticFit, fit_static, friction_points, static_residual
 from .uncertainty import cluster_covariance, jacobian, raised_to
@@ -338,6 +339,16 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
                               x_scale="jac", diff_step=1e-4, ftol=1e-7, xtol=1e-7)
     final = lugre_of(joint.values())
     timings["joint"] = time.perf_counter() - clock
+    ringdown = None
+    if final.sigma2 / final.sigma0 < SIGMA1_SAMPLES * windows[0].dt:
+        # stiff bristles: the joint sigma1 rests on slips' break-away timing; where the data hold
+        # presliding ring-downs (position steps below break-away) sigma1 comes from those alone
+        ringdown = fit_ringdown(all_windows, final, mass, nsub)
+        if ringdown is not None:
+            say(f"friction: sigma1 {ringdown.sigma1:.4g} N s/m from {len(ringdown.windows)} presliding ring-down "
+                f"windows (joint fit {final.sigma1:.4g})")
+            joint_sigma1, final = final.sigma1, dataclasses.replace(final, sigma1=ringdown.sigma1)
+            timings["ringdown"] = time.perf_counter() - clock
 
     # uncertainty: cluster-robust covariance, clusters = windows and map points
     order = ("sigma0", "sigma1", "sigma2", "Fc", "Fs_excess", "vs")
@@ -375,6 +386,8 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
         i = NAMES.index(n)
         floor[i] = math.hypot(max(floor[i], map_jack.get(n, 0.0)), getattr(final, n) - static.values[n])
     for n, se in jack.items():
+        if n == "sigma1" and ringdown is not None:
+            continue
         # the windows' cluster-robust stderr with the start states profiled out, plus the same Type B
         # terms; vs (where the windows fitted it, the map leaving it free) also the joint stage's shift
         i = NAMES.index(n)
@@ -386,18 +399,27 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
         # break-away falls with the loading rate (NOTES.md): the peaks' spread, not their mean's
         # stderr, is how well they locate Fs
         floor[NAMES.index("Fs")] = max(floor[NAMES.index("Fs")], float(np.std(peaks)))
-    if final.sigma2 / final.sigma0 < SIGMA1_SAMPLES * windows[0].dt:
+    if final.sigma2 / final.sigma0 < SIGMA1_SAMPLES * windows[0].dt and ringdown is None:
         # stiff bristles: sigma1 rests on the break-away timing of a few slip windows. With the windows'
         # start states estimated (stage 3) the +130-300 % bias of the measured starts is gone, but on the
         # stick-slip truth and the sticky rig sigma1 still scatters -70 ... +100 % between data sets, a
         # spread no scatter between the logs of one data set shows, so its stderr stays at least its value
         floor[NAMES.index("sigma1")] = max(floor[NAMES.index("sigma1")], final.sigma1)
     cov = raised_to(cov, floor)
+    if ringdown is not None:
+        # sigma1 fitted alone with the other five held: no correlation with them is estimated
+        i = NAMES.index("sigma1")
+        cov[i, :] = cov[:, i] = 0.0
+        cov[i, i] = ringdown.stderr ** 2 + ((calibration ** 2 + METHOD_UNCERTAINTY["sigma1"] ** 2) * final.sigma1 ** 2)
     stderr = {n: float(math.sqrt(max(cov[i, i], 0.0))) for i, n in enumerate(NAMES)}
     timings["covariance"] = time.perf_counter() - clock
 
     warnings = list(static.warnings) + [f"joint fit: {w}" for w in joint.warnings]
-    warnings += _identifiability(final, stderr, cov, static, windows, segments)
+    warnings += _identifiability(final, stderr, cov, static, windows, segments, ringdown is not None)
+    if ringdown is not None:
+        warnings.append(f"sigma1 from {len(ringdown.windows)} presliding ring-down windows alone (the bristles are "
+                        f"stiff: sigma2/sigma0 = {1e3 * final.sigma2 / final.sigma0:.2g} ms; the joint fit, which rests "
+                        f"on the break-away timing of slips, gave {joint_sigma1:.4g} N s/m)")
     if vs_from_windows:
         warnings.append(f"vs fitted to the stick-slip of the simulation windows, the map leaving it free: "
                         f"{1e3 * dyn.vs:.3g} mm/s there, {1e3 * final.vs:.3g} +- {1e3 * stderr['vs']:.2g} mm/s jointly")
@@ -415,6 +437,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
                   "windows_left_out": dropped, "jackknife_stderr": {**jack, **map_jack}, "force_offsets": offsets, "window_s": windows[0].y.size * windows[0].dt,
                   "windows": len(windows), "v_slow": v_slow, "transient_skip_m": skip,
                   "weights": {"dynamic_rms_m": rms_d * scale, "static_rms_N": rms_s},
+                  "ringdown": ringdown.to_record() if ringdown is not None else None,
                   "static": static_dirs, "lmfit_stderr": {p.name: p.stderr for p in joint.parameters}})
     record["parameters"] = {n: {"value": getattr(final, n), "stderr": stderr[n], "unit": _unit(n)} for n in NAMES}
     record["covariance"] = {"parameters": list(NAMES), "matrix": [[float(v) for v in row] for row in cov]}
@@ -525,7 +548,7 @@ def _static_record(fit: StaticFit) -> dict[str, Any]:
 
 
 def _identifiability(lugre: LuGre, stderr: dict[str, float], cov: np.ndarray, static: StaticFit,
-                     windows: Sequence[Window], segments: Sequence[Segment]) -> list[str]:
+                     windows: Sequence[Window], segments: Sequence[Segment], ringdown: bool = False) -> list[str]:
     """Honest statements where the data leave a parameter poorly determined, and the experiment that fixes it."""
     out = []
     fix = {"sigma0": "presliding runs (slow sub-Fs force swings) or motion runs that reverse and stop",
@@ -547,14 +570,15 @@ def _identifiability(lugre: LuGre, stderr: dict[str, float], cov: np.ndarray, st
             out.append(f"Fs and vs are strongly correlated ({rho:+.2f}): the Stribeck bump is seen only below "
                        f"~2 vs; add {fix['vs']}")
     dt = windows[0].dt if windows else 1e-3
-    if lugre.sigma2 / lugre.sigma0 < SIGMA1_SAMPLES * dt:
+    if lugre.sigma2 / lugre.sigma0 < SIGMA1_SAMPLES * dt and not ringdown:
         # sigma1 damps the bristle mode within ~ (sigma1 + sigma2)/sigma0; when even sigma2/sigma0 is a
         # few samples, sigma1 moves a stick's position by ~1 um, far below the position noise, and only
         # the slips' break-away timing carries it (stage 3)
         out.append(f"sigma1 is poorly determined at this sample rate: the bristles are stiff (sigma2/sigma0 = "
                    f"{1e3 * lugre.sigma2 / lugre.sigma0:.2g} ms < {SIGMA1_SAMPLES:g} samples of {1e3 * dt:g} ms), so "
                    f"only the break-away timing of stick-slip carries it and its stderr is set to its value; log at "
-                   f"a higher rate (>= 5 kHz) or take sigma1 from a dedicated presliding step-response test")
+                   f"a higher rate (>= 5 kHz) or record presliding position steps (identify plan's presliding-steps runs), "
+                   f"whose ring-down gives sigma1")
     if not any(w.kind in ("stick", "reversal") for w in windows):
         out.append("no stick or reversal window: sigma0 rests on slow slips only; add presliding runs")
     return out

@@ -274,16 +274,19 @@ def fit_with_starts(batch: WindowBatch, start: LuGre, mass: float, nsub: int, *,
 
 
 def profiled_stderr(batch: WindowBatch, lugre: LuGre, mass: float, nsub: int, starts: np.ndarray,
-                    clusters: Sequence[str], vary_vs: bool = False) -> dict[str, float]:
+                    clusters: Sequence[str], vary_vs: bool = False,
+                    vary: Sequence[bool] = (True, True, True)) -> dict[str, float]:
     """Cluster-robust standard errors of sigma0 [N/m], sigma1 [N s/m], Fs [N] (and vs [m/s] with
-    ``vary_vs``, where the fit moved it) with the start states
+    ``vary_vs``, where the fit moved it; ``vary`` masks sigma0, sigma1, Fs as in :func:`fit_with_starts`,
+    the others held) with the start states
     profiled out: the sandwich H^-1 (G/(G-1) sum_c g_c g_c^T) H^-1 of the Schur-complement Hessian H
     and the per-cluster scores g_c (each window's theta-gradient minus what its start state absorbs);
     clusters (one label per window, e.g. its log) are assumed independent of each other."""
     problem = _Problem(batch, lugre, mass, nsub, vary_vs=vary_vs)
     x = np.array([math.log(lugre.sigma0), math.log(max(lugre.sigma1, 1e-6)), math.log(lugre.Fs), math.log(lugre.vs)])
     e = problem.errors(x, starts)
-    B, A = problem.jacobians(x, starts, e, True, (0, 1, 2, 3) if vary_vs else (0, 1, 2))
+    columns = [j for j, on in enumerate(tuple(vary)[:3] + (bool(vary_vs),)) if on]
+    B, A = problem.jacobians(x, starts, e, True, columns)
     offsets = batch.offsets
     Vi = np.linalg.inv(_window_sums(B[:, :, None] * B[:, None, :], offsets) + np.eye(2))
     W = _window_sums(A[:, :, None] * B[:, None, :], offsets)
@@ -305,8 +308,8 @@ def profiled_stderr(batch: WindowBatch, lugre: LuGre, mass: float, nsub: int, st
         # sandwich where it is larger
         sd = np.maximum(sd, sandwich(score))
     # theta is in logs: d value = value d log value
-    out = {"sigma0": float(lugre.sigma0 * sd[0]), "sigma1": float(lugre.sigma1 * sd[1]), "Fs": float(lugre.Fs * sd[2])}
-    return out | ({"vs": float(lugre.vs * sd[3])} if vary_vs else {})
+    names = ("sigma0", "sigma1", "Fs", "vs")
+    return {names[j]: float(getattr(lugre, names[j]) * sd[k]) for k, j in enumerate(columns)}
 
 
 def with_starts(windows: Sequence[Window], starts: np.ndarray) -> list[Window]:

@@ -18,7 +18,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from servopneu.controller.references import PaperPolynomial, PaperSine, Reference
+from servopneu.controller.references import PaperPolynomial, PaperSine, Reference, StepTrain
 from servopneu.datasets.experiments import RampReference, SlowSine
 
 from .settings import PlanError, PlanSettings
@@ -134,8 +134,10 @@ def ramp(settings: PlanSettings, friction: Callable[[float], float], stiffness: 
                  "segments": segments}
 
 
-def presliding(settings: PlanSettings, stroke: float, lo: float, hi: float) -> list[tuple[str, SlowSine, float, dict[str, Any]]]:
-    """Slow sines of the presliding amplitudes [m] and frequencies [Hz] about mid-stroke.
+def presliding(settings: PlanSettings, stroke: float, lo: float, hi: float) -> list[tuple[str, Reference, float, dict[str, Any]]]:
+    """Slow sines of the presliding amplitudes [m] and frequencies [Hz] about mid-stroke, then the
+    presliding step-response runs: trains of position steps (:class:`StepTrain`) of each step amplitude,
+    whose ring-downs carry sigma1 where the bristles are stiff (identify/friction/ringdown.py).
 
     Parameters
     ----------
@@ -143,11 +145,12 @@ def presliding(settings: PlanSettings, stroke: float, lo: float, hi: float) -> l
 
     Returns
     -------
-    list : (name, SlowSine, duration [s], record) per (amplitude, frequency)
+    list : (name, reference, duration [s], record) per (amplitude, frequency) and per step amplitude;
+        the record's ``y0`` is where the piston rests before the run [m]
 
     Raises
     ------
-    PlanError : an amplitude that leaves the margins or a sine faster than max_speed.
+    PlanError : an amplitude that leaves the margins or a sine or step faster than max_speed.
     """
     out = []
     centre = 0.5 * stroke
@@ -163,7 +166,20 @@ def presliding(settings: PlanSettings, stroke: float, lo: float, hi: float) -> l
             name = f"presliding-{amp * 1e6:04.0f}um-{f * 1e3:04.0f}mHz"
             out.append((name, SlowSine(centre, amp, f, lead), lead + settings.presliding_cycles / f,
                         {"amplitude": amp, "frequency": f, "centre": centre, "cycles": settings.presliding_cycles,
-                         "lead": lead}))
+                         "lead": lead, "y0": centre - amp}))
+    for amp in settings.presliding_step_amplitudes:
+        if centre + amp > hi:
+            raise PlanError(f"plan presliding_step_amplitudes: {amp:g} m above mid-stroke leaves the stroke margins "
+                            f"[{lo:g}, {hi:g}] m; expected at most {hi - centre:g} m")
+        rise = settings.presliding_step_rise
+        # peak of the smooth step's ds/dtau (eq. 55): 2.1875
+        if 2.1875 * amp / rise > settings.max_speed:
+            raise PlanError(f"plan presliding_step_rise: {amp:g} m in {rise:g} s peaks at {2.1875 * amp / rise:.3g} m/s, "
+                            f"above max_speed = {settings.max_speed:g} m/s")
+        ref = StepTrain(centre, amp, rise, settings.presliding_step_hold, settings.presliding_steps)
+        out.append((f"presliding-steps-{amp * 1e6:04.0f}um", ref, ref.duration + 0.5,
+                    {"test": "steps", "amplitude": amp, "rise": rise, "hold": ref.hold, "steps": ref.steps,
+                     "centre": centre, "lead": ref.lead, "y0": centre}))
     return out
 
 

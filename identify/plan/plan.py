@@ -228,7 +228,7 @@ def make_plan(
         if "presliding" in closed:
             for name, ref, t_end, record in motion.presliding(settings, L, lo, hi):
                 runs.append(PlannedRun(name, "presliding", _reference_frame(ref, t_end),
-                                       {"y0": record["centre"] - record["amplitude"], "friction_compensation": False},
+                                       {"y0": record["y0"], "friction_compensation": False},
                                        record, ref))
         if "tracking" in closed:
             refs, extra_notes = motion.tracking(settings, L, lo, hi)

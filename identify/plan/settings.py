@@ -44,6 +44,9 @@ class PlanSettings:
     the fastest ramp [m/s]; cruise_time : measuring time aimed at per move [s]; min_measure_time : the
     shortest measuring window accepted [s]; max_accel : [m/s^2]; min_accel_time : [s]; lag_distance :
     catch-up margin [m]; presliding_amplitudes : [m]; presliding_frequencies : [Hz]; presliding_cycles : [-];
+    presliding_step_amplitudes : position steps of the presliding step-response runs [m] (empty: none);
+    presliding_step_rise : each step's rise time [s]; presliding_step_hold : rest after each step [s];
+    presliding_steps : steps per run [-];
     tracking_duration : [s]; min_force_ratio : A (ps - p_atm) must exceed this times the nominal Fs [-].
     """
 
@@ -70,6 +73,10 @@ class PlanSettings:
     presliding_amplitudes: tuple[float, ...] = (2e-4, 5e-4, 1e-3, 3e-3)
     presliding_frequencies: tuple[float, ...] = (0.1, 0.5)
     presliding_cycles: float = 2.0
+    presliding_step_amplitudes: tuple[float, ...] = (1e-4, 3e-4)
+    presliding_step_rise: float = 0.02
+    presliding_step_hold: float = 0.6
+    presliding_steps: int = 16
     tracking_duration: float = 16.0
     min_force_ratio: float = 3.0
 
@@ -80,6 +87,7 @@ class PlanSettings:
                            ("max_speed", "m/s"), ("min_speed", "m/s"), ("max_ramp_speed", "m/s"),
                            ("cruise_time", "s"), ("min_measure_time", "s"), ("max_accel", "m/s^2"),
                            ("min_accel_time", "s"), ("presliding_cycles", "-"), ("tracking_duration", "s"),
+                           ("presliding_step_rise", "s"), ("presliding_step_hold", "s"),
                            ("min_force_ratio", "-")):
             object.__setattr__(self, name, check_number(f"plan {name}", getattr(self, name), unit, **pos))
         object.__setattr__(self, "dead_zone_guess", check_number(
@@ -96,10 +104,17 @@ class PlanSettings:
                                                                    lower=0.0, error=PlanError))
         if self.max_hold < self.min_hold:
             raise PlanError(f"plan max_hold: expected >= min_hold = {self.min_hold:g} s, found {self.max_hold:g} s")
-        for name in ("valve_amplitudes", "motion_speeds"):
+        for name, least in (("valve_amplitudes", 2), ("motion_speeds", 2), ("presliding_steps", 1)):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 2:
-                raise PlanError(f"plan {name}: expected an integer >= 2, found {value!r}")
+            if isinstance(value, bool) or not isinstance(value, int) or value < least:
+                raise PlanError(f"plan {name}: expected an integer >= {least}, found {value!r}")
+        steps = self.presliding_step_amplitudes
+        if isinstance(steps, (str, bytes)) or not hasattr(steps, "__iter__"):
+            raise PlanError(f"plan presliding_step_amplitudes: expected a sequence [m] (empty: no step runs), "
+                            f"found {steps!r}")
+        object.__setattr__(self, "presliding_step_amplitudes", tuple(
+            check_number("plan presliding_step_amplitudes", v, "m", lower=0.0, lower_open=True, error=PlanError)
+            for v in steps))
         for name, unit, upper in (("clamp_fractions", "-", 1.0), ("presliding_amplitudes", "m", math.inf),
                                   ("presliding_frequencies", "Hz", math.inf)):
             values = getattr(self, name)

@@ -32,7 +32,7 @@ _CHECKS = MappingProxyType({
     "motion": ("clamp removed, end stops and cushioning in place, nothing in the stroke",
                "position sensor zeroed at the chamber-1 end (y = 0)",
                "controller with friction compensation OFF, gains of the rig file's [controller]"),
-    "presliding": ("as for motion; the piston at rest at y0 before the sine starts",),
+    "presliding": ("as for motion; the piston at rest at y0 before the sine or the first step starts",),
     "tracking": ("controller gains of the rig file's [controller]; friction compensation as the run's name says, "
                  "and a copy of the rig file with that friction_compensation kept beside the recording as "
                  "<run>.rig.toml (identify validate replays the controller as it ran)",
@@ -130,7 +130,10 @@ def plan_markdown(plan: Plan) -> str:
               "- Ramps: out and back at constant speed; the measuring window of each move starts after the catch-up "
               "3 F_ss(v) / (KD lambda) + {:g} m (KD = {:g}, lambda = {:g}), acceleration time max({:g} s, 2.1875 v / {:g} "
               "m/s^2).".format(s.lag_distance, plan.controller.KD, plan.controller.lam, s.min_accel_time, s.max_accel),
-              "- Presliding: sines about mid-stroke, {} cycles after 1 s at rest.".format(f"{s.presliding_cycles:g}"),
+              "- Presliding: sines about mid-stroke, {} cycles after 1 s at rest; then trains of {} position steps "
+              "(up and back, {:g} ms smooth-step rise, {:g} s holds) below break-away: their ring-downs give sigma1 "
+              "where the bristles are stiff.".format(f"{s.presliding_cycles:g}", s.presliding_steps,
+                                                    1e3 * s.presliding_step_rise, s.presliding_step_hold),
               "- Tracking: the paper's polynomial (eqs 55-56) and sine, inside the margins, each without and with "
               "friction compensation.", "",
               "## Files", "",

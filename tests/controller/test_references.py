@@ -197,3 +197,41 @@ def test_reference_parameters_are_checked_when_made(make, key):
     """A zero rise time used to divide by zero only when sampled; now the parameter is named at once."""
     with pytest.raises(InputError, match=rf"^reference\.{key}: expected"):
         make()
+
+
+# ---------------------------------------------------------------------------- step train (presliding steps)
+
+@pytest.mark.parametrize("order", [1, 2, 3])
+def test_step_train_derivatives_match_finite_differences(order):
+    """Each step is amplitude s((t - t0)/rise) (eq. 55's smooth step): its derivatives against central
+    differences of the level below, relative 1e-4 of the derivative's peak."""
+    from servopneu.controller import StepTrain
+
+    ref = StepTrain(0.5, 3e-4, rise=0.02, hold=0.1, steps=4, lead=0.05)
+    t = np.linspace(0.0, ref.duration, 20001)[1:-1]
+    exact = ref.evaluate(t)[order]
+    fd = central_difference(ref.evaluate, t, 1e-7)[order - 1]
+    np.testing.assert_allclose(exact, fd, rtol=0, atol=FD_RTOL * np.max(np.abs(exact)))
+
+
+def test_step_train_levels_and_timing():
+    """Up to centre + amplitude and back, alternately; each step takes rise, then holds; peak speed
+    35/16 amplitude/rise (the smooth step's peak slope)."""
+    from servopneu.controller import StepTrain
+
+    ref = StepTrain(0.4, 2e-4, rise=0.01, hold=0.2, steps=3, lead=0.5)
+    assert ref.duration == pytest.approx(0.5 + 3 * 0.21)
+    y = ref.evaluate(np.array([0.0, 0.5, 0.51, 0.71, 0.72, 0.92, 0.93, 2.0]))[0]
+    np.testing.assert_allclose(y, [0.4, 0.4, 0.4002, 0.4002, 0.4, 0.4, 0.4002, 0.4002], atol=1e-15)
+    v = ref.evaluate(np.linspace(0.5, 0.51, 1001))[1]
+    assert v.max() == pytest.approx(35 / 16 * 2e-4 / 0.01, rel=1e-6)
+
+
+@pytest.mark.parametrize("kwargs, key", [({"amplitude": -1e-4}, "reference.amplitude"),
+                                         ({"rise": 0.0}, "reference.rise"), ({"steps": 0}, "reference.steps"),
+                                         ({"hold": float("nan")}, "reference.hold")])
+def test_step_train_rejects_bad_values(kwargs, key):
+    from servopneu.controller import StepTrain
+
+    with pytest.raises(InputError, match=key):
+        StepTrain(**{"centre": 0.5, "amplitude": 3e-4, **kwargs})

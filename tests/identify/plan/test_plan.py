@@ -64,6 +64,16 @@ def test_paper_rig_plan_sizes(tmp_path):
             assert seg["t_cruise_end"] - seg["t_measure_start"] >= plan.settings.min_measure_time - 1e-9
     pres = [r for r in plan.runs if r.experiment == "presliding"]
     assert min(r.record["amplitude"] for r in pres) < 1e-3 <= max(r.record["amplitude"] for r in pres)
+    steps = [r for r in pres if r.record.get("test") == "steps"]
+    assert [r.name for r in steps] == ["presliding-steps-0100um", "presliding-steps-0300um"]
+    for r in steps:  # 16 steps up and back about mid-stroke, each rising in 20 ms, holding 0.6 s
+        y = r.frame["y_ref"].to_numpy() - r.record["centre"]
+        assert r.setup["y0"] == r.record["centre"] == pytest.approx(0.5)
+        assert y.min() == pytest.approx(0.0, abs=1e-12) and y.max() == pytest.approx(r.record["amplitude"])
+        rises = np.flatnonzero(np.diff((y > 0.5 * r.record["amplitude"]).astype(int)) != 0)
+        assert rises.size == 16 and np.allclose(np.diff(rises), 620, atol=1)
+        # the smooth step (eq. 55): velocity peaks at 2.1875 amplitude / rise
+        assert r.frame["v_ref"].abs().max() == pytest.approx(2.1875 * r.record["amplitude"] / 0.02, rel=1e-3)
     assert [r.name for r in plan.runs if r.experiment == "tracking"] == [
         "tracking-paper-polynomial-nocomp", "tracking-paper-polynomial-comp", "tracking-paper-sine-nocomp",
         "tracking-paper-sine-comp"]
@@ -143,6 +153,10 @@ def test_max_speed_and_command_range(tmp_path):
     ({"stroke_margn": 0.1}, "stroke_margin"),
     ({"stroke_margin": 0.6}, r"\[rig\] stroke = 1 m leaves nothing"),
     ({"presliding_amplitudes": (0.5,)}, "presliding_amplitudes"),
+    ({"presliding_step_amplitudes": (0.6,)}, r"presliding_step_amplitudes: 0\.6 m above mid-stroke"),
+    ({"presliding_step_amplitudes": (-1e-4,)}, "presliding_step_amplitudes"),
+    ({"presliding_step_rise": 1e-4}, r"presliding_step_rise: 0\.0001 m in 0\.0001 s peaks at 2\.19 m/s"),
+    ({"presliding_steps": 0}, "presliding_steps: expected an integer >= 1"),
 ])
 def test_bad_settings_one_line(tmp_path, options, message):
     with pytest.raises(PlanError, match=message) as info:
@@ -201,7 +215,7 @@ def test_plan_md_of_a_full_plan(tmp_path):
     text = plan_markdown(make_plan(_rig_file(tmp_path)))
     assert "- [ ] as for motion; the piston at rest at y0" in text
     assert "Then (after the presliding runs): `identify friction motion-0002p00mm_s.mcap" in text
-    assert text.count("| ") > 26 and "26 runs" in text
+    assert text.count("| ") > 28 and "28 runs" in text
 
 
 def test_nominal_model_sets_the_catch_up(tmp_path):

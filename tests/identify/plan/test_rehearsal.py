@@ -71,7 +71,8 @@ def test_closed_loop_runs_stay_inside_and_read_back(tmp_path):
     plan = make_plan(rig_file, only="presliding,tracking", presliding_amplitudes=(5e-4, 3e-3),
                      presliding_frequencies=(0.5,), tracking_duration=6.0)
     logs = rehearse(plan, rig, tmp_path / "logs", seed=2)
-    assert len(logs["presliding"]) == 2 and len(logs["tracking"]) == 4
+    # two sines and two trains of presliding position steps (0.1 and 0.3 mm)
+    assert len(logs["presliding"]) == 4 and len(logs["tracking"]) == 4
     for path in logs["presliding"] + logs["tracking"]:
         frame = read_log(path, rig_file, require=("y", "p1", "p2", "u", "y_ref"))
         assert 0.0 < frame["y"].min() and frame["y"].max() < rig.geometry.stroke, path.name
@@ -166,8 +167,16 @@ def test_motion_plan_identifies_the_friction_of_other_rigs(name, other_rig_fits)
 
 @pytest.mark.parametrize("name", ["iso-valve", "sticky", "made-here"])
 def test_motion_plan_identifies_sigma1_of_other_rigs(name, other_rig_fits):
+    """sigma1 within 40 %. On `sticky` (sigma2/sigma0 = 1.2 ms, bristles stiffer than 3 samples) it comes
+    from the ring-downs of the plan's presliding steps (without them: +29 ... +164 %, -56 % over seeds 3-6);
+    the other rigs' bristles are soft enough for the joint fit."""
     rig, fit = other_rig_fits(name)
     _check_friction(rig, fit, ["sigma1"])
+    ringdown = fit.friction.fit["settings"]["ringdown"]
+    if name == "sticky":
+        assert ringdown["windows"] >= 8 and all("presliding-steps" in log for log in ringdown["logs"])
+    else:
+        assert ringdown is None
 
 
 def test_motion_plan_identifies_a_soft_friction_truth(tmp_path):

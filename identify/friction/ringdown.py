@@ -1,0 +1,108 @@
+"""sigma1 from the presliding windows where the bristle mode rings (paper eqs 7-9 and 12, F_e = 0).
+
+sigma1 damps the bristle mode, sqrt(sigma0/M) [rad/s] with damping ratio
+``zeta = (sigma1 + sigma2) / (2 sqrt(sigma0 M))`` (eqs 7-8 linearised about z = 0, v = 0). On stiff
+bristles (sigma2/sigma0 of a few samples) a slow presliding swing or a stick hardly excites that
+mode and the slips' break-away timing is what carries sigma1 in the joint fit: -70 ... +160 % between
+data sets of one rig (tests/identify/friction, scripts/friction_acceptance.py). A fast force change
+well below break-away (a position step of a fraction of Fs/sigma0 under the lab's loop:
+``identify plan``'s presliding steps) makes the piston ring for tens of milliseconds, and the
+ring-down is the damping itself.
+
+The windows used are picked from the signals: the measured friction stays below EXCITED_FRICTION x Fs
+(no slip, so Fc, Fs, vs hardly act) and the measured force changes by more than EXCITED_SWING x Fs within a
+quarter period of the bristle mode (the mode is excited; slow sines and the motion runs' sticks and
+reversals change it 10 times slower). sigma1 is then fitted alone on them, the other five held
+at the joint fit's values, every window's start state estimated (:mod:`.startstate`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from servopneu.plant import LuGre
+
+from .dynamic import Window, white_noise_std
+from .startstate import WindowBatch, fit_with_starts, profiled_stderr
+
+#: a window takes part if the 99th percentile of its measured |friction| stays below this fraction of Fs
+EXCITED_FRICTION = 0.5
+#: ... and the measured force changes by more than this fraction of Fs within a quarter period of the bristle
+#: mode, (pi/2) sqrt(M/sigma0) (and by more than EXCITED_NOISE times the force noise): the mode is excited.
+#: Measured (lab loop, 1 kHz, typical sensors; sticky rig plan rehearsal, three stiff truths): windows
+#: holding one of 0.1-1 mm position steps 0.16-0.82; every window of the slow presliding sines, and the
+#: sticks and reversals of motion runs from 5 to 320 mm/s, below 0.08
+EXCITED_SWING = 0.15
+EXCITED_NOISE = 20.0
+#: sigma1 is taken from the ring-downs only with at least this many windows
+MIN_EXCITED_WINDOWS = 8
+#: the fit starts from the joint sigma1 and from this fraction of it (its cost has local minima)
+START_FRACTIONS = (1.0, 0.3)
+
+
+@dataclass(frozen=True)
+class RingdownFit:
+    """sigma1 [N s/m] fitted on ``windows`` ring-down windows with its cluster-robust ``stderr``
+    (clusters = windows) [N s/m], the other five held; ``starts`` the windows' estimated start states."""
+
+    sigma1: float
+    stderr: float
+    windows: tuple[Window, ...]
+    starts: np.ndarray
+
+    def to_record(self) -> dict:
+        """The fit record's entry (free-form settings)."""
+        return {"sigma1": self.sigma1, "stderr": self.stderr, "windows": len(self.windows),
+                "logs": sorted({w.log for w in self.windows})}
+
+
+def force_swing(win: Window, lugre: LuGre, mass: float) -> float:
+    """Largest change [N] of the window's measured force within a quarter period of the bristle mode,
+    (pi/2) sqrt(M/sigma0) [s] (sigma0 of ``lugre`` [N/m], ``mass`` [kg])."""
+    k = max(1, int(round(0.5 * math.pi * math.sqrt(mass / lugre.sigma0) / win.dt)))
+    f = win.force
+    return float(np.max(np.abs(f[k:] - f[:-k]))) if f.size > k else 0.0
+
+
+def excited_windows(windows: Sequence[Window], lugre: LuGre, mass: float) -> list[Window]:
+    """The windows below break-away whose force excites the bristle mode (module docstring)."""
+    out = []
+    for win in windows:
+        if win.friction is None or float(np.quantile(np.abs(win.friction), 0.99)) >= EXCITED_FRICTION * lugre.Fs:
+            continue
+        if force_swing(win, lugre, mass) > max(EXCITED_SWING * lugre.Fs, EXCITED_NOISE * white_noise_std(win.force)):
+            out.append(win)
+    return out
+
+
+def fit_ringdown(windows: Sequence[Window], lugre: LuGre, mass: float, nsub: int) -> RingdownFit | None:
+    """sigma1 alone on the excited windows of ``windows``, the other five of ``lugre`` held; None with
+    fewer than MIN_EXCITED_WINDOWS of them.
+
+    Parameters
+    ----------
+    windows : simulation windows (any kind; the excited ones are picked)
+    lugre : the joint fit (its sigma1 starts the search)
+    mass : moving mass [kg]; nsub : fixed substeps per sample
+
+    Returns
+    -------
+    RingdownFit or None
+    """
+    excited = excited_windows(windows, lugre, mass)
+    if len(excited) < MIN_EXCITED_WINDOWS:
+        return None
+    batch = WindowBatch.of(excited)
+    fits = [fit_with_starts(batch, dataclasses.replace(lugre, sigma1=f * lugre.sigma1), mass, nsub,
+                            vary=(False, True, False), max_iterations=60, search=True)
+            for f in START_FRACTIONS]
+    best = min(fits, key=lambda fit: fit.cost)
+    labels = [f"{w.log}@{w.t0:.6f}" for w in excited]
+    sd = profiled_stderr(batch, best.lugre, mass, nsub, best.starts, labels, vary=(False, True, False))
+    stderr = sd.get("sigma1", math.inf)
+    return RingdownFit(best.lugre.sigma1, stderr, tuple(excited), best.starts)

@@ -1,0 +1,68 @@
+"""sigma1 from presliding ring-downs (identify/friction/ringdown.py) on stiff bristles.
+
+Truths set here (none of them the code's defaults), each simulated under the lab's cascade loop
+(datasets.presliding_runs, typical sensors: 15 um position noise at 1 kHz): a train of 0.3 mm position
+steps makes the bristle mode ring; sigma1 fitted alone on those windows, the other five at the truth and
+sigma1 started 2.5 times too high (where the joint fit put it on the sticky rig), must come back within
+20 % (issue 9 asks 40 %) with the truth inside 3 reported stderr. Slow presliding sines do not excite the
+mode: no ring-down fit from them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from servopneu.datasets import SensorModel, SyntheticRig, presliding_runs, sticky_rig
+from servopneu.identify.friction.dynamic import find_windows, fixed_substeps
+from servopneu.identify.friction.ringdown import EXCITED_FRICTION, excited_windows, fit_ringdown
+from servopneu.identify.friction.segments import signals_from_frame
+from servopneu.plant import Bundle, LuGre, RigGeometry
+
+
+def _rig(name: str, friction: LuGre, mass: float) -> SyntheticRig:
+    paper = Bundle.paper()
+    rig = RigGeometry(**{**paper.rig.to_dict(), "moving_mass": mass})
+    return SyntheticRig(name, paper.replace(rig=rig, friction=friction), SensorModel.typical(rig.stroke),
+                        controller_bundle=paper.replace(rig=rig), description=f"test truth {name}")
+
+
+TRUTHS = {
+    # sigma2/sigma0 = 1.4 ms and 0.6 ms: below 3 samples at 1 kHz, where the joint fit cannot place sigma1
+    "stick-slip seals": lambda: _rig("seals", LuGre(8.0e4, 80.0, 110.0, 40.0, 48.0, 0.008), 4.4),
+    "very stiff, damped": lambda: _rig("damped", LuGre(1.6e5, 240.0, 90.0, 30.0, 37.0, 0.012), 2.9),
+    "sticky": sticky_rig,
+}
+
+
+def _windows(rig: SyntheticRig, seed: int, **runs):
+    out = []
+    for run in presliding_runs(rig, seed=seed, **runs):
+        sig = signals_from_frame(run.frame, rig.truth.rig, run.name)
+        out += find_windows(sig, v_slow=2 * rig.truth.friction.vs)
+    return out
+
+
+@pytest.mark.parametrize("name, seed", [("stick-slip seals", 4), ("very stiff, damped", 5), ("sticky", 6)])
+def test_ringdown_recovers_sigma1_on_stiff_bristles(name, seed):
+    rig = TRUTHS[name]()
+    truth, mass = rig.truth.friction, rig.truth.rig.moving_mass
+    windows = _windows(rig, seed, amplitudes=(), frequencies=(), step_amplitudes=(3e-4,))
+    start = dataclasses.replace(truth, sigma1=2.5 * truth.sigma1)
+    fit = fit_ringdown(windows, start, mass, fixed_substeps(truth, mass, windows[0].dt))
+    assert fit is not None and len(fit.windows) >= 8
+    assert fit.sigma1 == pytest.approx(truth.sigma1, rel=0.2), (name, fit.sigma1, truth.sigma1)
+    assert abs(fit.sigma1 - truth.sigma1) < 3 * max(fit.stderr, 0.15 * fit.sigma1)
+    assert 0 < fit.stderr < 0.2 * fit.sigma1
+    # every window used stays below break-away
+    assert all(abs(w.friction).max() < EXCITED_FRICTION * truth.Fs * 1.2 for w in fit.windows)
+
+
+def test_slow_presliding_sines_give_no_ringdown():
+    rig = TRUTHS["sticky"]()
+    truth, mass = rig.truth.friction, rig.truth.rig.moving_mass
+    windows = _windows(rig, 3, amplitudes=(5e-4, 3e-3), frequencies=(0.25,), cycles=1.0)
+    nsub = fixed_substeps(truth, mass, windows[0].dt)
+    assert excited_windows(windows, truth, mass) == []
+    assert fit_ringdown(windows, truth, mass, nsub) is None
