@@ -18,7 +18,7 @@ from servopneu.datasets import valve_steps
 from servopneu.datasets.logformat import ros2_rig_toml, write_ros2_log
 from servopneu.identify.cli import main
 from servopneu.identify.friction import identify_friction
-from servopneu.identify.friction.pipeline import passivity_warning
+from servopneu.identify.friction.diagnostics import passivity_warning
 from servopneu.plant import Bundle, LuGre, RigGeometry
 from servopneu.plant.errors import InputError
 
