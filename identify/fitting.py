@@ -40,6 +40,9 @@ BOUND_RTOL = 1e-6                        # "at a bound": within this fraction of
 # Finite-difference step of least_squares relative to |x|. scipy's default (sqrt(eps) * max(1, |x|)) is
 # absolute for |x| < 1: 3 % of K = 2.22e-6, and Misra1a's b2 = 5.5e-4 gets its stderr 2.6e-5 wrong.
 DIFF_STEP = 1.49e-8
+#: relative central-difference step of the covariance recomputed where lmfit's Jacobian was singular
+#: (_refined_covariance): eps^(1/3), the optimum for central differences
+CENTRAL_STEP = 6.06e-6
 
 
 class FitError(InputError):
@@ -284,6 +287,51 @@ def _bound_warnings(by_name: Mapping[str, Parameter], values: Mapping[str, float
     return out
 
 
+def _refined_covariance(wrapped: "_Residual", params: Any, varied: Sequence[str], by_name: Mapping[str, Parameter],
+                        scale_covar: bool) -> tuple[np.ndarray | None, dict[str, float] | None]:
+    """The covariance of the varied parameters and the stderr of every parameter, when lmfit's Jacobian at
+    the solution was singular because a relative finite-difference step vanished: a parameter fitted to
+    ~0 (a force offset of 1e-10 N after the offsets were removed) gets a step of DIFF_STEP x 1e-10 N, below
+    one ulp of a residual of tens of newtons, hence a zero column. Central differences with steps
+    CENTRAL_STEP max(|x|, |x_start|), |x_start| taken as 1 unit where the start is 0 (scipy's absolute
+    floor: a start at 0 gives no scale, and the fitted ~1e-10 none either), then
+    (J^T J)^-1 scaled by the reduced chi-square as lmfit does; derived parameters by the delta method.
+    (None, None) if that Jacobian is singular too."""
+    trial = params.copy()
+    x = np.array([float(params[n].value) for n in varied])
+    scale = np.array([max(abs(v), abs(by_name[n].value) or 1.0) for n, v in zip(varied, x)])
+    derived = [n for n in params if params[n].expr is not None]
+
+    def at(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        for n, v in zip(varied, values):
+            trial[n].value = float(v)
+        trial.update_constraints()
+        return wrapped(trial), np.array([float(trial[n].value) for n in derived])
+
+    r0, _ = at(x)
+    J = np.empty((r0.size, x.size))
+    G = np.empty((len(derived), x.size))
+    for j, n in enumerate(varied):
+        lo, hi = by_name[n].bounds.lower, by_name[n].bounds.upper
+        up, down = x.copy(), x.copy()
+        up[j] = min(x[j] + CENTRAL_STEP * scale[j], hi)
+        down[j] = max(x[j] - CENTRAL_STEP * scale[j], lo)
+        (r_up, d_up), (r_down, d_down) = at(up), at(down)
+        J[:, j] = (r_up - r_down) / (up[j] - down[j])
+        G[:, j] = (d_up - d_down) / (up[j] - down[j])
+    try:
+        cov = np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:
+        return None, None
+    if scale_covar:
+        cov = cov * float(r0 @ r0) / (r0.size - x.size)
+    if not np.all(np.isfinite(cov)) or np.any(np.diag(cov) < 0):
+        return None, None
+    stderr = {n: float(math.sqrt(cov[j, j])) for j, n in enumerate(varied)}
+    stderr |= {n: float(math.sqrt(max(g @ cov @ g, 0.0))) for n, g in zip(derived, G)}
+    return cov, stderr
+
+
 def fit_least_squares(residual: Callable[[dict[str, float]], np.ndarray], parameters: Sequence[Parameter], *,
                       fixed: Sequence[str] = (), expressions: Mapping[str, str] | None = None,
                       method: str = "least_squares", max_nfev: int | None = None, **kws: Any) -> FitResult:
@@ -359,6 +407,9 @@ def fit_least_squares(residual: Callable[[dict[str, float]], np.ndarray], parame
     warnings += _bound_warnings(by_name, values, varied)
 
     covariance = getattr(out, "covar", None)
+    refined: dict[str, float] | None = None
+    if covariance is None and method == "least_squares" and ndata > len(varied):
+        covariance, refined = _refined_covariance(wrapped, out.params, varied, by_name, scale_covar)
     if covariance is not None:
         covariance = np.array(covariance, dtype=float)
         covariance = 0.5 * (covariance + covariance.T)     # inv(JᵀJ) is symmetric only up to rounding
@@ -377,7 +428,7 @@ def fit_least_squares(residual: Callable[[dict[str, float]], np.ndarray], parame
         x = values[name]
         stderr = None
         if covariance is not None and name not in fixed:
-            s = out.params[name].stderr
+            s = refined.get(name) if refined is not None else out.params[name].stderr
             stderr = float(s) if s is not None and math.isfinite(s) else None
         if name in expressions and x not in p.bounds:
             raise FitError(f"{name} = {expressions[name]} = {x:.6g} [{p.unit}] after the fit: expected a value in "

@@ -168,6 +168,32 @@ def test_expression_constraint_holds_and_its_stderr_is_propagated():
     assert r2["Fs"].stderr == pytest.approx(sigma / math.sqrt(n), rel=1e-6)
 
 
+def test_a_parameter_fitted_to_zero_keeps_its_standard_errors():
+    """A force offset b whose optimum is ~1e-10 N on a residual of ~40 N (the map refitted after its offsets
+    were removed): the relative finite-difference step DIFF_STEP |b| is below one ulp of the residual and
+    lmfit's Jacobian gets a zero column. The covariance recomputed with central differences must equal the
+    ordinary least-squares one, s^2 (X^T X)^-1, s^2 = RSS/(n - p) (any regression text), derived ones by
+    the linear propagation."""
+    rng = np.random.default_rng(3)
+    x = np.linspace(0.0, 1.0, 60)
+    X = np.c_[np.ones_like(x), x]
+    noise = 0.2 * rng.standard_normal(x.size)
+    noise -= X @ np.linalg.lstsq(X, noise, rcond=None)[0]      # orthogonal to the model: b lands at 1e-10
+    y = 40.0 + 2.0 * x + 1e-10 + noise
+
+    def res(p):
+        return 40.0 + p["c"] * x + p["b"] - y
+
+    pars = [Parameter("b", 0.0, "N"), Parameter("c", 1.0, "N"), Parameter("c_plus_b", 1.0, "N")]
+    r = fit_least_squares(res, pars, expressions={"c_plus_b": "c + b"})
+    assert abs(r["b"].value) < 1e-6 and r["c"].value == pytest.approx(2.0, rel=1e-6)
+    assert not any("not estimable" in w for w in r.warnings)
+    cov = float(noise @ noise) / (x.size - 2) * np.linalg.inv(X.T @ X)
+    np.testing.assert_allclose(r.covariance, cov, rtol=1e-5)
+    assert r["b"].stderr == pytest.approx(math.sqrt(cov[0, 0]), rel=1e-5)
+    assert r["c_plus_b"].stderr == pytest.approx(math.sqrt(cov[0, 0] + cov[1, 1] + 2 * cov[0, 1]), rel=1e-5)
+
+
 def test_fixed_parameters_stay_and_have_no_stderr():
     r = fit_least_squares(decay, [Parameter("a", 3.0, "m"), Parameter("b", 1.0, "1/s")], fixed=["a"])
     assert r["a"].value == 3.0 and r["a"].stderr is None
