@@ -1,12 +1,14 @@
-"""The lab's rig file of the rehearsal tests (no test here: a helper): ROS 2 topics that are not the
+"""The rigs and the lab's rig file of the rehearsal tests (no test here: a helper): the synthetic rigs and one
+made here (RIGS: name -> (factory, dead-zone guess [V])); the rig file has ROS 2 topics that are not the
 writer's defaults, a command in [0, 10] V read as u = v - 5, and the lab's cascade gains."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from servopneu.datasets import SyntheticRig
+from servopneu.datasets import SensorModel, SyntheticRig, get_rig
 from servopneu.datasets.logformat import ros2_rig_toml
+from servopneu.plant import Bundle, LuGre, Opening, PerondiGuenther, RigGeometry
 
 TOPICS = {"y": "/lab/axis/joint_states", "u": "/lab/mpye/command"}  # not the writer's defaults
 
@@ -17,3 +19,20 @@ def rig_file(directory: Path, rig: SyntheticRig) -> Path:
     path.write_text(ros2_rig_toml(("y", "p1", "p2", "ps", "u", "y_ref"), rig=rig.geometry, topics=TOPICS,
                                   units={"u": (1.0, -5.0)}, controller={"KD": 40.0, "lambda": 20.0}))
     return path
+
+
+def made_here() -> SyntheticRig:
+    """A rig no plan code saw: 0.6 m stroke, smaller piston, 5.5 bar supply, 0.3 V dead zone, own flows and
+    friction (stiffer bristles, lower Coulomb force, slower Stribeck drop than the paper's)."""
+    rig = RigGeometry(piston_area=3.0e-4, stroke=0.6, dead_volume_1=2.5e-6, dead_volume_2=3.5e-6, moving_mass=2.0,
+                      supply_pressure=5.5e5)
+    branches = ((8.0e-3, 5.0e-3, 3.0e-3), (3.6e-3, 4.4e-3, 1.8e-3), (7.0e-3, 5.0e-3, 2.6e-3), (3.2e-3, 4.2e-3, 2.2e-3))
+    valve = PerondiGuenther(Opening.linear(0.3), rig.supply_pressure, rig.atmospheric_pressure, rig.temperature,
+                            (-5.0, 5.0), branches=branches)
+    friction = LuGre(sigma0=9000.0, sigma1=60.0, sigma2=55.0, Fc=21.0, Fs=27.0, vs=0.012)
+    return SyntheticRig("made-here", Bundle.paper().replace(rig=rig, valve=valve, friction=friction),
+                        SensorModel.typical(rig.stroke))
+
+
+RIGS = {"paper": (lambda: get_rig("paper"), 0.2), "iso-valve": (lambda: get_rig("iso-valve"), 0.2),
+        "sticky": (lambda: get_rig("sticky"), 0.2), "made-here": (made_here, 0.25)}
