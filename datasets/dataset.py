@@ -50,7 +50,8 @@ EXPERIMENTS: Mapping[str, Callable[..., list[Run]]] = MappingProxyType(
 FULL_SETTINGS: Mapping[str, Mapping[str, Any]] = MappingProxyType({
     "valve": MappingProxyType({}),
     "motion": MappingProxyType({}),
-    "presliding": MappingProxyType({}),
+    # with identify plan's presliding step trains: their ring-downs carry sigma1 on stiff bristles
+    "presliding": MappingProxyType({"step_amplitudes": (1e-4, 3e-4)}),
     "tracking": MappingProxyType({}),
 })
 #: settings of the quick data set (the embedded default): a few seconds to generate

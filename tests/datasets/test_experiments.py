@@ -220,6 +220,30 @@ def test_presliding_runs_stay_below_the_static_force():
     assert peaks[0] < 0.1 and peaks[1] > 0.5  # 1 mm barely loads the bristles, 30 mm loads them to > Fs/2
 
 
+def test_presliding_steps_stay_in_presliding_and_ring():
+    """The plan's presliding step trains on the sticky rig (sigma0 = 1e5 N/m, M = 4.4 kg): the true friction
+    stays below Fs and the bristles inside Fs/sigma0 (no slip), and after each step the piston rings at the
+    bristle mode's damped frequency sqrt(sigma0/M) sqrt(1 - zeta^2)/(2 pi), zeta = (sigma1 + sigma2)/
+    (2 sqrt(sigma0 M)) (paper eqs 7-8 linearised about z = 0, v = 0): 23.7 Hz; the zero crossings of the true
+    velocity over the 150 ms after each rise give it within 10 % (1 ms sampling)."""
+    rig = get_rig("sticky")
+    fr, mass = rig.truth.friction, rig.truth.rig.moving_mass
+    (run,) = presliding_runs(rig, amplitudes=(), frequencies=(), step_amplitudes=(3e-4,), steps=6, seed=2)
+    assert run.name == "presliding-steps-0300um" and run.experiment["test"] == "steps"
+    assert run.experiment["kind"] == "presliding" and run.experiment["reference"] == "step-train"
+    f, z = run.truth["friction"].to_numpy(), run.truth["z"].to_numpy()
+    assert np.max(np.abs(f)) < fr.Fs and np.max(np.abs(z)) < fr.Fs / fr.sigma0
+    zeta = (fr.sigma1 + fr.sigma2) / (2 * np.sqrt(fr.sigma0 * mass))
+    f_d = np.sqrt(fr.sigma0 / mass) * np.sqrt(1 - zeta**2) / (2 * np.pi)
+    t, v = run.truth["t"].to_numpy(), run.truth["v"].to_numpy()
+    for k in range(6):
+        after = t0 = run.experiment["lead"] + k * (run.experiment["rise"] + run.experiment["hold"]) + run.experiment["rise"]
+        window = (t >= after) & (t < t0 + 0.15)
+        crossings = t[window][1:][np.diff(np.sign(v[window])) != 0]
+        assert crossings.size >= 5
+        assert 1 / (2 * np.median(np.diff(crossings))) == pytest.approx(f_d, rel=0.1), k
+
+
 def test_tracking_runs_carry_the_controller_settings():
     rig = get_rig("paper")
     runs = tracking_runs(rig, duration=4.0, seed=9)
