@@ -54,7 +54,7 @@ from .diagnostics import SIGMA1_SAMPLES, identifiability, offset_warnings, passi
 from .dynamic import (MAX_WINDOWS, MAX_WINDOWS_PER_LOG, Window, find_windows, fixed_substeps, simulate_window,
                       smoothed_span, takes_part, window_error, window_residual)
 from .result import NAMES, FrictionFit
-from .ringdown import fit_ringdown
+from .ringdown import fit_ringdown, ringdown_curves
 from .segments import Segment, Signals, find_segments, signals_from_frame
 from .static import MIN_MAP_DOF, StaticFit, fit_static, friction_points, static_residual
 from .uncertainty import cluster_covariance, jacobian, raised_to
@@ -425,6 +425,8 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     if passivity:
         warnings.append(passivity)
     curves = _curves(signals, windows, final, static, nsub, mass)
+    if ringdown is not None:
+        curves["ringdown"] = ringdown_curves(ringdown, final, joint_sigma1, mass, nsub)
     record = joint.to_record(
         method="LuGre: steady-state map + simulation error of the mechanics (eq. 12) on short windows, joint "
                "least squares (lmfit least_squares); stderr cluster-robust over windows and map points",
@@ -434,7 +436,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
                   "windows_left_out": dropped, "jackknife_stderr": {**jack, **map_jack}, "force_offsets": offsets, "window_s": windows[0].y.size * windows[0].dt,
                   "windows": len(windows), "v_slow": v_slow, "transient_skip_m": skip,
                   "weights": {"dynamic_rms_m": rms_d * scale, "static_rms_N": rms_s},
-                  "ringdown": ringdown.to_record() if ringdown is not None else None,
+                  "ringdown": {**ringdown.to_record(), "joint_sigma1": joint_sigma1} if ringdown is not None else None,
                   "static": static_dirs, "lmfit_stderr": {p.name: p.stderr for p in joint.parameters}})
     record["parameters"] = {n: {"value": getattr(final, n), "stderr": stderr[n], "unit": _unit(n)} for n in NAMES}
     record["covariance"] = {"parameters": list(NAMES), "matrix": [[float(v) for v in row] for row in cov]}

@@ -15,7 +15,8 @@ def write_plots(fit: FrictionFit, directory: Path) -> list[Path]:
     """Write ``friction_map.png`` (the friction-velocity points per segment and the fitted map),
     ``friction_presliding.png`` (measured friction against displacement in the slow windows: the
     presliding hysteresis), ``friction_dynamic.png`` (simulated vs measured position of the windows
-    with the largest motion) into ``directory``; returns their paths.
+    with the largest motion) and, where sigma1 came from presliding ring-downs, ``friction_ringdown.png``
+    into ``directory``; returns their paths.
 
     Raises
     ------
@@ -73,7 +74,40 @@ def write_plots(fit: FrictionFit, directory: Path) -> list[Path]:
     axes.ravel()[0].legend(fontsize=7)
     fig.suptitle("simulation-error windows: measured vs simulated position")
     out.append(_save(fig, directory / "friction_dynamic.png"))
+    if "ringdown" in fit.curves:
+        out.append(_ringdown_figure(fit, directory / "friction_ringdown.png"))
     return out
+
+
+def _ringdown_figure(fit: FrictionFit, path: Path) -> Path:
+    """Six presliding ring-downs from 10 ms before to 150 ms after their largest position change:
+    measured, simulated with the ring-down's sigma1 and with the joint fit's."""
+    import matplotlib.pyplot as plt
+
+    rd = fit.curves["ringdown"]
+    joint = (fit.friction.fit.get("settings", {}).get("ringdown") or {}).get("joint_sigma1")
+    fig, axes = plt.subplots(3, 2, figsize=(9, 7))
+    shown = []
+    for _, part in rd.groupby("window"):
+        t = part["t"].to_numpy()
+        i = int(np.argmax(np.abs(np.diff(part["y_simulated"].to_numpy()))))
+        if t[-1] - t[i] >= 0.1:       # room for the ring-down inside the window
+            shown.append((part, i))
+    for ax, (part, i) in zip(axes.ravel(), shown[:: max(1, len(shown) // 6)]):
+        t, y = part["t"].to_numpy(), part["y_measured"].to_numpy()
+        sel = (t >= t[i] - 0.01) & (t <= t[i] + 0.15)
+        ax.plot(1e3 * (t[sel] - t[i]), 1e6 * (y[sel] - y[i]), ".", ms=2, label="measured")
+        ax.plot(1e3 * (t[sel] - t[i]), 1e6 * (part["y_simulated"].to_numpy()[sel] - y[i]), "-", lw=1,
+                label=f"sigma1 = {fit.friction.sigma1:.4g} N s/m (ring-down)")
+        ax.plot(1e3 * (t[sel] - t[i]), 1e6 * (part["y_joint"].to_numpy()[sel] - y[i]), "--", lw=0.8,
+                label=f"sigma1 = {joint:.4g} N s/m (joint fit)" if joint is not None else "joint fit's sigma1")
+        ax.set_title(f"{Path(str(part['log'].iloc[0])).stem} at {t[i]:.2f} s", fontsize=8)
+        ax.set_xlabel("t [ms]", fontsize=8)
+        ax.set_ylabel("y [um]", fontsize=8)
+        ax.tick_params(labelsize=7)
+    axes.ravel()[0].legend(fontsize=6)
+    fig.suptitle("presliding ring-downs: the bristle mode's damping is sigma1 + sigma2")
+    return _save(fig, path)
 
 
 def _save(fig, path: Path) -> Path:

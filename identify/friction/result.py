@@ -30,9 +30,10 @@ class FrictionFit:
     windows : the simulation-error windows (log, kind, t0, t1);
     warnings : identifiability, passivity, fit problems (one line each);
     curves : DataFrames ``map_points`` (log, t0, t1, v [m/s], friction [N], samples), ``map_fit``
-      (v, friction of the fitted map and of the dynamic fit), ``dynamic`` (log, window, t [s],
-      y_measured, y_simulated [m], start-state nuisances removed), ``presliding`` (log, window, y [m],
-      friction_measured, friction_simulated [N]);
+      (v, friction of the fitted map and of the dynamic fit), ``dynamic`` (log, window, kind, t [s],
+      y_measured, y_simulated [m], start-state nuisances removed, friction_measured, friction_simulated
+      [N]), and where sigma1 came from presliding ring-downs ``ringdown`` (log, window, t [s], y_measured,
+      y_simulated, y_joint [m]: with the ring-down's sigma1 and with the joint fit's);
     static : the map-only estimates (``{"both": {...}}``, or per direction ``positive``/``negative``
       with ``asymmetric``), values and stderr; rig : the rig geometry the logs were read with;
     logs : the logs used (``path``, ``sha256`` where read from a file);

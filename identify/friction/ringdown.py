@@ -24,11 +24,12 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
+import pandas as pd
 
 from servopneu.plant import LuGre
 
-from .dynamic import Window, white_noise_std
-from .startstate import WindowBatch, fit_with_starts, profiled_stderr
+from .dynamic import Window, simulate_window, white_noise_std
+from .startstate import WindowBatch, fit_with_starts, profiled_stderr, with_starts
 
 #: a window takes part if the 99th percentile of its measured |friction| stays below this fraction of Fs
 EXCITED_FRICTION = 0.5
@@ -106,3 +107,19 @@ def fit_ringdown(windows: Sequence[Window], lugre: LuGre, mass: float, nsub: int
     sd = profiled_stderr(batch, best.lugre, mass, nsub, best.starts, labels, vary=(False, True, False))
     stderr = sd.get("sigma1", math.inf)
     return RingdownFit(best.lugre.sigma1, stderr, tuple(excited), best.starts)
+
+
+def ringdown_curves(fit: RingdownFit, lugre: LuGre, joint_sigma1: float, mass: float, nsub: int) -> pd.DataFrame:
+    """The ring-down windows for a figure: per window (``window``, ``log``) t [s], y_measured [m],
+    y_simulated [m] with the ring-down's sigma1 and y_joint [m] with the joint fit's, both from the
+    window's estimated start state (the other five of ``lugre``), the start position eliminated as in
+    the fit (mean error removed)."""
+    rows = []
+    for k, win in enumerate(with_starts(fit.windows, fit.starts)):
+        cols = {}
+        for name, sigma1 in (("y_simulated", fit.sigma1), ("y_joint", joint_sigma1)):
+            y = simulate_window(win, dataclasses.replace(lugre, sigma1=sigma1), mass, nsub=nsub)
+            cols[name] = y + float(np.mean(win.y - y))
+        rows.append(pd.DataFrame({"log": win.log, "window": k, "t": win.t0 + np.arange(win.y.size) * win.dt,
+                                  "y_measured": win.y, **cols}))
+    return pd.concat(rows, ignore_index=True)

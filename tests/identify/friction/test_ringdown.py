@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
+
 import pytest
 
 from servopneu.datasets import SensorModel, SyntheticRig, presliding_runs, sticky_rig
@@ -66,3 +68,21 @@ def test_slow_presliding_sines_give_no_ringdown():
     nsub = fixed_substeps(truth, mass, windows[0].dt)
     assert excited_windows(windows, truth, mass) == []
     assert fit_ringdown(windows, truth, mass, nsub) is None
+
+
+@pytest.mark.parametrize("name, seed", [("stick-slip seals", 4), ("sticky", 6)])
+def test_ringdown_curves_explain_the_windows_to_the_noise(name, seed):
+    """With the ring-down's sigma1 the simulated positions differ from the measured ones by about the position
+    noise (RMS within 1.2 x its standard deviation) and by less than with a sigma1 2.5 times too large (the
+    joint fit's on the sticky rig)."""
+    from servopneu.identify.friction.ringdown import ringdown_curves
+
+    rig = TRUTHS[name]()
+    truth, mass = rig.truth.friction, rig.truth.rig.moving_mass
+    windows = _windows(rig, seed, amplitudes=(), frequencies=(), step_amplitudes=(3e-4,))
+    nsub = fixed_substeps(truth, mass, windows[0].dt)
+    fit = fit_ringdown(windows, dataclasses.replace(truth, sigma1=2.5 * truth.sigma1), mass, nsub)
+    curves = ringdown_curves(fit, dataclasses.replace(truth, sigma1=fit.sigma1), 2.5 * truth.sigma1, mass, nsub)
+    assert curves["window"].nunique() == len(fit.windows)
+    rms = {c: float(np.sqrt(np.mean((curves[c] - curves["y_measured"]) ** 2))) for c in ("y_simulated", "y_joint")}
+    assert rms["y_simulated"] < 1.2 * windows[0].y_std and rms["y_simulated"] < rms["y_joint"]

@@ -102,8 +102,17 @@ def test_motion_plan_identifies_sigma1_of_other_rigs(name, other_rig_fits):
     ringdown = fit.friction.fit["settings"]["ringdown"]
     if name == "sticky":
         assert ringdown["windows"] >= 8 and all("presliding-steps" in log for log in ringdown["logs"])
+        assert fit.curves["ringdown"]["window"].nunique() == ringdown["windows"]
     else:
-        assert ringdown is None
+        assert ringdown is None and "ringdown" not in fit.curves
+
+
+def test_the_ringdown_figure_is_written_where_sigma1_came_from_it(other_rig_fits, tmp_path):
+    from servopneu.identify.friction.plots import write_plots
+
+    names = [p.name for p in write_plots(other_rig_fits("sticky")[1], tmp_path / "sticky")]
+    assert "friction_ringdown.png" in names and (tmp_path / "sticky" / "friction_ringdown.png").stat().st_size > 10_000
+    assert "friction_ringdown.png" not in [p.name for p in write_plots(other_rig_fits("made-here")[1], tmp_path / "m")]
 
 
 def test_motion_plan_identifies_a_soft_friction_truth(tmp_path):
