@@ -54,7 +54,7 @@ from .diagnostics import SIGMA1_SAMPLES, identifiability, offset_warnings, passi
 from .dynamic import (MAX_WINDOWS, MAX_WINDOWS_PER_LOG, Window, find_windows, fixed_substeps, simulate_window,
                       smoothed_span, takes_part, window_error, window_residual)
 from .result import NAMES, FrictionFit
-from .ringdown import fit_ringdown, ringdown_curves
+from .ringdown import RINGDOWN_MIN_SAMPLES, RINGDOWN_UNCERTAINTY, fit_ringdown, ringdown_curves, ringdown_period
 from .segments import Segment, Signals, find_segments, signals_from_frame
 from .static import MIN_MAP_DOF, StaticFit, fit_static, friction_points, static_residual
 from .uncertainty import cluster_covariance, jacobian, raised_to
@@ -336,15 +336,26 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
                               x_scale="jac", diff_step=1e-4, ftol=1e-7, xtol=1e-7)
     final = lugre_of(joint.values())
     timings["joint"] = time.perf_counter() - clock
-    ringdown = None
+    ringdown, first_joint = None, final
     if final.sigma2 / final.sigma0 < SIGMA1_SAMPLES * windows[0].dt:
         # stiff bristles: the joint sigma1 rests on slips' break-away timing; where the data hold
-        # presliding ring-downs (position steps below break-away) sigma1 comes from those alone
+        # presliding ring-downs (position steps below break-away) sigma0 and sigma1 come from those, and
+        # the other four are refitted jointly with them held
         ringdown = fit_ringdown(all_windows, final, mass, nsub)
         if ringdown is not None:
-            say(f"friction: sigma1 {ringdown.sigma1:.4g} N s/m from {len(ringdown.windows)} presliding ring-down "
-                f"windows (joint fit {final.sigma1:.4g})")
-            joint_sigma1, final = final.sigma1, dataclasses.replace(final, sigma1=ringdown.sigma1)
+            say(f"friction: sigma0 {ringdown.sigma0:.4g} N/m, sigma1 {ringdown.sigma1:.4g} N s/m from "
+                f"{len(ringdown.windows)} presliding ring-down windows (joint fit {final.sigma0:.4g}, {final.sigma1:.4g})")
+            # where the samples resolve the ring (its period >= RINGDOWN_MIN_SAMPLES) sigma0 and sigma1 are the
+            # ring-downs' and the other four are refitted; else the joint sigma0 stands and sigma1 is refitted
+            if ringdown_period(ringdown.sigma0, mass) >= RINGDOWN_MIN_SAMPLES * windows[0].dt:
+                held = dataclasses.replace(final, sigma0=ringdown.sigma0, sigma1=ringdown.sigma1)
+                joint = fit_least_squares(joint_residual, joint_parameters(held), fixed=("sigma0", "sigma1"),
+                                          expressions={"Fs": "Fc + Fs_excess"}, x_scale="jac", diff_step=1e-4,
+                                          ftol=1e-7, xtol=1e-7)
+                final = lugre_of(joint.values())
+            else:
+                ringdown = fit_ringdown(ringdown.windows, final, mass, nsub, vary_sigma0=False)
+                final = dataclasses.replace(final, sigma1=ringdown.sigma1)
             timings["ringdown"] = time.perf_counter() - clock
 
     # uncertainty: cluster-robust covariance, clusters = windows and map points
@@ -383,7 +394,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
         i = NAMES.index(n)
         floor[i] = math.hypot(max(floor[i], map_jack.get(n, 0.0)), getattr(final, n) - static.values[n])
     for n, se in jack.items():
-        if n == "sigma1" and ringdown is not None:
+        if ringdown is not None and n in ringdown.stderr:
             continue
         # the windows' cluster-robust stderr with the start states profiled out, plus the same Type B
         # terms; vs (where the windows fitted it, the map leaving it free) also the joint stage's shift
@@ -404,19 +415,25 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
         floor[NAMES.index("sigma1")] = max(floor[NAMES.index("sigma1")], final.sigma1)
     cov = raised_to(cov, floor)
     if ringdown is not None:
-        # sigma1 fitted alone with the other five held: no correlation with them is estimated
-        i = NAMES.index("sigma1")
-        cov[i, :] = cov[:, i] = 0.0
-        cov[i, i] = ringdown.stderr ** 2 + ((calibration ** 2 + METHOD_UNCERTAINTY["sigma1"] ** 2) * final.sigma1 ** 2)
+        # sigma1 (and sigma0 where the ring contradicted the joint one) fitted on the ring-downs with the
+        # others held: no correlation estimated
+        for n in ringdown.stderr:
+            i = NAMES.index(n)
+            cov[i, :] = cov[:, i] = 0.0
+            cov[i, i] = ringdown.stderr[n] ** 2 + (calibration ** 2 + RINGDOWN_UNCERTAINTY[n] ** 2) * values[i] ** 2
     stderr = {n: float(math.sqrt(max(cov[i, i], 0.0))) for i, n in enumerate(NAMES)}
     timings["covariance"] = time.perf_counter() - clock
 
     warnings = list(static.warnings) + [f"joint fit: {w}" for w in joint.warnings]
     warnings += identifiability(final, stderr, cov, static, windows, segments, ringdown is not None)
     if ringdown is not None:
-        warnings.append(f"sigma1 from {len(ringdown.windows)} presliding ring-down windows alone (the bristles are "
-                        f"stiff: sigma2/sigma0 = {1e3 * final.sigma2 / final.sigma0:.2g} ms; the joint fit, which rests "
-                        f"on the break-away timing of slips, gave {joint_sigma1:.4g} N s/m)")
+        taken = "sigma0 and sigma1" if "sigma0" in ringdown.stderr else "sigma1"
+        warnings.append(f"{taken} from {len(ringdown.windows)} presliding ring-down windows (the bristles are stiff: "
+                        f"sigma2/sigma0 = {1e3 * final.sigma2 / final.sigma0:.2g} ms; the joint fit, whose sigma1 rests "
+                        f"on the break-away timing of slips, gave sigma1 = {first_joint.sigma1:.4g} N s/m"
+                        + (f" and sigma0 = {first_joint.sigma0:.4g} N/m; the ring's frequency gives sigma0)"
+                           if "sigma0" in ringdown.stderr else "; the ring is too fast for the sample rate to give "
+                           "sigma0: the joint one kept)"))
     if vs_from_windows:
         warnings.append(f"vs fitted to the stick-slip of the simulation windows, the map leaving it free: "
                         f"{1e3 * dyn.vs:.3g} mm/s there, {1e3 * final.vs:.3g} +- {1e3 * stderr['vs']:.2g} mm/s jointly")
@@ -426,7 +443,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
         warnings.append(passivity)
     curves = _curves(signals, windows, final, static, nsub, mass)
     if ringdown is not None:
-        curves["ringdown"] = ringdown_curves(ringdown, final, joint_sigma1, mass, nsub)
+        curves["ringdown"] = ringdown_curves(ringdown, final, first_joint, mass, nsub)
     record = joint.to_record(
         method="LuGre: steady-state map + simulation error of the mechanics (eq. 12) on short windows, joint "
                "least squares (lmfit least_squares); stderr cluster-robust over windows and map points",
@@ -436,7 +453,8 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
                   "windows_left_out": dropped, "jackknife_stderr": {**jack, **map_jack}, "force_offsets": offsets, "window_s": windows[0].y.size * windows[0].dt,
                   "windows": len(windows), "v_slow": v_slow, "transient_skip_m": skip,
                   "weights": {"dynamic_rms_m": rms_d * scale, "static_rms_N": rms_s},
-                  "ringdown": {**ringdown.to_record(), "joint_sigma1": joint_sigma1} if ringdown is not None else None,
+                  "ringdown": {**ringdown.to_record(), "joint_sigma0": first_joint.sigma0,
+                               "joint_sigma1": first_joint.sigma1} if ringdown is not None else None,
                   "static": static_dirs, "lmfit_stderr": {p.name: p.stderr for p in joint.parameters}})
     record["parameters"] = {n: {"value": getattr(final, n), "stderr": stderr[n], "unit": _unit(n)} for n in NAMES}
     record["covariance"] = {"parameters": list(NAMES), "matrix": [[float(v) for v in row] for row in cov]}

@@ -81,11 +81,12 @@ def write_plots(fit: FrictionFit, directory: Path) -> list[Path]:
 
 def _ringdown_figure(fit: FrictionFit, path: Path) -> Path:
     """Six presliding ring-downs from 10 ms before to 150 ms after their largest position change:
-    measured, simulated with the ring-down's sigma1 and with the joint fit's."""
+    measured, simulated with the ring-down's sigma0, sigma1 and with the joint fit's."""
     import matplotlib.pyplot as plt
 
     rd = fit.curves["ringdown"]
-    joint = (fit.friction.fit.get("settings", {}).get("ringdown") or {}).get("joint_sigma1")
+    record = fit.friction.fit.get("settings", {}).get("ringdown") or {}
+    joint = (record.get("joint_sigma0"), record.get("joint_sigma1"))
     fig, axes = plt.subplots(3, 2, figsize=(9, 7))
     shown = []
     for _, part in rd.groupby("window"):
@@ -98,9 +99,10 @@ def _ringdown_figure(fit: FrictionFit, path: Path) -> Path:
         sel = (t >= t[i] - 0.01) & (t <= t[i] + 0.15)
         ax.plot(1e3 * (t[sel] - t[i]), 1e6 * (y[sel] - y[i]), ".", ms=2, label="measured")
         ax.plot(1e3 * (t[sel] - t[i]), 1e6 * (part["y_simulated"].to_numpy()[sel] - y[i]), "-", lw=1,
-                label=f"sigma1 = {fit.friction.sigma1:.4g} N s/m (ring-down)")
+                label=f"sigma0 {fit.friction.sigma0:.4g} N/m, sigma1 {fit.friction.sigma1:.4g} N s/m (ring-down)")
         ax.plot(1e3 * (t[sel] - t[i]), 1e6 * (part["y_joint"].to_numpy()[sel] - y[i]), "--", lw=0.8,
-                label=f"sigma1 = {joint:.4g} N s/m (joint fit)" if joint is not None else "joint fit's sigma1")
+                label=(f"sigma0 {joint[0]:.4g} N/m, sigma1 {joint[1]:.4g} N s/m (joint fit)" if None not in joint
+                       else "joint fit"))
         ax.set_title(f"{Path(str(part['log'].iloc[0])).stem} at {t[i]:.2f} s", fontsize=8)
         ax.set_xlabel("t [ms]", fontsize=8)
         ax.set_ylabel("y [um]", fontsize=8)

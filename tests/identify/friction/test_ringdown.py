@@ -1,16 +1,17 @@
-"""sigma1 from presliding ring-downs (identify/friction/ringdown.py) on stiff bristles.
+"""sigma0 and sigma1 from presliding ring-downs (identify/friction/ringdown.py) on stiff bristles.
 
 Truths set here (none of them the code's defaults), each simulated under the lab's cascade loop
 (datasets.presliding_runs, typical sensors: 15 um position noise at 1 kHz): a train of 0.3 mm position
-steps makes the bristle mode ring; sigma1 fitted alone on those windows, the other five at the truth and
-sigma1 started 2.5 times too high (where the joint fit put it on the sticky rig), must come back within
-20 % (issue 9 asks 40 %) with the truth inside 3 reported stderr. Slow presliding sines do not excite the
-mode: no ring-down fit from them.
+steps makes the bristle mode ring; sigma0 and sigma1 fitted on those windows, the other four at the truth,
+started 30 % high and 2.5 times too high (where the joint fit put sigma1 on the sticky rig), must come back
+within 5 % and 20 % (issue 9 asks 20 % and 40 %) with the truth inside 3 reported stderr (cluster-robust
+and RINGDOWN_UNCERTAINTY in quadrature, as identify friction reports them). Slow presliding sines do not excite the mode: no ring-down fit from them.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -18,7 +19,7 @@ import pytest
 
 from servopneu.datasets import SensorModel, SyntheticRig, presliding_runs, sticky_rig
 from servopneu.identify.friction.dynamic import find_windows, fixed_substeps
-from servopneu.identify.friction.ringdown import EXCITED_FRICTION, excited_windows, fit_ringdown
+from servopneu.identify.friction.ringdown import EXCITED_FRICTION, RINGDOWN_UNCERTAINTY, excited_windows, fit_ringdown
 from servopneu.identify.friction.segments import signals_from_frame
 from servopneu.plant import Bundle, LuGre, RigGeometry
 
@@ -51,12 +52,20 @@ def test_ringdown_recovers_sigma1_on_stiff_bristles(name, seed):
     rig = TRUTHS[name]()
     truth, mass = rig.truth.friction, rig.truth.rig.moving_mass
     windows = _windows(rig, seed, amplitudes=(), frequencies=(), step_amplitudes=(3e-4,))
-    start = dataclasses.replace(truth, sigma1=2.5 * truth.sigma1)
+    start = dataclasses.replace(truth, sigma0=1.3 * truth.sigma0, sigma1=2.5 * truth.sigma1)
     fit = fit_ringdown(windows, start, mass, fixed_substeps(truth, mass, windows[0].dt))
     assert fit is not None and len(fit.windows) >= 8
+    assert fit.sigma0 == pytest.approx(truth.sigma0, rel=0.05), (name, fit.sigma0, truth.sigma0)
     assert fit.sigma1 == pytest.approx(truth.sigma1, rel=0.2), (name, fit.sigma1, truth.sigma1)
-    assert abs(fit.sigma1 - truth.sigma1) < 3 * max(fit.stderr, 0.15 * fit.sigma1)
-    assert 0 < fit.stderr < 0.2 * fit.sigma1
+    for n in ("sigma0", "sigma1"):  # the stderr the pipeline reports: cluster-robust and Type B in quadrature
+        reported = math.hypot(fit.stderr[n], RINGDOWN_UNCERTAINTY[n] * getattr(fit, n))
+        assert abs(getattr(fit, n) - getattr(truth, n)) < 3 * reported, (name, n)
+    assert 0 < fit.stderr["sigma1"] < 0.2 * fit.sigma1 and 0 < fit.stderr["sigma0"] < 0.05 * fit.sigma0
+    # sigma1 alone, sigma0 held (where the joint fit's sigma0 stands): sigma0 untouched, sigma1 as well found
+    held = fit_ringdown(windows, dataclasses.replace(truth, sigma1=2.5 * truth.sigma1), mass,
+                        fixed_substeps(truth, mass, windows[0].dt), vary_sigma0=False)
+    assert held.sigma0 == pytest.approx(truth.sigma0, rel=1e-12) and set(held.stderr) == {"sigma1"}
+    assert held.sigma1 == pytest.approx(truth.sigma1, rel=0.2), (name, held.sigma1, truth.sigma1)
     # every window used stays below break-away
     assert all(abs(w.friction).max() < EXCITED_FRICTION * truth.Fs * 1.2 for w in fit.windows)
 
@@ -81,8 +90,9 @@ def test_ringdown_curves_explain_the_windows_to_the_noise(name, seed):
     truth, mass = rig.truth.friction, rig.truth.rig.moving_mass
     windows = _windows(rig, seed, amplitudes=(), frequencies=(), step_amplitudes=(3e-4,))
     nsub = fixed_substeps(truth, mass, windows[0].dt)
-    fit = fit_ringdown(windows, dataclasses.replace(truth, sigma1=2.5 * truth.sigma1), mass, nsub)
-    curves = ringdown_curves(fit, dataclasses.replace(truth, sigma1=fit.sigma1), 2.5 * truth.sigma1, mass, nsub)
+    wrong = dataclasses.replace(truth, sigma1=2.5 * truth.sigma1)
+    fit = fit_ringdown(windows, wrong, mass, nsub)
+    curves = ringdown_curves(fit, dataclasses.replace(truth, sigma0=fit.sigma0, sigma1=fit.sigma1), wrong, mass, nsub)
     assert curves["window"].nunique() == len(fit.windows)
     rms = {c: float(np.sqrt(np.mean((curves[c] - curves["y_measured"]) ** 2))) for c in ("y_simulated", "y_joint")}
     assert rms["y_simulated"] < 1.2 * windows[0].y_std and rms["y_simulated"] < rms["y_joint"]
