@@ -1,6 +1,6 @@
 """identify friction on a heavy carriage with stiff seals (a truth set here, unlike the synthetic rigs):
 M = 8 kg, sigma0 = 4e4 N/m, sigma2/sigma0 = 2.25 ms (below 3 samples at 1 kHz), an 11 Hz bristle mode.
-Motion runs, presliding sines and identify plan's presliding step trains under the lab's loop, as ROS 2
+Motion runs, a presliding sine and a train of identify plan's 0.3 mm presliding steps under the lab's loop, as ROS 2
 logs with a rig file. The joint fit's slips put sigma0 18 % and sigma1 200 % high here (33 % and 650 % on
 the plan's rehearsal of this truth); the step trains' ring-downs (89 samples per bristle period: their
 frequency is sqrt(sigma0/M)) give sigma0 and sigma1 (identify/friction/ringdown.py) and the other four are
@@ -29,8 +29,7 @@ def heavy_fit(tmp_path_factory):
     rig = SyntheticRig("heavy", paper.replace(rig=geometry, friction=HEAVY), SensorModel.typical(geometry.stroke),
                        controller_bundle=paper.replace(rig=geometry), description="test truth heavy")
     runs = motion_runs(rig, (0.005, 0.01, 0.02, 0.04, 0.08, 0.16, 0.32), 2, cruise_time=2.0, hold=0.5, lead=0.3)
-    runs += presliding_runs(rig, amplitudes=(5e-4, 3e-3), frequencies=(0.25,), cycles=1.0, seed=2,
-                            step_amplitudes=(1e-4, 3e-4))
+    runs += presliding_runs(rig, amplitudes=(3e-3,), frequencies=(0.25,), cycles=1.0, seed=2, step_amplitudes=(3e-4,))
     directory = tmp_path_factory.mktemp("heavy")
     paths = [write_ros2_log(directory / f"{r.name}.mcap", r.frame, seed=30 + k) for k, r in enumerate(runs)]
     rig_file = directory / "rig.toml"

@@ -18,11 +18,13 @@ from plan_rigs import RIGS, rig_file as _rig_file
 
 
 def _rehearse_motion(root, rig: SyntheticRig) -> tuple:
-    """The rig's motion and presliding plan (7 speeds 5 mm/s - 0.32 m/s, 2 s cruise: a lab's short session),
-    rehearsed as ROS 2 logs under the lab's cascade controller with its nominal compensation."""
+    """The rig's motion and presliding plan (7 speeds 5 mm/s - 0.32 m/s, 2 s cruise, one train of 0.3 mm
+    presliding steps: a lab's short session), rehearsed as ROS 2 logs under the lab's cascade controller with
+    its nominal compensation."""
     rig_file = _rig_file(root, rig)
     plan = make_plan(rig_file, only="motion,presliding", motion_speeds=7, min_speed=0.005, max_ramp_speed=0.32,
-                     cruise_time=2.0, presliding_amplitudes=(5e-4, 3e-3), presliding_frequencies=(0.25,))
+                     cruise_time=2.0, presliding_amplitudes=(5e-4, 3e-3), presliding_frequencies=(0.25,),
+                     presliding_step_amplitudes=(3e-4,))
     return rig, rig_file, plan, rehearse(plan, rig, root / "logs", seed=3)
 
 
