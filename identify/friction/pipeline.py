@@ -354,8 +354,9 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
                                           ftol=1e-7, xtol=1e-7)
                 final = lugre_of(joint.values())
             else:
+                # (the joint sigma0's quarter period may pick fewer windows: then no ring-down at all)
                 ringdown = fit_ringdown(ringdown.windows, final, mass, nsub, vary_sigma0=False)
-                final = dataclasses.replace(final, sigma1=ringdown.sigma1)
+                final = final if ringdown is None else dataclasses.replace(final, sigma1=ringdown.sigma1)
             timings["ringdown"] = time.perf_counter() - clock
 
     # uncertainty: cluster-robust covariance, clusters = windows and map points
@@ -415,8 +416,8 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
         floor[NAMES.index("sigma1")] = max(floor[NAMES.index("sigma1")], final.sigma1)
     cov = raised_to(cov, floor)
     if ringdown is not None:
-        # sigma1 (and sigma0 where the ring contradicted the joint one) fitted on the ring-downs with the
-        # others held: no correlation estimated
+        # sigma1 (and sigma0 where the samples resolve the ring) fitted on the ring-downs with the others
+        # held: no correlation estimated
         for n in ringdown.stderr:
             i = NAMES.index(n)
             cov[i, :] = cov[:, i] = 0.0
