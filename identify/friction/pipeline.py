@@ -339,8 +339,8 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     ringdown, first_joint = None, final
     if final.sigma2 / final.sigma0 < SIGMA1_SAMPLES * windows[0].dt:
         # stiff bristles: the joint sigma1 rests on slips' break-away timing; where the data hold
-        # presliding ring-downs (position steps below break-away) sigma0 and sigma1 come from those, and
-        # the other four are refitted jointly with them held
+        # presliding ring-downs (position steps below break-away) sigma1, and sigma0 where the ring is
+        # resolved, come from those
         ringdown = fit_ringdown(all_windows, final, mass, nsub)
         if ringdown is not None:
             say(f"friction: sigma0 {ringdown.sigma0:.4g} N/m, sigma1 {ringdown.sigma1:.4g} N s/m from "

@@ -35,7 +35,7 @@ import pandas as pd
 
 from servopneu.plant import LuGre
 
-from .dynamic import Window, simulate_window, white_noise_std
+from .dynamic import Window, white_noise_std, window_error
 from .startstate import WindowBatch, fit_with_starts, profiled_stderr, with_starts
 
 #: a window takes part if the 99th percentile of its measured |friction| stays below this fraction of Fs
@@ -140,10 +140,8 @@ def ringdown_curves(fit: RingdownFit, lugre: LuGre, joint: LuGre, mass: float, n
     fit (mean error removed)."""
     rows = []
     for k, win in enumerate(with_starts(fit.windows, fit.starts)):
-        cols = {}
-        for name, model in (("y_simulated", lugre), ("y_joint", joint)):
-            y = simulate_window(win, model, mass, nsub=nsub)
-            cols[name] = y + float(np.mean(win.y - y))
         rows.append(pd.DataFrame({"log": win.log, "window": k, "t": win.t0 + np.arange(win.y.size) * win.dt,
-                                  "y_measured": win.y, **cols}))
+                                  "y_measured": win.y,
+                                  "y_simulated": win.y + window_error(win, lugre, mass, nsub),
+                                  "y_joint": win.y + window_error(win, joint, mass, nsub)}))
     return pd.concat(rows, ignore_index=True)
