@@ -7,15 +7,14 @@ part (errors, geometry, parameters) does not compile the simulator's numba kerne
 from __future__ import annotations
 
 from types import MappingProxyType
+from typing import TYPE_CHECKING
 
 from servopneu._lazy import lazy_namespace
-from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # static checkers and IDEs see the eager imports
     from .cascade import PAPER_GAINS, CascadeController, StabilityReport, smoothing_m  # noqa: F401
     from .loop import SensorNoise, closed_loop, tracking_error  # noqa: F401
-    from .references import (CallableReference, PaperPolynomial, PaperSine, Reference, StepTrain,  # noqa: F401
-                             make_reference, smooth_step)
+    from .references import CallableReference, PaperPolynomial, PaperSine, Reference, StepTrain, make_reference, smooth_step  # noqa: F401
     from .settings import ControllerSettings  # noqa: F401
 
 # public name -> module (relative to this package) that defines it

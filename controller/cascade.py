@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -149,7 +150,7 @@ class CascadeController:
             )
 
     @classmethod
-    def from_settings(cls, bundle: Bundle, settings: Any) -> "CascadeController":
+    def from_settings(cls, bundle: Bundle, settings: Any) -> CascadeController:
         """The controller a rig file's ``[controller]`` table (or an object of settings) describes.
 
         Parameters

@@ -59,7 +59,7 @@ class SensorNoise:
             object.__setattr__(self, name, check_number(f"noise.{name}", getattr(self, name), unit, lower=0.0))
 
     @classmethod
-    def typical(cls, stroke: float = 1.0) -> "SensorNoise":
+    def typical(cls, stroke: float = 1.0) -> SensorNoise:
         """A potentiometer on a 16-bit ADC over the stroke, piezoresistive pressure sensors
         (0-10 bar, 16-bit, 0.05 % noise): what the paper's dSPACE rig would log.
 

@@ -11,8 +11,9 @@ Each 2 s transition uses tau = (t - t0)/2 s, then a 2 s hold; the cycle repeats 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -233,7 +234,7 @@ class CallableReference(Reference):
         t = np.atleast_1d(np.asarray(t, dtype=float))
         try:
             out = np.asarray(self.function(t), dtype=float)
-        except Exception as exc:  # noqa: BLE001 - a user function; say which and why
+        except Exception as exc:
             raise InputError(f"reference: the callable raised {type(exc).__name__}: {exc}") from exc
         if out.shape != (4, t.size):
             raise InputError(f"reference: expected the callable to return (y_d, dy_d, ddy_d, dddy_d) "

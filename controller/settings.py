@@ -11,9 +11,10 @@ their defaults from here, and both check values with :func:`check_setting`.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any
 
 from servopneu.plant.errors import ParameterError
 from servopneu.plant.parameters import check_keys, check_number
@@ -181,7 +182,7 @@ class ControllerSettings:
         return tuple(key_of(f.name) for f in dataclasses.fields(cls))
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], where: str = "[controller]") -> "ControllerSettings":
+    def from_dict(cls, data: Mapping[str, Any], where: str = "[controller]") -> ControllerSettings:
         """From a ``[controller]`` table (key ``lambda``); missing keys take the defaults.
 
         Parameters

@@ -7,13 +7,36 @@ part (errors, geometry, parameters) does not compile the simulator's numba kerne
 from __future__ import annotations
 
 from types import MappingProxyType
-
-from servopneu._lazy import lazy_namespace
 from typing import TYPE_CHECKING
 
+from servopneu._lazy import lazy_namespace
+
 if TYPE_CHECKING:  # static checkers and IDEs see the eager imports
-    from .experiments import DEFAULT_SPEEDS, DEFAULT_VALVE_AMPLITUDES, SAMPLE_PERIOD, RampReference, Run, SlowSine, motion_runs, presliding_runs, stream_seed, tracking_runs, valve_steps  # noqa: F401
-    from .dataset import EXPERIMENTS, FORMATS, FULL_SETTINGS, QUICK_SETTINGS, DatasetFile, DatasetManifest, cache_dir, default_dataset, generate, sha256_file  # noqa: F401
+    from .dataset import (  # noqa: F401
+        EXPERIMENTS,
+        FORMATS,
+        FULL_SETTINGS,
+        QUICK_SETTINGS,
+        DatasetFile,
+        DatasetManifest,
+        cache_dir,
+        default_dataset,
+        generate,
+        sha256_file,
+    )
+    from .experiments import (  # noqa: F401
+        DEFAULT_SPEEDS,
+        DEFAULT_VALVE_AMPLITUDES,
+        SAMPLE_PERIOD,
+        RampReference,
+        Run,
+        SlowSine,
+        motion_runs,
+        presliding_runs,
+        stream_seed,
+        tracking_runs,
+        valve_steps,
+    )
     from .rigs import RIGS, SensorModel, SyntheticRig, get_rig, iso_valve_rig, paper_rig, sticky_rig  # noqa: F401
 
 # public name -> module (relative to this package) that defines it

@@ -17,21 +17,22 @@ alone (the manifest is what the data set is).
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
-import time
-import argparse
 import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
 from servopneu.plant.bundle import software_version
-from servopneu.plant.files import atomic_write_text, sha256_file
 from servopneu.plant.errors import InputError
+from servopneu.plant.files import atomic_write_text, sha256_file
 
 from . import logformat
 from .experiments import Run, motion_runs, presliding_runs, stream_seed, tracking_runs, valve_steps
@@ -206,7 +207,7 @@ class DatasetManifest:
         return path
 
     @classmethod
-    def load(cls, directory: str | os.PathLike[str]) -> "DatasetManifest":
+    def load(cls, directory: str | os.PathLike[str]) -> DatasetManifest:
         """Read ``directory/manifest.json``.
 
         Parameters

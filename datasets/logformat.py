@@ -36,10 +36,11 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -245,7 +246,7 @@ def write_log(
         dumps = json.JSONEncoder(allow_nan=False, separators=(",", ":")).encode
         for k in range(len(ns_list)):
             stamp = {"sec": sec[k], "nsec": nsec[k]}
-            for (lt, sigs), channel_id in zip(topics, channel_ids):
+            for (_, sigs), channel_id in zip(topics, channel_ids):
                 message = {"timestamp": stamp}
                 for s in sigs:
                     message[s] = columns[s][k]

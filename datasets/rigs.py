@@ -20,9 +20,10 @@ A :class:`SyntheticRig` is what a lab has on its bench without knowing it exactl
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -89,7 +90,7 @@ class SensorModel:
                 raise InputError(f"sensors.{name}: expected an integer number of bits in 1..32, found {bits!r}")
 
     @classmethod
-    def typical(cls, stroke: float = 1.0, **changes: Any) -> "SensorModel":
+    def typical(cls, stroke: float = 1.0, **changes: Any) -> SensorModel:
         """A potentiometer on a 16-bit ADC over the stroke [m] (20 um noise), 0-10 bar absolute
         16-bit pressure sensors (300 Pa noise, 0.03 % of span) — the values of
         :meth:`servopneu.controller.SensorNoise.typical` — and a 500 Pa supply sensor.

@@ -27,8 +27,9 @@ Example: a steady-state friction curve with ``Fs >= Fc`` as an expression::
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -212,7 +213,7 @@ def _check_parameters(parameters: Sequence[Parameter], fixed: Sequence[str],
 def _lmfit_parameters(by_name: Mapping[str, Parameter], fixed: Sequence[str], expressions: Mapping[str, str]):
     """lmfit.Parameters with the exact bounds of varied parameters; fixed and derived ones unbounded
     so that lmfit never clips them (derived values are checked against their bounds by the caller)."""
-    import lmfit   # the only lmfit import of the project; deferred to keep ``identify`` start-up fast
+    import lmfit  # the only lmfit import of the project; deferred to keep ``identify`` start-up fast
 
     params = lmfit.Parameters()
     for name, p in by_name.items():
@@ -287,7 +288,7 @@ def _bound_warnings(by_name: Mapping[str, Parameter], values: Mapping[str, float
     return out
 
 
-def _refined_covariance(wrapped: "_Residual", params: Any, varied: Sequence[str], by_name: Mapping[str, Parameter],
+def _refined_covariance(wrapped: _Residual, params: Any, varied: Sequence[str], by_name: Mapping[str, Parameter],
                         scale_covar: bool) -> tuple[np.ndarray | None, dict[str, float] | None]:
     """The covariance of the varied parameters and the stderr of every parameter, when lmfit's Jacobian at
     the solution was singular because a relative finite-difference step vanished: a parameter fitted to

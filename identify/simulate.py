@@ -18,7 +18,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-
 from .logs.reader import read_log
 from .metrics import tracking_errors
 

@@ -12,18 +12,34 @@ part (errors, geometry, parameters) does not compile the simulator's numba kerne
 from __future__ import annotations
 
 from types import MappingProxyType
+from typing import TYPE_CHECKING
 
 from servopneu._lazy import lazy_namespace
-from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # static checkers and IDEs see the eager imports
     from .bundle import FORMAT, Bundle  # noqa: F401
     from .bundle_section import write_bundle_section  # noqa: F401
+    from .chambers import pressure_rates  # noqa: F401
+    from .errors import (  # noqa: F401
+        AccuracyWarning,
+        BundleError,
+        InputError,
+        MissingSectionError,
+        ParameterError,
+        ServopneuError,
+        StabilityWarning,
+    )
     from .files import atomic_write, atomic_write_text, sha256_file  # noqa: F401
     from .fitrecord import FitRecord  # noqa: F401
-    from .chambers import pressure_rates  # noqa: F401
-    from .errors import AccuracyWarning, BundleError, InputError, MissingSectionError, ParameterError, ServopneuError, StabilityWarning  # noqa: F401
-    from .friction import LuGre, bristle_rate, bristle_update, constant_velocity_transient, friction_force, steady_state_friction, stribeck  # noqa: F401
+    from .friction import (  # noqa: F401
+        LuGre,
+        bristle_rate,
+        bristle_update,
+        constant_velocity_transient,
+        friction_force,
+        steady_state_friction,
+        stribeck,
+    )
     from .parameters import Bounds, Parameter  # noqa: F401
     from .rig import P_ATM, RHO0, T0, RigGeometry  # noqa: F401
     from .simulator import DEFAULT_MAX_STEP, simulate, simulate_mechanics  # noqa: F401

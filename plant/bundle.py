@@ -12,10 +12,11 @@ import datetime as _dt
 import json
 import math
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -150,7 +151,7 @@ class Bundle:
         return value
 
     @classmethod
-    def paper(cls) -> "Bundle":
+    def paper(cls) -> Bundle:
         """The paper's rig: its geometry and LuGre values, 7 bar absolute supply (assumed), and a
         Perondi-Guenther valve map consistent with Q_N = 420 L/min and the 4 % dead zone.
 
@@ -165,7 +166,7 @@ class Bundle:
             {"created": None, "software": software_version(), "source": "Bundle.paper()", "logs": []},
         )
 
-    def replace(self, **changes: Any) -> "Bundle":
+    def replace(self, **changes: Any) -> Bundle:
         """A copy with some sections replaced.
 
         Parameters
@@ -205,7 +206,7 @@ class Bundle:
         return data
 
     @classmethod
-    def from_dict(cls, data: Any, source: str = "bundle") -> "Bundle":
+    def from_dict(cls, data: Any, source: str = "bundle") -> Bundle:
         """Validate and build a bundle from its JSON object.
 
         Parameters
@@ -248,7 +249,7 @@ class Bundle:
             raise BundleError(f"{source}: {exc}") from None
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> "Bundle":
+    def load(cls, path: str | os.PathLike[str]) -> Bundle:
         """Read and validate a bundle file.
 
         Parameters
@@ -302,7 +303,7 @@ def utc_now() -> str:
     -------
     str : ISO 8601 UTC to the second ("2026-12-16T14:31:21+00:00")
     """
-    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
 
 def dump_json(data: Mapping[str, Any]) -> str:

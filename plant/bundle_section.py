@@ -13,8 +13,9 @@ from __future__ import annotations
 import json
 import math
 import os
+from collections.abc import Iterable, Mapping
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 from .bundle import OPTIONAL_SECTIONS, SECTIONS, Bundle, read_json, software_version, utc_now
 from .errors import BundleError

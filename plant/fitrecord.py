@@ -21,8 +21,9 @@ record and validated (an error names the key); any other ``fit`` object is an ol
 from __future__ import annotations
 
 import copy
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -256,7 +257,7 @@ class FitRecord:
         })
 
     @classmethod
-    def from_dict(cls, data: Any, where: str = "fit") -> "FitRecord":
+    def from_dict(cls, data: Any, where: str = "fit") -> FitRecord:
         """Read and validate a record; messages name ``where`` and the offending key.
 
         Parameters
@@ -331,4 +332,4 @@ def fit_section(data: Mapping[str, Any], where: str) -> dict[str, Any]:
     return dict(fit)
 
 
-__all__ = ["FitRecord", "RECORD_KEYS", "STATISTICS_KEYS", "check_statistics", "fit_section", "is_record"]
+__all__ = ["RECORD_KEYS", "STATISTICS_KEYS", "FitRecord", "check_statistics", "fit_section", "is_record"]

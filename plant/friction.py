@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import math
 import warnings
-from types import MappingProxyType
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from types import MappingProxyType
+from typing import Any
 
 import numpy as np
 
@@ -171,7 +172,7 @@ class LuGre:
             raise BundleError(f"friction stderr: unknown parameter {sorted(unknown)[0]!r}")
 
     @classmethod
-    def paper(cls) -> "LuGre":
+    def paper(cls) -> LuGre:
         """The DGPL-25 values of the paper's Experimental Results.
 
         Returns
@@ -182,7 +183,7 @@ class LuGre:
         return cls(sigma0=4500.0, sigma1=93.13, sigma2=89.86, Fc=32.9, Fs=38.5, vs=0.02)
 
     @classmethod
-    def canudas1995(cls) -> "LuGre":
+    def canudas1995(cls) -> LuGre:
         """The benchmark set of Canudas de Wit et al. (1995), IEEE TAC 40(3) (unit mass).
 
         Returns
@@ -285,7 +286,7 @@ class LuGre:
         }
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], where: str = "friction") -> "LuGre":
+    def from_dict(cls, data: Mapping[str, Any], where: str = "friction") -> LuGre:
         """Read the bundle's ``friction`` section.
 
         Parameters

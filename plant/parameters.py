@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import difflib
 import math
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -73,7 +74,7 @@ class Parameter:
         return {"value": self.value, "stderr": self.stderr, "unit": self.unit}
 
     @classmethod
-    def from_dict(cls, name: str, data: Mapping[str, Any], unit: str, **kwargs: Any) -> "Parameter":
+    def from_dict(cls, name: str, data: Mapping[str, Any], unit: str, **kwargs: Any) -> Parameter:
         """Read ``{"value": …, "stderr": …, "unit": …}``; the unit, if given, must match.
 
         Parameters

@@ -6,8 +6,9 @@ ISO 8778 for the reference state used by ISO 6358 (rho0, T0).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
-from typing import Any, Mapping
+from typing import Any
 
 from .errors import BundleError, ParameterError
 from .parameters import check_keys, check_number
@@ -71,7 +72,7 @@ class RigGeometry:
             raise BundleError(f"rig.heat_capacity_ratio: expected >= 1, found {self.heat_capacity_ratio:g}")
 
     @classmethod
-    def paper(cls) -> "RigGeometry":
+    def paper(cls) -> RigGeometry:
         """The DGPL-25 / MPYE rig of the paper, with the assumed 7 bar absolute supply.
 
         Returns
@@ -112,7 +113,7 @@ class RigGeometry:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], where: str = "rig") -> "RigGeometry":
+    def from_dict(cls, data: Mapping[str, Any], where: str = "rig") -> RigGeometry:
         """Build from a mapping; missing keys fall back to the paper's rig, unknown keys are an error.
 
         Parameters

@@ -6,8 +6,8 @@ log reader (``identify``) name the same signals in the same order.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from types import MappingProxyType
-from typing import Mapping
 
 #: every signal of the workbench, in the column order of read and written logs, with its SI unit:
 #: position y [m] (0 at the chamber-1 end), chamber pressures p1, p2 and supply ps [Pa absolute],

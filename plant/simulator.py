@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import math
 import warnings
-from typing import TYPE_CHECKING, Any, Callable
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -104,7 +105,7 @@ def _signal(name: str, values: Any, n: int | None = None, unit: str = "") -> np.
 
 
 def simulate(
-    bundle: "Bundle",
+    bundle: Bundle,
     u: Any,
     dt: float = 1e-3,
     y0: float | None = None,

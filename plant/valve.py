@@ -10,9 +10,10 @@ conductance C(u) = C_path a(u) and critical ratio b per path (ISO 6358; NOTES.md
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property
-from typing import Any, Mapping, NamedTuple, Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -87,7 +88,7 @@ class Opening:
         object.__setattr__(self, "u", tuple(float(v) for v in u))
 
     @classmethod
-    def linear(cls, dead_zone: float = PAPER_DEAD_ZONE, u_max: float = 5.0) -> "Opening":
+    def linear(cls, dead_zone: float = PAPER_DEAD_ZONE, u_max: float = 5.0) -> Opening:
         """Closed for |u| <= dead_zone [V], linear to fully open at |u| = u_max [V], both chambers.
 
         Parameters
@@ -121,7 +122,7 @@ class Opening:
         return {"unit": "V", "u": list(self.u), "chamber_1": list(self.chamber_1), "chamber_2": list(self.chamber_2)}
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], where: str = "valve.opening") -> "Opening":
+    def from_dict(cls, data: Mapping[str, Any], where: str = "valve.opening") -> Opening:
         """Read a ``valve.opening`` object.
 
         Parameters
@@ -213,7 +214,7 @@ class ValveModel:
         raise TypeError(f"{type(self).__name__} does not define its bundle section")
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], where: str = "valve") -> "ValveModel":
+    def from_dict(cls, data: Mapping[str, Any], where: str = "valve") -> ValveModel:
         """Read the bundle's ``valve`` section of this model.
 
         Parameters
@@ -372,8 +373,8 @@ class PerondiGuenther(ValveModel):
         return self._kernel_with(vf.PERONDI_GUENTHER, coef)
 
     @classmethod
-    def from_iso6358(cls, iso: "ISO6358Valve", order: int = 4, samples: int = 400,
-                     anchor_pressure: float | None = None) -> "PerondiGuenther":
+    def from_iso6358(cls, iso: ISO6358Valve, order: int = 4, samples: int = 400,
+                     anchor_pressure: float | None = None) -> PerondiGuenther:
         """Least-squares Perondi-Guenther branches (P of degree ``order``) matching an ISO 6358 valve
         at full opening over [p_atm, ps]; same opening, conditions and command range.
 
@@ -417,7 +418,7 @@ class PerondiGuenther(ValveModel):
         return replace(fitted, fit=fit)
 
     @classmethod
-    def paper(cls) -> "PerondiGuenther":
+    def paper(cls) -> PerondiGuenther:
         """A map consistent with the paper's valve: 420 L/min nominal flow, 4 % dead zone, 7 bar supply.
 
         The pressure branches are least-squares fits (P of degree 5) to ``ISO6358Valve.paper()``, held
@@ -442,7 +443,7 @@ class PerondiGuenther(ValveModel):
         return d
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], where: str = "valve") -> "PerondiGuenther":
+    def from_dict(cls, data: Mapping[str, Any], where: str = "valve") -> PerondiGuenther:
         check_keys(data, ("model", "command_range", "conditions", "opening", "pressure_branches", "fit"), where)
         pb = data.get("pressure_branches")
         if not isinstance(pb, Mapping):
@@ -519,7 +520,7 @@ class ISO6358Valve(ValveModel):
         object.__setattr__(self, "paths", clean)
 
     @classmethod
-    def paper(cls, b: float = 0.3, m: float = 0.5) -> "ISO6358Valve":
+    def paper(cls, b: float = 0.3, m: float = 0.5) -> ISO6358Valve:
         """ISO 6358 valve with the paper's 420 L/min nominal flow (at 6 bar gauge, 1 bar drop) on every
         path, critical ratio b (assumed 0.3), 4 % dead zone, 7 bar absolute supply.
 
@@ -560,7 +561,7 @@ class ISO6358Valve(ValveModel):
         return d
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], where: str = "valve") -> "ISO6358Valve":
+    def from_dict(cls, data: Mapping[str, Any], where: str = "valve") -> ISO6358Valve:
         check_keys(data, ("model", "command_range", "conditions", "opening", "paths", "fit"), where)
         paths = data.get("paths")
         if not isinstance(paths, Mapping):

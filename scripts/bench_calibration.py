@@ -75,8 +75,8 @@ def bench_calibration(quick: bool = False) -> list[tuple[str, float]]:
 
     from servopneu.datasets import default_dataset
     from servopneu.identify.batch import run_batch
-    from servopneu.identify.batch.run import RigTask, run_rig
     from servopneu.identify.batch.manifest import RigEntry
+    from servopneu.identify.batch.run import RigTask, run_rig
     from servopneu.identify.executor import map_tasks, open_executor
 
     data = default_dataset()  # generated or found cached: not timed

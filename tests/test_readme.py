@@ -28,7 +28,7 @@ import re
 import shlex
 import warnings
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import pytest
@@ -110,7 +110,7 @@ def token_matches(expected: str, found: str) -> bool:
 def _sequence_matches(expected: list, found: list, item_matches) -> bool:
     """expected against found, an ELLIPSIS item of expected matching any run of found items."""
 
-    @lru_cache(maxsize=None)
+    @cache
     def match(i: int, j: int) -> bool:
         if i == len(expected):
             return j == len(found)

@@ -19,9 +19,10 @@ import shutil
 import time
 import traceback
 import warnings
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Sequence
+from typing import TYPE_CHECKING, Any
 
 from servopneu.plant.errors import InputError
 
@@ -232,7 +233,7 @@ def run_rig(task: RigTask) -> RigResult:
         except (InputError, OSError) as exc:
             step = next((s for s in task.steps if s in task.rig.logs and s not in done), "batch")
             status, error = "failed", f"{step}: {_one_line(exc)}"
-        except Exception as exc:  # noqa: BLE001 - a bug in one rig must not hide the others' results
+        except Exception as exc:
             status, error = "error", "".join(traceback.format_exception(exc)).rstrip()
     # library deprecation notices are for developers, not a lab's calibration
     raised = [str(w.message) for w in caught if not issubclass(w.category, _QUIET)]

@@ -3,7 +3,7 @@ the experiment that fixes each, large force offsets, and the passivity condition
 
 from __future__ import annotations
 
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 

@@ -17,15 +17,15 @@ Initial bristle state, from the force balance at the window's start (eqs 7-8 sol
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 from scipy.signal import savgol_coeffs, savgol_filter
 
 from servopneu.plant import LuGre, simulate_mechanics
-from servopneu.plant.simulator import default_mechanics_step, mechanics_samples, substeps_for
 from servopneu.plant.friction import stribeck
+from servopneu.plant.simulator import default_mechanics_step, mechanics_samples, substeps_for
 
 from .segments import END_STOP_MARGIN, Signals
 

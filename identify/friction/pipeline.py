@@ -33,10 +33,11 @@ import dataclasses
 import math
 import os
 import time
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Executor
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -51,14 +52,24 @@ from ..fitting import fit_least_squares
 from ..logs.reader import read_logs, split_rig
 from ..logs.rigfile import RigFile
 from .diagnostics import SIGMA1_SAMPLES, identifiability, offset_warnings, passivity_warning
-from .dynamic import (MAX_WINDOWS, MAX_WINDOWS_PER_LOG, Window, find_windows, fixed_substeps, simulate_window,
-                      smoothed_span, takes_part, window_error, window_residual)
+from .dynamic import (
+    MAX_WINDOWS,
+    MAX_WINDOWS_PER_LOG,
+    Window,
+    find_windows,
+    fixed_substeps,
+    simulate_window,
+    smoothed_span,
+    takes_part,
+    window_error,
+    window_residual,
+)
 from .result import NAMES, FrictionFit
 from .ringdown import RINGDOWN_MIN_SAMPLES, RINGDOWN_UNCERTAINTY, fit_ringdown, ringdown_curves, ringdown_period
 from .segments import Segment, Signals, find_segments, signals_from_frame
+from .startstate import WindowBatch, profiled_stderr, with_starts
 from .static import MIN_MAP_DOF, StaticFit, fit_static, friction_points, static_residual
 from .uncertainty import cluster_covariance, jacobian, raised_to
-from .startstate import WindowBatch, profiled_stderr, with_starts
 from .windowfit import DYNAMIC_ROUNDS, SIGMA1_STARTS, DynamicTask, coherent, joint_parameters, lugre_of, run_dynamic_task
 
 #: plausible moving mass [kg] of a pneumatic positioning rig (carriage and payload)

@@ -25,9 +25,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 
@@ -77,7 +77,7 @@ class WindowBatch:
     dt: float
 
     @classmethod
-    def of(cls, windows: Sequence[Window]) -> "WindowBatch":
+    def of(cls, windows: Sequence[Window]) -> WindowBatch:
         sizes = np.array([w.y.size for w in windows], dtype=np.int64)
         offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
 

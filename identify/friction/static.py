@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import math
 import warnings as warnings_module
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd

@@ -9,7 +9,7 @@ valid whatever the correlation inside a cluster (Liang & Zeger 1986; White 1980)
 
 from __future__ import annotations
 
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 

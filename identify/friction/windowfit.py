@@ -6,8 +6,8 @@ stage 3). The starts are independent fits: they run as :class:`DynamicTask` on a
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 

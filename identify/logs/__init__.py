@@ -25,7 +25,19 @@ from .reader import read_log, read_log_set, read_logs
 from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, ControllerSettings, RigFile, SignalSpec, load_rig_file
 
 __all__ = [
-    "LogError", "LogWarning", "RigFileError", "Report", "inspect_log", "inspect_logs",
-    "read_log", "read_log_set", "read_logs",
-    "REQUIRED_SIGNALS", "SIGNAL_NAMES", "ControllerSettings", "RigFile", "SignalSpec", "load_rig_file",
+    "REQUIRED_SIGNALS",
+    "SIGNAL_NAMES",
+    "ControllerSettings",
+    "LogError",
+    "LogWarning",
+    "Report",
+    "RigFile",
+    "RigFileError",
+    "SignalSpec",
+    "inspect_log",
+    "inspect_logs",
+    "load_rig_file",
+    "read_log",
+    "read_log_set",
+    "read_logs",
 ]

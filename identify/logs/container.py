@@ -475,7 +475,7 @@ def _read_chunks(scan: _Scan, cut: int | None) -> None:
     """Decompress every chunk (in threads: zstd and lz4 release the GIL), then locate its
     messages in file order. ``cut``: index of a chunk cut short by the end of the file."""
     heads, payloads = [], []
-    for k, (pos, body, _) in enumerate(scan.chunks):
+    for pos, body, _ in scan.chunks:
         try:
             head = parse_chunk_header(body)
         except (struct.error, UnicodeDecodeError):

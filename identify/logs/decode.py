@@ -17,18 +17,17 @@ from __future__ import annotations
 import json
 import math
 import struct
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from operator import itemgetter
 from types import MappingProxyType
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
 from servopneu.plant.errors import InputError
 
-from .fieldpath import FieldPath, FieldPathError, list_fields
 from .container import Channel, McapData, Schema, take
-
+from .fieldpath import FieldPath, FieldPathError, list_fields
 
 #: what the generic decoders (``json.loads``, ``mcap_ros2``'s CDR reader) raise on a damaged
 #: or mismatched message: the CDR reader raises struct.error / IndexError past the data and

@@ -31,7 +31,7 @@ class FieldPath:
     parts: tuple[str | int, ...]
 
     @classmethod
-    def parse(cls, text: str) -> "FieldPath":
+    def parse(cls, text: str) -> FieldPath:
         """Parse a field path such as ``position[0]`` or ``header.stamp``.
 
         Parameters

@@ -23,10 +23,10 @@ from .decode import DECODER_ERRORS, make_decoder
 from .errors import LogError, LogWarning
 from .fieldpath import list_fields
 from .reader import PathLike, as_rig_file, damage_summary, embedded_layout, embedded_rig, read_log
-from .summary_check import check_summary
+from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, RigFile, SignalSpec
 from .sources import read_source
 from .summary import ChunkDamage, Overview, first_payload, overview_of, read_overview
-from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, RigFile, SignalSpec
+from .summary_check import check_summary
 
 _OPTIONAL_FALLBACK = MappingProxyType({
     "ps": "the rig's supply_pressure is used",
@@ -125,7 +125,7 @@ class Report(str):
     logs: tuple[dict[str, Any], ...] = ()
 
     @classmethod
-    def of(cls, lines: list[str], problems: list[str], logs: Sequence[dict[str, Any]] = ()) -> "Report":
+    def of(cls, lines: list[str], problems: list[str], logs: Sequence[dict[str, Any]] = ()) -> Report:
         report = cls("\n".join(lines))
         report.problems = tuple(problems)
         report.logs = tuple(logs)

@@ -32,12 +32,12 @@ from servopneu.plant.rig import RigGeometry
 from . import signal_checks
 from .align import ALIGN_METHODS, Aligned, Stream, choose_base
 from .align import align as align_streams
-from .decode import ChannelDecoder
-from .errors import LogError, LogWarning
 from .chunked import Fallback, FieldRequest, IndexedLog, open_indexed, read_fields
 from .container import McapData
-from .sources import read_source
+from .decode import ChannelDecoder
+from .errors import LogError, LogWarning
 from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, RigFile, SignalSpec, load_rig_file
+from .sources import read_source
 
 PathLike = str | os.PathLike[str]
 

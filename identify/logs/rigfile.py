@@ -10,9 +10,10 @@ import dataclasses
 import math
 import os
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from servopneu.controller.settings import ControllerSettings
 from servopneu.plant.errors import InputError

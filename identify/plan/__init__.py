@@ -12,7 +12,7 @@ from __future__ import annotations
 from types import MappingProxyType
 from typing import Any
 
-__all__ = ["make_plan", "write_plan", "rehearse", "Plan", "PlannedRun", "PlanSettings", "PlanError"]
+__all__ = ["Plan", "PlanError", "PlanSettings", "PlannedRun", "make_plan", "rehearse", "write_plan"]
 
 _WHERE = MappingProxyType({"make_plan": "plan", "Plan": "plan", "PlannedRun": "plan", "write_plan": "write",
                            "rehearse": "rehearsal", "PlanSettings": "settings", "PlanError": "settings"})

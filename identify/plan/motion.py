@@ -14,7 +14,8 @@ acceleration below max_accel (2.1875 = peak of the smooth step's slope, eq. 55).
 from __future__ import annotations
 
 import math
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 

@@ -8,10 +8,11 @@ limit) and a rig file that cannot fit a plan is a :class:`~.settings.PlanError` 
 from __future__ import annotations
 
 import os
+from collections.abc import Collection
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Collection
+from typing import Any
 
 import numpy as np
 import pandas as pd

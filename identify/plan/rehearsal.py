@@ -13,8 +13,8 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+from collections.abc import Collection
 from pathlib import Path
-from typing import Collection
 
 import numpy as np
 import pandas as pd

@@ -7,9 +7,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any
 
 from servopneu.plant.errors import InputError
 from servopneu.plant.parameters import check_keys, check_number
@@ -125,7 +126,7 @@ class PlanSettings:
                              upper_open=upper < math.inf, error=PlanError) for v in values))
 
     @classmethod
-    def from_options(cls, options: Mapping[str, Any]) -> "PlanSettings":
+    def from_options(cls, options: Mapping[str, Any]) -> PlanSettings:
         """Settings from keyword options (None values take the default).
 
         Parameters

@@ -122,14 +122,14 @@ def plan_markdown(plan: Plan) -> str:
              f"- valve: dead-zone guess {s.dead_zone_guess:g} V, rated flow {s.nominal_flow:g} standard L/min", ""]
     lines += [f"- {n}" for n in plan.notes]
     lines += ["", "## Sizing", "",
-              "- Valve holds: n tau(u), n = {:g}, tau(u) = V (ps - p_atm) / (R T q(u)), V the larger chamber at the "
+              f"- Valve holds: n tau(u), n = {s.settle_time_constants:g}, tau(u) = V (ps - p_atm) / (R T q(u)), V the larger chamber at the "
               "clamp, q(u) = rho_0 Q_N min(1, ps / 7 bar) (|u| - u_dz) / (u_max - u_dz), rho_0 = 1.185 kg/m^3 "
-              "(isothermal and below the choked flow: conservative); within [{:g}, {:g}] s. Each step follows a "
+              f"(isothermal and below the choked flow: conservative); within [{s.min_hold:g}, {s.max_hold:g}] s. Each step follows a "
               "reset of the opposite sign, so each sweeps both chambers between atmosphere and supply."
-              .format(s.settle_time_constants, s.min_hold, s.max_hold),
+              ,
               "- Ramps: out and back at constant speed; the measuring window of each move starts after the catch-up "
-              "3 F_ss(v) / (KD lambda) + {:g} m (KD = {:g}, lambda = {:g}), acceleration time max({:g} s, 2.1875 v / {:g} "
-              "m/s^2).".format(s.lag_distance, plan.controller.KD, plan.controller.lam, s.min_accel_time, s.max_accel),
+              f"3 F_ss(v) / (KD lambda) + {s.lag_distance:g} m (KD = {plan.controller.KD:g}, lambda = {plan.controller.lam:g}), acceleration time max({s.min_accel_time:g} s, 2.1875 v / {s.max_accel:g} "
+              "m/s^2).",
               "- Presliding: sines about mid-stroke, {} cycles after 1 s at rest; then trains of {} position steps "
               "(up and back, {:g} ms smooth-step rise, {:g} s holds) below break-away: their ring-downs give sigma1 "
               "where the bristles are stiff.".format(f"{s.presliding_cycles:g}", s.presliding_steps,

@@ -12,7 +12,7 @@ from __future__ import annotations
 from types import MappingProxyType
 from typing import Any
 
-__all__ = ["identify_valve", "write_valve_bundle", "ValveFit", "Settings", "ValveDataError", "ValveWarning"]
+__all__ = ["Settings", "ValveDataError", "ValveFit", "ValveWarning", "identify_valve", "write_valve_bundle"]
 
 _WHERE = MappingProxyType({"identify_valve": "pipeline", "write_valve_bundle": "pipeline", "ValveFit": "pipeline",
           "Settings": "data", "ValveWarning": "data", "ValveDataError": "segments"})

@@ -8,8 +8,9 @@ and turn dp/dt into q = V/(r R T) dp/dt with V from the clamp position and dead 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -20,7 +21,7 @@ from servopneu.plant.rig import RigGeometry
 
 from .flow import Differentiator, mass_flow_from_pressure
 from .paths import PathData, group_amplitudes
-from .segments import ValveDataError, Step, check_clamped, check_not_saturated, find_steps, noise_std, active_range
+from .segments import Step, ValveDataError, active_range, check_clamped, check_not_saturated, find_steps, noise_std
 
 
 class ValveWarning(UserWarning):

@@ -10,8 +10,9 @@ Each family's AIC/BIC adds its paths' weighted residuals and parameter counts.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 

@@ -39,7 +39,7 @@ class Differentiator:
                              f"({self.polyorder + 1}), found {self.window}")
 
     @classmethod
-    def from_time(cls, window_s: float, sample_period: float, polyorder: int = 3) -> "Differentiator":
+    def from_time(cls, window_s: float, sample_period: float, polyorder: int = 3) -> Differentiator:
         """The odd window closest to ``window_s`` [s] at ``sample_period`` [s] (at least polyorder + 2 samples)."""
         check_number("valve differentiator window", window_s, "s", lower=0.0, lower_open=True)
         n = int(round(window_s / sample_period))

@@ -8,9 +8,9 @@ largest amplitude, the branch B carries the flow at full opening.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -193,7 +193,7 @@ def build_opening(sides: dict[tuple[int, int], tuple[float, np.ndarray, np.ndarr
     Opening
     """
     knots = {0.0}
-    for (chamber, sign), (dz, amps, _) in sides.items():
+    for (_, sign), (dz, amps, _) in sides.items():
         knots.update(sign * float(v) for v in (dz, *amps) if v > 0)
     u = np.array(sorted(knots))
     values = {}

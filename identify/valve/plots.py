@@ -21,7 +21,7 @@ if TYPE_CHECKING:  # pragma: no cover
 _KEY = MappingProxyType({PATHS[i]: key for key, i in PATH_OF.items()})
 
 
-def write_plots(fit: "ValveFit", directory: str | os.PathLike[str]) -> list[Path]:
+def write_plots(fit: ValveFit, directory: str | os.PathLike[str]) -> list[Path]:
     """Write the figures of a valve fit: flow.png (q against p per path, measured and fitted),
     opening.png (the opening functions and dead zones), residuals.png (against p and u).
 

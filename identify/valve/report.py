@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -77,7 +78,7 @@ def _scaled_block(res: Any, prefix: str, scales: Mapping[str, tuple[str, float, 
     return params, names, cov
 
 
-def family_statistics(fam: "FamilyFit", points: pd.DataFrame) -> dict[str, Any]:
+def family_statistics(fam: FamilyFit, points: pd.DataFrame) -> dict[str, Any]:
     """A family's statistics in the bundle's form.
 
     Parameters
@@ -96,9 +97,9 @@ def family_statistics(fam: "FamilyFit", points: pd.DataFrame) -> dict[str, Any]:
             "fit_percent": fit_percent(meas, q), "aic": fam.aic, "bic": fam.bic}
 
 
-def fit_record(fam: "FamilyFit", families: Mapping[str, "FamilyFit"], logs: Sequence["LogData"],
+def fit_record(fam: FamilyFit, families: Mapping[str, FamilyFit], logs: Sequence[LogData],
                info: Sequence[Mapping[str, Any]], segments: Sequence[Mapping[str, Any]], points: pd.DataFrame,
-               settings: "Settings", ps_source: str, separability: Mapping[str, Any], notes: Sequence[str]) -> dict[str, Any]:
+               settings: Settings, ps_source: str, separability: Mapping[str, Any], notes: Sequence[str]) -> dict[str, Any]:
     """The fit record of the valve section, in :class:`servopneu.plant.FitRecord`'s schema.
 
     settings holds the identification settings and what the fit found beyond parameters
@@ -185,7 +186,7 @@ def fit_record(fam: "FamilyFit", families: Mapping[str, "FamilyFit"], logs: Sequ
     return record.to_dict()
 
 
-def summary_text(fit: "ValveFit") -> str:
+def summary_text(fit: ValveFit) -> str:
     """The one-screen summary: logs and steps, differentiator, supply, both families' fit and
     criteria, per-path fit, dead zone, separability and branch, the knots, the warnings.
 

@@ -19,8 +19,7 @@ import math
 import numpy as np
 import pytest
 
-from servopneu.controller import CascadeController
-from servopneu.controller import _kernel
+from servopneu.controller import CascadeController, _kernel
 from servopneu.plant import Bundle, ISO6358Valve
 
 N = 4000

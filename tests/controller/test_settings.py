@@ -12,8 +12,7 @@ import types
 
 import pytest
 
-from servopneu.controller import CascadeController, ControllerSettings, settings
-from servopneu.controller import _kernel
+from servopneu.controller import CascadeController, ControllerSettings, _kernel, settings
 from servopneu.identify import RigFileError, load_rig_file
 from servopneu.plant import Bundle, ParameterError
 

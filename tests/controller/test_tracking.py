@@ -18,7 +18,8 @@ import numpy as np
 import pytest
 
 from servopneu.controller import CascadeController, SensorNoise, closed_loop, tracking_error
-from servopneu.identify.metrics import rms as rms_of, tracking_errors
+from servopneu.identify.metrics import rms as rms_of
+from servopneu.identify.metrics import tracking_errors
 from servopneu.plant import Bundle, StabilityWarning
 
 T_END = 16.0

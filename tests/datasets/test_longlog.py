@@ -8,7 +8,14 @@ from mcap.reader import make_reader
 from mcap_ros2._dynamic import serialize_dynamic
 
 from servopneu.datasets.logformat import DEFAULT_START_NS, MSGDEFS, ROS2_SIGNALS, _ros2_message
-from servopneu.datasets.longlog import LONG_LOG_SIGNALS, _encode, _layout, long_log_rig_toml, long_log_signals, write_long_ros2_log
+from servopneu.datasets.longlog import (
+    LONG_LOG_SIGNALS,
+    _encode,
+    _layout,
+    long_log_rig_toml,
+    long_log_signals,
+    write_long_ros2_log,
+)
 from servopneu.identify import read_logs
 from servopneu.plant.errors import InputError
 

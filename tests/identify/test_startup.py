@@ -47,7 +47,6 @@ def test_signal_names_match_the_workbench_layout():
     are that one definition."""
     from servopneu.datasets.logformat import SIGNAL_UNITS
     from servopneu.identify import SIGNAL_NAMES
-
     from servopneu.plant import signals
 
     assert SIGNAL_NAMES is signals.SIGNAL_NAMES and SIGNAL_UNITS is signals.SIGNAL_UNITS

@@ -14,8 +14,7 @@ import warnings
 import numpy as np
 import pytest
 
-from servopneu.plant import AccuracyWarning, Bundle, InputError, ISO6358Valve, simulate
-from servopneu.plant import valve_flow
+from servopneu.plant import AccuracyWarning, Bundle, InputError, ISO6358Valve, simulate, valve_flow
 from servopneu.plant._kernels import MAX_REFINE
 
 PAPER = Bundle.paper()

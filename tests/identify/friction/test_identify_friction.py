@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from friction_data import STIFF, TOLERANCE, stiff_rig, stiff_ros2, stiff_runs  # noqa: F401  (fixtures)
 
 from servopneu.datasets import valve_steps
 from servopneu.datasets.logformat import ros2_rig_toml, write_ros2_log
@@ -21,8 +22,6 @@ from servopneu.identify.friction import identify_friction
 from servopneu.identify.friction.diagnostics import passivity_warning
 from servopneu.plant import Bundle, LuGre, RigGeometry
 from servopneu.plant.errors import InputError
-
-from friction_data import STIFF, TOLERANCE, stiff_rig, stiff_ros2, stiff_runs  # noqa: F401  (fixtures)
 
 
 @pytest.fixture(scope="session")

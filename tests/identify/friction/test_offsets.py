@@ -5,10 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from friction_data import STIFF, TOLERANCE, stiff_rig, stiff_runs  # noqa: F401  (fixtures)
 
 from servopneu.identify.friction import identify_friction
-
-from friction_data import STIFF, TOLERANCE, stiff_rig, stiff_runs  # noqa: F401  (fixtures)
 
 
 @pytest.fixture(scope="session")

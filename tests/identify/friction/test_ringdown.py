@@ -14,7 +14,6 @@ import dataclasses
 import math
 
 import numpy as np
-
 import pytest
 
 from servopneu.datasets import SensorModel, SyntheticRig, presliding_runs, sticky_rig

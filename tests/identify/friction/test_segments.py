@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from friction_data import STIFF, synthetic_rig
+
 from servopneu.datasets import motion_runs
 from servopneu.identify.friction.segments import cruise_level, find_segments, signals_from_frame
 

@@ -17,8 +17,7 @@ from scipy.optimize import least_squares
 from scipy.sparse import lil_matrix
 
 from servopneu.identify.friction.dynamic import Window
-from servopneu.identify.friction.startstate import (WindowBatch, batch_errors, fit_with_starts, profiled_stderr,
-                                                    with_starts)
+from servopneu.identify.friction.startstate import WindowBatch, batch_errors, fit_with_starts, profiled_stderr, with_starts
 from servopneu.plant import LuGre
 from servopneu.plant.simulator import mechanics_samples, mechanics_windows
 

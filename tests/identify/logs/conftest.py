@@ -7,11 +7,10 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from log_fixtures import DURATION, RATE, SIGNALS
 
 from servopneu.datasets.logformat import example_frame, ros2_rig_toml, write_log, write_ros2_log
 from servopneu.plant.rig import RigGeometry
-
-from log_fixtures import DURATION, RATE, SIGNALS
 
 
 @pytest.fixture(scope="session")

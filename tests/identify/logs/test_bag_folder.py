@@ -7,12 +7,11 @@ import json
 
 import pandas as pd
 import pytest
+from log_fixtures import SIGNALS
 
 from servopneu.datasets.logformat import ros2_rig_toml, write_ros2_log
 from servopneu.identify import cli
 from servopneu.identify.logs import LogError, read_logs
-
-from log_fixtures import SIGNALS
 
 METADATA = """rosbag2_bagfile_information:
   version: 8

@@ -8,6 +8,7 @@ import warnings
 import numpy as np
 import pandas as pd
 import pytest
+from log_fixtures import SIGNALS, frame_streams, json_rig_text, rig_toml, write_json_streams
 from mcap.writer import CompressionType
 
 from servopneu.datasets.logformat import ros2_rig_toml, write_ros2_log
@@ -16,8 +17,6 @@ from servopneu.identify import LogError, read_logs
 from servopneu.identify.logs import chunked
 from servopneu.identify.logs.chunked import open_indexed
 from servopneu.identify.logs.reader import read_log
-
-from log_fixtures import SIGNALS, frame_streams, json_rig_text, rig_toml, write_json_streams
 
 
 def assert_same_read(log, rig, **kwargs) -> pd.DataFrame:

@@ -4,16 +4,14 @@ salvageable damage), an unsupported compression says so, and anything else propa
 from __future__ import annotations
 
 import pytest
+from log_fixtures import frame_streams, json_rig_text, rig_toml, write_json_streams
 from mcap.writer import CompressionType
 
-from servopneu.identify import LogError, read_logs
-from servopneu.identify import cli
+from servopneu.identify import LogError, cli, read_logs
 from servopneu.identify.logs import chunked, container, summary
 from servopneu.identify.logs.compression import COMPRESSIONS, DecompressError, decompress, unsupported_compression
 from servopneu.identify.logs.container import parse_chunk_header
 from servopneu.identify.logs.summary import read_overview
-
-from log_fixtures import frame_streams, json_rig_text, rig_toml, write_json_streams
 
 
 @pytest.fixture()

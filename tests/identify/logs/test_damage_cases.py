@@ -8,14 +8,13 @@ import struct
 import warnings
 
 import pytest
+from fuzzing import RIG, small_log
+from log_fixtures import rig_toml
 from mcap.writer import CompressionType, Writer
 
 from servopneu.identify import cli
 from servopneu.identify.logs import LogError, LogWarning, read_log
 from servopneu.identify.logs.container import OP_CHUNK, OP_MESSAGE, U64, parse_chunk_header, read_mcap
-
-from log_fixtures import rig_toml
-from fuzzing import RIG, small_log
 
 
 def first_chunk_message(data: bytes) -> int:

@@ -6,10 +6,9 @@ from __future__ import annotations
 
 import pandas as pd
 import pytest
+from log_fixtures import frame_streams, json_rig_text, rig_toml, write_json_streams
 
 from servopneu.identify.logs import read_logs
-
-from log_fixtures import frame_streams, json_rig_text, rig_toml, write_json_streams
 
 ROS1_SAMPLE = "float64 v\n"
 ROS1_STAMPED = "Header header\nfloat64[] position\n================================================================================\n" \

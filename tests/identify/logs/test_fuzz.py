@@ -10,19 +10,18 @@ import io
 import signal
 import tracemalloc
 import warnings
-from contextlib import contextmanager
 from collections.abc import Iterator
+from contextlib import contextmanager
 
 import numpy as np
 import pytest
+from fuzzing import RIG, TOPICS, mutations, small_log
+from log_fixtures import rig_toml
 from mcap.reader import NonSeekingReader
 from mcap.writer import CompressionType, IndexType, Writer
 
 from servopneu.identify.logs import LogError, LogWarning, inspect_log, read_log
 from servopneu.identify.logs.container import read_mcap
-
-from log_fixtures import rig_toml
-from fuzzing import RIG, TOPICS, mutations, small_log
 
 # (name, writer options, covered by CRCs: salvaged messages must be the original's)
 VARIANTS = [
@@ -200,7 +199,6 @@ def _plain_log(encoding: str, garbage: int | None = None) -> bytes:
             return buf.getvalue()
     else:
         from mcap_protobuf.schema import build_file_descriptor_set
-
         from test_encodings import proto_classes
 
         Sample, _ = proto_classes()

@@ -6,11 +6,10 @@ import subprocess
 import sys
 
 import pytest
+from log_fixtures import SIGNALS, frame_streams, json_rig_text, rig_toml, write_json_streams
 
 from servopneu.datasets.logformat import ros2_rig_toml
 from servopneu.identify import cli, inspect_logs
-
-from log_fixtures import SIGNALS, frame_streams, json_rig_text, rig_toml, write_json_streams
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import json
 
-from servopneu.identify import cli
-
 from log_fixtures import frame_streams, json_rig_text, rig_toml, write_json_streams
+
+from servopneu.identify import cli
 
 KEYS = ["path", "size", "messages", "topics", "signals", "problems"]
 TOPIC_KEYS = ["topic", "schema", "schema_encoding", "message_encoding", "messages", "first_log_time", "last_log_time"]

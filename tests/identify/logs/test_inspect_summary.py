@@ -8,13 +8,12 @@ import zlib
 from pathlib import Path
 
 import pytest
+from log_fixtures import frame_streams, json_rig_text, rig_toml, write_json_streams
 
 from servopneu.identify import cli
 from servopneu.identify.logs import inspection as inspect_module
 from servopneu.identify.logs.inspection import inspect_log
 from servopneu.identify.logs.summary_check import check_summary
-
-from log_fixtures import frame_streams, json_rig_text, rig_toml, write_json_streams
 
 _FOOTER = 1 + 8 + 20
 

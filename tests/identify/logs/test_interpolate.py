@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from log_fixtures import SIGNALS, json_rig_text, rig_toml, write_json_streams
 
 from servopneu.datasets.logformat import DEFAULT_START_NS
 from servopneu.identify import read_logs
 from servopneu.plant.errors import InputError
-
-from log_fixtures import SIGNALS, json_rig_text, rig_toml, write_json_streams
 
 N = 2000
 PERIOD_NS = 1_000_000

@@ -4,11 +4,9 @@ the rig file maps but a log lacks is absent from that log's frame unless a calle
 from __future__ import annotations
 
 import pytest
-
-from servopneu.identify import REQUIRED_SIGNALS, LogError, read_logs
-from servopneu.identify import cli
-
 from log_fixtures import SIGNALS, frame_streams, json_rig_text, rig_toml, write_json_streams
+
+from servopneu.identify import REQUIRED_SIGNALS, LogError, cli, read_logs
 
 
 @pytest.fixture()

@@ -8,16 +8,6 @@ import warnings
 import numpy as np
 import pandas as pd
 import pytest
-from mcap.reader import make_reader
-from mcap.writer import CompressionType
-from mcap_ros2.decoder import DecoderFactory
-
-from servopneu.datasets.logformat import DEFAULT_START_NS, MSGDEFS, ros2_rig_toml, write_log, write_ros2_log
-from servopneu.identify import LogWarning, read_log_set, read_logs
-from servopneu.identify.logs.decode import ChannelDecoder
-from servopneu.identify.logs.fieldpath import FieldPath
-from servopneu.identify.logs.container import read_mcap
-
 from log_fixtures import (
     POINT_STAMPED,
     SIGNALS,
@@ -27,6 +17,15 @@ from log_fixtures import (
     write_json_streams,
     write_ros2_streams,
 )
+from mcap.reader import make_reader
+from mcap.writer import CompressionType
+from mcap_ros2.decoder import DecoderFactory
+
+from servopneu.datasets.logformat import DEFAULT_START_NS, MSGDEFS, ros2_rig_toml, write_log, write_ros2_log
+from servopneu.identify import LogWarning, read_log_set, read_logs
+from servopneu.identify.logs.container import read_mcap
+from servopneu.identify.logs.decode import ChannelDecoder
+from servopneu.identify.logs.fieldpath import FieldPath
 
 FIELDS = {"y": "position[0]", "p1": "fluid_pressure", "p2": "fluid_pressure", "ps": "fluid_pressure",
           "u": "data", "y_ref": "data"}

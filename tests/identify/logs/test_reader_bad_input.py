@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from log_fixtures import SIGNALS, frame_streams, json_rig_text, rig_toml, write_json_streams, write_ros2_streams
 from mcap.writer import Writer
 
 from servopneu.datasets.logformat import DEFAULT_START_NS, MSGDEFS, ros2_rig_toml, write_log, write_ros2_log
@@ -13,8 +14,6 @@ from servopneu.identify import LogError, LogWarning, RigFileError, read_logs
 from servopneu.identify.logs import signal_checks as checks
 from servopneu.identify.logs.summary import read_overview
 from servopneu.plant.errors import InputError
-
-from log_fixtures import SIGNALS, frame_streams, json_rig_text, rig_toml, write_json_streams, write_ros2_streams
 
 
 def error_of(*args, **kwargs) -> str:

@@ -11,16 +11,16 @@ import json
 from itertools import product
 
 import pytest
+from handbuilt import build
 from mcap.reader import NonSeekingReader
-from mcap.records import Channel as McapChannel, Schema as McapSchema
+from mcap.records import Channel as McapChannel
+from mcap.records import Schema as McapSchema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, IndexType, Writer
 
 from servopneu.identify import cli
 from servopneu.identify.logs import LogError, inspect_logs
 from servopneu.identify.logs.sources import read_source
-
-from handbuilt import build
 
 INDEXES = (IndexType.ALL, IndexType.NONE, IndexType.CHUNK, IndexType.MESSAGE, IndexType.CHUNK | IndexType.MESSAGE)
 COMPRESSIONS = (CompressionType.NONE, CompressionType.LZ4, CompressionType.ZSTD)

@@ -6,13 +6,12 @@ plan's own valve runs: tracking-error RMS within +-15 % of the logged one, p1 an
 from __future__ import annotations
 
 import pytest
+from plan_rigs import rig_file as _rig_file
 
 from servopneu.datasets import get_rig
 from servopneu.identify.plan import make_plan, rehearse
 from servopneu.identify.validate import validate_bundle
 from servopneu.identify.valve import identify_valve
-
-from plan_rigs import rig_file as _rig_file
 
 TRACKING_TOLERANCE = 0.15   # |simulated / logged tracking RMS - 1| (issue 10)
 PRESSURE_FIT = 95.0         # % (issue 10)

@@ -8,15 +8,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from plan_rigs import RIGS
+from plan_rigs import rig_file as _rig_file
 
 from servopneu.datasets import get_rig
 from servopneu.identify.logs import read_log
-from servopneu.identify.plan import make_plan, rehearse
 from servopneu.identify.metrics import fit_percent
+from servopneu.identify.plan import make_plan, rehearse
 from servopneu.identify.valve import identify_valve
 from servopneu.plant import Opening
-
-from plan_rigs import RIGS, rig_file as _rig_file
 
 FIT_LIMIT = 97.0        # % against the true mass flow, per chamber and sign (issue 8)
 DEAD_ZONE_TOL = 0.05    # V (issue 8)

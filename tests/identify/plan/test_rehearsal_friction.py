@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from plan_rigs import RIGS
+from plan_rigs import rig_file as _rig_file
 
 from servopneu.datasets import SensorModel, SyntheticRig, get_rig
 from servopneu.identify.logs import read_log
 from servopneu.identify.plan import make_plan, rehearse
 from servopneu.plant import Bundle, LuGre
-
-from plan_rigs import RIGS, rig_file as _rig_file
 
 
 def _rehearse_motion(root, rig: SyntheticRig) -> tuple:

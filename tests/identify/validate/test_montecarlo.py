@@ -19,9 +19,9 @@ import pytest
 from servopneu.datasets import default_dataset, generate
 from servopneu.identify import cli
 from servopneu.identify.friction import identify_friction
-from servopneu.identify.valve import identify_valve, write_valve_bundle
 from servopneu.identify.validate import validate_bundle, write_outputs
 from servopneu.identify.validate.montecarlo import MonteCarloError, draw_plants
+from servopneu.identify.valve import identify_valve, write_valve_bundle
 from servopneu.plant import Bundle, FitRecord, write_bundle_section
 
 RUNS = 12

@@ -5,11 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from valve_truths import AMPLITUDES, CLAMPS, SEED, unseen_rig
 
 from servopneu.datasets import SyntheticRig, generate, get_rig, valve_steps
 from servopneu.datasets.logformat import write_log
-
-from valve_truths import AMPLITUDES, CLAMPS, SEED, unseen_rig
 
 
 @pytest.fixture(scope="session")

@@ -10,13 +10,12 @@ import json
 
 import numpy as np
 import pytest
+from valve_truths import frames_of, true_dead_zone, truth_fit_percent
 
 from servopneu.controller import CascadeController, SensorNoise, closed_loop, tracking_error
 from servopneu.identify.cli import main
 from servopneu.identify.valve import identify_valve, write_valve_bundle
 from servopneu.plant import Bundle, Opening
-
-from valve_truths import frames_of, true_dead_zone, truth_fit_percent
 
 FIT_LIMIT = 97.0         # % against the true mass flow, per chamber and sign (issue 8)
 DEAD_ZONE_TOL = 0.05     # V

@@ -24,7 +24,7 @@ def _path(q_of, charging: bool, amps=(0.8, 1.6, 5.0), openings=(0.125, 0.291667,
     q = np.asarray(openings)[g] * q_of(x, p)
     q = q + rng.normal(0.0, noise, q.size) if noise else q
     sigma = np.full(q.size, max(noise, 1e-5))
-    return PathData(1 if charging else 2, 1, p, q if charging else q, sigma, g, np.asarray(amps, float), PS, PA, T)
+    return PathData(1 if charging else 2, 1, p, q, sigma, g, np.asarray(amps, float), PS, PA, T)
 
 
 def test_perondi_recovers_a_known_branch_and_openings_exactly():
