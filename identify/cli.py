@@ -48,7 +48,9 @@ def add_log_arguments(parser: argparse.ArgumentParser, *, rig_required: bool = F
     parser : the subcommand's parser.
     rig_required : whether ``--rig`` must be given.
     """
-    parser.add_argument("logs", nargs="+", metavar="LOGS", help="MCAP log files or ROS 2 bag folders (metadata.yaml + .mcap splits)")
+    parser.add_argument("logs", nargs="+", metavar="LOGS",
+                        help="MCAP log files, ROS 2 bag folders (metadata.yaml + .mcap or .db3 splits), ROS 1 .bag files, "
+                             "or folders of them")
     parser.add_argument("--rig", metavar="RIG", required=rig_required,
                         help="rig file (TOML): rig geometry and where each signal lives in the logs")
     parser.add_argument("--salvage", action="store_true",
@@ -88,7 +90,9 @@ def _run_inspect(args: argparse.Namespace) -> int:
     print(json.dumps(report.document(), indent=2) if args.json else report)
     if report.problems:
         # the report is on stdout; the exit status lets scripts stop on an unusable log
-        print(f"{PROG}: error: {report.problems[0]}"
+        from .logs.errors import escape_control
+
+        print(f"{PROG}: error: {escape_control(report.problems[0])}"
               + (f" (and {len(report.problems) - 1} more)" if len(report.problems) > 1 else ""), file=sys.stderr)
         return 2
     return 0
@@ -172,20 +176,22 @@ def build_parser(only: Collection[str] | None = None) -> argparse.ArgumentParser
 
 
 def _print_warning(message: warnings.WarningMessage) -> None:
-    from .logs.errors import LogWarning
+    from .logs.errors import LogWarning, escape_control
 
     if issubclass(message.category, LogWarning):
-        print(f"{PROG}: warning: {message.message}", file=sys.stderr)
+        print(f"{PROG}: warning: {escape_control(str(message.message))}", file=sys.stderr)
     else:
         print(warnings.formatwarning(message.message, message.category, message.filename, message.lineno),
               end="", file=sys.stderr)
 
 
 def _one_line(exc: BaseException) -> str:
+    from .logs.errors import escape_control
+
     if isinstance(exc, OSError):
         where = f"{exc.filename}: " if exc.filename else ""
-        return f"{where}{exc.strerror or exc}"
-    return str(exc).replace("\n", " ")
+        return escape_control(f"{where}{exc.strerror or exc}")
+    return escape_control(str(exc).replace("\n", " "))  # names from a log (topics) may hold control characters
 
 
 def _failed(exc: Exception, caught: list[warnings.WarningMessage]) -> int:
@@ -229,6 +235,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", LogWarning)
         try:
+            if isinstance(getattr(args, "logs", None), list):  # a folder of logs that is no bag: its logs
+                from .logs.sources import log_sources
+
+                args.logs = [str(p) for p in log_sources(args.logs)]
             return int(args.run(args))
         except Exception as exc:
             return _failed(exc, caught)

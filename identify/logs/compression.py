@@ -120,3 +120,40 @@ def _lz4(data: bytes | memoryview, size: int, partial: bool) -> bytes:
     if not decoder.eof and not partial and total <= size:
         raise DecompressError("the lz4 frame ends early")
     return parts[0] if len(parts) == 1 else b"".join(parts)
+
+
+#: the first bytes of a zstd frame (RFC 8878), e.g. of a file-compressed bag split (``.mcap.zstd``)
+ZSTD_MAGIC = b"\x28\xb5\x2f\xfd"
+
+
+def decompress_zstd_file(data: bytes | memoryview) -> bytes:
+    """The content of a zstd-compressed file (one or more frames, sizes not required in the
+    frame headers), such as a split of a bag recorded with ``--compression-mode file``.
+
+    Parameters
+    ----------
+    data : the compressed file's bytes.
+
+    Returns
+    -------
+    bytes
+
+    Raises
+    ------
+    DecompressError
+        The data is not zstd or is damaged.
+    """
+    import zstandard
+
+    parts: list[bytes] = []
+    rest = bytes(data)
+    try:
+        while rest:
+            frame = zstandard.ZstdDecompressor().decompressobj()
+            parts.append(frame.decompress(rest))
+            if not frame.eof:
+                raise DecompressError("the zstd data ends inside a frame (the file is cut short)")
+            rest = frame.unused_data
+    except zstandard.ZstdError as exc:
+        raise DecompressError(str(exc) or type(exc).__name__) from None
+    return b"".join(parts)

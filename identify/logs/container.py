@@ -99,6 +99,10 @@ class McapData:
     damage: list[Damage] = field(default_factory=list)
     complete: bool = False  # footer and closing magic seen
     data_end: bool = False  # the DataEnd record was reached: every message record is present
+    kind: str = "MCAP file"  # what the log is, for reports ("ROS 2 bag, SQLite3 storage", "ROS 1 bag", ...)
+    undecodable: dict[int, str] = field(default_factory=dict)  # channel id -> why its messages cannot be decoded
+    warnings: list[str] = field(default_factory=list)  # what the reader found amiss, one sentence each
+    notes: list[str] = field(default_factory=list)  # how it was read, for reports (where definitions came from)
 
     @property
     def message_count(self) -> int:
@@ -355,12 +359,14 @@ class _Scan:
         return (np.concatenate(parts) if parts else None), pos
 
 
-def read_mcap(path: str | os.PathLike[str]) -> McapData:
+def read_mcap(path: str | os.PathLike[str], data: bytes | None = None) -> McapData:
     """Read every message of an MCAP file, collecting damage in ``.damage``.
 
     Parameters
     ----------
     path : the MCAP file.
+    data : its bytes, if already in memory (a split decompressed from ``.mcap.zstd``);
+        None: read the file.
 
     Returns
     -------
@@ -376,7 +382,7 @@ def read_mcap(path: str | os.PathLike[str]) -> McapData:
         an unsupported compression (not damage: salvaging cannot help).
     """
     path = Path(path)
-    data = _read_file(path)
+    data = _read_file(path) if data is None else _check_magic(path, data)
     scan = _Scan(path, data)
     out = scan.out
     n = len(data)
@@ -457,7 +463,10 @@ def read_mcap(path: str | os.PathLike[str]) -> McapData:
 
 
 def _read_file(path: Path) -> bytes:
-    data = read_input_file(path, "log", "an MCAP file", LogError)
+    return _check_magic(path, read_input_file(path, "log", "an MCAP file", LogError))
+
+
+def _check_magic(path: Path, data: bytes) -> bytes:
     if not data:
         raise LogError(f"log {path}: the file is empty (0 bytes); expected an MCAP log")
     if data[:8] != MAGIC:

@@ -159,7 +159,25 @@ def _as_float(values: list[Any], path: FieldPath) -> np.ndarray:
     raise DecodeError(f"field {path.text!r} is {type(bad).__name__} ({str(bad)[:40]}), expected a number{hint}")
 
 
-def _stamp_ns(value: Any, path: FieldPath) -> int:
+def stamp_ns(value: Any, path: FieldPath) -> int:
+    """A decoded stamp as integer nanoseconds.
+
+    Parameters
+    ----------
+    value : the stamp field of a decoded message (object or dict).
+    path : its field path (for the message).
+
+    Returns
+    -------
+    int
+        [ns]
+
+    Raises
+    ------
+    DecodeError
+        It is not a stamp with ``sec`` and ``nanosec`` (or ``secs``/``nsecs``, or
+        ``seconds``/``nanos``), e.g. a plain number of seconds.
+    """
     def get(name: str) -> Any:
         return value[name] if isinstance(value, dict) else getattr(value, name)
 
@@ -307,6 +325,8 @@ class ChannelDecoder:
 
     def _decoder(self, channel_id: int) -> Callable[[bytes], Any]:
         decoder = self._decoders.get(channel_id)
+        if decoder is None and channel_id in self.data.undecodable:
+            raise DecodeError(f"its messages cannot be decoded: {self.data.undecodable[channel_id]}")
         if decoder is None:
             decoder = make_decoder(self.data.channels[channel_id], self.data.schema_of(channel_id))
             self._decoders[channel_id] = decoder
@@ -367,7 +387,7 @@ class ChannelDecoder:
             try:
                 ref = path.resolve(self.decode_one(channel_id, k))
                 if as_stamp:
-                    ref = _stamp_ns(ref, path)
+                    ref = stamp_ns(ref, path)
                 if not isinstance(ref, (int, float)) or not (ref == values[k] or (math.isnan(ref) and math.isnan(values[k]))):
                     return None
             except InputError:
@@ -436,4 +456,4 @@ class ChannelDecoder:
         fast = self._fast(channel_id, path, as_stamp=True) if path.parts == ("header", "stamp") else None
         if fast is not None:
             return fast.astype(np.int64)
-        return np.asarray([_stamp_ns(v, path) for v in _extract(self.objects(channel_id), path)], dtype=np.int64)
+        return np.asarray([stamp_ns(v, path) for v in _extract(self.objects(channel_id), path)], dtype=np.int64)

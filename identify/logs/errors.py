@@ -6,6 +6,7 @@ command prints the one-line message and exits with status 2).
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 from servopneu.plant.errors import InputError
@@ -53,3 +54,24 @@ def read_input_file(path: Path, what: str, expected: str, error: type[InputError
         raise error(f"{what} {path}: is a directory, expected {expected}") from None
     except OSError as exc:
         raise error(f"{what} {path}: cannot be read ({exc.strerror})") from None
+
+
+#: characters that would act on a terminal instead of being shown: C0 and C1 controls and DEL,
+#: and the bidirectional overrides and isolates that reorder the text around them
+_CONTROL = re.compile("[\x00-\x1f\x7f-\x9f\u200e\u200f\u202a-\u202e\u2066-\u2069]")
+
+
+def escape_control(text: str) -> str:
+    """``text`` with its control characters written as Python escapes (``\\x1b``, ``\\n``),
+    for one line of terminal output that quotes names taken from a file (topics, types).
+
+    Parameters
+    ----------
+    text : one line.
+
+    Returns
+    -------
+    str
+        Unchanged where it has no control character; escaping twice changes nothing more.
+    """
+    return _CONTROL.sub(lambda m: m.group().encode("unicode_escape").decode("ascii"), text)

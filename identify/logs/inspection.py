@@ -19,12 +19,12 @@ from typing import Any
 
 from servopneu.plant.errors import InputError
 
-from .decode import DECODER_ERRORS, make_decoder
-from .errors import LogError, LogWarning
+from .decode import DECODER_ERRORS, make_decoder, stamp_ns
+from .errors import LogError, LogWarning, escape_control
 from .fieldpath import list_fields
 from .reader import PathLike, as_rig_file, damage_summary, embedded_layout, embedded_rig, read_log
 from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, RigFile, SignalSpec
-from .sources import read_source
+from .sources import log_path, log_sources, read_source
 from .summary import ChunkDamage, Overview, first_payload, overview_of, read_overview
 from .summary_check import check_summary
 
@@ -43,22 +43,26 @@ def _size(n: int) -> str:
 
 
 def _table(rows: list[list[str]], indent: str = "  ") -> list[str]:
+    rows = [[escape_control(c) for c in r] for r in rows]  # topic names come from the file
     widths = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
     return [indent + "  ".join(c.ljust(w) if k < len(r) - 1 else c for k, (c, w) in enumerate(zip(r, widths))).rstrip()
             for r in rows]
 
 
 def _field_status(overview: Overview, spec: SignalSpec) -> str:
-    cids = [t.channel.id for t in overview.topics if t.channel.topic == spec.topic]
-    if not cids:
+    topics = [t for t in overview.topics if t.channel.topic == spec.topic]
+    if not topics:
         return "MISSING: topic not in the file"
-    topic = next(t for t in overview.topics if t.channel.id == cids[0])
-    if sum(t.count for t in overview.topics if t.channel.id in cids) == 0:
+    count = sum(t.count for t in topics)
+    if count == 0:
         return "MISSING: the topic has no messages"
+    topic = min((t for t in topics if t.count), key=lambda t: t.first_ns if t.first_ns is not None else 0)
+    if topic.undecodable:
+        return f"UNDECODABLE: {topic.undecodable}"
     try:
-        payload = first_payload(overview, cids[0])
+        payload = first_payload(overview, topic.channel.id)
         if payload is None:
-            return f"ok? ({topic.count} messages; field not checked: no index)"
+            return f"ok? ({count} messages; field not checked: no index)"
         message = make_decoder(topic.channel, topic.schema)(payload)
     except ChunkDamage:
         raise  # the file is damaged, not the signal: inspect_log scans it
@@ -72,8 +76,13 @@ def _field_status(overview: Overview, spec: SignalSpec) -> str:
         return f"MISSING FIELD: {exc}; fields: {', '.join(list_fields(message))}"
     if not isinstance(value, (int, float)):
         return f"NOT A NUMBER: {spec.field} is {type(value).__name__}; fields: {', '.join(list_fields(message))}"
-    rate = f", {topic.rate_hz:.4g} Hz" if topic.rate_hz else ""
-    return f"ok ({topic.count} messages{rate})"
+    if spec.time_path is not None:  # the reader takes this signal's times from the message
+        try:
+            stamp_ns(spec.time_path.resolve(message), spec.time_path)
+        except InputError as exc:
+            return f"UNUSABLE TIME: {exc}"
+    rate = f", {topic.rate_hz:.4g} Hz" if topic.rate_hz and len(topics) == 1 else ""
+    return f"ok ({count} messages{rate})"
 
 
 def _mapping(overview: Overview, rigfile: RigFile | None, where: str) -> tuple[dict[str, SignalSpec] | None, str, list[str]]:
@@ -151,7 +160,8 @@ def _topics_json(overview: Overview) -> list[dict[str, Any]]:
              "schema": t.schema.name if t.schema is not None else None,
              "schema_encoding": t.schema.encoding if t.schema is not None else None,
              "message_encoding": t.channel.message_encoding,
-             "messages": t.count, "first_log_time": t.first_ns, "last_log_time": t.last_ns}
+             "messages": t.count, "first_log_time": t.first_ns, "last_log_time": t.last_ns,
+             "undecodable": t.undecodable}
             for t in sorted(overview.topics, key=lambda t: (t.channel.topic, t.channel.id))]
 
 
@@ -221,7 +231,7 @@ def inspect_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvag
         ``rig`` names a rig file that is not valid.
     """
     given = str(path)
-    path = Path(path)
+    path = log_path(path)
     rigfile = as_rig_file(rig)
     overview, inconsistent = _overview(path)
     try:
@@ -243,15 +253,24 @@ def _inspect(given: str, path: Path, overview: Overview, inconsistent: str, rigf
         problem = damage_summary(overview.data, where)
         if problem and not salvage:
             raise LogError(f"{problem}; pass --salvage to inspect the readable part")
-    lines = [f"{where}: {_size(overview.file_size)}, profile {overview.profile or '-'!r}, library {overview.library or '-'!r}"]
+    lines = [f"{where}: {overview.kind}, {_size(overview.file_size)}, profile {overview.profile or '-'!r}, "
+             f"library {overview.library or '-'!r}"]
     start, end = overview.start_ns(), overview.end_ns()
     span = f", {(end - start) / 1e9:.6g} s" if start is not None and end is not None else ""
     how = ("read from the summary index, chunks not verified: --check reads them" if overview.source == "summary"
            else f"summary index inconsistent: {inconsistent}; read by a full scan" if inconsistent
+           else "read in full" if not overview.kind.endswith("MCAP file")  # bags have no summary to use
            else "read by a full scan: the file has no usable summary index")
-    lines.append(f"  {overview.message_count} messages on {len(overview.topics)} topics{span} ({how})")
+    topic_names = {t.channel.topic for t in overview.topics}
+    lines.append(f"  {overview.message_count} messages on {len(topic_names)} topic{'s' if len(topic_names) != 1 else ''}"
+                 f"{span} ({how})")
+    if overview.data is not None:
+        lines += [f"  {note}" for note in overview.data.notes]
     if overview.data is not None and overview.data.damage:
         lines.append(f"  DAMAGED: {damage_summary(overview.data, where)[len(where) + 2:]}")
+    found = list(overview.data.warnings) if overview.data is not None else []
+    lines += [f"  WARNING: {w}" for w in found]
+    entry["warnings"] = found
     signals, source, notes = _mapping(overview, rigfile, where)
     lines += [f"  {note}" for note in notes]
 
@@ -260,13 +279,15 @@ def _inspect(given: str, path: Path, overview: Overview, inconsistent: str, rigf
         rate = f"{t.rate_hz:.4g}" if t.rate_hz else "-"
         tspan = (f"{(t.first_ns - start) / 1e9:.3f}-{(t.last_ns - start) / 1e9:.3f}"
                  if t.first_ns is not None and start is not None else "-")
-        schema = f"{t.schema.name} ({t.schema.encoding})" if t.schema is not None else "-"
+        schema = f"{t.schema.name} ({'UNDECODABLE' if t.undecodable else t.schema.encoding})" if t.schema is not None else "-"
         rows.append([t.channel.topic, schema, t.channel.message_encoding, str(t.count), rate, tspan])
     lines += _table(rows)
+    lines += [f"  {t.channel.topic}: undecodable: {t.undecodable}" for t in overview.topics if t.undecodable]
 
     if signals is None:
         lines.append("  signals: no mapping: the log has no servopneu.layout metadata; pass --rig RIG.toml with [signals.*]")
-        return Report.of(lines, [], [entry])  # listing the topics to write a rig file from is what inspect is for
+        # listing the topics to write a rig file from is what inspect is for
+        return Report.of([escape_control(x) for x in lines], [], [entry])
     lines.append(f"  signals (mapped by {source}):")
     rows, missing = [], []
     for name in SIGNAL_NAMES:
@@ -300,27 +321,30 @@ def _inspect(given: str, path: Path, overview: Overview, inconsistent: str, rigf
         lines.append(f"  topics not mapped to a signal: {', '.join(unused)}")
     problems = [f"{where}: required signals not readable: {', '.join(missing)}"] if missing else []
     if check:
-        result = _check(path, rigfile, salvage)
+        result, *more = _check(path, rigfile, salvage)
         lines.append("  " + result)
+        lines += [f"    warning: {w}" for w in more]
         if result.startswith("check: FAILED"):
             problems.append(f"{where}: {result}")
     entry["problems"] = list(problems)
-    return Report.of(lines, problems, [entry])
+    return Report.of([escape_control(x) for x in lines], problems, [entry])
 
 
-def _check(path: Path, rigfile: RigFile | None, salvage: bool) -> str:
+def _check(path: Path, rigfile: RigFile | None, salvage: bool) -> list[str]:
+    """The check's line, then the reader's warnings (without the log's name: the report gives it)."""
+    prefix = f"log {path}: "
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", LogWarning)
         try:
             frame = read_log(path, rigfile, salvage=salvage)
         except InputError as exc:
-            return f"check: FAILED: {exc}"
+            return [f"check: FAILED: {str(exc).removeprefix(prefix)}"]
     gaps = frame.attrs["gaps"]
     span = float(frame["t"].iloc[-1])
     rate = f" at {(len(frame) - 1) / span:.4g} Hz" if span > 0 else ""
     text = (f"check: ok: {len(frame)} rows{rate} (base {frame.attrs['base']}, median period "
             f"{frame.attrs['sample_period'] * 1e3:.4g} ms), t = 0-{span:.6g} s, {len(gaps)} gap/rate reports")
-    return text + "".join(f"\n    warning: {w.message}" for w in caught if issubclass(w.category, LogWarning))
+    return [text] + [str(w.message).removeprefix(prefix) for w in caught if issubclass(w.category, LogWarning)]
 
 
 def inspect_logs(paths: PathLike | Sequence[PathLike], rig: RigFile | PathLike | None = None, *,
@@ -350,13 +374,13 @@ def inspect_logs(paths: PathLike | Sequence[PathLike], rig: RigFile | PathLike |
         paths = [paths]
     rigfile = as_rig_file(rig)
     reports = []
-    for p in paths:
+    for p in log_sources(paths):  # a folder of logs that is no bag: each of its logs
         try:
             reports.append(inspect_log(p, rigfile, salvage=salvage, check=check))
         except LogError as exc:
             if not keep_going:
                 raise
-            reports.append(Report.of([str(exc)], [str(exc)], [failed_log_json(p, str(exc))]))
+            reports.append(Report.of([escape_control(str(exc))], [str(exc)], [failed_log_json(p, str(exc))]))
     return Report.of(["\n\n".join(reports)], [p for r in reports for p in r.problems],
                      [log for r in reports for log in r.logs])
 

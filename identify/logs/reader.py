@@ -19,7 +19,6 @@ from __future__ import annotations
 import os
 import warnings
 from collections.abc import Callable, Collection, Sequence
-from pathlib import Path
 from types import ModuleType
 from typing import Any, overload
 
@@ -35,9 +34,9 @@ from .align import align as align_streams
 from .chunked import Fallback, FieldRequest, IndexedLog, open_indexed, read_fields
 from .container import McapData
 from .decode import ChannelDecoder
-from .errors import LogError, LogWarning
+from .errors import LogError, LogWarning, escape_control
 from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, RigFile, SignalSpec, load_rig_file
-from .sources import read_source
+from .sources import log_path, log_sources, read_source
 
 PathLike = str | os.PathLike[str]
 
@@ -127,13 +126,16 @@ def damage_summary(data: McapData | IndexedLog, where: str) -> str | None:
     return what + more
 
 
-def _channel_list(data: McapData) -> str:
-    items = []
-    for cid, channel in sorted(data.channels.items(), key=lambda kv: kv[1].topic):
+def _channel_list(data: McapData | IndexedLog) -> str:
+    """The topics of a log with type and count (one entry per topic and type, however many
+    channels carry it)."""
+    counts: dict[tuple[str, str], int] = {}
+    for cid, channel in data.channels.items():
         schema = data.schema_of(cid)
-        count = data.count(cid)
-        items.append(f"{channel.topic} ({schema.name if schema else channel.message_encoding}, {count} messages)")
-    return ", ".join(items) if items else "none"
+        key = (channel.topic, schema.name if schema else channel.message_encoding)
+        counts[key] = counts.get(key, 0) + data.count(cid)
+    items = [f"{topic} ({kind}, {n} messages)" for (topic, kind), n in sorted(counts.items())]
+    return escape_control(", ".join(items)) if items else "none"
 
 
 def _logformat() -> ModuleType:
@@ -388,7 +390,9 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
 
     Parameters
     ----------
-    path : the MCAP log, or a ROS 2 bag folder (metadata.yaml + .mcap splits, read as one log in time order, named by the folder).
+    path : the log: an MCAP file, a ROS 1 bag (``.bag``), or a ROS 2 bag folder (``metadata.yaml`` and its
+        ``.mcap`` or ``.db3`` splits, read as one log in time order, named by the folder; its
+        ``metadata.yaml`` names it too).
     rig : a :class:`RigFile` or its path; its ``[signals.*]`` map the topics (needed unless
         the log was written by the workbench) and its ``[rig]`` wins over embedded metadata.
     salvage : read the readable part of a damaged file (with a :class:`LogWarning`) instead
@@ -427,7 +431,7 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
     RigFileError
         ``rig`` names a rig file that is not valid.
     """
-    path = Path(path)
+    path = log_path(path)
     where = f"log {path}"
     rigfile = as_rig_file(rig)
     require = tuple(require)
@@ -448,6 +452,8 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
         warnings.warn(LogWarning(f"{problem}; salvaging them"), stacklevel=3)
     if data.message_count == 0:
         raise LogError(f"{where}: the log contains no messages (channels: {_channel_list(data)}); expected a recorded log")
+    for problem in data.warnings if isinstance(data, McapData) else ():  # e.g. counts that differ from a bag's metadata
+        warnings.warn(LogWarning(f"{where}: {problem}"), stacklevel=3)
 
     specs, geometry, experiment, source = signal_mapping(data, rigfile, where)
     missing = [s for s in require if s not in specs]
@@ -525,13 +531,14 @@ def read_log_set(paths: Sequence[PathLike], rig: RigFile | PathLike | None = Non
 
     Parameters
     ----------
-    paths : the MCAP logs or bag folders (a single path is taken as a list of one).
+    paths : the logs (MCAP files, bag folders, ROS 1 bags; a single path is taken as a list
+        of one); a folder of logs without bag metadata stands for its logs, in name order.
     rig, salvage, require, fast, align : as for :func:`read_log`.
 
     Returns
     -------
     list of pandas.DataFrame
-        One frame per file, in the order given.
+        One frame per log, in the order given.
 
     Raises
     ------
@@ -541,7 +548,7 @@ def read_log_set(paths: Sequence[PathLike], rig: RigFile | PathLike | None = Non
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
     rigfile = as_rig_file(rig)
-    return [read_log(p, rigfile, salvage=salvage, require=require, fast=fast, align=align) for p in paths]
+    return [read_log(p, rigfile, salvage=salvage, require=require, fast=fast, align=align) for p in log_sources(paths)]
 
 
 @overload

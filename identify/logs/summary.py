@@ -5,7 +5,7 @@ Also the one parser of the summary's own records (footer, summary section and it
 Statistics, ChunkIndex, MetadataIndex), used here and by :mod:`.summary_check`.
 
 Files without a usable summary (unindexed, truncated, damaged index) are scanned in full
-with :func:`~.container.read_mcap` instead, which also reports the damage.
+with :func:`~.sources.read_source` instead, which also reports the damage.
 """
 
 from __future__ import annotations
@@ -44,10 +44,10 @@ from .container import (
     parse_chunk_header,
     parse_metadata,
     parse_schema,
-    read_mcap,
     read_string,
 )
 from .errors import LogError
+from .sources import read_source
 
 #: a Footer record: opcode, length, summary_start u64, summary_offset_start u64, summary_crc u32
 FOOTER_SIZE = 1 + 8 + 20
@@ -178,8 +178,11 @@ def parse_metadata_index(body: memoryview) -> tuple[int, int]:
 
 @dataclass
 class TopicSummary:
-    """One channel: message count, first/last log time [ns], median interval [ns], mean
-    rate [Hz]."""
+    """One topic: message count, first/last log time [ns], median interval [ns], mean rate
+    [Hz] over all its channels (``channel_ids``; a ROS 1 bag records a topic on one channel
+    per publisher). ``channel`` is the one with the earliest message (its schema and
+    encoding stand for the topic's); ``undecodable`` says why its messages cannot be
+    decoded, where the reader knows (a bag type without a definition)."""
 
     channel: Channel
     schema: Schema | None
@@ -188,6 +191,8 @@ class TopicSummary:
     last_ns: int | None = None
     period_ns: float | None = None
     rate_hz: float | None = None
+    channel_ids: tuple[int, ...] = ()
+    undecodable: str | None = None
 
 
 @dataclass
@@ -207,6 +212,7 @@ class Overview:
     damage: list[Damage] = field(default_factory=list)
     data: McapData | None = None
     chunks: list[ChunkIndex] = field(default_factory=list)
+    kind: str = "MCAP file"
 
     @property
     def message_count(self) -> int:
@@ -230,7 +236,7 @@ def read_overview(path: str | os.PathLike[str]) -> Overview:
 
     Parameters
     ----------
-    path : the MCAP file, or a ROS 2 bag folder (always scanned).
+    path : the MCAP file, or a bag (a ROS 2 bag folder or a ROS 1 bag: always read in full).
 
     Returns
     -------
@@ -240,19 +246,17 @@ def read_overview(path: str | os.PathLike[str]) -> Overview:
     Raises
     ------
     LogError
-        The file is not a readable MCAP log (from the full scan, :func:`~.container.read_mcap`).
+        The file is not a readable log (from the full read, :func:`~.sources.read_source`).
     """
     path = Path(path)
     if path.is_dir():  # a ROS 2 bag folder: its splits are scanned and joined
-        from .sources import read_source
-
         return overview_of(read_source(path))
     try:
         return _from_summary(path)
     except (_NoSummary, SummaryDamage, struct.error, OSError):
-        # damaged or missing summary, or a file that cannot be opened: the full scan reads
-        # what it can and says what is wrong; anything else is a bug and propagates
-        return overview_of(read_mcap(path))
+        # damaged or missing summary, a file that cannot be opened, or not an MCAP file (a ROS 1
+        # bag): the full read reads what it can and says what is wrong; anything else is a bug
+        return overview_of(read_source(path))
 
 
 def overview_of(data: McapData) -> Overview:
@@ -266,15 +270,43 @@ def overview_of(data: McapData) -> Overview:
     -------
     Overview
     """
-    topics = []
-    for cid, channel in sorted(data.channels.items()):
-        m = data.messages.get(cid)
-        summary = TopicSummary(channel, data.schema_of(cid), len(m) if m is not None else 0)
-        if m is not None and len(m):
-            _fill_times(summary, np.sort(m.log_time))
-        topics.append(summary)
+    times = {cid: data.messages[cid].log_time if cid in data.messages else np.zeros(0, np.int64) for cid in data.channels}
+    topics = topic_summaries(data.channels, data.schemas, times, data.undecodable)
     return Overview(data.path, data.file_size, data.profile, data.library, dict(data.channels), dict(data.schemas),
-                    dict(data.metadata), topics, "scan", list(data.damage), data)
+                    dict(data.metadata), topics, "scan", list(data.damage), data, kind=data.kind)
+
+
+def topic_summaries(channels: dict[int, Channel], schemas: dict[int, Schema], times: dict[int, np.ndarray],
+                    undecodable: dict[int, str] | None = None) -> list[TopicSummary]:
+    """One summary per topic and type: the channels of a topic that carry one schema name
+    and encoding are counted as one topic.
+
+    Parameters
+    ----------
+    channels, schemas : of the file.
+    times : channel id -> its messages' log times [ns] (any order).
+    undecodable : channel id -> why its messages cannot be decoded.
+
+    Returns
+    -------
+    list of TopicSummary
+        In the order of each topic's lowest channel id.
+    """
+    groups: dict[tuple[str, str | None, str], list[int]] = {}
+    for cid, channel in sorted(channels.items()):
+        schema = schemas.get(channel.schema_id)
+        groups.setdefault((channel.topic, schema.name if schema else None, channel.message_encoding), []).append(cid)
+    out = []
+    for cids in groups.values():
+        stamps = [times[c] for c in cids if len(times.get(c, ()))]
+        first = min(cids, key=lambda c: (len(times.get(c, ())) == 0, int(times[c].min()) if len(times.get(c, ())) else 0))
+        reasons = {(undecodable or {}).get(c) for c in cids} - {None}
+        summary = TopicSummary(channels[first], schemas.get(channels[first].schema_id), sum(len(t) for t in stamps),
+                               channel_ids=tuple(cids), undecodable=next(iter(sorted(reasons)), None))
+        if stamps:
+            _fill_times(summary, np.sort(np.concatenate(stamps)))
+        out.append(summary)
+    return out
 
 
 def _fill_times(summary: TopicSummary, times: np.ndarray) -> None:
@@ -357,14 +389,8 @@ def _from_summary(path: Path) -> Overview:
 
     if sum(len(t) for ts in times.values() for t in ts) != stats.message_count:
         raise _NoSummary("the message indexes do not hold every message the statistics count")
-    topics = []
-    for cid, channel in sorted(channels.items()):
-        stamps = np.sort(np.concatenate(times[cid])) if times[cid] else np.zeros(0, np.int64)
-        count = len(stamps)
-        summary = TopicSummary(channel, schemas.get(channel.schema_id), count)
-        if len(stamps):
-            _fill_times(summary, stamps)
-        topics.append(summary)
+    stamps = {cid: np.concatenate(ts) if ts else np.zeros(0, np.int64) for cid, ts in times.items()}
+    topics = topic_summaries(channels, schemas, stamps)
     return Overview(path, size, profile, library, channels, schemas, metadata, topics, "summary", chunks=chunks)
 
 
