@@ -148,9 +148,12 @@ class Report(str):
         dict
             ``{"format": "servopneu.inspect/1", "logs": [{"path", "size", "messages",
             "topics": [{"topic", "schema", "schema_encoding", "message_encoding",
-            "messages", "first_log_time", "last_log_time"}], "signals", "problems"}]}``:
-            times are the file's integer log times [ns], ``schema`` is None (null) for a
-            schemaless channel, ``path`` as given.
+            "messages", "first_log_time", "last_log_time", "undecodable"}], "signals",
+            "problems", "warnings"}]}``: times are the file's integer log times [ns],
+            ``schema`` is None (null) for a schemaless channel, ``path`` as given; one entry
+            per topic (its channels counted together); ``undecodable`` says why a topic's
+            messages cannot be decoded (None: nothing known against them); ``warnings`` what
+            the reader found amiss (a count that differs from a bag's metadata.yaml).
         """
         return {"format": JSON_FORMAT, "logs": [dict(log) for log in self.logs]}
 
@@ -176,13 +179,14 @@ def failed_log_json(path: PathLike, error: str) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``messages`` None, no topics or signals, ``problems`` ``[error]``.
+        ``messages`` None, no topics, signals or warnings, ``problems`` ``[error]``.
     """
     try:
         size: int | None = os.path.getsize(path)
     except OSError:
         size = None
-    return {"path": str(path), "size": size, "messages": None, "topics": [], "signals": {}, "problems": [error]}
+    return {"path": str(path), "size": size, "messages": None, "topics": [], "signals": {}, "problems": [error],
+            "warnings": []}
 
 
 def _overview(path: Path) -> tuple[Overview, str]:
@@ -248,7 +252,7 @@ def _inspect(given: str, path: Path, overview: Overview, inconsistent: str, rigf
              check: bool) -> Report:
     where = f"log {path}"
     entry: dict[str, Any] = {"path": given, "size": overview.file_size, "messages": overview.message_count,
-                             "topics": _topics_json(overview), "signals": {}, "problems": []}
+                             "topics": _topics_json(overview), "signals": {}, "problems": [], "warnings": []}
     if overview.data is not None:
         problem = damage_summary(overview.data, where)
         if problem and not salvage:
@@ -268,9 +272,8 @@ def _inspect(given: str, path: Path, overview: Overview, inconsistent: str, rigf
         lines += [f"  {note}" for note in overview.data.notes]
     if overview.data is not None and overview.data.damage:
         lines.append(f"  DAMAGED: {damage_summary(overview.data, where)[len(where) + 2:]}")
-    found = list(overview.data.warnings) if overview.data is not None else []
-    lines += [f"  WARNING: {w}" for w in found]
-    entry["warnings"] = found
+    entry["warnings"] = list(overview.data.warnings) if overview.data is not None else []
+    lines += [f"  WARNING: {w}" for w in entry["warnings"]]
     signals, source, notes = _mapping(overview, rigfile, where)
     lines += [f"  {note}" for note in notes]
 

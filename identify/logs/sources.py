@@ -147,6 +147,12 @@ def read_source(path: PathLike) -> McapData:
         head = b""  # read_mcap says what is wrong with the path
     if head.startswith(ROS1_MAGIC):
         return read_ros1_bag(path)
+    if head.startswith(b"SQLite format 3\0"):  # a .db3 split: the bag is its folder
+        folder = path.parent
+        if (folder / BAG_METADATA).is_file():
+            raise LogError(f"log {path}: a split of a ROS 2 bag in the SQLite3 storage: pass its bag folder {folder}")
+        raise LogError(f"log {path}: a split of a ROS 2 bag in the SQLite3 storage whose folder has no "
+                       f"{BAG_METADATA}: write it with: ros2 bag reindex {folder}, then pass the folder")
     if head.startswith(ZSTD_MAGIC):
         return _read_compressed_mcap(path)
     return read_mcap(path)

@@ -1,5 +1,7 @@
-"""ROS 2 bag folders (issue 11 item 5): metadata.yaml + .mcap splits read as one log in time
-order, named by the folder; SQLite3 bags refused with the command that converts them."""
+"""ROS 2 bag folders: metadata.yaml + .mcap or .db3 splits (compressed or not) read as one log in
+time order, named by the folder; ROS 1 bags; a folder without bag metadata is its logs, one by one.
+The bags are written by rosbags' and mcap's own writers from one synthetic log, and must read as
+that log does."""
 
 from __future__ import annotations
 
@@ -11,7 +13,7 @@ from log_fixtures import SIGNALS
 
 from servopneu.datasets.logformat import ros2_rig_toml, write_ros2_log
 from servopneu.identify import cli
-from servopneu.identify.logs import LogError, read_logs
+from servopneu.identify.logs import LogError, read_log_set, read_logs
 
 METADATA = """rosbag2_bagfile_information:
   version: 8
@@ -47,10 +49,12 @@ def rig(tmp_path):
     return path
 
 
-@pytest.mark.parametrize("listed", [True, False], ids=["metadata", "no-metadata"])
+@pytest.mark.parametrize("listed", [True, False], ids=["splits-listed", "splits-found"])
 def test_bag_folder_reads_as_the_one_file(tmp_path, frame, rig, listed, capsys):
     single = write_ros2_log(tmp_path / "single.mcap", frame, jitter_s=0.0, chunk_size=64 * 1024)
     bag = write_bag(tmp_path / "my_bag", frame, [1000, 2200], listed=listed)
+    if not listed:  # a metadata.yaml without relative_file_paths: the folder's splits
+        (bag / "metadata.yaml").write_text(METADATA.format(storage="mcap", files=""))
     one, joined = read_logs(single, rig), read_logs(bag, rig)
     assert joined.attrs["source"] == str(bag)
     pd.testing.assert_frame_equal(joined, one)
@@ -63,21 +67,109 @@ def test_bag_folder_reads_as_the_one_file(tmp_path, frame, rig, listed, capsys):
     assert all(s["ok"] for s in log["signals"].values())
 
 
-def write_db3_bag(folder, mcap_path):
-    """The messages of an MCAP file (raw CDR, log times) as a ROS 2 SQLite3 bag, written by
-    rosbags (the storage older ROS 2 releases record)."""
+def write_db3_bag(folder, mcap_path, storage="sqlite3", compression=None):
+    """The messages of an MCAP file (raw CDR, log times) as a ROS 2 bag written by rosbags (the
+    SQLite3 storage older ROS 2 releases record, or MCAP), compressed ``"file"`` or
+    ``"message"`` (zstd) if asked."""
     from mcap.reader import make_reader
-    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
     typestore = get_typestore(Stores.ROS2_HUMBLE)
-    with open(mcap_path, "rb") as fh, Writer(folder, version=8, storage_plugin=StoragePlugin.SQLITE3) as writer:
+    plugin = StoragePlugin.SQLITE3 if storage == "sqlite3" else StoragePlugin.MCAP
+    writer = Writer(folder, version=8, storage_plugin=plugin)
+    if compression:
+        writer.set_compression(CompressionMode[compression.upper()], CompressionFormat.ZSTD)
+    with open(mcap_path, "rb") as fh, writer:
         connections = {}
         for schema, channel, message in make_reader(fh).iter_messages(log_time_order=False):
             if channel.topic not in connections:
                 connections[channel.topic] = writer.add_connection(channel.topic, schema.name, typestore=typestore)
             writer.write(connections[channel.topic], message.log_time, message.data)
     return folder
+
+
+@pytest.mark.parametrize(("storage", "compression"), [("sqlite3", "file"), ("sqlite3", "message"),
+                                                      ("mcap", "file"), ("mcap", "message")])
+def test_compressed_bags_read_as_the_mcap_file(tmp_path, frame, rig, storage, compression, capsys):
+    """Bags that rosbags' writer compresses (zstd, each split or each message) read as the log
+    they were made from; the size counts the files as they are on disk."""
+    single = write_ros2_log(tmp_path / "single.mcap", frame.iloc[:600], seed=5)
+    bag = write_db3_bag(tmp_path / "packed", single, storage, compression)
+    if compression == "file":
+        assert [p.name.endswith(".zstd") for p in bag.iterdir() if p.name != "metadata.yaml"] == [True]
+    pd.testing.assert_frame_equal(read_logs(bag, rig), read_logs(single, rig))
+    assert cli.main(["inspect", str(bag), "--rig", str(rig), "--json"]) == 0
+    log = json.loads(capsys.readouterr().out)["logs"][0]
+    assert log["size"] == sum(p.stat().st_size for p in bag.iterdir() if p.name != "metadata.yaml")
+    assert log["messages"] == 6 * 600 and log["warnings"] == [] and all(s["ok"] for s in log["signals"].values())
+
+
+def test_sqlite_bag_of_several_splits_reads_as_the_mcap_file(tmp_path, frame, rig):
+    """Three .db3 splits (each written by rosbags, listed in one metadata.yaml, out of time order)."""
+    single = write_ros2_log(tmp_path / "single.mcap", frame, jitter_s=0.0)
+    bag = tmp_path / "split_bag"
+    bag.mkdir()
+    names = []
+    for k, (lo, hi) in enumerate([(0, 900), (900, 2000), (2000, len(frame))]):
+        part = write_ros2_log(tmp_path / f"part{k}.mcap", frame.iloc[lo:hi].reset_index(drop=True), jitter_s=0.0)
+        db3 = next(write_db3_bag(tmp_path / f"part{k}", part).glob("*.db3"))
+        names.append(db3.rename(bag / f"split_bag_{k}.db3").name)
+    (bag / "metadata.yaml").write_text(METADATA.format(storage="sqlite3", files="\n".join(f"    - {n}" for n in names[::-1])))
+    pd.testing.assert_frame_equal(read_logs(bag, rig), read_logs(single, rig))
+
+
+def write_ros1_bag(path, mcap_path):
+    """The messages of a ROS 2 MCAP file converted to ROS 1 (rosbags: cdr_to_ros1, a ROS 1
+    Header with seq 0) in a ROS 1 bag, log times kept."""
+    from mcap.reader import make_reader
+    from rosbags.rosbag1 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ros1, ros2 = get_typestore(Stores.ROS1_NOETIC), get_typestore(Stores.ROS2_HUMBLE)
+    with open(mcap_path, "rb") as fh, Writer(path) as writer:
+        connections = {}
+        for schema, channel, message in make_reader(fh).iter_messages(log_time_order=False):
+            if channel.topic not in connections:
+                connections[channel.topic] = writer.add_connection(channel.topic, schema.name, typestore=ros1)
+            writer.write(connections[channel.topic], message.log_time, ros2.cdr_to_ros1(message.data, schema.name))
+    return path
+
+
+def test_ros1_bag_reads_as_the_mcap_file(tmp_path, frame, rig, capsys):
+    """A ROS 1 bag of the same JointState, FluidPressure and Float64 messages, written by
+    rosbags: the same frame, log times and header stamps alike."""
+    single = write_ros2_log(tmp_path / "single.mcap", frame.iloc[:800], seed=6)
+    bag = write_ros1_bag(tmp_path / "rig.bag", single)
+    pd.testing.assert_frame_equal(read_logs(bag, rig), read_logs(single, rig))
+    stamped = tmp_path / "stamped.toml"
+    stamped.write_text(rig.read_text().replace('field = "position[0]"', 'field = "position[0]"\ntime = "header.stamp"'))
+    pd.testing.assert_frame_equal(read_logs(bag, stamped), read_logs(single, stamped))
+    assert cli.main(["inspect", str(bag), "--rig", str(stamped)]) == 0
+    out = capsys.readouterr().out
+    assert "ROS 1 bag" in out and "sensor_msgs/JointState (ros1msg)" in out and "time = header.stamp" in out
+
+
+def test_folder_of_logs_without_metadata_lists_them(tmp_path, frame, rig, capsys):
+    """Separate logs of one folder (two runs over the same time span) are separate logs, not one
+    bag whose time stamps would go backwards: inspect and read_log_set list them one by one; a
+    single read of the folder says why it is not one log."""
+    folder = tmp_path / "runs"
+    folder.mkdir()
+    runs = [write_ros2_log(folder / f"run{k}.mcap", frame, seed=k) for k in (1, 2)]
+    frames = read_log_set([folder], rig)
+    assert [f.attrs["source"] for f in frames] == [str(r) for r in runs]
+    for got, run in zip(frames, runs):
+        pd.testing.assert_frame_equal(got, read_logs(run, rig))
+    with pytest.raises(LogError, match=r"runs: a folder of 2 logs without metadata\.yaml, not a bag \(run1\.mcap, "
+                                       r"run2\.mcap\): read them one by one") as info:
+        read_logs(folder, rig)
+    assert "\n" not in str(info.value)
+    assert cli.main(["inspect", str(folder), "--rig", str(rig), "--json"]) == 0
+    assert [log["path"] for log in json.loads(capsys.readouterr().out)["logs"]] == [str(r) for r in runs]
+    assert cli.main(["inspect", str(folder), "--rig", str(rig)]) == 0
+    out = capsys.readouterr().out
+    assert out.count("18000 messages on 6 topics") == 2 and f"log {runs[1]}:" in out
 
 
 def test_sqlite_bag_reads_as_the_mcap_file(tmp_path, frame, rig, capsys):
@@ -100,14 +192,14 @@ def test_sqlite_bag_without_rosbags_says_how_to_convert(tmp_path, frame, rig, mo
         read_logs(bag, rig)
     assert "\n" not in str(info.value)
     db3 = next(bag.glob("*.db3"))  # the .db3 file itself: pass the folder, or convert
-    with pytest.raises(LogError, match=r"SQLite3 storage \(\.db3\): pass its bag folder .*ros2 bag convert"):
+    with pytest.raises(LogError, match=rf"a split of a ROS 2 bag in the SQLite3 storage: pass its bag folder {bag}$"):
         read_logs(db3, rig)
 
 
 def test_bag_folder_problems_are_one_line(tmp_path, frame, rig):
     empty = tmp_path / "empty"
     empty.mkdir()
-    with pytest.raises(LogError, match=r"log .*empty: is a directory without \.mcap files"):
+    with pytest.raises(LogError, match=r"log .*empty: is a directory without logs or metadata\.yaml"):
         read_logs(empty, rig)
     bag = write_bag(tmp_path / "bag", frame, [1500])
     (bag / "bag_1.mcap").unlink()

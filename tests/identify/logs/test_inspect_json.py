@@ -9,8 +9,11 @@ from log_fixtures import frame_streams, json_rig_text, rig_toml, write_json_stre
 
 from servopneu.identify import cli
 
-KEYS = ["path", "size", "messages", "topics", "signals", "problems"]
-TOPIC_KEYS = ["topic", "schema", "schema_encoding", "message_encoding", "messages", "first_log_time", "last_log_time"]
+# DESIGN.md's keys, then the extensions: what a bag reader warns about (counts that differ from
+# metadata.yaml), and why a topic's messages cannot be decoded (null: nothing known against them)
+KEYS = ["path", "size", "messages", "topics", "signals", "problems", "warnings"]
+TOPIC_KEYS = ["topic", "schema", "schema_encoding", "message_encoding", "messages", "first_log_time", "last_log_time",
+              "undecodable"]
 
 
 def test_inspect_json_document(capsys, ros2_log, tmp_path, frame):

@@ -174,6 +174,9 @@ def test_db3_folder_without_metadata_says_reindex(tmp_path, capsys):
                                        r"ros2 bag reindex .*multiple_files") as info:
         read_logs(NO_METADATA)
     assert "\n" not in str(info.value)
+    with pytest.raises(LogError, match=r"multiple_files_1\.db3: a split of a ROS 2 bag .* whose folder has no metadata\.yaml: "
+                                       r"write it with: ros2 bag reindex"):
+        read_logs(NO_METADATA / "multiple_files_1.db3")
     status, out, err = run(capsys, "inspect", NO_METADATA, TALKER, "--json")
     assert status == 2 and err.count("\n") == 1 and "ros2 bag reindex" in err
     logs = json.loads(out)["logs"]
