@@ -77,6 +77,9 @@ def read_bag_info(folder: Path) -> BagInfo:
     info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
     if not isinstance(info, dict):
         raise LogError(f"{where}: expected a rosbag2_bagfile_information mapping, found {type(doc).__name__}")
+    for key in ("relative_file_paths", "topics_with_message_count"):
+        if not isinstance(info.get(key) or [], list):
+            raise LogError(f"{where}: {key}: expected a list, found {type(info[key]).__name__}")
     listed = [str(p) for p in info.get("relative_file_paths") or []]
     storage = str(info.get("storage_identifier") or "")
     if not storage:  # old bags may leave it out: the splits say which

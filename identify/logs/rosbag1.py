@@ -13,6 +13,7 @@ times; a message's own stamp (``header.stamp``, ROS 1 ``secs``/``nsecs``) is rea
 
 from __future__ import annotations
 
+import struct
 from pathlib import Path
 
 from .bagfiles import MessageBuffer
@@ -21,6 +22,11 @@ from .errors import LogError
 
 #: the first bytes of a ROS 1 bag (format 2.0)
 ROS1_MAGIC = b"#ROSBAG V"
+#: what rosbags' ROS 1 reader raises besides its ReaderError on damaged bytes (found by
+#: flipping and cutting bytes of real bags): asserts on index entries, enum and UTF-8 errors,
+#: and the chunk decompressors' errors (bz2: OSError, lz4: RuntimeError)
+DAMAGE_ERRORS: tuple[type[Exception], ...] = (AssertionError, ValueError, struct.error, IndexError, KeyError, EOFError,
+                                              OSError, RuntimeError)
 
 
 def ros1_name(msgtype: str) -> str:
@@ -75,6 +81,9 @@ def read_ros1_bag(path: Path) -> McapData:
             raise LogError(f"{where}: the ROS 1 bag is not indexed (its recording was not closed); write its index "
                            f"with: rosbag reindex {path}") from None
         raise LogError(f"{where}: rosbags cannot read the ROS 1 bag ({text})") from None
+    except DAMAGE_ERRORS as exc:  # rosbags' own consistency checks and parsers on damaged records
+        raise LogError(f"{where}: the ROS 1 bag is damaged: rosbags stops at a record it cannot parse "
+                       f"({type(exc).__name__}: {str(exc)[:80] or 'a consistency check failed'})") from None
     buffer.fill(out)
     return out
 

@@ -91,6 +91,8 @@ def read_sqlite_bag(info: BagInfo) -> McapData:
                                    if info.compression == "message" else raw)
             except (ReaderError, apsw.Error) as exc:
                 raise LogError(f"{where}: split {split.name}: rosbags cannot read it ({exc})") from None
+            except UnicodeDecodeError as exc:  # a damaged topic or type name in the database
+                raise LogError(f"{where}: split {split.name}: a text column is damaged, not UTF-8 ({exc})") from None
     buffer.fill(out)
     types = {cid: msgtype for (_, msgtype), cid in keys.items()}
     definitions, source = _definitions(out, types, stored, formats, info)

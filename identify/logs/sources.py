@@ -218,7 +218,13 @@ def not_a_bag(folder: Path) -> LogError:
 
 
 def _read_mcap_bag(info: BagInfo) -> McapData:
-    parts = [read_mcap(p, split_bytes(info, p)) for p in info.splits]
+    parts = []
+    for split in info.splits:
+        data = split_bytes(info, split)
+        if data.startswith(b"SQLite format 3\0"):
+            raise LogError(f"log {info.folder}: {BAG_METADATA} says storage_identifier 'mcap', but split {split.name} "
+                           f"is a SQLite3 database; expected an MCAP file")
+        parts.append(read_mcap(split, data))
     # time order: splits by their first message (empty splits last, as listed)
     parts.sort(key=lambda d: (d.start_ns() is None, d.start_ns() or 0))
     out = McapData(path=info.folder, file_size=sum(p.stat().st_size for p in info.splits), profile=parts[0].profile,

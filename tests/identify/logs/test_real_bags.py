@@ -9,6 +9,7 @@ import shutil
 import sqlite3
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +18,7 @@ import yaml
 from log_fixtures import rig_toml
 
 from servopneu.identify import cli
-from servopneu.identify.logs import LogError, LogWarning, read_logs
+from servopneu.identify.logs import LogError, LogWarning, inspect_log, read_logs
 from servopneu.identify.logs.sources import read_source
 
 DATA = Path(__file__).parent / "data" / "real-bags"
@@ -290,3 +291,42 @@ def test_one_topic_over_several_connections_is_one_topic(container, tmp_path, ca
     np.testing.assert_allclose(frame["y"].to_numpy(), [0.100, 0.150], rtol=1e-15)
     np.testing.assert_allclose(frame["p2"].to_numpy(), [2e5, 3e5], rtol=1e-15)
     assert frame.attrs["signals"]["y"]["messages"] == 2
+
+
+@pytest.mark.parametrize("target", ["multiple_connections.bag", "talker/talker.db3", "talker/metadata.yaml",
+                                    "wbag_zstd/wbag_1.mcap.zstd", "wbag_zstd/metadata.yaml"])
+def test_damaged_bags_give_one_line(target, tmp_path):
+    """Seeded cuts and byte changes of a ROS 1 bag, a .db3 split, a zstd split and metadata.yaml:
+    each read gives the log or one LogError line, never another exception."""
+    import random
+
+    sources = {"multiple_connections.bag": CONNECTIONS, "talker": TALKER, "wbag_zstd": ZSTD_FILES}
+    top, _, inner = target.partition("/")
+    rng = random.Random(target)
+    outcomes = set()
+    for case in range(25):
+        log = tmp_path / f"case{case}" / top
+        log.parent.mkdir()
+        if inner:
+            shutil.copytree(sources[top], log)
+        else:
+            shutil.copyfile(sources[top], log)
+        victim = log / inner if inner else log
+        victim.chmod(0o644)
+        data = bytearray(victim.read_bytes())
+        if case % 3 == 0:
+            data = data[:rng.randrange(len(data))]
+        else:
+            for _ in range(rng.randrange(1, 12)):
+                data[rng.randrange(len(data))] = rng.randrange(256)
+        victim.write_bytes(bytes(data))
+        for read in (read_source, lambda p: inspect_log(p, salvage=True)):
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", LogWarning)
+                    read(log)
+                outcomes.add("read")
+            except LogError as exc:
+                assert "\n" not in str(exc) and str(log) in str(exc), exc
+                outcomes.add("refused")
+    assert "refused" in outcomes  # the damage was seen at least once
