@@ -23,6 +23,8 @@ longlog_<N>s_*                 a generated N s (3600; --quick: 600), 1 kHz, six-
                                whole_file_peak_mb: the same log read the old way (whole file at once)
 log_inspect_json_seconds       `identify inspect --json` of that log (from its summary), same script
 log_read_bag_seconds           reading it as a ROS 2 bag folder of three .mcap splits, same script
+log_read_db3_bag_seconds       ... as a ROS 2 SQLite3 bag (.db3, written by rosbags), same script
+log_read_ros1_bag_seconds      ... as a ROS 1 bag (written by rosbags), same script (one run each)
 valve_identify_s               wall time of `identify valve` (read, fit both families, summary) on the default
                                data set's valve logs, in-process, after one warm-up run
 startup_help_s                 wall time of `identify --help` (median of runs interleaved with the baseline's)

@@ -55,7 +55,8 @@ def bench_log_reading(duration_s: float = 100.0) -> list[tuple[str, float]]:
     Returns [("log_read_seconds", t_fast [s]), ("log_read_speedup_vs_mcap_ros2", t_generic / t_fast),
     ("log_read_speedup_vs_mcap_raw", t_raw / t_fast: ``iter_messages`` without decoding),
     ("log_inspect_json_seconds", the ``inspect --json`` document from the summary [s]),
-    ("log_read_bag_seconds", the same log as a ROS 2 bag folder of three splits [s])].
+    ("log_read_bag_seconds", the same log as a ROS 2 bag folder of three splits [s]),
+    ("log_read_db3_bag_seconds", ... as a SQLite3 bag [s]), ("log_read_ros1_bag_seconds", ... as a ROS 1 bag [s])].
     """
     with tempfile.TemporaryDirectory() as tmp:
         frame = example_frame(duration_s, 1000.0, seed=1)
@@ -79,10 +80,36 @@ def bench_log_reading(duration_s: float = 100.0) -> list[tuple[str, float]]:
         for k, lo in enumerate(range(0, 3 * third, third)):
             part = frame.iloc[lo:lo + third if k < 2 else len(frame)].reset_index(drop=True)
             write_ros2_log(bag / f"bag_{k}.mcap", part, seed=1)
+        (bag / "metadata.yaml").write_text("rosbag2_bagfile_information:\n  version: 8\n  storage_identifier: mcap\n"
+                                           "  relative_file_paths: [bag_0.mcap, bag_1.mcap, bag_2.mcap]\n")
         t_bag = min(_timed(lambda: read_logs(bag, rig)) for _ in range(3))
+        db3, ros1 = _rosbags_copies(log, Path(tmp))
+        t_db3, t_ros1 = _timed(lambda: read_logs(db3, rig)), _timed(lambda: read_logs(ros1, rig))
     return [("log_read_seconds", t_fast), ("log_read_speedup_vs_mcap_ros2", t_generic / t_fast),
             ("log_read_speedup_vs_mcap_raw", t_raw / t_fast),
-            ("log_inspect_json_seconds", t_inspect), ("log_read_bag_seconds", t_bag)]
+            ("log_inspect_json_seconds", t_inspect), ("log_read_bag_seconds", t_bag),
+            ("log_read_db3_bag_seconds", t_db3), ("log_read_ros1_bag_seconds", t_ros1)]
+
+
+def _rosbags_copies(log: Path, tmp: Path) -> tuple[Path, Path]:
+    """The log's messages as a ROS 2 SQLite3 bag and as a ROS 1 bag (CDR converted to ROS 1),
+    both written by rosbags."""
+    from rosbags.rosbag1 import Writer as Ros1Writer
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ros1, ros2 = get_typestore(Stores.ROS1_NOETIC), get_typestore(Stores.ROS2_HUMBLE)
+    db3, bag = tmp / "db3_bag", tmp / "rig.bag"
+    with open(log, "rb") as fh, Writer(db3, version=8, storage_plugin=StoragePlugin.SQLITE3) as w2, Ros1Writer(bag) as w1:
+        connections: dict[str, tuple] = {}
+        for schema, channel, message in make_reader(fh).iter_messages(log_time_order=False):
+            if channel.topic not in connections:
+                connections[channel.topic] = (w2.add_connection(channel.topic, schema.name, typestore=ros2),
+                                              w1.add_connection(channel.topic, schema.name, typestore=ros1))
+            c2, c1 = connections[channel.topic]
+            w2.write(c2, message.log_time, message.data)
+            w1.write(c1, message.log_time, ros2.cdr_to_ros1(message.data, schema.name))
+    return db3, bag
 
 
 #: a child process: import what reading needs, read (unless "imports"), report peak RSS [byte] as JSON
