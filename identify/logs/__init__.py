@@ -11,8 +11,9 @@ The data flow, one module per step:
 - :mod:`.decode` decodes a signal's field of every message (fast paths for known layouts);
 - :mod:`.signal_checks` checks time stamps, finiteness and the plausibility of units;
 - :mod:`.align` puts every signal on one time base;
-- :mod:`.sources` names what a LOGS argument is: an MCAP file or a ROS 2 bag folder (its
-  splits joined into one log);
+- :mod:`.sources` names what a LOGS argument is: an MCAP file, a ROS 1 bag (:mod:`.rosbag1`),
+  a ROS 2 bag folder (its splits joined into one log: :mod:`.bagfiles` reads its metadata.yaml,
+  :mod:`.rosbag_sqlite` its SQLite3 splits), or a folder of such logs;
 - :mod:`.reader` does all of it for a log (:func:`read_logs`); :mod:`.inspection` reports
   what is in logs and how their signals map (``identify inspect``).
 

@@ -159,8 +159,10 @@ def _definitions(out: McapData, types: dict[int, str], stored: dict[int, str], f
         definitions[cid] = stores[release].generate_msgdef(types[cid], ros_version=2)[0]
     if not any(cid in definitions for cid in need):
         return definitions, stored_note
-    said = ("the distribution metadata.yaml names" if info.ros_distro and chosen == order[0] else
-            f"the release closest to metadata version {info.version} whose definitions decode the messages")
+    named = order[0] == info.ros_distro.lower()
+    said = ("the distribution metadata.yaml names" if named and chosen == order[0] else
+            f"the release closest to {order[0].capitalize()} ({'named in metadata.yaml' if named else f'metadata version {info.version}'})"
+            f" whose definitions decode the messages")
     source = f"generated from rosbags' ROS 2 {chosen.capitalize()} types ({said})"
     if others:
         source += f"; {', '.join(others)}"

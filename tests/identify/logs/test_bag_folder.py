@@ -6,7 +6,9 @@ that log does."""
 from __future__ import annotations
 
 import json
+import struct
 
+import numpy as np
 import pandas as pd
 import pytest
 from log_fixtures import SIGNALS
@@ -234,3 +236,75 @@ def test_bag_folder_has_a_digest(tmp_path, frame):
     data[-100] ^= 1
     split.write_bytes(bytes(data))
     assert sha256_file(bag) != digest
+
+
+def write_pre_iron_bag(folder, messages, version, ros_distro=""):
+    """A SQLite3 bag as ROS 2 releases before Iron record it (sqlite3 module, rosbag2's schema of
+    then: no message definitions stored): messages is topic -> (type, [(log time, CDR bytes)])."""
+    import sqlite3
+
+    folder.mkdir()
+    with sqlite3.connect(folder / f"{folder.name}_0.db3") as con:
+        con.executescript("CREATE TABLE topics(id INTEGER PRIMARY KEY, name TEXT NOT NULL, type TEXT NOT NULL, "
+                          "serialization_format TEXT NOT NULL, offered_qos_profiles TEXT NOT NULL);"
+                          "CREATE TABLE messages(id INTEGER PRIMARY KEY, topic_id INTEGER NOT NULL, "
+                          "timestamp INTEGER NOT NULL, data BLOB NOT NULL);")
+        for k, (topic, (msgtype, items)) in enumerate(messages.items(), start=1):
+            con.execute("INSERT INTO topics VALUES (?, ?, ?, 'cdr', '')", (k, topic, msgtype))
+            con.executemany("INSERT INTO messages (topic_id, timestamp, data) VALUES (?, ?, ?)",
+                            [(k, t, data) for t, data in items])
+    counts = "".join(f"    - topic_metadata: {{name: {topic}, type: {msgtype}, serialization_format: cdr}}\n"
+                     f"      message_count: {len(items)}\n" for topic, (msgtype, items) in messages.items())
+    distro = f"  ros_distro: {ros_distro}\n" if ros_distro else ""
+    (folder / "metadata.yaml").write_text(f"rosbag2_bagfile_information:\n  version: {version}\n{distro}"
+                                          f"  storage_identifier: sqlite3\n  relative_file_paths: [{folder.name}_0.db3]\n"
+                                          f"  topics_with_message_count:\n{counts}")
+    return folder
+
+
+def range_messages(release, n, seed):
+    """sensor_msgs/msg/Range as ``release`` serialises it (Iron added ``variance``), 100 Hz
+    header stamps, seeded ranges [m]; returns (log time, CDR bytes) pairs and the ranges."""
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores[f"ROS2_{release.upper()}"])
+    Range, Header, Time = (store.types[t] for t in ("sensor_msgs/msg/Range", "std_msgs/msg/Header",
+                                                    "builtin_interfaces/msg/Time"))
+    ranges = np.random.default_rng(seed).uniform(0.1, 0.9, n).astype(np.float32)
+    extra = {"variance": np.float32(1e-4)} if "variance" in Range.__dataclass_fields__ else {}
+    items = []
+    for k, r in enumerate(ranges):
+        t = 1_700_000_000_000_000_000 + k * 10_000_000
+        header = Header(stamp=Time(sec=t // 10**9, nanosec=t % 10**9), frame_id="rangefinder")
+        msg = Range(header=header, radiation_type=1, field_of_view=np.float32(0.1), min_range=np.float32(0.05),
+                    max_range=np.float32(1.0), range=r, **extra)
+        items.append((t + 300_000, bytes(store.serialize_cdr(msg, "sensor_msgs/msg/Range"))))
+    return items, ranges
+
+
+@pytest.mark.parametrize(("layout", "version", "distro", "chosen"), [
+    ("iron", 5, "", "Iron"),            # messages newer than the metadata version: the first release that fits
+    ("humble", 8, "jazzy", "Humble"),   # metadata names a release whose Range does not fit: the closest that does
+    ("humble", 5, "", "Galactic"),      # fits its own release
+])
+def test_pre_iron_definitions_come_from_the_release_that_decodes(tmp_path, layout, version, distro, chosen):
+    """sensor_msgs/msg/Range gained a field in Iron: a bag without definitions is decoded with the
+    release whose layout fits its messages; the mapped ranges are those serialised."""
+    from servopneu.identify.logs.sources import read_source
+
+    items, ranges = range_messages(layout, 50, seed=version)
+    # the command, a CDR std_msgs/Float64 of 0.5 V, received 0.6 ms before each range's stamp
+    floats = [(t - 900_000, b"\x00\x01\x00\x00" + struct.pack("<d", 0.5)) for t, _ in items]
+    bag = write_pre_iron_bag(tmp_path / "old", {"/range": ("sensor_msgs/msg/Range", items),
+                                                "/u": ("std_msgs/msg/Float64", floats)}, version, distro)
+    data = read_source(bag)
+    assert data.undecodable == {} and data.warnings == []
+    assert f"generated from rosbags' ROS 2 {chosen} types" in data.notes[0], data.notes
+    field = {"y": ("/range", "range", 1.0, 0.0), "p1": ("/range", "range", 1e5, 2e5),
+             "p2": ("/range", "max_range", 3e5, 0.0), "u": ("/u", "data", 1.0, 0.0)}
+    rig = tmp_path / "range.toml"
+    rig.write_text("".join(f'[signals.{n}]\ntopic = "{t}"\nfield = "{f}"\nscale = {s!r}\noffset = {o!r}\n'
+                           f'time = "header.stamp"\n' if t == "/range" else
+                           f'[signals.{n}]\ntopic = "{t}"\nfield = "{f}"\n' for n, (t, f, s, o) in field.items()))
+    frame = read_logs(bag, rig)
+    np.testing.assert_array_equal(frame["y"].to_numpy(), ranges.astype(np.float64))

@@ -157,6 +157,9 @@ def test_messages_are_read_whatever_their_qos(tmp_path):
     as SQLite counts them; a count that differs from metadata.yaml's is a warning naming the topic."""
     assert topic_counts(TALKER) == metadata_counts(TALKER) == sqlite_counts(TALKER) == {
         "/topic": 10, "/rosout": 10, "/parameter_events": 0}
+    # its stored definitions of rcl_interfaces/msg/Log and ParameterEvent are cut short ("uint8 level"):
+    # they do not decode its messages, and generated ones are used
+    assert "not those of rcl_interfaces/msg/Log, rcl_interfaces/msg/ParameterEvent" in read_source(TALKER).notes[0]
     changed = shutil.copytree(TALKER, tmp_path / "talker")
     meta = changed / "metadata.yaml"
     meta.write_text(meta.read_text().replace("      message_count: 10\n", "      message_count: 12\n", 1))
