@@ -79,20 +79,30 @@ def run(capsys, *argv) -> tuple[int, str, str]:
 
 
 @pytest.mark.parametrize("path", ALL, ids=lambda p: p.name)
-def test_no_recording_gives_a_traceback(path, tmp_path):
-    """The command as a user runs it: exit 0 with a report, or 2 with one line naming the log;
-    --json prints its document either way."""
+def test_no_recording_gives_a_traceback(path, capsys):
+    """identify inspect: exit 0 with a report, or 2 with one line naming the log; --json prints
+    its document either way."""
     for extra in ([], ["--json"]):
-        done = subprocess.run([sys.executable, "-m", "servopneu.identify", "inspect", str(path), *extra],
-                              capture_output=True, text=True, timeout=300)
-        assert "Traceback" not in done.stderr and done.returncode in (0, 2), done.stderr
-        if done.returncode == 2:
-            assert done.stderr.count("\n") == 1 and str(path) in done.stderr, done.stderr
+        status, out, err = run(capsys, "inspect", path, *extra)
+        assert "Traceback" not in err and status in (0, 2), err
+        if status == 2:
+            assert err.count("\n") == 1 and str(path) in err, err
         else:
-            assert done.stderr == ""
+            assert err == ""
         if extra:
-            doc = json.loads(done.stdout)
+            doc = json.loads(out)
             assert doc["format"] == "servopneu.inspect/1" and [log["path"] for log in doc["logs"]] == [str(path)]
+
+
+def test_the_command_reads_them_all():
+    """The installed command as a user runs it, on every recording at once: the readable ones
+    reported, the one without metadata.yaml refused in one line, exit 2, the JSON document whole."""
+    done = subprocess.run([sys.executable, "-m", "servopneu.identify", "inspect", *map(str, ALL), "--json"],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1 and "ros2 bag reindex" in done.stderr, done.stderr
+    logs = json.loads(done.stdout)["logs"]
+    assert [log["path"] for log in logs] == [str(p) for p in ALL]
+    assert [log["messages"] for log in logs] == [4695, 150, 20, None, 6074, 2725, 6]
 
 
 def test_pre_iron_sqlite_bag_decodes_header_stamps_as_rosbags_does(tmp_path, capsys):
