@@ -205,7 +205,7 @@ def not_a_bag(folder: Path) -> LogError:
         return LogError(f"{where}: the folder cannot be listed ({exc.strerror})")
     db3 = [n for n in names if n.endswith((".db3", ".db3.zstd"))]
     if db3:
-        return LogError(f"{where}: a ROS 2 bag folder without {BAG_METADATA} ({len(db3)} .db3 splits; the recorder "
+        return LogError(f"{where}: a ROS 2 bag folder without {BAG_METADATA} ({len(db3)} .db3 split{'s' if len(db3) > 1 else ''}; the recorder "
                         f"stopped before writing it): write it with: ros2 bag reindex {folder}, then pass the folder")
     logs = folder_logs(folder) or []
     if logs:
