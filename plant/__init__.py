@@ -43,7 +43,8 @@ if TYPE_CHECKING:  # static checkers and IDEs see the eager imports
     from .parameters import Bounds, Parameter  # noqa: F401
     from .rig import P_ATM, RHO0, T0, RigGeometry  # noqa: F401
     from .simulator import DEFAULT_MAX_STEP, simulate, simulate_mechanics  # noqa: F401
-    from .valve import ISO6358Valve, Opening, PerondiGuenther, ValveModel, sonic_conductance_from_nominal_flow  # noqa: F401
+    from .valve import ISO6358Valve, Opening, PerondiGuenther, ValveModel  # noqa: F401
+    from .valve_flow import sonic_conductance_from_nominal_flow  # noqa: F401
 
 # public name -> module (relative to this package) that defines it
 _LAZY = MappingProxyType({
@@ -82,7 +83,7 @@ _LAZY = MappingProxyType({
     "Opening": ".valve",
     "PerondiGuenther": ".valve",
     "ValveModel": ".valve",
-    "sonic_conductance_from_nominal_flow": ".valve",
+    "sonic_conductance_from_nominal_flow": ".valve_flow",
 })
 
 __all__ = sorted(_LAZY)

@@ -22,6 +22,7 @@ from .errors import BundleError, InputError
 from .fitrecord import fit_section
 from .parameters import Parameter, check_keys, check_number
 from .rig import P_ATM, PAPER_SUPPLY_PRESSURE, RHO0
+from .valve_flow import sonic_conductance_from_nominal_flow
 
 #: Measured nominal flow of the paper's MPYE-5-1/8 [m^3/s (ANR)] (paper, "The Pneumatic Positioning System").
 PAPER_NOMINAL_FLOW = 7.10e-3
@@ -461,26 +462,6 @@ class PerondiGuenther(ValveModel):
             branches=tuple(tuple(pb[name]) if isinstance(pb[name], Sequence) else pb[name] for name in PATHS),
             fit=fit_section(data, where),
         )
-
-
-def sonic_conductance_from_nominal_flow(
-    q_nominal: float, b: float, m: float = 0.5, p_up: float = PAPER_SUPPLY_PRESSURE, dp: float = 1.0e5
-) -> float:
-    """Sonic conductance C [m^3/(s Pa)] that gives a nominal flow (ISO 6358 subsonic formula, NOTES.md;
-    FESTO rates nominal flow at 6 bar gauge, 1 bar drop).
-
-    Parameters
-    ----------
-    q_nominal : nominal flow [m^3/s ANR]
-    b : critical pressure ratio [-]; m : subsonic index [-]
-    p_up : upstream pressure [Pa absolute]; dp : pressure drop [Pa]
-
-    Returns
-    -------
-    float : C = q_nominal / (p_up psi((p_up - dp)/p_up)) [m^3/(s Pa)]
-    """
-    pr = (p_up - dp) / p_up
-    return q_nominal / (p_up * vf.iso6358_psi(pr, b, m))
 
 
 @dataclass(frozen=True)

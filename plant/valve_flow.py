@@ -25,7 +25,7 @@ import numpy as np
 
 from ._jit import jit
 from .errors import InputError
-from .rig import RHO0, T0
+from .rig import PAPER_SUPPLY_PRESSURE, RHO0, T0
 
 PERONDI_GUENTHER = 0
 ISO6358 = 1
@@ -264,3 +264,23 @@ def valve_inverse_array(p1, p2, V1, V2, target, rRT, u_min, u_max, kind, knots, 
             p1[i], p2[i], V1[i], V2[i], target[i], rRT, u_min, u_max, kind, knots, opening, coef, cond
         )
     return out
+
+
+def sonic_conductance_from_nominal_flow(
+    q_nominal: float, b: float, m: float = 0.5, p_up: float = PAPER_SUPPLY_PRESSURE, dp: float = 1.0e5
+) -> float:
+    """Sonic conductance C [m^3/(s Pa)] that gives a nominal flow (ISO 6358 subsonic formula, NOTES.md;
+    FESTO rates nominal flow at 6 bar gauge, 1 bar drop).
+
+    Parameters
+    ----------
+    q_nominal : nominal flow [m^3/s ANR]
+    b : critical pressure ratio [-]; m : subsonic index [-]
+    p_up : upstream pressure [Pa absolute]; dp : pressure drop [Pa]
+
+    Returns
+    -------
+    float : C = q_nominal / (p_up psi((p_up - dp)/p_up)) [m^3/(s Pa)]
+    """
+    pr = (p_up - dp) / p_up
+    return q_nominal / (p_up * iso6358_psi(pr, b, m))
