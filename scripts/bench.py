@@ -25,6 +25,8 @@ log_inspect_json_seconds       `identify inspect --json` of that log (from its s
 log_read_bag_seconds           reading it as a ROS 2 bag folder of three .mcap splits, same script
 log_read_db3_bag_seconds       ... as a ROS 2 SQLite3 bag (.db3, written by rosbags), same script
 log_read_ros1_bag_seconds      ... as a ROS 1 bag (written by rosbags), same script (one run each)
+dataset_default_generate_s     generating the default data set (paper rig, all experiments, quick) into a new folder
+dataset_default_reuse_s        finding it again there (manifest read, every file's sha256 checked)
 valve_identify_s               wall time of `identify valve` (read, fit both families, summary) on the default
                                data set's valve logs, in-process, after one warm-up run
 startup_help_s                 wall time of `identify --help` (median of runs interleaved with the baseline's)
@@ -163,6 +165,20 @@ def bench_calibration(quick: bool) -> list[tuple[str, float]]:
     return run(quick)
 
 
+def bench_dataset(quick: bool) -> list[tuple[str, float]]:
+    """The default data set generated into a temporary folder, then found there again."""
+    import tempfile
+
+    from servopneu.datasets import default_dataset
+
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        default_dataset(tmp)
+        generated = time.perf_counter() - t0
+        reused = best_of(lambda: default_dataset(tmp), 1 if quick else 3)
+    return [("dataset_default_generate_s", generated), ("dataset_default_reuse_s", reused)]
+
+
 def bench_valve(quick: bool) -> list[tuple[str, float]]:
     """Wall time of ``identify valve`` on the default data set's valve-step logs (generated or cached)."""
     import contextlib
@@ -251,7 +267,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="shorter baselines")
     groups = {"closed_loop": bench_closed_loop, "logs": bench_logs, "startup": bench_startup, "valve": bench_valve,
-              "friction": bench_friction, "validate": bench_validate, "montecarlo": bench_montecarlo,
+              "dataset": bench_dataset, "friction": bench_friction, "validate": bench_validate, "montecarlo": bench_montecarlo,
               "calibration": bench_calibration}
     parser.add_argument("--only", choices=list(groups), help="run one group")
     args = parser.parse_args(argv)

@@ -1,6 +1,11 @@
 """``identify batch``: two synthetic rigs with different truths (one workbench, one ROS 2 with a rig
 file) calibrated in one batch; local processes and a Dask cluster give the serial numbers; manifest
-errors and a failing rig (issue 12)."""
+errors and a failing rig (issue 12).
+
+The full serial batch (two calibrations, about 75 s of CPU) is an acceptance run: the slow tier. The
+executors are compared on a short batch (rig A's valve; rig B's valve and validation, its bundle seeded
+with its truth; a third rig that fails): they are tested for running the same tasks and bringing back
+the same results, which the full serial batch checks against the truths."""
 
 from __future__ import annotations
 
@@ -8,16 +13,18 @@ import contextlib
 import io
 import json
 import re
-import shutil
 from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
-from servopneu.datasets import SyntheticRig, generate, paper_rig
+from servopneu.datasets import SyntheticRig, paper_rig
 from servopneu.identify.batch import ManifestError, load_manifest, run_batch
 from servopneu.identify.cli import main
 from servopneu.plant import Bundle
+
+# a minute or more of one worker: handed out first (tests/conftest.py)
+pytestmark = pytest.mark.heavy
 
 #: rig B's friction against the paper's (rig A's truth): a different rig, told apart by the batch
 B_FACTORS = {"Fc": 1.2, "Fs": 1.2, "sigma2": 0.8}
@@ -60,11 +67,14 @@ report = "out-{tag}/b/validation"
 
 
 @pytest.fixture(scope="session")
-def rigs(tmp_path_factory):
-    """Two data sets (quick settings): rig A the paper's (workbench logs), rig B another (ROS 2 logs)."""
+def rigs(tmp_path_factory, shared_data):
+    """Two data sets (quick settings): rig A the paper's (workbench logs), rig B another (ROS 2 logs), as
+    ``a`` and ``b`` in a folder of this module's own (links to the session's shared data sets)."""
     root = tmp_path_factory.mktemp("batch")
-    a = generate("paper", root / "a", seed=1, quick=True)
-    b = generate(_rig_b(), root / "b", seed=2, quick=True, fmt="ros2")
+    a = shared_data.dataset("paper", seed=1, quick=True)
+    b = shared_data.dataset(_rig_b(), seed=2, quick=True, fmt="ros2")
+    (root / "a").symlink_to(a.directory, target_is_directory=True)
+    (root / "b").symlink_to(b.directory, target_is_directory=True)
     return root, {"axis-a": Bundle.load(a.truth_path), "axis-b": Bundle.load(b.truth_path)}
 
 
@@ -79,24 +89,76 @@ def serial(rigs):
     return status, out.getvalue(), manifest, json.loads((root / "batch.json").read_text())
 
 
+def short_manifest(root: Path, tag: str, truths: dict) -> Path:
+    """The short batch: rig A identifies its valve; rig B its valve, then validates (its bundle seeded
+    with its truth, for the friction section); bundles and reports under ``out-<tag>``."""
+    seeded = root / f"out-{tag}" / "b" / "bundle.json"
+    seeded.parent.mkdir(parents=True, exist_ok=True)
+    truths["axis-b"].save(seeded)
+    path = root / f"rigs-{tag}.toml"
+    path.write_text(f"""
+[[rig]]
+name = "axis-a"
+valve = "a/valve-*.mcap"
+bundle = "out-{tag}/a/bundle.json"
+
+[[rig]]
+name = "axis-b"
+rig = "b/tracking-paper-sine-comp.rig.toml"
+valve = "b/valve-*.mcap"
+validate = ["b/tracking-paper-sine-comp.mcap"]
+bundle = "out-{tag}/b/bundle.json"
+report = "out-{tag}/b/validation"
+""")
+    return path
+
+
+@pytest.fixture(scope="session")
+def short_serial(rigs):
+    """The short batch run in this process: (exit status, stdout, manifest, result of batch.json)."""
+    root, truths = rigs
+    manifest = short_manifest(root, "short", truths)
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        status = main(["batch", str(manifest), "--jobs", "1", "--out", str(root / "out-short"), "--quiet"])
+    return status, out.getvalue(), manifest, json.loads((root / "out-short" / "batch.json").read_text())
+
+
 def normalised(path: str | Path, tag: str) -> str:
     """A file's text with the write times and the run's output folder taken out."""
     return CREATED.sub('"created": "-"', Path(path).read_text()).replace(f"out-{tag}", "out-*")
 
 
-def same_as_serial(rows, tag, serial) -> None:
+def same_as_serial(rows, tag, serial, serial_tag="short") -> None:
     """Rows (batch.json entries) of the run ``tag`` equal the serial run's."""
     _, _, _, expected = serial
     for got, want in zip(rows, expected["rigs"], strict=True):
         assert got["status"] == want["status"] == "ok", got["error"]
+        assert got["steps"] == want["steps"]
         assert got["values"] == want["values"], got["name"]  # exactly: same seeds, same arithmetic
-        assert got["warnings"] == want["warnings"] and got["warnings"], got["name"]  # raised in workers
+        assert got["warnings"] == want["warnings"], got["name"]
         # bundles byte-identical apart from the creation times; reports' metrics likewise
-        assert normalised(got["bundle"], tag) == normalised(want["bundle"], "serial")
-        assert normalised(Path(got["report"]) / "metrics.json", tag) == normalised(
-            Path(want["report"]) / "metrics.json", "serial")
+        assert normalised(got["bundle"], tag) == normalised(want["bundle"], serial_tag)
+        if "validate" in want["steps"]:
+            assert normalised(Path(got["report"]) / "metrics.json", tag) == normalised(
+                Path(want["report"]) / "metrics.json", serial_tag)
+    assert rows[1]["warnings"]  # rig B's ROS 2 recorder jitter, raised in the log reader of a worker
 
 
+def test_short_serial_batch_runs_the_steps_given_logs(rigs, short_serial):
+    _, truths = rigs
+    status, stdout, _, document = short_serial
+    assert status == 0, stdout
+    a, b = document["rigs"]
+    assert a["steps"] == ["valve"] and b["steps"] == ["valve", "validate"], (a["error"], b["error"])
+    for row in (a, b):
+        assert row["status"] == "ok" and row["values"]["valve_fit_percent"] > 95 and row["values"]["Fc"] is None
+    assert Bundle.load(a["bundle"]).friction is None       # a new bundle: the valve section only
+    assert Bundle.load(b["bundle"]).friction == truths["axis-b"].friction  # the seeded section stays
+    assert b["values"]["validated_logs"] == 1 and (Path(b["report"]) / "report.html").exists()
+
+
+@pytest.mark.slow
 def test_serial_batch_recovers_each_rigs_own_truth(rigs, serial):
     _, truths = rigs
     status, stdout, _, document = serial
@@ -121,27 +183,32 @@ def test_serial_batch_recovers_each_rigs_own_truth(rigs, serial):
     assert "axis-b: warning: log " in stdout  # the ROS 2 recorder jitter, raised in the log reader
 
 
-def test_batch_csv_matches_the_json(rigs, serial):
+@pytest.mark.parametrize("run", ["short", pytest.param("serial", marks=pytest.mark.slow)])
+def test_batch_csv_matches_the_json(rigs, request, run):
     import pandas as pd
 
     root, _ = rigs
-    table = pd.read_csv(root / "batch.csv", index_col="rig")
-    document = serial[3]
+    document = request.getfixturevalue(f"{run}_serial" if run == "short" else "serial")[3]
+    table = pd.read_csv(root / ("out-short" if run == "short" else ".") / "batch.csv", index_col="rig")
     assert list(table.index) == ["axis-a", "axis-b"]
     for row in document["rigs"]:
-        assert table.loc[row["name"], "Fc"] == pytest.approx(row["values"]["Fc"], rel=1e-12)
+        for name in ("valve_fit_percent", "Fc"):
+            if row["values"][name] is None:
+                assert pd.isna(table.loc[row["name"], name])
+            else:
+                assert table.loc[row["name"], name] == pytest.approx(row["values"][name], rel=1e-12)
         assert table.loc[row["name"], "status"] == "ok"
 
 
-def test_two_processes_give_the_serial_results_and_a_failing_rig_stops_only_itself(rigs, serial, capsys):
-    root, _ = rigs
+def test_two_processes_give_the_serial_results_and_a_failing_rig_stops_only_itself(rigs, short_serial, capsys):
+    root, truths = rigs
     # a third rig: its valve fit succeeds, then its friction logs are clamped-piston logs (no motion),
     # so it fails after a section went into its bundle's copy; its existing bundle must stay as it was
     out = root / "out-jobs2"
     (out / "bad").mkdir(parents=True)
-    shutil.copyfile(serial[3]["rigs"][0]["bundle"], out / "bad" / "bundle.json")
+    truths["axis-a"].save(out / "bad" / "bundle.json")
     before = (out / "bad" / "bundle.json").read_bytes()
-    manifest = write_manifest(root, "jobs2")
+    manifest = short_manifest(root, "jobs2", truths)
     manifest.write_text(manifest.read_text() + """
 [[rig]]
 name = "bad"
@@ -153,7 +220,7 @@ bundle = "out-jobs2/bad/bundle.json"
     captured = capsys.readouterr()
     assert status == 2, captured.err
     rows = json.loads((out / "batch.json").read_text())["rigs"]
-    same_as_serial(rows[:2], "jobs2", serial)
+    same_as_serial(rows[:2], "jobs2", short_serial)
     bad = rows[2]
     assert bad["status"] == "failed" and bad["steps"] == ["valve"] and bad["error"].startswith("friction: ")
     assert "\n" not in bad["error"]
@@ -163,17 +230,17 @@ bundle = "out-jobs2/bad/bundle.json"
     assert captured.err.strip().endswith("identify: error: 1 of 3 rigs failed: bad")
 
 
-def test_a_dask_cluster_gives_the_serial_results(rigs, serial):
+def test_a_dask_cluster_gives_the_serial_results(rigs, short_serial):
     distributed = pytest.importorskip("distributed")
-    root, _ = rigs
+    root, truths = rigs
     with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None) as cluster:
         address = cluster.scheduler_address  # tcp://HOST:PORT
-        result = run_batch(write_manifest(root, "dask"), executor=f"dask://{address.removeprefix('tcp://')}")
-    same_as_serial([r.to_dict() for r in result.rigs], "dask", serial)
+        result = run_batch(short_manifest(root, "dask", truths), executor=f"dask://{address.removeprefix('tcp://')}")
+    same_as_serial([r.to_dict() for r in result.rigs], "dask", short_serial)
     assert result.settings["where"].startswith("dask://") and result.exit_status == 0
     table = result.to_pandas()  # the Python API's table: one row per rig
     assert list(table.index) == ["axis-a", "axis-b"]
-    assert table.loc["axis-b", "Fc"] == serial[3]["rigs"][1]["values"]["Fc"]
+    assert table.loc["axis-b", "valve_fit_percent"] == short_serial[3]["rigs"][1]["values"]["valve_fit_percent"]
 
 
 @pytest.mark.parametrize("change, message", [

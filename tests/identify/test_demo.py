@@ -7,19 +7,23 @@ import json
 
 import pytest
 
-from servopneu.identify.cli import main
-from servopneu.identify.demo import run_demo
+from servopneu.identify.demo import parameter_table
 from servopneu.plant import Bundle
+
+# a minute or more of one worker: handed out first (tests/conftest.py)
+pytestmark = pytest.mark.heavy
 
 # issue 9's tolerances on the LuGre parameters (relative)
 FRICTION_TOLERANCE = {"sigma0": 0.20, "sigma1": 0.40, "sigma2": 0.05, "Fc": 0.03, "Fs": 0.05, "vs": 0.15}
 
 
 @pytest.fixture(scope="module")
-def demo(tmp_path_factory):
-    out = tmp_path_factory.mktemp("demo")
-    (out / "notes.txt").write_text("the user's own file")
-    return out, run_demo(out, progress=lambda line: None)
+def demo(shared_data):
+    """The session's one ``identify demo --out DIR`` run (a folder with a file of the user's in it):
+    DIR and the result as :func:`~servopneu.identify.demo.run_demo` returns it (bundle, truth, table)."""
+    out = shared_data.demo()
+    bundle, truth = out / "bundle.json", shared_data.default_dataset().truth_path
+    return out, {"bundle": bundle, "truth": truth, "table": parameter_table(Bundle.load(truth), Bundle.load(bundle))}
 
 
 def test_identified_friction_within_the_issue_tolerances_and_3_stderr(demo):
@@ -52,7 +56,13 @@ def test_validation_reproduces_the_logged_tracking(demo):
     assert not list(out.glob(".bundle.json.*"))
 
 
-def test_command_prints_the_table_and_the_report(tmp_path, capsys):
-    assert main(["demo", "--out", str(tmp_path / "d")]) == 0
-    out = capsys.readouterr().out
-    assert "parameter" in out and "sigma0" in out and f"report: {tmp_path / 'd' / 'report.html'}" in out
+def test_command_prints_the_table_and_the_report(demo):
+    out, result = demo
+    status, printed = (out / "stdout.txt").read_text().split("\n", 1)
+    assert status == "exit status 0"
+    assert "parameter" in printed and "sigma0" in printed and f"report: {out / 'report.html'}" in printed
+    assert f"bundle: {result['bundle']}" in printed
+    # the printed table is the bundle's against the truth: one line per parameter with its identified value
+    for name, _, found, _, _, _ in result["table"]:
+        line = next(x for x in printed.splitlines() if x.startswith(f"{name} "))
+        assert f"{found:11.4g}".strip() in line.split(), line

@@ -23,6 +23,9 @@ from servopneu.identify.friction.diagnostics import passivity_warning
 from servopneu.plant import Bundle, LuGre, RigGeometry
 from servopneu.plant.errors import InputError
 
+# a minute or more of one worker: handed out first (tests/conftest.py)
+pytestmark = pytest.mark.heavy
+
 
 @pytest.fixture(scope="session")
 def cli_run(stiff_ros2: dict, stiff_rig, tmp_path_factory: pytest.TempPathFactory) -> dict:
@@ -64,8 +67,11 @@ def test_asymmetric_maps_each_direction(cli_run: dict) -> None:
         assert static[direction]["sigma2"]["value"] == pytest.approx(STIFF.sigma2, rel=TOLERANCE["sigma2"])
 
 
+@pytest.mark.slow
 def test_two_processes_give_the_serial_fit(cli_run: dict, stiff_ros2: dict, tmp_path: Path) -> None:
-    """The sigma1 starts on 2 local processes (issue 12): the same numbers."""
+    """The sigma1 starts on 2 local processes (issue 12): the same numbers. A second full identification
+    (about 25 s of CPU): the slow tier; the executors themselves are compared on small tasks in
+    test_executor.py, test_batch.py and validate/test_montecarlo.py."""
     bundle = tmp_path / "bundle.json"
     args = ["friction", *map(str, stiff_ros2["logs"]), "--rig", str(stiff_ros2["rig"]), "-o", str(bundle),
             "--asymmetric", "--quiet", "--jobs", "2"]

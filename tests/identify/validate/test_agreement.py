@@ -14,9 +14,11 @@ import importlib.util
 
 import pytest
 
-from servopneu.datasets import generate
 from servopneu.identify.validate import validate_bundle
 from servopneu.plant import Bundle
+
+# a minute or more of one worker: handed out first (tests/conftest.py)
+pytestmark = pytest.mark.heavy
 
 TRACKING_TOLERANCE = 0.15   # |simulated / logged tracking RMS - 1|
 PRESSURE_FIT = 95.0         # % (100 (1 - NRMSE))
@@ -96,34 +98,27 @@ _VALVE = importlib.util.find_spec("servopneu.identify.valve") is not None
 
 
 @pytest.mark.skipif(not _VALVE, reason="identify valve not merged (branch valve)")
-def test_identified_valve_with_true_friction_reproduces_the_logged_runs(tmp_path_factory):
-    """Half of issue 10's identified-bundle test, while identify friction is not merged: the valve
-    map identified from the ISO 6358 rig's clamped-piston logs (a family the paper's bundle does
-    not use), with the true friction, predicts the rig's tracking runs."""
-    from servopneu.identify.valve import identify_valve
-
-    m = generate("iso-valve", tmp_path_factory.mktemp("identified-valve"), ["valve", "tracking"], seed=1, quick=True)
-    truth = Bundle.load(m.truth_path)
-    valve = identify_valve(m.paths("valve-step")).model
-    _assert_reproduces(validate_bundle(m.paths("tracking"), Bundle(truth.rig, valve, truth.friction)))
+def test_identified_valve_with_true_friction_reproduces_the_logged_runs(iso_valve, shared_data):
+    """Half of issue 10's identified-bundle test: the valve map identified from the ISO 6358 rig's
+    clamped-piston logs (a family the paper's bundle does not use), with the true friction, predicts
+    the rig's tracking runs."""
+    truth = Bundle.load(iso_valve.truth_path)
+    valve = Bundle.load(shared_data.identified(iso_valve)).valve
+    _assert_reproduces(validate_bundle(iso_valve.paths("tracking"), Bundle(truth.rig, valve, truth.friction)))
 
 
 _PIPELINES = all(importlib.util.find_spec(f"servopneu.identify.{m}") for m in ("valve", "friction"))
 
 
 @pytest.mark.skipif(not _PIPELINES, reason="identify friction not merged yet (branch friction)")
-@pytest.mark.parametrize("rig, fmt", [("iso-valve", "workbench"), ("paper", "ros2")])
-def test_identified_bundle_reproduces_the_logged_runs(tmp_path_factory, rig, fmt):
-    """Issue 10: a bundle identified from the rig's valve and motion logs (truth never seen)."""
-    from servopneu.identify.friction import identify_friction
-    from servopneu.identify.valve import identify_valve
-
-    out = tmp_path_factory.mktemp(f"identified-{rig}")
-    m = generate(rig, out, ["valve", "motion", "presliding", "tracking"], seed=1, fmt=fmt, quick=True)
+# the ROS 2 one identifies a data set of its own (about 40 s of CPU): the slow tier
+@pytest.mark.parametrize("rig, fmt, seed", [("iso-valve", "workbench", 0),
+                                            pytest.param("paper", "ros2", 1, marks=pytest.mark.slow)])
+def test_identified_bundle_reproduces_the_logged_runs(shared_data, rig, fmt, seed):
+    """Issue 10: a bundle identified from the rig's valve and motion logs (truth never seen), as
+    ``identify valve`` + ``identify friction`` write it (the iso-valve one is test_montecarlo.py's)."""
+    m = shared_data.dataset(rig, seed=seed, fmt=fmt, quick=True)
     # a ROS 2 data set's rig files share [rig] and [signals]; one of them maps every log
     rig_file = m.paths("valve-step")[0].with_suffix(".rig.toml") if fmt == "ros2" else None
-    truth = Bundle.load(m.truth_path)
-    valve = identify_valve(m.paths("valve-step"), rig_file).model
-    friction = identify_friction(m.paths("motion") + m.paths("presliding"), rig_file).friction
-    identified = Bundle(truth.rig, valve, friction)
+    identified = Bundle.load(shared_data.identified(m, rig_file))
     _assert_reproduces(validate_bundle(m.paths("tracking"), identified))

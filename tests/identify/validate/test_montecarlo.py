@@ -5,50 +5,43 @@ Dask cluster; bad input is one line and exit 2.
 
 The bundles are identified (``identify valve`` + ``identify friction``, as the demo does) from the
 quick data sets of two synthetic rigs: the paper's (the embedded default, Perondi-Guenther valve
-map) and the iso-valve truth (another valve; its map identified as ISO 6358).
+map: the demo's own bundle) and the iso-valve truth (another valve; its map identified as ISO 6358).
+The executors are compared on two runs per log: they are tested for giving the same numbers, not
+for the band.
 """
 
 from __future__ import annotations
 
 import json
-import warnings
 
 import numpy as np
 import pytest
 
-from servopneu.datasets import default_dataset, generate
 from servopneu.identify import cli
-from servopneu.identify.friction import identify_friction
 from servopneu.identify.validate import validate_bundle, write_outputs
 from servopneu.identify.validate.montecarlo import MonteCarloError, draw_plants
-from servopneu.identify.valve import identify_valve, write_valve_bundle
-from servopneu.plant import Bundle, FitRecord, write_bundle_section
+from servopneu.plant import Bundle, FitRecord
+
+# a minute or more of one worker: handed out first (tests/conftest.py)
+pytestmark = pytest.mark.heavy
 
 RUNS = 12
-
-
-def _identified(manifest, path):
-    """The bundle identify valve + identify friction make from a data set's own logs."""
-    valve = identify_valve(manifest.paths("valve-step"))
-    write_valve_bundle(valve, path)
-    friction = identify_friction(manifest.paths("motion") + manifest.paths("presliding"))
-    write_bundle_section(path, "friction", friction.friction, rig=friction.rig, source="identify friction",
-                         logs=[e for e in friction.logs if e.get("sha256")])
-    return path
+#: runs per log of the executor comparisons (serial, 2 processes, Dask): 4 tasks over 2 workers
+FEW_RUNS = 2
 
 
 @pytest.fixture(scope="module")
-def rigs(tmp_path_factory):
+def rigs(shared_data):
     """rig name -> (its two compensated tracking logs, the bundle identified from its logs)."""
-    base = tmp_path_factory.mktemp("mc")
-    with warnings.catch_warnings():     # the identification's warnings (e.g. Fs and vs correlated) are not under test
-        warnings.simplefilter("ignore")
-        paper = default_dataset()
-        iso = generate("iso-valve", base / "iso-valve", seed=0, quick=True)
-        out = {}
-        for name, manifest in (("paper", paper), ("iso-valve", iso)):
-            logs = [p for p in manifest.paths("tracking") if p.stem.endswith("-comp")]
-            out[name] = (logs, _identified(manifest, base / f"{name}.json"))
+    iso = shared_data.dataset("iso-valve", seed=0, quick=True)
+    bundles = {"iso-valve": shared_data.identified(iso)}
+    # asked for second: a worker running test_demo.py meanwhile has it ready
+    bundles["paper"] = shared_data.demo() / "bundle.json"
+    paper = shared_data.default_dataset()
+    out = {}
+    for name, manifest in (("paper", paper), ("iso-valve", iso)):
+        logs = [p for p in manifest.paths("tracking") if p.stem.endswith("-comp")]
+        out[name] = (logs, bundles[name])
     return out
 
 
@@ -88,19 +81,28 @@ def test_covariance_scaled_by_zero_gives_the_nominal_replay_every_run(rigs):
     assert validation.settings["monte_carlo"]["noise"].startswith("the nominal replay's")
 
 
-def test_two_processes_give_the_same_numbers(rigs, paper_mc):
+@pytest.fixture(scope="module")
+def few_serial(rigs):
     logs, bundle = rigs["paper"]
-    parallel = validate_bundle(logs, bundle, monte_carlo=RUNS, jobs=2)
-    for a, b in zip(paper_mc.logs, parallel.logs):
+    return validate_bundle(logs, bundle, monte_carlo=FEW_RUNS)
+
+
+def test_two_processes_give_the_same_numbers(rigs, few_serial):
+    logs, bundle = rigs["paper"]
+    parallel = validate_bundle(logs, bundle, monte_carlo=FEW_RUNS, jobs=2)
+    assert len(parallel.logs) == len(few_serial.logs) == 2
+    for a, b in zip(few_serial.logs, parallel.logs):
+        assert a.metrics["monte_carlo"]["runs"] == FEW_RUNS
         assert a.metrics["monte_carlo"] == b.metrics["monte_carlo"]     # bit for bit
 
 
-def test_dask_cluster_gives_the_same_numbers(rigs, paper_mc):
+def test_dask_cluster_gives_the_same_numbers(rigs, few_serial):
     distributed = pytest.importorskip("distributed")
     logs, bundle = rigs["paper"]
     with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None) as cluster:
-        remote = validate_bundle(logs, bundle, monte_carlo=RUNS, executor=f"dask://{cluster.scheduler_address}")
-    for a, b in zip(paper_mc.logs, remote.logs):
+        remote = validate_bundle(logs, bundle, monte_carlo=FEW_RUNS, executor=f"dask://{cluster.scheduler_address}")
+    assert len(remote.logs) == 2
+    for a, b in zip(few_serial.logs, remote.logs):
         assert a.metrics["monte_carlo"] == b.metrics["monte_carlo"]
 
 
@@ -180,9 +182,9 @@ def test_bad_settings_exit_2_with_one_line(rigs, tmp_path, capsys, extra, messag
     assert not (tmp_path / "v").exists()
 
 
-def test_bundle_without_covariance_names_the_section(rigs, tmp_path, capsys):
+def test_bundle_without_covariance_names_the_section(rigs, shared_data, tmp_path, capsys):
     logs, _ = rigs["paper"]
-    truth = default_dataset().truth_path          # the data set's truth: no fit records
+    truth = shared_data.default_dataset().truth_path          # the data set's truth: no fit records
     status, err = _cli([logs[0], "--bundle", truth, "--out", tmp_path / "v", "--monte-carlo", "4"], capsys)
     assert status == 2 and len(err.strip().splitlines()) == 1
     assert ("bundle's friction section has no covariance (needed for --monte-carlo); re-identify with identify "
