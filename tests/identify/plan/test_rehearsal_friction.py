@@ -2,8 +2,8 @@
 on that synthetic rig under the lab's cascade controller with its nominal compensation, recorded as ROS 2
 logs and fed to identify friction with the rig file, give the rig's LuGre truth within issue 9's
 tolerances — on the paper, iso-valve, sticky rigs, the rig made in plan_rigs.py and a soft-bristle truth.
-The paper rig's rehearsal is in the default tier; the other rigs' and the soft truth's are acceptance
-runs (a friction identification each, about 30 s of CPU): the slow tier (``pytest -m slow``).
+Acceptance runs (a rehearsal and a friction identification per rig, 25-80 s of CPU each): the slow tier
+(``pytest -m slow``); the plan's valve runs are rehearsed in the default tier (test_rehearsal.py).
 (Split from test_rehearsal.py so that pytest-xdist's --dist loadfile runs the two on different workers.)"""
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from servopneu.identify.plan import make_plan, rehearse
 from servopneu.plant import Bundle, LuGre
 
 # a minute or more of one worker: handed out first (tests/conftest.py)
-pytestmark = pytest.mark.heavy
+pytestmark = [pytest.mark.slow, pytest.mark.heavy]
 
 
 def _rehearse_motion(root, rig: SyntheticRig) -> tuple:
@@ -89,7 +89,6 @@ def other_rig_fits(tmp_path_factory):
     return fit_for
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("name", ["iso-valve", "sticky", "made-here"])
 def test_motion_plan_identifies_the_friction_of_other_rigs(name, other_rig_fits):
     """sigma0, sigma2, Fc, Fs, vs within issue 9's tolerances, and sigma1's reported stderr covers its error
@@ -100,7 +99,6 @@ def test_motion_plan_identifies_the_friction_of_other_rigs(name, other_rig_fits)
     assert abs(fit.friction.sigma1 - true) < 3 * fit.stderr["sigma1"], (name, fit.friction.sigma1, fit.stderr["sigma1"])
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("name", ["iso-valve", "sticky", "made-here"])
 def test_motion_plan_identifies_sigma1_of_other_rigs(name, other_rig_fits):
     """sigma1 within 40 %. On `sticky` (sigma2/sigma0 = 1.2 ms, bristles stiffer than 3 samples) it comes
@@ -116,7 +114,6 @@ def test_motion_plan_identifies_sigma1_of_other_rigs(name, other_rig_fits):
         assert ringdown is None and "ringdown" not in fit.curves
 
 
-@pytest.mark.slow
 def test_the_ringdown_figure_is_written_where_sigma1_came_from_it(other_rig_fits, tmp_path):
     from servopneu.identify.friction.plots import write_plots
 
@@ -125,7 +122,6 @@ def test_the_ringdown_figure_is_written_where_sigma1_came_from_it(other_rig_fits
     assert "friction_ringdown.png" not in [p.name for p in write_plots(other_rig_fits("made-here")[1], tmp_path / "m")]
 
 
-@pytest.mark.slow
 def test_motion_plan_identifies_a_soft_friction_truth(tmp_path):
     """The plan's motion and presliding runs on the paper rig with soft bristles and high friction (a truth of
     scripts/friction_acceptance.py: sigma0 3000 N/m, Fc 45 N, Fs 52 N, vs 30 mm/s, sigma2 120 N s/m): all six
