@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
@@ -352,6 +352,30 @@ def _ros2_topics(topics: Mapping[str, str] | None, where: str) -> dict[str, str]
     return merged
 
 
+def _ros2_offsets(offsets_s: Mapping[str, float] | None, signals: list[str], start_ns: int, where: str) -> dict[str, int]:
+    out = {}
+    for name, value in (offsets_s or {}).items():
+        if name not in signals:
+            raise InputError(f"{where}: offsets_s: unknown signal {name!r}; expected any of {signals}")
+        offset = check_number(f"{where}: offsets_s[{name!r}]", value, "s", lower=-start_ns / 1e9)
+        out[name] = int(round(offset * 1e9))
+    return out
+
+
+def _ros2_kept(dropped: Mapping[str, Sequence[int]] | None, signals: list[str], n: int, where: str) -> dict[str, np.ndarray]:
+    out = {}
+    for name, rows in (dropped or {}).items():
+        if name not in signals:
+            raise InputError(f"{where}: dropped: unknown signal {name!r}; expected any of {signals}")
+        index = np.asarray(rows)
+        if index.ndim != 1 or (index.size and (index.dtype.kind not in "iu" or index.min() < 0 or index.max() >= n)):
+            raise InputError(f"{where}: dropped[{name!r}]: expected sample indices in 0..{n - 1}, found {rows!r}")
+        keep = np.ones(n, dtype=bool)
+        keep[index] = False
+        out[name] = np.flatnonzero(keep)
+    return out
+
+
 def _ros2_message(spec: Ros2Signal, sec: int, nanosec: int, value: float) -> dict[str, Any]:
     header = {"stamp": {"sec": sec, "nanosec": nanosec}, "frame_id": spec.frame_id}
     if spec.datatype == "sensor_msgs/msg/JointState":
@@ -374,6 +398,8 @@ def write_ros2_log(
     start_ns: int = DEFAULT_START_NS,
     chunk_size: int = 1024 * 1024,
     allow_nan: bool = False,
+    offsets_s: Mapping[str, float] | None = None,
+    dropped: Mapping[str, Sequence[int]] | None = None,
 ) -> Path:
     """Write ``frame`` as a ROS 2 rig would record it (CDR via ``mcap_ros2``), atomically.
 
@@ -382,11 +408,16 @@ def write_ros2_log(
     ``sensor_msgs/msg/FluidPressure``, ``u`` and ``y_ref`` as ``std_msgs/msg/Float64``,
     ``T`` as ``sensor_msgs/msg/Temperature`` [degC]. ``header.stamp`` is the sample time
     ``t`` [s] after ``start_ns``; each topic's ``log_time`` lags it by its own seeded uniform
-    delay in ``[0, jitter_s)`` [s], as a recorder receiving several publishers would.
+    delay in ``[0, jitter_s)`` [s], as a recorder receiving several publishers would, plus the
+    topic's constant offset ``offsets_s`` (a publisher that sends later in the control tick).
     units : per signal ``(scale, offset)`` of the raw unit written, SI = raw * scale + offset
         (default: identity, except T in degC).
     chunk_size : uncompressed bytes per chunk [B].
     allow_nan : let non-finite signal values through (a faulty sensor's log).
+    offsets_s : per signal a constant added to every message's log time [s] (default 0;
+        negative: the topic arrives before the sample time, ahead of the others).
+    dropped : per signal the sample indices (rows of ``frame``) whose messages are not written,
+        as a recorder that lost them (the jitter of the other messages stays as without).
     """
     from mcap_ros2.writer import Writer as Ros2Writer
 
@@ -399,15 +430,16 @@ def write_ros2_log(
         raise InputError(f"{where}: jitter_s = {jitter_s!r} s must stay below the sample interval "
                          f"({float(np.min(np.diff(t))):g} s) or messages would reorder")
     stamp_ns = _times_ns(t, start_ns, where)
+    offset_ns = _ros2_offsets(offsets_s, signals, start_ns, where)
+    kept = _ros2_kept(dropped, signals, len(t), where)
     rng = np.random.default_rng(seed)
     order_t, order_sig, order_k = [], [], []
-    per_signal_ns = {}
     for i, name in enumerate(signals):
         delay = np.floor(rng.uniform(0.0, jitter_s * 1e9, size=len(t))).astype(np.int64)
-        per_signal_ns[name] = stamp_ns + delay
-        order_t.append(per_signal_ns[name])
-        order_sig.append(np.full(len(t), i, dtype=np.int64))
-        order_k.append(np.arange(len(t), dtype=np.int64))
+        k = kept.get(name, np.arange(len(t), dtype=np.int64))
+        order_t.append((stamp_ns + delay + offset_ns.get(name, 0))[k])
+        order_sig.append(np.full(len(k), i, dtype=np.int64))
+        order_k.append(k)
     all_t = np.concatenate(order_t)
     order = np.argsort(all_t, kind="stable")  # a recorder writes in arrival order
     sig_idx = np.concatenate(order_sig)[order].tolist()

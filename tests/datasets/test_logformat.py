@@ -191,6 +191,31 @@ def test_ros2_log(tmp_path, frame):
     assert all_times == sorted(all_times)  # recorded in arrival order
 
 
+def test_ros2_topic_offsets_and_dropped_messages(tmp_path, frame):
+    """offsets_s shifts one topic's log times by a constant (either sign), dropped leaves messages
+    out; the other topics' jitter is what it is without them."""
+    plain = write_ros2_log(tmp_path / "plain.mcap", frame, seed=5)
+    shifted = write_ros2_log(tmp_path / "shifted.mcap", frame, seed=5, offsets_s={"p1": 2.5e-4, "u": -3e-4},
+                             dropped={"p2": [3, 10]})
+    def times(path):
+        out = {}
+        for topic, _, m, d in read_all(path, decoded=True)[2]:
+            out.setdefault(topic, []).append((m.log_time, d))
+        return out
+    a, b = times(plain), times(shifted)
+    for name in SIGNALS:
+        topic = ROS2_SIGNALS[name].topic
+        ta = np.array([lt for lt, _ in a[topic]])
+        tb = np.array([lt for lt, _ in b[topic]])
+        if name == "p2":
+            np.testing.assert_array_equal(tb, np.delete(ta, [3, 10]))
+            assert [d.fluid_pressure for _, d in b[topic]] == np.delete(frame["p2"].to_numpy(), [3, 10]).tolist()
+        else:
+            np.testing.assert_array_equal(tb - ta, {"p1": 250_000, "u": -300_000}.get(name, 0))
+    all_times = [m.log_time for _, _, m, _ in read_all(shifted, decoded=True)[2]]
+    assert all_times == sorted(all_times)
+
+
 def test_ros2_log_is_seeded(tmp_path, frame):
     a = write_ros2_log(tmp_path / "a.mcap", frame, seed=1).read_bytes()
     assert write_ros2_log(tmp_path / "b.mcap", frame, seed=1).read_bytes() == a
@@ -228,7 +253,10 @@ def test_ros2_rig_toml(frame):
      ({"units": {"p1": (0.0, 0.0)}}, "units\\['p1'\\] scale: expected a finite non-zero number, found 0.0"),
      ({"units": {"p1": (1.0, float("nan"))}}, "units\\['p1'\\] offset: expected a finite number, found nan"),
      ({"units": {"p1": ("1e5", 0.0)}}, "units\\['p1'\\] scale: expected a finite number, found '1e5'"),
-     ({"topics": {"p1": "/same", "p2": "/same"}}, "every signal needs its own topic")],
+     ({"topics": {"p1": "/same", "p2": "/same"}}, "every signal needs its own topic"),
+     ({"offsets_s": {"q": 1e-4}}, "offsets_s: unknown signal 'q'"),
+     ({"offsets_s": {"p1": float("inf")}}, "offsets_s\\['p1'\\]: expected a finite number"),
+     ({"dropped": {"p1": [-1]}}, "dropped\\['p1'\\]: expected sample indices in 0..")],
 )
 def test_ros2_writer_rejects_bad_arguments(tmp_path, frame, kwargs, message):
     with pytest.raises(InputError, match=message):
