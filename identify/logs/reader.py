@@ -383,7 +383,7 @@ def _burst_hint(signal: str, spec: SignalSpec, gaps: int) -> str:
 
 def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: bool = False,
              require: Collection[str] = REQUIRED_SIGNALS, fast: bool = True, chunked: bool = True,
-             align: str = "hold") -> pd.DataFrame:
+             align: str = "tick") -> pd.DataFrame:
     """Read one MCAP log into a frame: column ``t`` [s] and the signals in SI on one time base.
 
     Parameters
@@ -400,10 +400,11 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
     chunked : read an intact, indexed MCAP file chunk by chunk (:mod:`.chunked`; memory: the
         decoded columns and a few MB, not the file); False, or a bag folder, an unindexed or a
         damaged file: read the whole file at once. Both give the same frame.
-    align : how signals on other topics are put on the base signal's times: ``"hold"`` (the
-        last value at or before each base time, what a controller at the base rate saw) or
-        ``"interpolate"`` (linear between the samples around it: no hold delay, ~0.3-0.7 ms on
-        ROS 2 logs; rows without a sample after them are dropped).
+    align : how signals on other topics are put on the base signal's times (:mod:`.align`):
+        ``"tick"`` (row k holds control tick k of every topic published at the base rate with
+        offsets under half a period; other topics held), ``"hold"`` (the last value at or before
+        each base time, what a controller at the base rate saw) or ``"interpolate"`` (linear
+        between the samples around it; rows without a sample after them are dropped).
 
     Returns
     -------
@@ -413,10 +414,11 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
         ``attrs``: ``source`` (path), ``rig`` (RigGeometry dict), ``experiment`` (dict or
         None), ``t0_ns`` (log time of t = 0 [ns]), ``sample_period`` [s], ``gaps`` (list of
         dicts with kind, signal, topic, start/end/duration [s], rows_dropped, period [s]),
-        ``lags`` (per signal median/max age of the held value [s]), ``signals`` (mapping
-        used), ``absent`` (mapped optional signal -> why it is not in this log), ``base``,
-        ``trimmed``, ``mapping`` (where the mapping came from), ``damage`` (salvaged problems),
-        and ``align`` if it is not ``"hold"``.
+        ``lags`` (per signal how it was placed, ``align``, and its ``median``/``min``/``max``
+        offset after the row's time when paired, else the age of the held value [s]),
+        ``signals`` (mapping used), ``absent`` (mapped optional signal -> why it is not in this
+        log), ``base``, ``trimmed``, ``mapping`` (where the mapping came from), ``damage``
+        (salvaged problems), ``align`` (the method).
 
     Raises
     ------
@@ -489,6 +491,8 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
                        f"has a recent value of every other signal; time spans: "
                        + ", ".join(f"{n} {(s.t_ns[0] - origin) / 1e9:.6g}-{(s.t_ns[-1] - origin) / 1e9:.6g} s" for n, s in streams.items()))
     _report(aligned, specs, where)
+    for note in aligned.notes:
+        warnings.warn(LogWarning(f"{where}: {note}"), stacklevel=3)
     t0 = int(aligned.t_ns[0])
     np.divide(aligned.t_ns - t0, 1e9, out=aligned.block[0])
     # the block's rows are t and the streams in `present` order: the frame wraps it, no copy
@@ -508,8 +512,7 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
         "absent": absent,
         "damage": [d.detail for d in data.damage],
     })
-    if align != "hold":
-        frame.attrs["align"] = align
+    frame.attrs["align"] = align
     return frame
 
 
@@ -520,7 +523,7 @@ def _spec_dict(spec: SignalSpec, stream: Stream) -> dict[str, Any]:
 
 def read_log_set(paths: Sequence[PathLike], rig: RigFile | PathLike | None = None, *, salvage: bool = False,
                  require: Collection[str] = REQUIRED_SIGNALS, fast: bool = True,
-                 align: str = "hold") -> list[pd.DataFrame]:
+                 align: str = "tick") -> list[pd.DataFrame]:
     """:func:`read_log` for each path, the rig file loaded once.
 
     Parameters
@@ -554,7 +557,7 @@ def read_logs(path_or_paths: Sequence[PathLike], rig: RigFile | PathLike | None 
 
 def read_logs(path_or_paths: PathLike | Sequence[PathLike], rig: RigFile | PathLike | None = None, *,
               salvage: bool = False, require: Collection[str] = REQUIRED_SIGNALS,
-              fast: bool = True, align: str = "hold") -> pd.DataFrame | list[pd.DataFrame]:
+              fast: bool = True, align: str = "tick") -> pd.DataFrame | list[pd.DataFrame]:
     """Read MCAP rig logs: one path gives one frame (:func:`read_log`), a list gives a list.
 
     Parameters

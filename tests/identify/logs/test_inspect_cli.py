@@ -83,7 +83,7 @@ def test_inspect_check_reads_in_full(capsys, tmp_path, frame):
     log = write_json_streams(tmp_path / "gap.mcap", frame_streams(frame, drop={"p1": (1.0, 1.2)}))
     status, out, err = run(capsys, "inspect", log, "--rig", rig_toml(tmp_path, json_rig_text()), "--check")
     assert status == 0
-    assert "check: ok: 2804 rows at 934.6 Hz (base y, median period 1 ms)" in out and "warning:" in out and "196 rows dropped" in out
+    assert "check: ok: 2801 rows at 933.6 Hz (base y, median period 1 ms)" in out and "warning:" in out and "199 rows dropped" in out
 
 
 def test_inspect_several_logs(workbench_log, ros2_log):

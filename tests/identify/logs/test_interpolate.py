@@ -39,9 +39,9 @@ def lagged(tmp_path):
 @pytest.mark.filterwarnings("ignore:.*gap")
 def test_interpolation_removes_the_hold_delay(lagged):
     log, rig = lagged
-    held = read_logs(log, rig)
+    held = read_logs(log, rig, align="hold")
     interpolated = read_logs(log, rig, align="interpolate")
-    assert interpolated.attrs["align"] == "interpolate" and "align" not in held.attrs
+    assert interpolated.attrs["align"] == "interpolate" and held.attrs["align"] == "hold"
     t_s = (interpolated.attrs["t0_ns"] - DEFAULT_START_NS) / 1e9 + interpolated["t"].to_numpy()
     for name in SIGNALS:
         truth = ramp(t_s, name)
@@ -59,7 +59,7 @@ def test_interpolation_drops_the_rows_in_a_gap(lagged):
     periods of the gap, 48 dropped)."""
     log, rig = lagged
     with pytest.warns(UserWarning, match="48 rows dropped"):
-        held = read_logs(log, rig)
+        held = read_logs(log, rig, align="hold")
     with pytest.warns(UserWarning, match="p2 on /x/p2: 1 gap.*51 rows dropped"):
         interpolated = read_logs(log, rig, align="interpolate")
     t = interpolated["t"].to_numpy() + (interpolated.attrs["t0_ns"] - DEFAULT_START_NS) / 1e9
@@ -69,5 +69,5 @@ def test_interpolation_drops_the_rows_in_a_gap(lagged):
 
 def test_unknown_method_is_an_input_error(lagged):
     log, rig = lagged
-    with pytest.raises(InputError, match=r"align: expected one of 'hold', 'interpolate', found 'linear'"):
+    with pytest.raises(InputError, match=r"align: expected one of 'tick', 'hold', 'interpolate', found 'linear'"):
         read_logs(log, rig, align="linear")

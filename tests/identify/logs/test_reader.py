@@ -84,7 +84,7 @@ def test_ros2_fast_decoding_equals_mcap_ros2(ros2_log):
 
 def test_ros2_read_is_zero_order_hold_on_y_times(ros2_log):
     log, rig_file = ros2_log
-    df = read_logs(log, rig_file)
+    df = read_logs(log, rig_file, align="hold")
     reference = generic_topics(log)
     y_times, y_msgs = reference["/rig/cylinder/joint_states"]
     base = pd.DataFrame({"ns": y_times, "y": [m.position[0] for m in y_msgs]})
@@ -103,6 +103,7 @@ def test_ros2_read_is_zero_order_hold_on_y_times(ros2_log):
     assert df.attrs["t0_ns"] == expected["ns"][0]
     assert df.attrs["gaps"] == []
     assert 0 < df.attrs["lags"]["p1"]["median"] < 1e-3 and df.attrs["lags"]["p1"]["max"] < 2e-3
+    assert df.attrs["lags"]["p1"]["align"] == "hold" and df.attrs["align"] == "hold"
 
 
 def test_fast_and_generic_paths_give_the_same_frame(ros2_log, workbench_log):
@@ -115,13 +116,20 @@ def test_header_stamps_as_time_base(tmp_path, ros2_log, frame):
     log, _ = ros2_log
     rig_file = rig_toml(tmp_path, ros2_rig_toml(SIGNALS, time="header.stamp"))
     df = read_logs(log, rig_file)
-    # y, p1, p2, ps carry the sample time in their header: exactly the written frame
-    assert len(df) == len(frame) - 1  # u, y_ref (log_time, later than the stamp) have no value at t=0
+    # y, p1, p2, ps carry the sample time in their header, u and y_ref arrive up to 0.3 ms after
+    # it (log_time): all belong to the same tick, exactly the written frame
+    assert len(df) == len(frame)
+    for name in SIGNALS:
+        np.testing.assert_array_equal(df[name].to_numpy(), frame[name].to_numpy(), err_msg=name)
+    np.testing.assert_allclose(df["t"].to_numpy(), frame["t"].to_numpy(), atol=1e-9)
+    assert df.attrs["lags"]["u"]["align"] == "tick" and 0 < df.attrs["lags"]["u"]["median"] < 3e-4
+    held = read_logs(log, rig_file, align="hold")
+    assert len(held) == len(frame) - 1  # u, y_ref (log_time, later than the stamp) have no value at t=0
     for name in ("y", "p1", "p2", "ps"):
-        np.testing.assert_array_equal(df[name].to_numpy(), frame[name].to_numpy()[1:])
+        np.testing.assert_array_equal(held[name].to_numpy(), frame[name].to_numpy()[1:])
     # u, y_ref are held: the value logged just before each sample time is the previous sample's
-    np.testing.assert_array_equal(df["u"].to_numpy(), frame["u"].to_numpy()[:-1])
-    np.testing.assert_allclose(df["t"].to_numpy(), frame["t"].to_numpy()[1:] - frame["t"][1], atol=1e-9)
+    np.testing.assert_array_equal(held["u"].to_numpy(), frame["u"].to_numpy()[:-1])
+    np.testing.assert_allclose(held["t"].to_numpy(), frame["t"].to_numpy()[1:] - frame["t"][1], atol=1e-9)
 
 
 def test_scale_and_offset_applied(tmp_path, frame):
@@ -132,8 +140,8 @@ def test_scale_and_offset_applied(tmp_path, frame):
     assert raw["/rig/chamber1/pressure"][1][0].fluid_pressure == pytest.approx(frame["p1"][0] / 1e5)
     df = read_logs(log, rig_toml(tmp_path, ros2_rig_toml(SIGNALS, units=units, time="header.stamp")))
     for name in ("y", "p1", "p2", "ps"):
-        np.testing.assert_allclose(df[name].to_numpy(), frame[name].to_numpy()[1:], rtol=1e-14)
-    np.testing.assert_allclose(df["u"].to_numpy(), frame["u"].to_numpy()[:-1], rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(df[name].to_numpy(), frame[name].to_numpy(), rtol=1e-14)
+    np.testing.assert_allclose(df["u"].to_numpy(), frame["u"].to_numpy(), rtol=1e-12, atol=1e-14)
     assert df.attrs["signals"]["p1"]["scale"] == 1e5 and df.attrs["signals"]["u"]["offset"] == -5.0
 
 
@@ -177,21 +185,24 @@ def test_container_variants_read_alike(tmp_path, frame, compression, chunked, in
     assert df.attrs["damage"] == []
 
 
-def test_gap_on_a_non_base_topic_drops_rows_and_warns(tmp_path, frame):
+@pytest.mark.parametrize("align, dropped, last_kept", [("tick", 199, 1.0), ("hold", 196, 1.003)])
+def test_gap_on_a_non_base_topic_drops_rows_and_warns(tmp_path, frame, align, dropped, last_kept):
+    """p1 misses 199 ticks (1.001-1.199 s): paired, every tick of the gap goes; held, the first
+    3 periods of it are held and the rest goes."""
     log = write_json_streams(tmp_path / "gap.mcap", frame_streams(frame, drop={"p1": (1.0, 1.2)}))
-    with pytest.warns(LogWarning, match=r"p1 on /x/p1: 1 gap\(s\).*the longest 0\.2 s from t = 1 s; 196 rows dropped"):
-        df = read_logs(log, rig_toml(tmp_path, json_rig_text()))
+    with pytest.warns(LogWarning, match=rf"p1 on /x/p1: 1 gap\(s\).*the longest 0\.2 s from t = 1 s; {dropped} rows dropped"):
+        df = read_logs(log, rig_toml(tmp_path, json_rig_text()), align=align)
     gaps = df.attrs["gaps"]
     assert len(gaps) == 1
     gap = gaps[0]
     assert (gap["kind"], gap["signal"], gap["topic"]) == ("gap", "p1", "/x/p1")
-    assert gap["start"] == pytest.approx(1.0) and gap["end"] == pytest.approx(1.2) and gap["rows_dropped"] == 196
+    assert gap["start"] == pytest.approx(1.0) and gap["end"] == pytest.approx(1.2) and gap["rows_dropped"] == dropped
     t = df["t"].to_numpy()
-    assert not np.any((t > 1.0031) & (t < 1.2))  # rows held more than 3 periods are dropped ...
+    assert not np.any((t > last_kept + 1e-4) & (t < 1.2))  # rows in the gap are dropped ...
     kept = frame.set_index(np.round(frame["t"] * 1e9).astype(np.int64))
     rows = kept.loc[np.round(t * 1e9).astype(np.int64)]
     np.testing.assert_array_equal(df["y"].to_numpy(), rows["y"].to_numpy())  # ... and nothing interpolated
-    assert len(df) == len(frame) - 196
+    assert len(df) == len(frame) - dropped
 
 
 def test_gap_on_the_base_topic_is_reported(tmp_path, frame):
