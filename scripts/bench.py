@@ -36,6 +36,9 @@ montecarlo_runs_per_s_2proc    the same on 2 local processes, pool started (_sta
 montecarlo_speedup_2proc       their ratio (target >= 1.6; _startup: start-up included), same script
 calibration_demo_s             valve + friction + validate of the default data set, in-process (scripts/bench_calibration.py)
 batch_2rigs_jobs*_s, batch_speedup_2proc  `run_batch` of two rigs on 1 and 2 processes, same script
+align_tick_s, align_hold_s     putting six 1 kHz topics of 1M messages each (--quick: 200k; offsets -0.3 to
+                               +0.4 ms, 0.3 ms jitter) on the base's ticks: paired (the default) and held;
+                               align_tick_over_hold their ratio
 """
 
 from __future__ import annotations
@@ -245,12 +248,29 @@ def bench_validate(quick: bool) -> list[tuple[str, float]]:
     return [("validate_log_s", seconds), ("validate_report_s", report)]
 
 
+def bench_align(quick: bool) -> list[tuple[str, float]]:
+    from servopneu.identify.logs.align import Stream, align
+
+    n = 200_000 if quick else 1_000_000
+    rng = np.random.default_rng(0)
+    ticks = 1_700_000_000_000_000_000 + 1_000_000 * np.arange(n, dtype=np.int64)
+    offsets = {"y": 0, "p1": 250_000, "p2": 250_000, "ps": 250_000, "u": 400_000, "y_ref": -300_000}
+    stamps = {s: ticks + off + rng.integers(0, 300_000, n) for s, off in offsets.items()}
+    values = {s: rng.normal(size=n) for s in offsets}
+
+    def run(method: str) -> None:
+        align({s: Stream(s, f"/{s}", stamps[s], values[s]) for s in offsets}, "y", method=method)
+
+    tick, hold = best_of(lambda: run("tick"), 3), best_of(lambda: run("hold"), 3)
+    return [("align_tick_s", tick), ("align_hold_s", hold), ("align_tick_over_hold", tick / hold)]
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="shorter baselines")
     groups = {"closed_loop": bench_closed_loop, "logs": bench_logs, "startup": bench_startup, "valve": bench_valve,
               "friction": bench_friction, "validate": bench_validate, "montecarlo": bench_montecarlo,
-              "calibration": bench_calibration}
+              "calibration": bench_calibration, "align": bench_align}
     parser.add_argument("--only", choices=list(groups), help="run one group")
     args = parser.parse_args(argv)
     for name, fn in groups.items():

@@ -61,7 +61,7 @@ TICK_CONCENTRATION = 0.5
 #: the largest distance of one block's mean offset from the log's for pairing [base periods]
 TICK_STEADY = 0.25
 #: messages the offset is estimated from at most (a longer log: every k-th)
-TICK_SAMPLE = 200_000
+TICK_SAMPLE = 20_000
 #: a message farther than this from the base tick it belongs to [base periods] has none (the base has a gap there)
 TICK_REACH = 0.75
 #: a paired topic's offset beyond this fraction of a period is close to half a period: which tick its
@@ -247,12 +247,16 @@ def pair_ticks(t_ns: np.ndarray, base_ns: np.ndarray, offset_ns: int, base_perio
     tick = np.clip(np.searchsorted(base_ns, x), 1, n - 1)  # base_ns[tick - 1] < x <= base_ns[tick] inside
     residual = np.abs(x - base_ns[tick])
     before = np.abs(x - base_ns[tick - 1])
-    nearer = before <= residual
-    tick[nearer] -= 1
+    tick -= before <= residual
     np.minimum(residual, before, out=residual)
-    del x, before, nearer
-    index = np.flatnonzero(residual <= TICK_REACH * base_period_ns)
-    tick, residual = tick[index], residual[index]
+    del x, before
+    near = residual <= TICK_REACH * base_period_ns
+    if near.all():
+        index = np.arange(len(tick))
+    else:
+        index = np.flatnonzero(near)
+        tick, residual = tick[index], residual[index]
+    del near
     shared = np.flatnonzero(np.diff(tick) == 0)  # message i and i + 1 on one tick
     kept = np.ones(len(index), dtype=bool)
     if len(shared):
@@ -276,7 +280,10 @@ def pair_ticks(t_ns: np.ndarray, base_ns: np.ndarray, offset_ns: int, base_perio
                 top = c + 1
             last_b, last_tick = b, top
     out = np.full(n, -1, dtype=np.int32 if len(t_ns) < 2**31 else np.int64)
-    out[tick[kept]] = index[kept]
+    if len(shared):
+        out[tick[kept]] = index[kept]
+    else:
+        out[tick] = index
     return out
 
 
