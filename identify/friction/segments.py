@@ -136,8 +136,8 @@ def signals_from_frame(frame: pd.DataFrame, rig: RigGeometry, name: str) -> Sign
     name : the log's name, for messages
 
     Samples are put on a uniform time base (linear interpolation, the median period) first:
-    Savitzky-Golay filters assume one; a signal the reader held from another topic is read its
-    median hold age later (``frame.attrs["lags"]``), which undoes the hold's average delay.
+    Savitzky-Golay filters assume one. Row k of the frame is taken as one instant for every
+    signal (the reader pairs the topics of one control tick).
 
     Returns
     -------
@@ -156,14 +156,7 @@ def signals_from_frame(frame: pd.DataFrame, rig: RigGeometry, name: str) -> Sign
             raise InputError(f"{where}: {col}: expected finite values, found {int(bad.sum())} non-finite")
     t_raw = frame["t"].to_numpy(dtype=float)
     t, dt = uniform(t_raw, where)
-    # signals from other topics were held at the base times (zero-order hold, the reader's
-    # alignment): a held value is on average ``lag`` old, so read it ``lag`` later. Half a
-    # millisecond between force and position is a phase the bristle dynamics would absorb.
-    lags = frame.attrs.get("lags") or {}
-    column = {}
-    for c in ("y", "p1", "p2"):
-        lag = float((lags.get(c) or {}).get("median", 0.0) or 0.0)
-        column[c] = np.interp(t + lag, t_raw, frame[c].to_numpy(dtype=float))
+    column = {c: np.interp(t, t_raw, frame[c].to_numpy(dtype=float)) for c in ("y", "p1", "p2")}
     y = column["y"]
     nv = _odd(VELOCITY_WINDOW / dt, 5)
     na = _odd(ACCEL_WINDOW / dt, 7)

@@ -303,7 +303,9 @@ def _validate_one(path: Path, shown: str, frame: pd.DataFrame, bundle: Bundle, r
         warns.append(f"{where}: the log's rig differs from the bundle's: {', '.join(differ)}; the replay uses the bundle's")
     dt = rp.control_period(frame)
     grid = rp.to_grid(frame, dt)
-    ref = fit_reference(frame["t"].to_numpy(dtype=float), frame["y_ref"].to_numpy(dtype=float), grid.t, where)
+    # the spline is fitted on the grid: a row's time is its base message's log time, which carries the
+    # recorder's jitter; on the grid that jitter is scatter in y_ref that the spline's noise estimate sees
+    ref = fit_reference(grid.t, grid.signals["y_ref"], grid.t, where)
     warns += ref.warnings
     stroke = bundle.rig.stroke
     if ref.samples[0].min() < 0 or ref.samples[0].max() > stroke:

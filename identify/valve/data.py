@@ -105,9 +105,13 @@ class LogData:
 
 
 def _sample_period(t: np.ndarray, where: str) -> float:
+    """The mean of the intervals [s] shorter than 1.5 median intervals: where rows are stamped on
+    arrival (a recorder's jitter), the mean telescopes to the span, while the median of jittered
+    intervals is off by about jitter / sqrt(samples) (0.07 % on a 0.3 ms jitter), and so is dp/dt."""
     if t.size < 2:
         raise ValveDataError(f"{where}: {t.size} sample(s): too short to differentiate")
-    return float(np.median(np.diff(t)))
+    d = np.diff(t)
+    return float(np.mean(d[d < 1.5 * np.median(d)]))
 
 
 def extract_log(frame: pd.DataFrame, index: int, name: str, rig: RigGeometry, settings: Settings) -> LogData:

@@ -87,52 +87,14 @@ def _frames(logs: Sequence[Any], rig: Any, salvage: bool) -> tuple[list[pd.DataF
     for i, item in enumerate(logs):
         if isinstance(item, pd.DataFrame):
             frame = item
-            info.append({"path": str(frame.attrs.get("source", f"frame {i}")), "sha256": None, "timing": None})
+            info.append({"path": str(frame.attrs.get("source", f"frame {i}")), "sha256": None})
         elif isinstance(item, (str, os.PathLike)):
             frame = read_log(item, rigfile, salvage=salvage)
-            frame, note = _sample_times(frame, item, rigfile, salvage)
-            info.append({"path": str(item), "sha256": sha256_file(item), "timing": note})
+            info.append({"path": str(item), "sha256": sha256_file(item)})
         else:
             raise InputError(f"logs[{i}]: expected a log path or a DataFrame, found {type(item).__name__}")
         frames.append(frame)
     return frames, info
-
-
-_STAMPED = ("y", "p1", "p2", "ps")
-
-
-def _sample_times(frame: pd.DataFrame, path: Any, rigfile: Any, salvage: bool) -> tuple[pd.DataFrame, str | None]:
-    """Re-read a log on its messages' header stamps when the chamber pressures, held on the base
-    signal's log times, lag by more than half a sample (recorder jitter): dp/dt of such a series
-    carries one-sample steps. Only signals the rig file times by log_time change, and only if their
-    messages have a ``header.stamp``; otherwise the log stays as read (the note says so)."""
-    import dataclasses
-
-    from servopneu.identify import LogError, read_log
-
-    if rigfile is None or not rigfile.signals:
-        return frame, None
-    lags, dt = frame.attrs.get("lags", {}), float(frame.attrs.get("sample_period", 0.0))
-    worst = max((lags.get(s, {}).get("max", 0.0) for s in ("p1", "p2")), default=0.0)
-    if not dt or worst <= 0.5 * dt:
-        return frame, None
-    for names in (_STAMPED, ("p1", "p2")):
-        change = [n for n in names if n in rigfile.signals and rigfile.signals[n].time == "log_time"]
-        if not change:
-            continue
-        signals = dict(rigfile.signals)
-        for n in change:
-            signals[n] = dataclasses.replace(signals[n], time="header.stamp")
-        try:
-            again = read_log(path, dataclasses.replace(rigfile, signals=signals), salvage=salvage)
-        except LogError:
-            continue
-        return again, (f"log {path}: the pressures held on the log times lag by up to {worst * 1e3:.2f} ms (over half "
-                       f"the {dt * 1e3:.3g} ms sample period: recorder jitter); differentiated on the messages' "
-                       f"header.stamp of {', '.join(change)} instead")
-    return frame, (f"log {path}: the pressures held on the log times lag by up to {worst * 1e3:.2f} ms (over half the "
-                   f"{dt * 1e3:.3g} ms sample period) and have no header.stamp: dp/dt is noisier; map time = "
-                   f"\"header.stamp\" in the rig file if the sensors stamp their samples")
 
 
 def _geometry(frames: Sequence[pd.DataFrame], info: Sequence[dict[str, Any]], rig: Any) -> RigGeometry:
@@ -225,7 +187,7 @@ def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         frames, info = _frames(list(logs), rig, salvage)
-    read_warnings = [str(w.message) for w in caught] + [e["timing"] for e in info if e.get("timing")]
+    read_warnings = [str(w.message) for w in caught]
     geo = _geometry(frames, info, rig)
     names = [e["path"] for e in info]
     extracted = [extract_log(f, i, names[i], geo, settings) for i, f in enumerate(frames)]

@@ -110,7 +110,7 @@ def fit_record(fam: FamilyFit, families: Mapping[str, FamilyFit], logs: Sequence
     Parameters
     ----------
     fam : the chosen family; families : all fitted; logs : the extracted logs; info : per log path,
-    sha256, timing note; segments : the steps; points : fitted points; settings : the settings;
+    sha256; segments : the steps; points : fitted points; settings : the settings;
     ps_source : where the supply came from; separability : per path; notes : warnings
 
     Returns
@@ -160,8 +160,7 @@ def fit_record(fam: FamilyFit, families: Mapping[str, FamilyFit], logs: Sequence
     for log, entry in zip(logs, info):
         log_info.append({"path": entry["path"], "clamp_position_m": log.clamp["y_clamp"],
                          "position_noise_m": log.clamp["y_noise"], "chamber_volumes_m3": list(log.volumes),
-                         "pressure_noise_Pa": log.pressure_noise, "supply_median_Pa": log.supply,
-                         "timing": entry.get("timing")})
+                         "pressure_noise_Pa": log.pressure_noise, "supply_median_Pa": log.supply})
         if entry.get("sha256"):
             data.append({"path": entry["path"], "sha256": entry["sha256"],
                          "segments": [dict(s) for s in segments if s["log"] == entry["path"]]})
