@@ -118,7 +118,7 @@ def test_serial_batch_recovers_each_rigs_own_truth(rigs, serial):
     assert b["Fc"] / a["Fc"] == pytest.approx(B_FACTORS["Fc"], rel=0.04)  # the two rigs told apart
     # the terminal table: one line per rig, status last; worker warnings printed per rig
     assert re.search(r"^axis-a\s+valve,friction,validate\s.*\sok$", stdout, flags=re.M)
-    assert "axis-b: warning: log " in stdout  # the ROS 2 recorder jitter, raised in the log reader
+    assert re.search(r"^axis-b: warning: static map: ", stdout, flags=re.M)  # raised in the worker
 
 
 def test_batch_csv_matches_the_json(rigs, serial):
