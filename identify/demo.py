@@ -111,7 +111,7 @@ def run_demo(out_dir: str | Path = "servopneu-demo", progress: Callable[[str], N
         write_valve_bundle(valve, building)
         motion = manifest.paths("motion") + manifest.paths("presliding")
         say(f"identify friction: {len(motion)} motion and presliding logs")
-        friction = identify_friction(motion)
+        friction = identify_friction(motion, bundle=building)
         write_bundle_section(building, "friction", friction.friction, rig=friction.rig, source="identify friction",
                              logs=[e for e in friction.logs if e.get("sha256")])
         os.replace(building, bundle_path)

@@ -23,7 +23,7 @@ import numpy as np
 from .errors import BundleError, MissingSectionError
 from .files import atomic_write_text
 from .friction import LuGre
-from .parameters import check_keys
+from .parameters import check_keys, closest_key
 from .rig import RigGeometry
 from .valve import PerondiGuenther, ValveModel, valve_from_dict
 
@@ -93,7 +93,10 @@ class Bundle:
 
     Parameters
     ----------
-    rig : the rig geometry (required)
+    rig : the rig (required): its identity — geometry, moving mass, gas constants, which every section
+        of the bundle shares — and its operating point (supply pressure, temperature) as resolved
+        when the bundle was made. A section measured at its own operating point keeps it itself
+        (``valve.conditions``: the supply the map was characterised at).
     valve : the valve model, or None when not identified yet (``identify valve``)
     friction : the LuGre parameters, or None when not identified yet (``identify friction``)
     provenance : where the bundle came from. Layout: top-level ``created`` (ISO 8601 UTC),
@@ -104,7 +107,7 @@ class Bundle:
 
     Raises
     ------
-    BundleError : a section of the wrong type, or a valve map whose supply conditions differ from
+    BundleError : a section of the wrong type, or a valve map whose atmospheric pressure differs from
         the rig's.
     """
 
@@ -232,9 +235,11 @@ class Bundle:
                 raise BundleError(f"format: expected {FORMAT!r}, found {fmt!r} (unknown format version)")
             if "rig" not in data:
                 raise BundleError("rig: missing section (a bundle needs its rig)")
-            unknown = sorted(set(data) - set(SECTIONS))
+            unknown = sorted(set(data) - set(SECTIONS), key=str)
             if unknown:
-                raise BundleError(f"unknown section {unknown[0]!r}; expected {list(SECTIONS)}")
+                near = closest_key(unknown[0], SECTIONS)
+                hint = f"; did you mean {near!r}?" if near is not None else ""
+                raise BundleError(f"unknown section {unknown[0]!r}{hint} (expected {list(SECTIONS)})")
             _reject_non_finite(dict(data), "bundle")
             provenance = _check_provenance(data.get("provenance", {}))
             return cls(
@@ -352,19 +357,22 @@ def read_json(path: Path) -> Any:
 
 
 def check_valve_conditions(rig: RigGeometry, valve: ValveModel) -> None:
-    """The simulator takes supply, atmosphere and supply temperature from the valve section; two
-    different values in one bundle would silently disagree, so they must equal the rig's.
+    """The valve map and the rig must share their atmosphere (one constant of the rig's site).
+
+    The supply pressure and temperature a valve map was characterised at are the valve section's
+    own operating conditions (``valve.conditions``, measured from its logs where ps was logged); the
+    simulator takes them from there. The rig's ``supply_pressure`` and ``temperature`` are the rig's
+    operating point as resolved when the bundle was made, and may differ from them (a nominal supply
+    against a logged one, another day's temperature): they are not compared here.
 
     Raises
     ------
-    BundleError : naming the valve's condition key and the rig's value.
+    BundleError : naming the valve's atmospheric pressure and the rig's.
     """
-    for rig_key, valve_key in (("supply_pressure", "supply_pressure"), ("atmospheric_pressure", "atmospheric_pressure"),
-                               ("temperature", "supply_temperature")):
-        a, b = getattr(rig, rig_key), getattr(valve, valve_key)
-        if abs(a - b) > 1e-9 * max(abs(a), abs(b)):
-            raise BundleError(f"valve.conditions.{valve_key}: expected the rig's {rig_key} ({a:g}), found {b:g}; "
-                              "the valve map must describe the rig's supply")
+    a, b = rig.atmospheric_pressure, valve.atmospheric_pressure
+    if abs(a - b) > 1e-9 * max(abs(a), abs(b)):
+        raise BundleError(f"valve.conditions.atmospheric_pressure: expected the rig's atmospheric_pressure ({a:g}), "
+                          f"found {b:g}; the valve map must describe the rig's site")
 
 
 def _strip_bundle_prefix(message: str) -> str:

@@ -160,14 +160,14 @@ def _calibrate(task: RigTask, done: list[str], values: dict[str, Any], extra: li
                 shutil.copyfile(bundle, building)
                 shutil.copymode(bundle, building)
         if "valve" in steps:
-            valve = identify_valve(list(rig.logs["valve"]), rig.rig)
+            valve = identify_valve(list(rig.logs["valve"]), rig.rig, bundle=building)
             write_valve_bundle(valve, building)
             values.update(valve_family=valve.family,
                           valve_fit_percent=_finite(valve.record.get("statistics", {}).get("fit_percent")))
             extra += valve.warnings
             done.append("valve")
         if "friction" in steps:
-            fit = identify_friction(list(rig.logs["friction"]), rig.rig)
+            fit = identify_friction(list(rig.logs["friction"]), rig.rig, bundle=building)
             write_bundle_section(building, "friction", fit.friction, rig=fit.rig, source="identify friction",
                                  logs=[dict(e) for e in fit.logs if e.get("sha256")])
             for name, _ in FRICTION_COLUMNS:

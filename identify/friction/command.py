@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
 
     progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     fit = identify_friction(list(args.logs), args.rig, asymmetric=args.asymmetric, salvage=args.salvage,
-                            progress=progress, jobs=args.jobs, executor=args.executor)
+                            progress=progress, jobs=args.jobs, executor=args.executor, bundle=args.output)
     print(fit.summary())
     if args.plots:
         from .plots import write_plots

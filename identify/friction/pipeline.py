@@ -50,6 +50,7 @@ from servopneu.plant.parameters import check_number
 from ..executor import map_tasks, open_executor
 from ..fitting import fit_least_squares
 from ..logs.reader import read_logs, split_rig
+from ..logs.rig_resolution import ResolvedRig, resolve_rig
 from ..logs.rigfile import RigFile
 from .diagnostics import SIGMA1_SAMPLES, identifiability, offset_warnings, passivity_warning
 from .dynamic import (
@@ -72,8 +73,6 @@ from .static import MIN_MAP_DOF, StaticFit, fit_static, friction_points, static_
 from .uncertainty import cluster_covariance, jacobian, raised_to
 from .windowfit import DYNAMIC_ROUNDS, SIGMA1_STARTS, DynamicTask, coherent, joint_parameters, lugre_of, run_dynamic_task
 
-#: plausible moving mass [kg] of a pneumatic positioning rig (carriage and payload)
-MASS_RANGE = (0.05, 500.0)
 #: a log whose smoothed position spans less than this [m] has no motion (a clamped piston)
 MIN_MOTION = 2e-4
 #: a log moving less than MIN_MOTION joins the windows if it clears its noise (dynamic.takes_part) and its
@@ -103,16 +102,16 @@ def _quiet(_: str) -> None:
     pass
 
 
-def _load(logs: Sequence[Any], rig: Any, salvage: bool) -> list[tuple[str, pd.DataFrame, RigGeometry, dict[str, Any]]]:
-    """(name, frame, geometry, log record) per log; paths are read with :func:`read_logs`."""
+def _load(logs: Sequence[Any], rig: Any, salvage: bool, bundle: Any
+          ) -> tuple[list[tuple[str, pd.DataFrame, RigGeometry, dict[str, Any]]], ResolvedRig]:
+    """(name, frame, geometry, log record) per log, and the resolved rig (one for all logs); paths are read
+    with :func:`read_logs`."""
     if isinstance(logs, (str, os.PathLike, pd.DataFrame)):
         logs = [logs]
     if not logs:
         raise InputError("logs: expected one or more motion logs, found none")
     rigfile, geometry = split_rig(rig)
-    # a rig file's geometry falls back to the paper's values for keys it does not give
-    named_mass = None if rigfile is None or rigfile.rig_keys is None else "moving_mass" in rigfile.rig_keys
-    out = []
+    read = []
     for k, item in enumerate(logs):
         if isinstance(item, pd.DataFrame):
             name = str(item.attrs.get("source", f"log[{k}]"))
@@ -123,22 +122,17 @@ def _load(logs: Sequence[Any], rig: Any, salvage: bool) -> list[tuple[str, pd.Da
             record = {"path": name, "sha256": sha256_file(item)} if Path(item).is_file() else {"path": name}
         else:
             raise InputError(f"logs[{k}]: expected a log path or a DataFrame, found {type(item).__name__}")
-        from_file = rigfile is not None and ("rig" in rigfile.sections
-                                             or not str(frame.attrs.get("mapping", "")).startswith("layout"))
-        if from_file and named_mass is False:
-            # the rig file's geometry would fall back to the paper's 2.9 kg: never guess a mass
-            raise InputError(f"rig file {rigfile.path}: [rig] has no moving_mass: friction needs the moving mass "
-                             f"M [kg] (eq. 12, F_a = A (p1 - p2) - M y''); weigh the carriage and payload")
-        if geometry is not None:
-            geo = geometry
-        elif frame.attrs.get("rig"):
-            geo = RigGeometry.from_dict(frame.attrs["rig"], where=f"log {name}: rig")
-        else:
-            raise InputError(f"log {name}: no rig geometry: pass rig= (a RigGeometry or a rig file with "
-                             f"[rig] piston_area and moving_mass)")
-        check_number(f"log {name}: rig moving_mass", geo.moving_mass, "kg", lower=MASS_RANGE[0], upper=MASS_RANGE[1])
-        out.append((name, frame, geo, record))
-    return out
+        read.append((name, frame, record))
+    resolved = resolve_rig(geometry if geometry is not None else rigfile, [frame for _, frame, _ in read], bundle,
+                           purpose="identify friction (F_a = A (p1 - p2) - M y'', eq. 12, and the bundle's rig)")
+    return [(name, frame, resolved.geometry, record) for name, frame, record in read], resolved
+
+
+def _conditions(resolved: ResolvedRig) -> dict[str, Any]:
+    """The operating point the friction logs were recorded at (seal friction depends on the pressures)."""
+    g = resolved.geometry
+    return {"supply_pressure": g.supply_pressure, "supply_pressure_source": resolved.sources["supply_pressure"],
+            "temperature": g.temperature, "temperature_source": resolved.sources["temperature"]}
 
 
 def _segments(signals: Sequence[Signals], moving: Sequence[bool], skip: float | None) -> list[Segment]:
@@ -178,7 +172,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
                       *, asymmetric: bool = False, max_windows: int = MAX_WINDOWS,
                       calibration: float = CALIBRATION, salvage: bool = False,
                       progress: Progress | None = None, jobs: int | None = 1,
-                      executor: str | Executor | None = None) -> FrictionFit:
+                      executor: str | Executor | None = None, bundle: Any = None) -> FrictionFit:
     """Identify the six LuGre parameters (sigma0, sigma1, sigma2, Fc, Fs, vs) from motion logs.
 
     Parameters
@@ -187,7 +181,9 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
         or frames with columns t [s], y [m], p1, p2 [Pa absolute]; constant-velocity runs at several
         speeds, presliding and stick-slip data help (module docstring)
     rig : the rig's geometry (RigGeometry), or a rig file (path or RigFile) — needed for logs that do not
-        carry their rig; its ``[rig]`` must name ``moving_mass``
+        carry their rig; resolved with the logs and ``bundle`` by
+        :func:`~servopneu.identify.logs.rig_resolution.resolve_rig` (``moving_mass`` and the geometry must be
+        given: nothing is filled in)
     asymmetric : also fit the friction-velocity map per direction (reported in ``static`` and the fit
         record; the bundle's LuGre model is symmetric and takes the joint fit of both directions).
         Without it, a constant force offset per log (a pressure-sensor offset, A dp) is estimated with
@@ -201,6 +197,9 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     jobs, executor : where the two sigma1 starts run (independent fits):
         ``jobs`` local processes, or ``executor`` (``"dask://HOST:PORT"`` or an Executor); see
         :func:`servopneu.identify.executor.open_executor`. The results do not depend on it
+    bundle : the bundle the friction section is to be written into (``-o``; a Bundle or a path, None or a
+        path that does not exist yet for none): its rig gives what the rig file and logs do not (e.g. the
+        supply the valve logs measured), and a rig file that contradicts it fails here, before the fit
 
     Returns
     -------
@@ -218,7 +217,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
         raise InputError(f"max_windows: expected a positive integer, found {max_windows!r}")
     clock = time.perf_counter()
     timings: dict[str, float] = {}
-    loaded = _load(logs, rig, salvage)
+    loaded, resolved = _load(logs, rig, salvage, bundle)
     signals = [signals_from_frame(frame, geo, name) for name, frame, geo, _ in loaded]
     spans = [smoothed_span(s.y) for s in signals]
     if not any(span > MIN_MOTION for span in spans):
@@ -436,7 +435,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     stderr = {n: float(math.sqrt(max(cov[i, i], 0.0))) for i, n in enumerate(NAMES)}
     timings["covariance"] = time.perf_counter() - clock
 
-    warnings = list(static.warnings) + [f"joint fit: {w}" for w in joint.warnings]
+    warnings = list(resolved.notes) + list(static.warnings) + [f"joint fit: {w}" for w in joint.warnings]
     warnings += identifiability(final, stderr, cov, static, windows, segments, ringdown is not None)
     if ringdown is not None:
         taken = "sigma0 and sigma1" if "sigma0" in ringdown.stderr else "sigma1"
@@ -461,7 +460,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
                "least squares (lmfit least_squares); stderr cluster-robust over windows and map points",
         residual_unit="1", data=[{**rec, "segments": [s.to_dict() for s in segments if s.log == name and s.used]}
                                  for name, _, _, rec in loaded],
-        settings={"asymmetric": bool(asymmetric), "calibration": calibration, "method_uncertainty": dict(METHOD_UNCERTAINTY),
+        settings={"conditions": _conditions(resolved), "asymmetric": bool(asymmetric), "calibration": calibration, "method_uncertainty": dict(METHOD_UNCERTAINTY),
                   "windows_left_out": dropped, "jackknife_stderr": {**jack, **map_jack}, "force_offsets": offsets, "window_s": windows[0].y.size * windows[0].dt,
                   "windows": len(windows), "v_slow": v_slow, "transient_skip_m": skip,
                   "weights": {"dynamic_rms_m": rms_d * scale, "static_rms_N": rms_s},

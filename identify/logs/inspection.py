@@ -23,6 +23,7 @@ from .decode import DECODER_ERRORS, make_decoder
 from .errors import LogError, LogWarning
 from .fieldpath import list_fields
 from .reader import PathLike, as_rig_file, damage_summary, embedded_layout, embedded_rig, read_log
+from .rig_resolution import stated_summary
 from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, RigFile, SignalSpec
 from .sources import read_source
 from .summary import ChunkDamage, Overview, first_payload, overview_of, read_overview
@@ -85,12 +86,9 @@ def _mapping(overview: Overview, rigfile: RigFile | None, where: str) -> tuple[d
         if experiment:
             notes.append("experiment: " + _experiment_summary(experiment))
         if rigfile is None or "rig" not in rigfile.sections:
-            rig = embedded_rig(rig_dict, where)
-            notes.append(f"rig: embedded (stroke {rig.stroke:g} m, piston area {rig.piston_area:g} m^2, "
-                         f"supply {rig.supply_pressure:g} Pa)")
+            notes.append(f"rig: embedded ({stated_summary(embedded_rig(rig_dict, where))})")
     if rigfile is not None and ("rig" in rigfile.sections or embedded is None):
-        notes.append(f"rig: from rig file {rigfile.path} (stroke {rigfile.rig.stroke:g} m, supply "
-                     f"{rigfile.rig.supply_pressure:g} Pa)")
+        notes.append(f"rig: from rig file {rigfile.path} ({stated_summary(rigfile.rig_values)})")
     if rigfile is not None and rigfile.signals:
         return dict(rigfile.signals), f"rig file {rigfile.path}", notes
     if embedded is not None:

@@ -27,7 +27,7 @@ import numpy as np
 import pandas as pd
 
 from servopneu.plant.errors import InputError
-from servopneu.plant.rig import RigGeometry
+from servopneu.plant.rig import RigGeometry, check_rig_values
 
 from . import signal_checks
 from .align import ALIGN_METHODS, Aligned, Stream, choose_base
@@ -195,8 +195,9 @@ def _embedded_layout(metadata: dict[str, dict[str, str]], where: str) -> tuple[d
     return signals, rig, experiment
 
 
-def signal_mapping(data: McapData | IndexedLog, rigfile: RigFile | None, where: str) -> tuple[dict[str, SignalSpec], RigGeometry, dict | None, str]:
-    """(signals, rig geometry, experiment, where the mapping came from) for one log.
+def signal_mapping(data: McapData | IndexedLog, rigfile: RigFile | None, where: str
+                   ) -> tuple[dict[str, SignalSpec], dict[str, float], dict[str, str], dict | None, str]:
+    """(signals, rig values, their sources, experiment, where the mapping came from) for one log.
 
     Parameters
     ----------
@@ -207,8 +208,9 @@ def signal_mapping(data: McapData | IndexedLog, rigfile: RigFile | None, where: 
     Returns
     -------
     tuple
-        (signal name -> :class:`SignalSpec`, :class:`~servopneu.plant.rig.RigGeometry`,
-        experiment dict or None, a phrase naming where the mapping came from).
+        (signal name -> :class:`SignalSpec`, rig key -> value [SI] as the rig file's ``[rig]`` and the
+        log's own ``servopneu.rig`` record state it (the file's keys win; nothing filled in), rig key ->
+        where its value came from, experiment dict or None, a phrase naming where the mapping came from).
 
     Raises
     ------
@@ -218,21 +220,25 @@ def signal_mapping(data: McapData | IndexedLog, rigfile: RigFile | None, where: 
     logformat = _logformat()
     embedded = embedded_layout(data.metadata, where)
     experiment = embedded[2] if embedded else None
+    values: dict[str, float] = {}
+    sources: dict[str, str] = {}
+    if embedded is not None:
+        values = embedded_rig(embedded[1], where)
+        sources = dict.fromkeys(values, f"{where}: metadata {logformat.METADATA_RIG}")
+    if rigfile is not None:
+        values.update(rigfile.rig_values)
+        sources.update(dict.fromkeys(rigfile.rig_values, f"rig file {rigfile.path}"))
     if rigfile is not None and rigfile.signals:
-        return dict(rigfile.signals), rigfile.rig, experiment, f"rig file {rigfile.path}"
+        return dict(rigfile.signals), values, sources, experiment, f"rig file {rigfile.path}"
     if embedded is None:
         raise LogError(f"{where}: no signal mapping: the log has no {logformat.METADATA_LAYOUT} metadata (it was not "
                        f"written by the workbench) and no rig file with [signals.*] was given; pass --rig RIG.toml. "
                        f"Topics in the file: {_channel_list(data)}")
-    signals, rig_dict, _ = embedded
-    # the rig file's geometry only if it has a [rig] section: one with just [controller]
-    # must not replace a workbench log's own rig with the paper's
-    rig = rigfile.rig if rigfile is not None and "rig" in rigfile.sections else embedded_rig(rig_dict, where)
-    return signals, rig, experiment, f"layout {logformat.LAYOUT_FORMAT}/{logformat.LAYOUT_VERSION}"
+    return embedded[0], values, sources, experiment, f"layout {logformat.LAYOUT_FORMAT}/{logformat.LAYOUT_VERSION}"
 
 
-def embedded_rig(rig_dict: dict | None, where: str) -> RigGeometry:
-    """The rig of a log's ``servopneu.rig`` metadata.
+def embedded_rig(rig_dict: dict | None, where: str) -> dict[str, float]:
+    """The rig values of a log's ``servopneu.rig`` metadata.
 
     Parameters
     ----------
@@ -241,16 +247,16 @@ def embedded_rig(rig_dict: dict | None, where: str) -> RigGeometry:
 
     Returns
     -------
-    RigGeometry
-        Paper values for what the metadata lacks.
+    dict
+        rig key -> value [SI] as the metadata states them (nothing filled in; checked and plausible).
 
     Raises
     ------
     LogError
-        A value of the metadata is not valid.
+        A key or value of the metadata is not valid.
     """
     try:
-        return RigGeometry.from_dict(rig_dict or {}, where=f"{where}: metadata {_logformat().METADATA_RIG}")
+        return check_rig_values(rig_dict or {}, f"{where}: metadata {_logformat().METADATA_RIG}", LogError)
     except InputError as exc:
         raise LogError(str(exc)) from None
 
@@ -390,7 +396,7 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
     ----------
     path : the MCAP log, or a ROS 2 bag folder (metadata.yaml + .mcap splits, read as one log in time order, named by the folder).
     rig : a :class:`RigFile` or its path; its ``[signals.*]`` map the topics (needed unless
-        the log was written by the workbench) and its ``[rig]`` wins over embedded metadata.
+        the log was written by the workbench) and its ``[rig]`` values win over embedded metadata.
     salvage : read the readable part of a damaged file (with a :class:`LogWarning`) instead
         of raising :class:`LogError`.
     require : the signals the log must provide (default y, p1, p2, u; validation adds
@@ -410,7 +416,9 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
     pandas.DataFrame
         Columns ``t`` [s] (0 at the first row) and the signals present, in
         :data:`SIGNAL_NAMES` order: y [m], p1, p2, ps [Pa absolute], u [V], y_ref [m], T [K].
-        ``attrs``: ``source`` (path), ``rig`` (RigGeometry dict), ``experiment`` (dict or
+        ``attrs``: ``source`` (path), ``rig`` (the rig values the rig file's ``[rig]`` and the log's
+        own record state, key -> SI value; a command resolves the rest with
+        :func:`~.rig_resolution.resolve_rig`), ``rig_sources`` (key -> where it came from), ``experiment`` (dict or
         None), ``t0_ns`` (log time of t = 0 [ns]), ``sample_period`` [s], ``gaps`` (list of
         dicts with kind, signal, topic, start/end/duration [s], rows_dropped, period [s]),
         ``lags`` (per signal median/max age of the held value [s]), ``signals`` (mapping
@@ -449,7 +457,7 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
     if data.message_count == 0:
         raise LogError(f"{where}: the log contains no messages (channels: {_channel_list(data)}); expected a recorded log")
 
-    specs, geometry, experiment, source = signal_mapping(data, rigfile, where)
+    specs, rig_values, rig_sources, experiment, source = signal_mapping(data, rigfile, where)
     missing = [s for s in require if s not in specs]
     if missing:
         mapped = [s for s in SIGNAL_NAMES if s in specs]
@@ -478,7 +486,7 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
     origin = data.start_ns() or 0
     for name, stream in streams.items():
         spec = specs[name]
-        problem = signal_checks.check_plausible(name, stream.values, spec.scale, spec.offset, geometry, stream.t_ns, origin)
+        problem = signal_checks.check_plausible(name, stream.values, spec.scale, spec.offset, rig_values, stream.t_ns, origin)
         if problem:
             raise LogError(f"{where}: {name} on {spec.topic}: {problem}")
 
@@ -495,7 +503,8 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
     frame = pd.DataFrame(aligned.block.T, columns=["t", *streams], copy=False)
     frame.attrs.update({
         "source": str(path),
-        "rig": geometry.to_dict(),
+        "rig": rig_values,
+        "rig_sources": rig_sources,
         "experiment": experiment,
         "t0_ns": t0,
         "sample_period": streams[base].period_ns / 1e9,

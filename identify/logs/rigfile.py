@@ -7,17 +7,20 @@ Every problem is a :class:`RigFileError` naming the file and the key.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import os
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 from servopneu.controller.settings import ControllerSettings
 from servopneu.plant.errors import InputError
-from servopneu.plant.rig import RigGeometry
+from servopneu.plant.parameters import closest_key
+from servopneu.plant.rig import RigGeometry, check_rig_values
 from servopneu.plant.signals import REQUIRED_SIGNALS, SIGNAL_NAMES
 
 from .errors import RigFileError, read_input_file
@@ -79,18 +82,43 @@ class SignalSpec:
 
 @dataclass(frozen=True)
 class RigFile:
-    """A loaded rig file: ``rig`` geometry (paper values for missing keys), ``signals``
-    (signal name -> :class:`SignalSpec`; empty if the file has no ``[signals]``),
-    ``controller`` (None without ``[controller]``), the ``path`` it came from, and the
-    ``sections`` it has (a log's embedded rig is kept unless the file has ``[rig]``), and the
-    ``rig_keys`` its ``[rig]`` gives (the others are the paper's values; None: not known)."""
+    """A loaded rig file: ``rig_values`` (what its ``[rig]`` states, checked and plausible; nothing
+    filled in), ``signals`` (signal name -> :class:`SignalSpec`; empty if the file has no
+    ``[signals]``), ``controller`` (None without ``[controller]``), the ``path`` it came from, and
+    the ``sections`` it has.
 
-    rig: RigGeometry
+    The rig a command uses comes from :func:`servopneu.identify.logs.rig_resolution.resolve_rig`
+    (this file, the logged signals and the existing bundle); :attr:`rig` is the rig this file gives
+    on its own.
+    """
+
+    rig_values: Mapping[str, float]
     signals: dict[str, SignalSpec]
     controller: ControllerSettings | None
     path: Path | None = None
     sections: frozenset[str] = frozenset()
-    rig_keys: frozenset[str] | None = None
+
+    @property
+    def rig_keys(self) -> frozenset[str]:
+        """The keys the file's ``[rig]`` gives."""
+        return frozenset(self.rig_values)
+
+    @property
+    def rig(self) -> RigGeometry:
+        """The rig this file gives on its own (no logs, no bundle; the temperature assumed where
+        it states none, as :func:`~servopneu.identify.logs.rig_resolution.resolve_rig` does).
+
+        Returns
+        -------
+        RigGeometry
+
+        Raises
+        ------
+        RigFileError : ``[rig]`` lacks a key a rig needs (named, with what it is).
+        """
+        from .rig_resolution import resolve_rig
+
+        return resolve_rig(self, purpose="the rig file's rig").geometry
 
 
 def load_rig_file(path: str | os.PathLike[str]) -> RigFile:
@@ -103,7 +131,7 @@ def load_rig_file(path: str | os.PathLike[str]) -> RigFile:
     Returns
     -------
     RigFile
-        Geometry (paper values for missing keys), signal mapping, controller settings.
+        The ``[rig]`` values it states, the signal mapping, the controller settings.
 
     Raises
     ------
@@ -143,15 +171,16 @@ def parse_rig_dict(data: Mapping[str, Any], path: str | os.PathLike[str] | None 
     name = f"rig file {path}" if path is not None else "rig file"
     unknown = [key for key in data if key not in _SECTIONS]
     if unknown:
-        raise RigFileError(f"{name}: unknown section [{unknown[0]}]; expected any of {', '.join(f'[{s}]' for s in _SECTIONS)}")
+        raise RigFileError(f"{name}: unknown section [{unknown[0]}]{_did_you_mean(unknown[0], _SECTIONS, '[{}]')}; "
+                           f"expected any of {', '.join(f'[{s}]' for s in _SECTIONS)}")
     for section in _SECTIONS:
         if section in data and not isinstance(data[section], dict):
             raise RigFileError(f"{name}: {section} must be a table [{section}], found {type(data[section]).__name__}")
 
     try:
-        rig = RigGeometry.from_dict(data.get("rig", {}), where="[rig]")
+        rig_values = check_rig_values(data.get("rig", {}), f"{name}: [rig]", RigFileError)
     except InputError as exc:
-        raise RigFileError(f"{name}: {exc}") from None
+        raise RigFileError(str(exc)) from None
 
     signals: dict[str, SignalSpec] = {}
     for signal, table in data.get("signals", {}).items():
@@ -170,19 +199,32 @@ def parse_rig_dict(data: Mapping[str, Any], path: str | os.PathLike[str] | None 
             controller = ControllerSettings.from_dict(data["controller"], where="[controller]")
         except InputError as exc:
             raise RigFileError(f"{name}: {exc}") from None
-    return RigFile(rig=rig, signals=signals, controller=controller, path=Path(path) if path is not None else None,
-                   sections=frozenset(data), rig_keys=frozenset(data.get("rig", {})))
+    return RigFile(rig_values=MappingProxyType(rig_values), signals=signals, controller=controller,
+                   path=Path(path) if path is not None else None, sections=frozenset(data))
+
+
+def _did_you_mean(key: str, valid: Sequence[str], shown: str = "{!r}") -> str:
+    """" (did you mean X?)" naming the valid key closest to ``key`` (``difflib``; for names of a few
+    letters such as the signals a looser match, and every one of the closest), or empty when none is close."""
+    near = closest_key(key, valid)
+    if near is not None:
+        return f" (did you mean {shown.format(near)}?)"
+    scored = sorted(((difflib.SequenceMatcher(None, str(key).lower(), v.lower()).ratio(), v) for v in valid), reverse=True)
+    best = [v for score, v in scored if score >= 0.5 and score == scored[0][0]]
+    return f" (did you mean {' or '.join(shown.format(v) for v in sorted(best))}?)" if best else ""
 
 
 def _parse_signal(name: str, signal: str, table: Any) -> SignalSpec:
     where = f"{name}: [signals.{signal}]"
     if signal not in SIGNAL_NAMES:
-        raise RigFileError(f"{name}: unknown signal [signals.{signal}]; expected any of {', '.join(SIGNAL_NAMES)}")
+        raise RigFileError(f"{name}: unknown signal [signals.{signal}]{_did_you_mean(signal, SIGNAL_NAMES, '[signals.{}]')}; "
+                           f"expected any of {', '.join(SIGNAL_NAMES)}")
     if not isinstance(table, dict):
         raise RigFileError(f"{where}: expected a table with topic and field, found {table!r}")
     unknown = [key for key in table if key not in _SIGNAL_KEYS]
     if unknown:
-        raise RigFileError(f"{where}: unknown key {unknown[0]!r}; expected any of {', '.join(_SIGNAL_KEYS)}")
+        raise RigFileError(f"{where}: unknown key {unknown[0]!r}{_did_you_mean(unknown[0], _SIGNAL_KEYS)}; "
+                           f"expected any of {', '.join(_SIGNAL_KEYS)}")
     for key in ("topic", "field"):
         if key not in table:
             raise RigFileError(f"{where}: missing key {key!r} (e.g. topic = \"/rig/valve/command\", field = \"data\")")

@@ -7,9 +7,11 @@ prefixes the file, signal and topic.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 
-from servopneu.plant.rig import RigGeometry
+from servopneu.plant.rig import P_ATM, PLAUSIBLE, RigGeometry
 
 #: plausible median of a logged absolute pressure [Pa]: chambers sit between atmosphere
 #: and supply (up to a high 25 bar); a median well below atmosphere is a unit error
@@ -91,8 +93,8 @@ def _suggest_scale(raw: float, units: tuple[tuple[str, float], ...], lo: float, 
     return None
 
 
-def check_plausible(signal: str, values: np.ndarray, scale: float, offset: float, rig: RigGeometry,
-                    t_ns: np.ndarray, origin_ns: int) -> str | None:
+def check_plausible(signal: str, values: np.ndarray, scale: float, offset: float,
+                    rig: RigGeometry | Mapping[str, float], t_ns: np.ndarray, origin_ns: int) -> str | None:
     """Is a signal in SI in the range its unit implies?
 
     Pressures [Pa absolute] between vacuum and a few times the supply, positions [m] within
@@ -103,7 +105,8 @@ def check_plausible(signal: str, values: np.ndarray, scale: float, offset: float
     signal : the signal name (y, p1, p2, ps, u, y_ref, T).
     values : its values in SI.
     scale, offset : the mapping that made them SI (to suggest another scale in the message).
-    rig : the rig (stroke, supply pressure).
+    rig : the rig, or the rig values known (stroke [m], else the longest plausible stroke;
+        atmospheric pressure [Pa], else the standard atmosphere).
     t_ns : time stamps [ns]; origin_ns : the log's first [ns].
 
     Returns
@@ -113,10 +116,11 @@ def check_plausible(signal: str, values: np.ndarray, scale: float, offset: float
     """
     if len(values) == 0:
         return None
+    known = rig.to_dict() if isinstance(rig, RigGeometry) else rig
     if signal in ("p1", "p2", "ps"):
-        return _pressure(values, scale, offset, rig, t_ns, origin_ns)
+        return _pressure(values, scale, offset, float(known.get("atmospheric_pressure", P_ATM)), t_ns, origin_ns)
     if signal in ("y", "y_ref"):
-        return _position(values, scale, offset, rig)
+        return _position(values, scale, offset, known.get("stroke"))
     if signal == "u":
         peak = float(np.max(np.abs(values)))
         if peak <= U_MAX:
@@ -137,7 +141,7 @@ def check_plausible(signal: str, values: np.ndarray, scale: float, offset: float
     return None
 
 
-def _pressure(values: np.ndarray, scale: float, offset: float, rig: RigGeometry,
+def _pressure(values: np.ndarray, scale: float, offset: float, atmospheric_pressure: float,
               t_ns: np.ndarray, origin_ns: int) -> str | None:
     lo, hi = PRESSURE_RANGE
     median = float(np.median(values))
@@ -147,21 +151,22 @@ def _pressure(values: np.ndarray, scale: float, offset: float, rig: RigGeometry,
         if hint is None:
             hint = "check scale and offset"
             for unit, factor in _PRESSURE_UNITS:
-                if lo <= raw * factor + rig.atmospheric_pressure <= hi:
+                if lo <= raw * factor + atmospheric_pressure <= hi:
                     scale = "" if factor == 1.0 else f"scale = {_factor(factor)} and "
-                    hint = f"is it gauge pressure{'' if factor == 1.0 else ' in ' + unit}? set {scale}offset = {rig.atmospheric_pressure:g}"
+                    hint = f"is it gauge pressure{'' if factor == 1.0 else ' in ' + unit}? set {scale}offset = {atmospheric_pressure:g}"
                     break
         return f"median {median:.4g} Pa is not a plausible absolute pressure (expected {lo:g} to {hi:g} Pa); {hint}"
     nonpositive = values <= 0
     if nonpositive.any():
         k = int(np.argmax(nonpositive))
         return (f"{int(nonpositive.sum())} values <= 0 Pa (first at {_t(t_ns, k, origin_ns)}: {values[k]:.4g} Pa); "
-                f"an absolute pressure is positive; is it gauge pressure? set offset = {rig.atmospheric_pressure:g}")
+                f"an absolute pressure is positive; is it gauge pressure? set offset = {atmospheric_pressure:g}")
     return None
 
 
-def _position(values: np.ndarray, scale: float, offset: float, rig: RigGeometry) -> str | None:
-    length = rig.stroke
+def _position(values: np.ndarray, scale: float, offset: float, stroke: float | None) -> str | None:
+    # a stroke not known yet: no position beyond the longest plausible stroke
+    length = PLAUSIBLE["stroke"].upper if stroke is None else stroke
     lo, hi = -0.05 * length, 1.05 * length
     vmin, vmax = float(values.min()), float(values.max())
     if lo <= vmin and vmax <= hi:
@@ -173,4 +178,5 @@ def _position(values: np.ndarray, scale: float, offset: float, rig: RigGeometry)
             hint = f"is it in {unit}? set scale = {_factor(factor)}"
             break
     return (f"values from {vmin:.4g} to {vmax:.4g} m lie outside the stroke [{lo:g}, {hi:g}] m "
-            f"(L = {length:g} m from the rig); {hint}")
+            + (f"(L = {length:g} m from the rig); " if stroke is not None else
+               f"(the rig's stroke is not known: {length:g} m, the longest plausible); ") + hint)

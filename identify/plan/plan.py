@@ -173,7 +173,10 @@ def make_plan(
     rig_file = _load(rig_file)
     experiments = _only(only)
     settings = PlanSettings.from_options({"dead_zone_guess": dead_zone_guess, "max_speed": max_speed, **options})
-    rig = rig_file.rig
+    from servopneu.identify.logs.rig_resolution import resolve_rig
+
+    resolved = resolve_rig(rig_file, purpose="identify plan (the clamp volumes, the forces and the speeds)")
+    rig = resolved.geometry
     L = rig.stroke
     margin = settings.stroke_margin if settings.stroke_margin is not None else 0.05 * L
     lo, hi = margin, L - margin
@@ -181,7 +184,9 @@ def make_plan(
         raise PlanError(f"[rig] stroke = {L:g} m leaves nothing inside a stroke margin of {margin:g} m at each end; "
                         f"expected a stroke above {2 * margin:g} m or a smaller stroke_margin")
     controller = rig_file.controller or ControllerSettings()
-    notes = [] if rig_file.controller is not None else ["no [controller] in the rig file: the paper's gains assumed"]
+    notes = list(resolved.notes)
+    if rig_file.controller is None:
+        notes.append("no [controller] in the rig file: the paper's gains assumed")
     runs: list[PlannedRun] = []
 
     if "valve" in experiments:

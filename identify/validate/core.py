@@ -30,6 +30,7 @@ from servopneu.plant.parameters import check_number
 from .. import metrics
 from ..executor import check_jobs, dask_address, map_tasks, open_executor
 from ..logs.reader import as_rig_file, read_log
+from ..logs.rig_resolution import resolve_rig
 from ..logs.rigfile import REQUIRED_SIGNALS, RigFile, load_rig_file
 from . import montecarlo as mc
 from . import replay as rp
@@ -294,13 +295,10 @@ def _validate_one(path: Path, shown: str, frame: pd.DataFrame, bundle: Bundle, r
     if np.ptp(frame["y_ref"].to_numpy()) == 0.0:
         return Skipped(shown, "y_ref is constant: no motion to validate against")
     settings, model, controller = _controller(frame, rigfile, bundle, where, warns)
-    # the plant is the bundle's; a log (or rig file) that describes another rig is worth saying
-    logged_rig = frame.attrs.get("rig") or {}
-    differ = [f"{k} {v:g} (bundle {getattr(bundle.rig, k):g})" for k, v in logged_rig.items()
-              if isinstance(v, (int, float)) and hasattr(bundle.rig, k)
-              and not np.isclose(v, getattr(bundle.rig, k), rtol=1e-6, atol=0.0)]
-    if differ:
-        warns.append(f"{where}: the log's rig differs from the bundle's: {', '.join(differ)}; the replay uses the bundle's")
+    # the plant is the bundle's; a log (or rig file) that describes another rig, or a logged supply the
+    # valve map was not characterised at, is worth saying
+    warns += [f"{where}: {note}" for note in resolve_rig(rigfile, [frame], bundle, purpose=f"validating {where}",
+                                                          bundle_role="plant").notes]
     dt = rp.control_period(frame)
     grid = rp.to_grid(frame, dt)
     ref = fit_reference(frame["t"].to_numpy(dtype=float), frame["y_ref"].to_numpy(dtype=float), grid.t, where)

@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
         # the summary lists them; do not print them twice
         warnings.simplefilter("ignore", ValveWarning)
         fit = identify_valve(args.logs, args.rig, model=args.model, polytropic_exponent=args.polytropic_exponent,
-                             salvage=args.salvage)
+                             salvage=args.salvage, bundle=args.output)
     print(fit.summary())
     if args.plots:
         from .plots import write_plots

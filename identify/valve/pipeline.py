@@ -1,9 +1,10 @@
 """``identify_valve``: clamped-piston logs -> the fitted valve map, with its records and segments.
 
 Both families (Perondi-Guenther, ISO 6358) are fitted to the same points; ``model="auto"`` keeps
-the one of lower BIC and records both families' AIC/BIC. The supply pressure of the map is the
-logged one (median over the used steps) where ps is logged, the rig's otherwise; the bundle's rig
-gets that same supply (the bundle requires the rig and the valve conditions to agree).
+the one of lower BIC and records both families' AIC/BIC. The rig comes from the rig file, the logs and
+the target bundle (:func:`~servopneu.identify.logs.rig_resolution.resolve_rig`). The supply pressure of the
+map is the logged one (median over the used steps) where ps is logged, the rig's otherwise; it is the valve
+section's own condition (``valve.conditions``), and a bundle created here gets it as its rig's supply too.
 """
 
 from __future__ import annotations
@@ -135,21 +136,12 @@ def _sample_times(frame: pd.DataFrame, path: Any, rigfile: Any, salvage: bool) -
                    f"\"header.stamp\" in the rig file if the sensors stamp their samples")
 
 
-def _geometry(frames: Sequence[pd.DataFrame], info: Sequence[dict[str, Any]], rig: Any) -> RigGeometry:
-    if isinstance(rig, RigGeometry):
-        return rig
-    geos = []
-    for frame, entry in zip(frames, info):
-        d = frame.attrs.get("rig")
-        if d is None:
-            raise InputError(f"log {entry['path']}: no rig geometry (a frame without attrs['rig']); pass rig=RigGeometry "
-                             f"or a rig file")
-        geos.append(RigGeometry.from_dict(d, where=f"log {entry['path']}: rig"))
-    for g, entry in zip(geos[1:], info[1:]):
-        if g != geos[0]:
-            raise InputError(f"log {entry['path']}: its rig differs from log {info[0]['path']}'s; fit the valve of one "
-                             f"rig at a time (one rig file for all its logs)")
-    return geos[0]
+def _geometry(frames: Sequence[pd.DataFrame], rig: Any, bundle: Any) -> tuple[RigGeometry, list[str]]:
+    """The rig of the fit (:func:`~servopneu.identify.logs.rig_resolution.resolve_rig`) and its notes."""
+    from servopneu.identify.logs.rig_resolution import resolve_rig
+
+    resolved = resolve_rig(rig, frames, bundle, purpose="identify valve (the chamber volumes and the flows)")
+    return resolved.geometry, list(resolved.notes)
 
 
 def _cross_check(experiment: Any, log: LogData) -> str | None:
@@ -192,7 +184,7 @@ def _check_signs(points: pd.DataFrame, names: Sequence[str]) -> None:
 
 def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
                    polytropic_exponent: float | None = None, settings: Settings | None = None,
-                   salvage: bool = False) -> ValveFit:
+                   salvage: bool = False, bundle: Any = None) -> ValveFit:
     """Fit the valve mass-flow maps from clamped-piston logs (issue 8).
 
     Parameters
@@ -203,6 +195,9 @@ def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
     polytropic_exponent : r in q = V/(r R T) dp/dt (default: the rig's heat capacity ratio, the paper's
         adiabatic chambers; 1.0 for isothermal)
     settings : :class:`Settings` (differentiator window, degrees, ...); salvage : read damaged logs' readable part
+    bundle : the bundle the valve section is to be written into (``-o``; a Bundle or a path, None or a path
+        that does not exist yet for none): its rig gives what the rig file and logs do not, and a rig file
+        that contradicts it fails here, before the fit
 
     Returns
     -------
@@ -226,14 +221,14 @@ def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
         warnings.simplefilter("always")
         frames, info = _frames(list(logs), rig, salvage)
     read_warnings = [str(w.message) for w in caught] + [e["timing"] for e in info if e.get("timing")]
-    geo = _geometry(frames, info, rig)
+    geo, rig_notes = _geometry(frames, rig, bundle)
     names = [e["path"] for e in info]
     extracted = [extract_log(f, i, names[i], geo, settings) for i, f in enumerate(frames)]
     points = pd.concat([e.points for e in extracted], ignore_index=True)
     _check_signs(points, names)
     cross_check = [m for f, e in zip(frames, extracted) if (m := _cross_check(f.attrs.get("experiment"), e))]
     ps, ps_source, notes = supply_pressure(extracted, geo)
-    notes += cross_check
+    notes = rig_notes + notes + cross_check
     pa, T = geo.atmospheric_pressure, geo.temperature
     paths: dict[tuple[int, int], PathData] = {}
     for (chamber, sign) in PATH_OF:

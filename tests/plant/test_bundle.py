@@ -15,6 +15,7 @@ import copy
 import json
 import math
 import os
+import re
 
 import pytest
 
@@ -279,11 +280,26 @@ def test_from_dict_names_the_source():
         Bundle.from_dict({})
 
 
-def test_missing_rig_keys_fall_back_to_the_paper(tmp_path):
-    """DESIGN.md ("The rig file"): missing rig keys fall back to the paper's rig."""
-    data = _edit(BASE, ("rig",), {"moving_mass": 5.0})
-    loaded = Bundle.load(_write(tmp_path, data))
-    assert loaded.rig.moving_mass == 5.0 and loaded.rig.piston_area == 4.19e-4
+@pytest.mark.parametrize("key", ["piston_area", "moving_mass", "stroke", "dead_volume_2", "supply_pressure",
+                                 "temperature"])
+def test_a_rig_key_missing_from_a_bundle_is_an_error_naming_it(tmp_path, key):
+    """A bundle whose rig lacks a value the user must give does not load with the paper's value: the
+    error names the file, the key and what it is."""
+    rig = dict(BASE["rig"])
+    del rig[key]
+    path = _write(tmp_path, _edit(BASE, ("rig",), rig))
+    with pytest.raises(BundleError, match=rf"^{re.escape(str(path))}: rig: missing key '{key}': the "):
+        Bundle.load(path)
+
+
+def test_the_gas_constants_may_be_left_out_of_a_bundle(tmp_path):
+    """Atmospheric pressure, heat capacity ratio and gas constant are not the user's to give: absent, they are
+    dry air at the standard atmosphere (101325 Pa, 1.4, 286.9 J/(kg K))."""
+    rig = {k: v for k, v in BASE["rig"].items()
+           if k not in ("atmospheric_pressure", "heat_capacity_ratio", "gas_constant")}
+    loaded = Bundle.load(_write(tmp_path, _edit(BASE, ("rig",), rig)))
+    assert (loaded.rig.atmospheric_pressure, loaded.rig.heat_capacity_ratio, loaded.rig.gas_constant) == \
+        (101325.0, 1.4, 286.9)
 
 
 def test_constructor_type_checks():
@@ -318,15 +334,22 @@ def test_save_keeps_ordinary_file_permissions(tmp_path):
     assert fresh.stat().st_mode & 0o777 == 0o666 & ~umask
 
 
-def test_rig_and_valve_supply_must_agree(tmp_path):
-    """The simulator takes supply and atmosphere from the valve section; a bundle whose rig says
-    otherwise is rejected, naming both keys."""
+def test_rig_and_valve_atmosphere_must_agree(tmp_path):
+    """The valve map and the rig share one atmosphere; a bundle whose valve says otherwise is rejected,
+    naming both keys. The supply the map was characterised at is the valve's own condition and may differ
+    from the rig's (a logged supply against a nominal one)."""
     data = Bundle.paper().to_dict()
-    data["valve"]["conditions"]["supply_pressure"] = 9.0e5
+    data["valve"]["conditions"]["atmospheric_pressure"] = 9.0e4
     path = tmp_path / "b.json"
     path.write_text(json.dumps(data))
-    with pytest.raises(BundleError, match=r"valve\.conditions\.supply_pressure: expected the rig's supply_pressure"):
+    with pytest.raises(BundleError, match=r"valve\.conditions\.atmospheric_pressure: expected the rig's "
+                                          r"atmospheric_pressure"):
         Bundle.load(path)
+    data = Bundle.paper().to_dict()
+    data["valve"]["conditions"]["supply_pressure"] = 6.5e5
+    path.write_text(json.dumps(data))
+    loaded = Bundle.load(path)
+    assert (loaded.rig.supply_pressure, loaded.valve.supply_pressure) == (7.0e5, 6.5e5)
 
 
 def test_opening_above_one_and_overflowing_numbers_are_rejected(tmp_path):

@@ -23,7 +23,6 @@ from servopneu.plant import (
     ISO6358Valve,
     LuGre,
     MissingSectionError,
-    RigGeometry,
     sha256_file,
     simulate,
     simulate_mechanics,
@@ -67,16 +66,20 @@ def test_partial_bundle_round_trip(tmp_path, section):
 
 
 def test_rig_only_bundle_loads_but_a_bundle_without_rig_does_not(tmp_path):
-    assert Bundle.from_dict({"format": "servopneu.bundle/1", "rig": {}}) == Bundle(RigGeometry())
+    assert Bundle.from_dict({"format": "servopneu.bundle/1", "rig": RIG.to_dict()}) == Bundle(RIG)
+    with pytest.raises(BundleError, match=r"^bundle: rig: missing key 'piston_area'"):
+        Bundle.from_dict({"format": "servopneu.bundle/1", "rig": {}})
     with pytest.raises(BundleError, match=r"^bundle: rig: missing section"):
         Bundle.from_dict({"format": "servopneu.bundle/1", "valve": VALVE.to_dict()})
 
 
 def test_valve_conditions_checked_only_with_a_valve():
-    rig = RigGeometry(supply_pressure=8.0e5)
+    rig = RIG.replace(atmospheric_pressure=9.5e4)
     assert Bundle(rig, friction=FRICTION).valve is None  # no valve: nothing to disagree with
-    with pytest.raises(BundleError, match=r"valve\.conditions\.supply_pressure: expected the rig's"):
+    with pytest.raises(BundleError, match=r"valve\.conditions\.atmospheric_pressure: expected the rig's"):
         Bundle(rig, VALVE)
+    # the supply the map was characterised at is the valve section's own condition
+    assert Bundle(RIG.replace(supply_pressure=8.0e5), VALVE).valve.supply_pressure == VALVE.supply_pressure
 
 
 def test_require_names_the_section_and_the_command():
@@ -187,7 +190,7 @@ def test_untouched_sections_stay_byte_identical_in_a_hand_formatted_file(tmp_pat
 def test_rig_mismatch_is_an_error_and_the_file_is_unchanged(tmp_path):
     path = PAPER.save(tmp_path / "b.json")
     digest = _sha(path)
-    other = RigGeometry(moving_mass=3.5, stroke=0.5)
+    other = RIG.replace(moving_mass=3.5, stroke=0.5)
     with pytest.raises(BundleError) as info:
         write_bundle_section(path, "friction", OTHER_FRICTION, rig=other)
     message = str(info.value)
@@ -213,13 +216,13 @@ def test_invalid_existing_file_is_an_error_and_unchanged(tmp_path, text, expecte
 
 
 def test_result_that_is_not_a_valid_bundle_is_not_written(tmp_path):
-    """A valve whose supply differs from the rig's would make the bundle invalid: error, file kept."""
+    """A valve whose atmosphere differs from the rig's would make the bundle invalid: error, file kept."""
     path = Bundle(RIG, friction=FRICTION).save(tmp_path / "b.json")
     digest = _sha(path)
-    bad_valve = ISO6358Valve.paper().__class__(VALVE.opening, 8.0e5, VALVE.atmospheric_pressure,
+    bad_valve = ISO6358Valve.paper().__class__(VALVE.opening, VALVE.supply_pressure, 9.5e4,
                                                VALVE.supply_temperature, VALVE.command_range,
                                                paths=ISO6358Valve.paper().paths)
-    with pytest.raises(BundleError, match=r"valve\.conditions\.supply_pressure"):
+    with pytest.raises(BundleError, match=r"valve\.conditions\.atmospheric_pressure"):
         write_bundle_section(path, "valve", bad_valve, rig=RIG)
     assert _sha(path) == digest
     with pytest.raises(BundleError, match=r"friction: expected a LuGre, found PerondiGuenther"):

@@ -20,7 +20,7 @@ def frame() -> pd.DataFrame:
 
 @pytest.fixture(scope="session")
 def rig() -> RigGeometry:
-    return RigGeometry(stroke=1.0, moving_mass=3.1)
+    return RigGeometry.paper().replace(moving_mass=3.1)
 
 
 @pytest.fixture(scope="session")

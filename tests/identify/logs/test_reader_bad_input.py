@@ -14,6 +14,7 @@ from servopneu.identify import LogError, LogWarning, RigFileError, read_logs
 from servopneu.identify.logs import signal_checks as checks
 from servopneu.identify.logs.summary import read_overview
 from servopneu.plant.errors import InputError
+from servopneu.plant.rig import RigGeometry
 
 
 def error_of(*args, **kwargs) -> str:
@@ -164,7 +165,7 @@ def test_non_monotonic_times(tmp_path, frame, kind):
 )
 def test_implausible_units(tmp_path, frame, units, expected):
     log = write_ros2_log(tmp_path / "units.mcap", frame, units=units)
-    message = error_of(log, rig_toml(tmp_path, ros2_rig_toml(SIGNALS)))
+    message = error_of(log, rig_toml(tmp_path, ros2_rig_toml(SIGNALS, rig=RigGeometry.paper())))
     assert expected in message
     hints = {"p1": "is not a plausible absolute pressure (expected 80000 to 2.5e+06 Pa); is it in bar? set scale = 1e5",
              "y": "lie outside the stroke [-0.05, 1.05] m (L = 1 m from the rig); is it in mm? set scale = 1e-3",

@@ -98,11 +98,11 @@ def test_signal_spec_converts_to_si():
     assert SignalSpec("/u", "data").to_si(3.5) == 3.5
 
 
-def test_empty_file_gives_paper_rig_and_no_mapping(tmp_path):
+def test_empty_file_gives_no_rig_and_no_mapping(tmp_path):
     rf = load(tmp_path, "# nothing\n")
-    assert rf.rig == RigGeometry.paper()
-    assert rf.signals == {}
-    assert rf.controller is None
+    assert rf.rig_values == {} and rf.signals == {} and rf.controller is None
+    with pytest.raises(RigFileError, match=r"rig\.toml: \[rig\] has no piston_area"):
+        _ = rf.rig  # nothing filled in from the paper's rig
 
 
 def test_controller_settings_match_the_cascade_controller(tmp_path):
@@ -113,9 +113,11 @@ def test_controller_settings_match_the_cascade_controller(tmp_path):
     assert ControllerSettings.from_dict(ControllerSettings(KD=12.0).to_dict()) == ControllerSettings(KD=12.0)
 
 
-def test_partial_rig_and_controller_fall_back_to_defaults(tmp_path):
+def test_a_partial_rig_is_what_it_states_and_the_controller_takes_its_defaults(tmp_path):
     rf = load(tmp_path, "[rig]\nstroke = 0.5\n[controller]\nKD = 55\nfriction_compensation = false\n")
-    assert rf.rig.stroke == 0.5 and rf.rig.piston_area == RigGeometry.paper().piston_area
+    assert dict(rf.rig_values) == {"stroke": 0.5}
+    with pytest.raises(RigFileError, match=r"\[rig\] has no piston_area: the piston area A \[m\^2\]"):
+        _ = rf.rig
     assert rf.controller.KD == 55.0 and rf.controller.Kp == 150.0 and rf.controller.friction_compensation is False
 
 
