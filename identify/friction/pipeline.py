@@ -198,8 +198,9 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
         ``jobs`` local processes, or ``executor`` (``"dask://HOST:PORT"`` or an Executor); see
         :func:`servopneu.identify.executor.open_executor`. The results do not depend on it
     bundle : the bundle the friction section is to be written into (``-o``; a Bundle or a path, None or a
-        path that does not exist yet for none): its rig gives what the rig file and logs do not (e.g. the
-        supply the valve logs measured), and a rig file that contradicts it fails here, before the fit
+        path that does not exist yet for none): its rig gives the supply where neither the logs nor the rig
+        file do (the supply the valve logs measured), and a rig file that contradicts it fails here, before
+        the fit
 
     Returns
     -------

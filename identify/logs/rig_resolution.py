@@ -4,10 +4,12 @@ same way by ``identify valve``, ``friction``, ``validate``, ``plan``, ``inspect`
 Each rig key takes its value from the first of these that has it:
 
 - **identity** (geometry, moving mass, gas constants: :data:`~servopneu.plant.rig.IDENTITY_KEYS`): the rig
-  file's ``[rig]`` (or a :class:`~servopneu.plant.rig.RigGeometry` given instead), a workbench log's own
-  ``servopneu.rig`` record, the existing bundle's ``rig``; the three gas constants then default to dry air
-  at the standard atmosphere. Whatever else is missing is an error naming the file, the key and what it is.
-  A rig file or log that contradicts the bundle being written (``-o``) is an error before any fitting.
+  file's ``[rig]`` (or a :class:`~servopneu.plant.rig.RigGeometry` given instead), else a workbench log's
+  own ``servopneu.rig`` record; the three gas constants then default to dry air at the standard atmosphere.
+  Whatever else is missing is an error naming the file, the key and what it is: the bundle being written
+  (``-o``) does not fill it in (a mass is weighed, not inherited), it is checked — a rig file or log that
+  contradicts its rig is an error before any fitting. A bundle under validation is the plant: its rig is
+  the one used.
 - **operating point** (supply pressure, temperature): the logs' ``ps`` / ``T`` (the median over the logs that
   carry it), else the stated value (rig file, log record), else the existing bundle's. The temperature
   alone may be assumed: :data:`DEFAULT_TEMPERATURE` (293.15 K, ISO 8778) with a note, where none is
@@ -185,8 +187,8 @@ def resolve_rig(rig: RigFile | RigGeometry | str | os.PathLike[str] | None = Non
         values their rig file or own record states, columns ``ps`` [Pa] and ``T`` [K] where logged)
     bundle : the existing bundle (a :class:`Bundle` or its path; a path that does not exist yet is none)
     purpose : what needs the rig, completing "needed for ..." (``"identify valve"``)
-    bundle_role : ``"target"``: the bundle a section is written into (``-o``): it fills keys the rig file
-        and logs lack, and a contradiction of its identity is an error; ``"plant"``: the bundle under
+    bundle_role : ``"target"``: the bundle a section is written into (``-o``): it gives the operating point
+        where the logs and rig file do not, and a contradiction of its identity is an error; ``"plant"``: the bundle under
         validation: its rig is the one used, and where the rig file or the logs say otherwise, a note says so
 
     Returns
@@ -231,7 +233,9 @@ def resolve_rig(rig: RigFile | RigGeometry | str | os.PathLike[str] | None = Non
                              f"{_in_units(key, value)} by {100 * _apart(s.value, value):.1f} %; the logged value is used")
         elif key in stated:
             values[key], sources[key] = stated[key].value, stated[key].source
-        elif existing is not None:
+        elif existing is not None and (key in CONDITION_KEYS or bundle_role == "plant"):
+            # the bundle gives an operating value (the supply its valve logs measured), never a geometry
+            # or a mass for a section to be written: those are the user's statement, checked against it
             values[key], sources[key] = getattr(existing.rig, key), bundle_name
         elif key in PHYSICAL_DEFAULTS:
             values[key], sources[key] = PHYSICAL_DEFAULTS[key], "default (dry air, standard atmosphere)"

@@ -196,8 +196,7 @@ def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
         adiabatic chambers; 1.0 for isothermal)
     settings : :class:`Settings` (differentiator window, degrees, ...); salvage : read damaged logs' readable part
     bundle : the bundle the valve section is to be written into (``-o``; a Bundle or a path, None or a path
-        that does not exist yet for none): its rig gives what the rig file and logs do not, and a rig file
-        that contradicts it fails here, before the fit
+        that does not exist yet for none): a rig file that contradicts its rig fails here, before the fit
 
     Returns
     -------

@@ -50,7 +50,7 @@ def read_all(path, decoded: bool = False):
 
 
 def test_workbench_layout(tmp_path, frame):
-    rig = RigGeometry(stroke=0.75)
+    rig = RigGeometry.paper().replace(stroke=0.75)
     experiment = {"kind": "valve-step", "clamp_position": 0.3, "truth": {"model": "perondi-guenther", "n": np.int64(3)}}
     path = write_log(tmp_path / "steps.mcap", frame, rig, experiment)
     summary, metadata, messages = read_all(path)
@@ -90,7 +90,7 @@ def test_workbench_layout(tmp_path, frame):
 
 
 def test_layout_only_has_the_columns_given(tmp_path, frame):
-    path = write_log(tmp_path / "m.mcap", frame[["t", "y", "p1", "p2", "u"]], RigGeometry(), {"kind": "motion"})
+    path = write_log(tmp_path / "m.mcap", frame[["t", "y", "p1", "p2", "u"]], RigGeometry.paper(), {"kind": "motion"})
     summary, metadata, messages = read_all(path)
     assert {c.topic for c in summary.channels.values()} == {"/servopneu/position", "/servopneu/pressures", "/servopneu/valve"}
     pressures = next(body for topic, _, _, body in messages if topic == "/servopneu/pressures")
@@ -99,8 +99,8 @@ def test_layout_only_has_the_columns_given(tmp_path, frame):
 
 
 def test_same_input_same_bytes(tmp_path, frame):
-    a = write_log(tmp_path / "a.mcap", frame, RigGeometry(), {"kind": "motion"})
-    b = write_log(tmp_path / "b.mcap", frame, RigGeometry(), {"kind": "motion"})
+    a = write_log(tmp_path / "a.mcap", frame, RigGeometry.paper(), {"kind": "motion"})
+    b = write_log(tmp_path / "b.mcap", frame, RigGeometry.paper(), {"kind": "motion"})
     assert a.read_bytes() == b.read_bytes()
 
 
@@ -116,22 +116,22 @@ def test_same_input_same_bytes(tmp_path, frame):
 def test_write_log_rejects_bad_frames_and_leaves_no_file(tmp_path, frame, change, message):
     target = tmp_path / "bad.mcap"
     with pytest.raises(InputError, match=message):
-        write_log(target, change(frame), RigGeometry(), {"kind": "motion"})
+        write_log(target, change(frame), RigGeometry.paper(), {"kind": "motion"})
     assert list(tmp_path.iterdir()) == []
 
 
 def test_write_log_rejects_bad_experiment_and_rig(tmp_path, frame):
     with pytest.raises(InputError, match="string 'kind'"):
-        write_log(tmp_path / "x.mcap", frame, RigGeometry(), {"clamp": 0.5})
+        write_log(tmp_path / "x.mcap", frame, RigGeometry.paper(), {"clamp": 0.5})
     with pytest.raises(InputError, match=r"experiment.when: expected a JSON-serialisable"):
-        write_log(tmp_path / "x.mcap", frame, RigGeometry(), {"kind": "motion", "when": object()})
+        write_log(tmp_path / "x.mcap", frame, RigGeometry.paper(), {"kind": "motion", "when": object()})
     with pytest.raises(InputError, match="expected a RigGeometry"):
         write_log(tmp_path / "x.mcap", frame, {"stroke": 1.0}, {"kind": "motion"})
     assert list(tmp_path.iterdir()) == []
 
 
 def test_atomic_replace_keeps_the_old_file_on_failure(tmp_path, frame, monkeypatch):
-    path = write_log(tmp_path / "run.mcap", frame, RigGeometry(), {"kind": "motion"})
+    path = write_log(tmp_path / "run.mcap", frame, RigGeometry.paper(), {"kind": "motion"})
     before = path.read_bytes()
 
     def boom(*args, **kwargs):
@@ -139,7 +139,7 @@ def test_atomic_replace_keeps_the_old_file_on_failure(tmp_path, frame, monkeypat
 
     monkeypatch.setattr("servopneu.datasets.logformat.Writer.add_metadata", boom)
     with pytest.raises(RuntimeError, match="disk full"):
-        write_log(path, frame.assign(y=frame["y"] + 0.01), RigGeometry(), {"kind": "motion"})
+        write_log(path, frame.assign(y=frame["y"] + 0.01), RigGeometry.paper(), {"kind": "motion"})
     assert path.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == ["run.mcap"]
 
@@ -208,7 +208,7 @@ def test_ros2_units_and_temperature(tmp_path, frame):
 
 
 def test_ros2_rig_toml(frame):
-    text = ros2_rig_toml(SIGNALS, rig=RigGeometry(stroke=0.5), units={"p1": (1e5, 0.0), "u": (1.0, -5.0)},
+    text = ros2_rig_toml(SIGNALS, rig=RigGeometry.paper().replace(stroke=0.5), units={"p1": (1e5, 0.0), "u": (1.0, -5.0)},
                          topics={"u": "/valve"}, controller={"KD": 40.0, "friction_compensation": True},
                          time="header.stamp")
     data = tomllib.loads(text)

@@ -130,5 +130,5 @@ def test_logs_at_rest_are_refused_from_python() -> None:
                           "p2": 4e5 + 300 * rng.normal(size=t.size)})
     with pytest.raises(InputError, match="no motion"):
         identify_friction([frame], RigGeometry.paper())
-    with pytest.raises(InputError, match="moving_mass"):
-        identify_friction([frame], RigGeometry(moving_mass=0.001))
+    with pytest.raises(InputError, match="moving_mass: 0.001 kg is not plausible"):
+        identify_friction([frame], RigGeometry.paper().replace(moving_mass=0.001))

@@ -25,7 +25,7 @@ def made_here() -> SyntheticRig:
     """A rig no plan code saw: 0.6 m stroke, smaller piston, 5.5 bar supply, 0.3 V dead zone, own flows and
     friction (stiffer bristles, lower Coulomb force, slower Stribeck drop than the paper's)."""
     rig = RigGeometry(piston_area=3.0e-4, stroke=0.6, dead_volume_1=2.5e-6, dead_volume_2=3.5e-6, moving_mass=2.0,
-                      supply_pressure=5.5e5)
+                      supply_pressure=5.5e5, temperature=293.15)
     branches = ((8.0e-3, 5.0e-3, 3.0e-3), (3.6e-3, 4.4e-3, 1.8e-3), (7.0e-3, 5.0e-3, 2.6e-3), (3.2e-3, 4.2e-3, 2.2e-3))
     valve = PerondiGuenther(Opening.linear(0.3), rig.supply_pressure, rig.atmospheric_pressure, rig.temperature,
                             (-5.0, 5.0), branches=branches)

@@ -20,7 +20,7 @@ from servopneu.plant import Bundle, RigGeometry
 
 
 def _rig_file(tmp_path, name="rig.toml", **rig):
-    text = ros2_rig_toml(("y", "p1", "p2", "ps", "u", "y_ref"), rig=RigGeometry(**rig), units={"u": (1.0, -5.0)},
+    text = ros2_rig_toml(("y", "p1", "p2", "ps", "u", "y_ref"), rig=RigGeometry.paper().replace(**rig), units={"u": (1.0, -5.0)},
                          controller={"KD": 40.0, "lambda": 20.0})
     path = tmp_path / name
     path.write_text(text)
@@ -129,7 +129,7 @@ def test_low_supply(tmp_path, capsys):
     plan = make_plan(_rig_file(tmp_path, "ok.toml", supply_pressure=4.0e5))
     _assert_inside(plan)
     # tau ~ (ps - p_atm) / q and q ~ ps below 7 bar
-    pa = RigGeometry().atmospheric_pressure
+    pa = RigGeometry.paper().atmospheric_pressure
     ratio = (4e5 - pa) / (7e5 - pa) / (4 / 7)
     paper = make_plan(_rig_file(tmp_path, "paper.toml"), only="valve")
     for low_step, step in zip(plan.runs[0].record["steps"], paper.runs[0].record["steps"]):

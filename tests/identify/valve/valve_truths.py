@@ -34,7 +34,7 @@ def unseen_rig() -> SyntheticRig:
     """A rig and valve the fitting code never saw (values set here only)."""
     paper = Bundle.paper()
     rig = RigGeometry(piston_area=3.14e-4, stroke=0.8, dead_volume_1=3.0e-6, dead_volume_2=2.5e-6, moving_mass=2.0,
-                      supply_pressure=6.0e5)
+                      supply_pressure=6.0e5, temperature=293.15)
     dz = {(1, 1): 0.30, (1, -1): 0.42, (2, 1): 0.38, (2, -1): 0.33}
     mags = (0.30, 0.33, 0.38, 0.42, 0.9, 1.6, 3.0, 5.0)
     u = tuple(sorted({0.0, *mags, *(-m for m in mags)}))
