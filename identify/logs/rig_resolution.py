@@ -165,10 +165,11 @@ def _apart(a: float, b: float) -> float:
 
 def _missing(key: str, rig: RigFile | RigGeometry | None, frames: Sequence[pd.DataFrame], purpose: str) -> InputError:
     what = f"{DESCRIPTIONS[key]}, needed for {purpose}"
-    logged = f" and no log has a {LOGGED_SIGNAL[key]} signal" if key in LOGGED_SIGNAL else ""
+    from_logs = key in LOGGED_SIGNAL and bool(frames)  # a command that reads logs could take it from them
+    logged = f" and no log has a {LOGGED_SIGNAL[key]} signal" if from_logs else ""
     if isinstance(rig, RigFile):
         name = f"rig file {rig.path}" if rig.path is not None else "rig file"
-        fix = f"add {key} to [rig]" + (f" or map [signals.{LOGGED_SIGNAL[key]}]" if key in LOGGED_SIGNAL else "")
+        fix = f"add {key} to [rig]" + (f" or map [signals.{LOGGED_SIGNAL[key]}]" if from_logs else "")
         return RigFileError(f"{name}: [rig] has no {key}{logged}: {what}; {fix}")
     where = f"log {_frame_name(frames[0], 0)}" if frames else "rig"
     return InputError(f"{where}: no rig {key} (the logs carry no rig record and no rig file was given){logged}: "
