@@ -305,8 +305,7 @@ def stated_summary(values: Mapping[str, float]) -> str:
     -------
     str : "stroke 1 m, piston area 0.000419 m^2, supply 700000 Pa; not given: moving_mass"
     """
-    shown = [(key, label) for key, label in (("stroke", "stroke"), ("piston_area", "piston area"),
-                                             ("supply_pressure", "supply"), ("moving_mass", "moving mass"))]
+    shown = (("stroke", "stroke"), ("piston_area", "piston area"), ("supply_pressure", "supply"))
     parts = [f"{label} {values[key]:g} {UNITS[key]}" for key, label in shown if key in values]
     missing = [key for key in RIG_KEYS if key not in values and key not in PHYSICAL_DEFAULTS]
     return "; ".join(([", ".join(parts)] if parts else []) + ([f"not given: {', '.join(missing)}"] if missing else []))
