@@ -11,7 +11,8 @@ Each rig key takes its value from the first of these that has it:
   contradicts its rig is an error before any fitting. A bundle under validation is the plant: its rig is
   the one used.
 - **operating point** (supply pressure, temperature): the logs' ``ps`` / ``T`` (the median over the logs that
-  carry it), else the stated value (rig file, log record), else the existing bundle's. The temperature
+  carry it; a stated value within 3 x the sensor's noise of it is the same and stands), else the stated value
+  (rig file, log record), else the existing bundle's. The temperature
   alone may be assumed: :data:`DEFAULT_TEMPERATURE` (293.15 K, ISO 8778) with a note, where none is
   logged or stated — the chamber air of a lab rig is within ~10 K of it, and a 10 K error is 3.4 % in
   q = V dp/dt / (r R T), which the fits' notes say. The supply has no default.
@@ -53,6 +54,9 @@ from .rigfile import RigFile, load_rig_file
 NOMINAL_TOLERANCE = 0.01
 #: the air temperature assumed where none is logged or stated [K] (ISO 8778 reference)
 DEFAULT_TEMPERATURE = T0
+#: a stated operating value this close to the logged one is the same [SI]: ps 200 Pa, T 0.1 K (or 3 x the
+#: sensor's noise where that is larger)
+NOISE_FLOOR = {"supply_pressure": 200.0, "temperature": 0.1}
 #: the logged signal of each operating value
 LOGGED_SIGNAL = {"supply_pressure": "ps", "temperature": "T"}
 #: ``bundle_role`` values: the bundle being written (``-o``) or the bundle under validation (the plant)
@@ -73,18 +77,6 @@ class ResolvedRig:
     sources: Mapping[str, str]
     notes: tuple[str, ...] = ()
     logged: Mapping[str, float] = field(default_factory=dict)
-
-    def summary(self) -> str:
-        """One line: the geometry, the supply and the temperature, with where each came from.
-
-        Returns
-        -------
-        str : "rig: A 0.0003 m^2, L 0.6 m, M 2 kg (rig file rig.toml); supply 6.5 bar (logged ps ...); ..."
-        """
-        g = self.geometry
-        return (f"rig: A {g.piston_area:g} m^2, L {g.stroke:g} m, M {g.moving_mass:g} kg ({self.sources['piston_area']}); "
-                f"supply {g.supply_pressure / 1e5:.4f} bar ({self.sources['supply_pressure']}); "
-                f"T {g.temperature:g} K ({self.sources['temperature']})")
 
 
 @dataclass
@@ -126,21 +118,32 @@ def _stated_by_frames(frames: Sequence[pd.DataFrame], skip: Mapping[str, _Value]
     return out
 
 
-def _logged(frames: Sequence[pd.DataFrame]) -> dict[str, tuple[float, list[tuple[str, float]]]]:
-    """key -> (median over the logs, [(log, its median)]) of the operating values the logs carry."""
+def _noise(x: np.ndarray) -> float:
+    """Robust white-noise std of a signal: MAD of its second differences / sqrt(6) (a slow drift cancels)."""
+    if x.size < 5:
+        return 0.0
+    d2 = np.diff(x, 2)
+    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6.0))
+
+
+def _logged(frames: Sequence[pd.DataFrame]) -> dict[str, tuple[float, float, list[tuple[str, float]]]]:
+    """key -> (median over the logs, the largest sensor noise [SI], [(log, its median)]) of the operating
+    values the logs carry."""
     out = {}
     for key, signal in LOGGED_SIGNAL.items():
-        medians = [(_frame_name(f, k), float(np.median(f[signal].to_numpy(dtype=float))))
-                   for k, f in enumerate(frames) if signal in f and len(f[signal])]
-        if medians:
-            value = float(np.median([m for _, m in medians]))
-            where = medians[0][0] if len(medians) == 1 else f"{len(medians)} logs ({medians[0][0]}, ...)"
-            plausible = PLAUSIBLE[key]
-            if not plausible.lower <= value <= plausible.upper:
-                raise InputError(f"{where}: the logged {signal} has a median of {value:g} {UNITS[key]}, not plausible as "
-                                 f"{plausible.what} ({plausible.lower:g} ... {plausible.upper:g} {UNITS[key]}); check "
-                                 f"the sensor and its scale and offset in [signals.{signal}]")
-            out[key] = (value, medians)
+        columns = [(_frame_name(f, k), f[signal].to_numpy(dtype=float)) for k, f in enumerate(frames)
+                   if signal in f and len(f[signal])]
+        if not columns:
+            continue
+        medians = [(name, float(np.median(x))) for name, x in columns]
+        value = float(np.median([m for _, m in medians]))
+        where = medians[0][0] if len(medians) == 1 else f"{len(medians)} logs ({medians[0][0]}, ...)"
+        plausible = PLAUSIBLE[key]
+        if not plausible.lower <= value <= plausible.upper:
+            raise InputError(f"{where}: the logged {signal} has a median of {value:g} {UNITS[key]}, not plausible as "
+                             f"{plausible.what} ({plausible.lower:g} ... {plausible.upper:g} {UNITS[key]}); check "
+                             f"the sensor and its scale and offset in [signals.{signal}]")
+        out[key] = (value, max(_noise(x) for _, x in columns), medians)
     return out
 
 
@@ -218,10 +221,16 @@ def resolve_rig(rig: RigFile | RigGeometry | str | os.PathLike[str] | None = Non
     sources: dict[str, str] = {}
     for key in RIG_KEYS:
         if key in CONDITION_KEYS and key in logged:
-            value, medians = logged[key]
+            value, noise, medians = logged[key]
             signal = LOGGED_SIGNAL[key]
             values[key] = value
             sources[key] = f"logged {signal}" + (f" (median of {len(medians)} logs)" if len(medians) > 1 else "")
+            if key in stated and abs(stated[key].value - value) <= max(3.0 * noise, NOISE_FLOOR[key]):
+                # the same value within the sensor's noise: the stated one stands (a bundle of one rig keeps
+                # one number whichever log set wrote it)
+                values[key] = stated[key].value
+                sources[key] = (f"{stated[key].source} (the logged {signal} agrees within 3 x its noise, "
+                                f"{noise:.3g} {UNITS[key]})")
             spread = max(m for _, m in medians) - min(m for _, m in medians)
             if len(medians) > 1 and spread > NOMINAL_TOLERANCE * value:
                 low, high = min(medians, key=lambda m: m[1]), max(medians, key=lambda m: m[1])
@@ -249,7 +258,7 @@ def resolve_rig(rig: RigFile | RigGeometry | str | os.PathLike[str] | None = Non
     if existing is not None:
         _against_bundle(existing, bundle_name, values, sources, bundle_role, notes)
         if bundle_role == "plant":
-            return ResolvedRig(existing.rig, {key: bundle_name for key in RIG_KEYS}, tuple(notes),
+            return ResolvedRig(existing.rig, dict.fromkeys(RIG_KEYS, bundle_name), tuple(notes),
                                {k: v[0] for k, v in logged.items()})
     try:
         geometry = RigGeometry(**values)

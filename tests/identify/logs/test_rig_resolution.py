@@ -69,6 +69,17 @@ def test_a_nominal_supply_away_from_the_logged_one_is_a_note_naming_both(off, no
         assert f"{logged:.6g} Pa" in notes[0] and "the logged value is used" in notes[0]
 
 
+def test_a_stated_supply_within_the_sensor_noise_of_the_logged_one_stands():
+    """6.5 bar stated, 6.5 bar logged by a 500 Pa sensor (its median 20 Pa off): one value, the stated one,
+    whichever log set of the rig is read; the logged median is kept as the measured condition."""
+    resolved = resolve_rig(rig_file(supply_pressure=6.5e5), [frame("valve.mcap", 6.5e5 + 300.0, seed=6)],
+                           purpose="test")
+    assert resolved.geometry.supply_pressure == 6.5e5 and not [n for n in resolved.notes if "supply" in n]
+    assert resolved.sources["supply_pressure"].startswith("rig file lab/rig.toml (the logged ps agrees within 3 x its "
+                                                          "noise, ")
+    assert resolved.logged["supply_pressure"] == pytest.approx(6.5e5 + 300.0, abs=50.0)
+
+
 def test_without_a_logged_supply_the_rig_file_then_the_bundle_give_it(tmp_path):
     stated = resolve_rig(rig_file(supply_pressure=6.2e5), [frame("motion.mcap")], purpose="test")
     assert (stated.geometry.supply_pressure, stated.sources["supply_pressure"]) == (6.2e5, "rig file lab/rig.toml")

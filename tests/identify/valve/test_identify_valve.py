@@ -142,8 +142,8 @@ def test_supply_pressure_as_logged(valve_runs, truths):
     geo = truths["unseen"].geometry
     wrong = dataclasses.replace(geo, supply_pressure=7.0e5)
     frames = frames_of(valve_runs["unseen"], wrong)
-    with pytest.warns(UserWarning, match=r"logged supply pressure 6\.000\d bar differs from the rig's supply_pressure "
-                                         r"7\.0000 bar"):
+    with pytest.warns(UserWarning, match=r"rig supply_pressure = 7\.0000 bar \(700000 Pa\) differs from the logged ps "
+                                         r"6\.000\d bar .* the logged value is used"):
         fit = identify_valve(frames)
     assert fit.model.supply_pressure == pytest.approx(6.0e5, abs=100.0)
     assert fit.rig.supply_pressure == fit.model.supply_pressure
