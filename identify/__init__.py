@@ -2,7 +2,8 @@
 
 Log reading (:mod:`servopneu.identify.logs`): :func:`read_logs` / :func:`read_log_set` turn
 MCAP rig logs into SI frames on one time base, :func:`load_rig_file` reads a rig file,
-:func:`inspect_logs` says what is in logs and how their signals map.
+:func:`inspect_logs` says what is in logs and how their signals map, :func:`resolve_rig` gives the rig every
+command uses (rig file, logged signals, existing bundle).
 
 The public names are loaded on first use (module ``__getattr__``), so that ``import
 servopneu.identify`` and ``identify --help`` stay fast: reading a log needs pandas and the
@@ -22,6 +23,7 @@ _LAZY = MappingProxyType({
     "read_log": ".logs.reader", "read_log_set": ".logs.reader", "read_logs": ".logs.reader",
     "REQUIRED_SIGNALS": ".logs.rigfile", "SIGNAL_NAMES": ".logs.rigfile", "ControllerSettings": ".logs.rigfile",
     "RigFile": ".logs.rigfile", "SignalSpec": ".logs.rigfile", "load_rig_file": ".logs.rigfile",
+    "ResolvedRig": ".logs.rig_resolution", "resolve_rig": ".logs.rig_resolution",
 })
 
 __all__ = sorted(_LAZY)

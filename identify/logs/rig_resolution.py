@@ -30,6 +30,7 @@ import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 
 import numpy as np
 import pandas as pd
@@ -56,9 +57,9 @@ NOMINAL_TOLERANCE = 0.01
 DEFAULT_TEMPERATURE = T0
 #: a stated operating value this close to the logged one is the same [SI]: ps 200 Pa, T 0.1 K (or 3 x the
 #: sensor's noise where that is larger)
-NOISE_FLOOR = {"supply_pressure": 200.0, "temperature": 0.1}
+NOISE_FLOOR: Mapping[str, float] = MappingProxyType({"supply_pressure": 200.0, "temperature": 0.1})
 #: the logged signal of each operating value
-LOGGED_SIGNAL = {"supply_pressure": "ps", "temperature": "T"}
+LOGGED_SIGNAL: Mapping[str, str] = MappingProxyType({"supply_pressure": "ps", "temperature": "T"})
 #: ``bundle_role`` values: the bundle being written (``-o``) or the bundle under validation (the plant)
 BUNDLE_ROLES = ("target", "plant")
 
