@@ -104,12 +104,26 @@ class PlausibleRange:
         if self.lower <= value <= self.upper:
             return None
         text = f"{value:g} {unit} is not plausible ({self.what} is {self.lower:g} ... {self.upper:g} {unit})"
+        return f"{text}; {self.unit_hint(value, unit) or f'rig values are in SI units ({unit})'}"
+
+    def unit_hint(self, value: float, unit: str) -> str | None:
+        """The unit ``value`` was probably written in: of the conversions that land in the range, the one
+        closest to :attr:`typical`.
+
+        Parameters
+        ----------
+        value : the value as given; unit : its SI unit
+
+        Returns
+        -------
+        str or None : "is it in cm^2? (4.19 cm^2 = 0.000419 m^2)", or None when no conversion fits
+        """
         meant = [(abs(math.log(si / self.typical)), name, si) for name, factor, offset in self.other_units
                  if self.lower <= (si := value * factor + offset) <= self.upper]
         if not meant:
-            return f"{text}; rig values are in SI units ({unit})"
+            return None
         _, name, si = min(meant)
-        return f"{text}; is it in {name}? ({value:g} {name} = {si:.6g} {unit})"
+        return f"is it in {name}? ({value:g} {name} = {si:.6g} {unit})"
 
 
 _PRESSURE_UNITS = (("bar", 1e5, 0.0), ("kPa", 1e3, 0.0), ("MPa", 1e6, 0.0), ("hPa (mbar)", 1e2, 0.0),
@@ -189,13 +203,18 @@ def check_rig_values(data: Mapping[str, Any], where: str, error: type[Exception]
         raise error(f"{where}: expected a table of rig values, found {type(data).__name__}")
     check_keys(data, RIG_KEYS, where, error=error)
     name = prefix or "{where}.{key}"
-    out = {key: check_rig_value(key, data[key], name.format(where=where, key=key), error)
-           for key in RIG_KEYS if key in data}
-    pa = out.get("atmospheric_pressure", P_ATM)
-    if "supply_pressure" in out and out["supply_pressure"] <= pa:
-        raise error(f"{name.format(where=where, key='supply_pressure')}: expected an absolute pressure above "
-                    f"atmospheric ({pa:g} Pa), found {out['supply_pressure']:g} Pa")
-    return out
+    pa = check_rig_value("atmospheric_pressure", data["atmospheric_pressure"],
+                         name.format(where=where, key="atmospheric_pressure"), error) \
+        if "atmospheric_pressure" in data else P_ATM
+    if "supply_pressure" in data:
+        ps = check_number(name.format(where=where, key="supply_pressure"), data["supply_pressure"], "Pa", lower=0.0,
+                          lower_open=True, error=error)
+        if ps <= pa:  # a gauge pressure, or one in bar: say so before the range
+            hint = PLAUSIBLE["supply_pressure"].unit_hint(ps, "Pa")
+            raise error(f"{name.format(where=where, key='supply_pressure')}: expected an absolute pressure above "
+                        f"atmospheric ({pa:g} Pa), found {ps:g} Pa" + (f"; {hint}" if hint else ""))
+    return {key: check_rig_value(key, data[key], name.format(where=where, key=key), error)
+            for key in RIG_KEYS if key in data}
 
 
 def complete_rig_values(values: Mapping[str, float], where: str,

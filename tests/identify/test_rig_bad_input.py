@@ -49,8 +49,9 @@ def _refused(args, capsys) -> str:
     ("dead_volume_1", 2.2, "is it in cm^3? (2.2 cm^3 = 2.2e-06 m^3)"),
     ("moving_mass", 3600.0, "3600 kg is not plausible (a pneumatic axis' moving mass is 0.01 ... 2000 kg); is it in g? "
                             "(3600 g = 3.6 kg)"),
-    ("supply_pressure", 6.5, "6.5 Pa is not plausible (an absolute supply pressure is 110000 ... 2.5e+06 Pa); is it in "
+    ("supply_pressure", 6.5, "expected an absolute pressure above atmospheric (101325 Pa), found 6.5 Pa; is it in "
                              "bar? (6.5 bar = 650000 Pa)"),
+    ("supply_pressure", 3.0e6, "3e+06 Pa is not plausible (an absolute supply pressure is 110000 ... 2.5e+06 Pa)"),
     ("temperature", 20.0, "is it in degC? (20 degC = 293.15 K)"),
 ])
 def test_a_value_in_another_unit_is_refused_naming_the_unit_it_is_probably_in(log, tmp_path, capsys, key, value, hint):
