@@ -192,9 +192,10 @@ def resolve_rig(rig: RigFile | RigGeometry | str | os.PathLike[str] | None = Non
         values their rig file or own record states, columns ``ps`` [Pa] and ``T`` [K] where logged)
     bundle : the existing bundle (a :class:`Bundle` or its path; a path that does not exist yet is none)
     purpose : what needs the rig, completing "needed for ..." (``"identify valve"``)
-    bundle_role : ``"target"``: the bundle a section is written into (``-o``): it gives the operating point
-        where the logs and rig file do not, and a contradiction of its identity is an error; ``"plant"``: the bundle under
-        validation: its rig is the one used, and where the rig file or the logs say otherwise, a note says so
+    bundle_role : ``"target"``: the bundle a section is written into (``-o``): it gives the operating
+        point where the logs and rig file do not, and a contradiction of its identity is an error;
+        ``"plant"``: the bundle under validation: its rig is the one used, and where the rig file or the
+        logs say otherwise, a note says so
 
     Returns
     -------
