@@ -312,9 +312,7 @@ class LuGre:
         params = data.get("parameters")
         if not isinstance(params, Mapping):
             raise BundleError(f"{where}.parameters: expected an object with {list(UNITS)}, found {params!r}")
-        unknown = sorted(set(params) - set(UNITS))
-        if unknown:
-            raise BundleError(f"{where}.parameters: unknown key {unknown[0]!r}; expected {list(UNITS)}")
+        check_keys(params, UNITS, f"{where}.parameters", error=BundleError)
         values: dict[str, float] = {}
         stderr: dict[str, float] = {}
         for name, unit in UNITS.items():

@@ -36,7 +36,7 @@ from .chunked import Fallback, FieldRequest, IndexedLog, open_indexed, read_fiel
 from .container import McapData
 from .decode import ChannelDecoder
 from .errors import LogError, LogWarning
-from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, RigFile, SignalSpec, load_rig_file
+from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, RigFile, SignalSpec, did_you_mean, load_rig_file
 from .sources import read_source
 
 PathLike = str | os.PathLike[str]
@@ -441,7 +441,8 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
     require = tuple(require)
     unknown = [s for s in require if s not in SIGNAL_NAMES]
     if unknown:
-        raise InputError(f"require: unknown signal {unknown[0]!r}; expected any of {', '.join(SIGNAL_NAMES)}")
+        raise InputError(f"require: unknown signal {unknown[0]!r}{did_you_mean(unknown[0], SIGNAL_NAMES)}; "
+                         f"expected any of {', '.join(SIGNAL_NAMES)}")
     if align not in ALIGN_METHODS:
         raise InputError(f"align: expected one of {', '.join(map(repr, ALIGN_METHODS))}, found {align!r}")
     data: McapData | IndexedLog | None = open_indexed(path) if chunked and not path.is_dir() else None

@@ -171,7 +171,7 @@ def parse_rig_dict(data: Mapping[str, Any], path: str | os.PathLike[str] | None 
     name = f"rig file {path}" if path is not None else "rig file"
     unknown = [key for key in data if key not in _SECTIONS]
     if unknown:
-        raise RigFileError(f"{name}: unknown section [{unknown[0]}]{_did_you_mean(unknown[0], _SECTIONS, '[{}]')}; "
+        raise RigFileError(f"{name}: unknown section [{unknown[0]}]{did_you_mean(unknown[0], _SECTIONS, '[{}]')}; "
                            f"expected any of {', '.join(f'[{s}]' for s in _SECTIONS)}")
     for section in _SECTIONS:
         if section in data and not isinstance(data[section], dict):
@@ -203,9 +203,18 @@ def parse_rig_dict(data: Mapping[str, Any], path: str | os.PathLike[str] | None 
                    path=Path(path) if path is not None else None, sections=frozenset(data))
 
 
-def _did_you_mean(key: str, valid: Sequence[str], shown: str = "{!r}") -> str:
+def did_you_mean(key: str, valid: Sequence[str], shown: str = "{!r}") -> str:
     """" (did you mean X?)" naming the valid key closest to ``key`` (``difflib``; for names of a few
-    letters such as the signals a looser match, and every one of the closest), or empty when none is close."""
+    letters such as the signals a looser match, and every one of the closest), or empty when none is close.
+
+    Parameters
+    ----------
+    key : the unknown name as found; valid : the names allowed; shown : how a name is shown (``"[{}]"``)
+
+    Returns
+    -------
+    str : " (did you mean 'field'?)", or ""
+    """
     near = closest_key(key, valid)
     if near is not None:
         return f" (did you mean {shown.format(near)}?)"
@@ -217,13 +226,13 @@ def _did_you_mean(key: str, valid: Sequence[str], shown: str = "{!r}") -> str:
 def _parse_signal(name: str, signal: str, table: Any) -> SignalSpec:
     where = f"{name}: [signals.{signal}]"
     if signal not in SIGNAL_NAMES:
-        raise RigFileError(f"{name}: unknown signal [signals.{signal}]{_did_you_mean(signal, SIGNAL_NAMES, '[signals.{}]')}; "
+        raise RigFileError(f"{name}: unknown signal [signals.{signal}]{did_you_mean(signal, SIGNAL_NAMES, '[signals.{}]')}; "
                            f"expected any of {', '.join(SIGNAL_NAMES)}")
     if not isinstance(table, dict):
         raise RigFileError(f"{where}: expected a table with topic and field, found {table!r}")
     unknown = [key for key in table if key not in _SIGNAL_KEYS]
     if unknown:
-        raise RigFileError(f"{where}: unknown key {unknown[0]!r}{_did_you_mean(unknown[0], _SIGNAL_KEYS)}; "
+        raise RigFileError(f"{where}: unknown key {unknown[0]!r}{did_you_mean(unknown[0], _SIGNAL_KEYS)}; "
                            f"expected any of {', '.join(_SIGNAL_KEYS)}")
     for key in ("topic", "field"):
         if key not in table:
