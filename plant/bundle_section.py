@@ -11,6 +11,7 @@ atomically; any failure leaves the existing file as it was.
 from __future__ import annotations
 
 import json
+import math
 import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -20,7 +21,7 @@ from .bundle import OPTIONAL_SECTIONS, SECTIONS, Bundle, read_json, software_ver
 from .errors import BundleError
 from .files import atomic_write_text, sha256_file
 from .friction import LuGre
-from .rig import RigGeometry
+from .rig import IDENTITY_KEYS, RigGeometry
 from .valve import ValveModel
 
 _SECTION_TYPES = {"valve": ValveModel, "friction": LuGre}
@@ -86,10 +87,13 @@ def _log_entries(logs: Iterable[Any]) -> list[dict[str, str]]:
 
 
 def _first_rig_difference(found: RigGeometry, given: RigGeometry) -> tuple[str, float, float] | None:
-    """The first identity key (geometry, mass, gas constants) in which the bundle's rig and the given
-    one differ. The operating point (supply, temperature) is not compared: a section measured at its
-    own keeps it in itself (``valve.conditions``), and the bundle's rig keeps the one it was made with."""
-    return found.identity_difference(given, rel_tol=1e-12)
+    # the rig's identity only (geometry, mass, gas constants): the operating point (supply, temperature)
+    # is each section's own (valve.conditions) and the bundle's rig keeps the one it was made with
+    a, b = found.to_dict(), given.to_dict()
+    for key in IDENTITY_KEYS:
+        if not math.isclose(a[key], b[key], rel_tol=1e-12, abs_tol=0.0):
+            return key, a[key], b[key]
+    return None
 
 
 def write_bundle_section(path: str | os.PathLike[str], section: str, value: ValveModel | LuGre, *,
@@ -97,8 +101,7 @@ def write_bundle_section(path: str | os.PathLike[str], section: str, value: Valv
     """Write the ``valve`` or ``friction`` section of a bundle file; create the bundle if absent.
 
     Absent file: a new bundle with ``rig``, this section and provenance is written.
-    Existing file: it must be a valid bundle whose rig is ``rig`` (the same geometry, moving mass and
-    gas constants; the bundle's operating point is kept, not compared); only ``section`` and the
+    Existing file: it must be a valid bundle whose rig equals ``rig``; only ``section`` and the
     ``provenance`` value are replaced, every other byte of the file stays as it was (a section not
     yet present is inserted in the order format, rig, valve, friction, provenance). The file is
     written atomically; on any error the existing file is not changed.
@@ -123,9 +126,9 @@ def write_bundle_section(path: str | os.PathLike[str], section: str, value: Valv
 
     Raises
     ------
-    BundleError : the existing file is not a valid bundle, its rig's identity differs from ``rig``'s
-        (the first differing key named with both values), ``value`` is not the section's type, or the
-        result is not a valid bundle; a log is unreadable.
+    BundleError : the existing file is not a valid bundle, its rig differs from ``rig`` (the first
+        differing key named with both values), ``value`` is not the section's type, or the result
+        is not a valid bundle (e.g. a valve whose supply differs from the rig's); a log is unreadable.
     OSError : the file could not be written (the existing file is unchanged).
     """
     path = Path(path)

@@ -121,6 +121,27 @@ def closest_key(key: str, valid: Iterable[str]) -> str | None:
     return by_lower[match[0]] if match else None
 
 
+def did_you_mean(key: str, valid: Iterable[str], shown: str = "{!r}") -> str:
+    """" (did you mean X?)" naming the valid key closest to ``key`` (``difflib``; for names of a few
+    letters such as the signals a looser match, and every one of the closest), or empty when none is close.
+
+    Parameters
+    ----------
+    key : the unknown name as found; valid : the names allowed; shown : how a name is shown (``"[{}]"``)
+
+    Returns
+    -------
+    str : " (did you mean 'field'?)", or ""
+    """
+    valid = list(valid)
+    near = closest_key(key, valid)
+    if near is not None:
+        return f" (did you mean {shown.format(near)}?)"
+    scored = sorted(((difflib.SequenceMatcher(None, str(key).lower(), v.lower()).ratio(), v) for v in valid), reverse=True)
+    best = [v for score, v in scored if score >= 0.5 and score == scored[0][0]]
+    return f" (did you mean {' or '.join(shown.format(v) for v in sorted(best))}?)" if best else ""
+
+
 def unknown_key_message(key: str, valid: Iterable[str], where: str) -> str:
     """The one-line message for an unknown key.
 

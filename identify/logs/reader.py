@@ -27,6 +27,7 @@ import numpy as np
 import pandas as pd
 
 from servopneu.plant.errors import InputError
+from servopneu.plant.parameters import did_you_mean
 from servopneu.plant.rig import RigGeometry, check_rig_values
 
 from . import signal_checks
@@ -36,7 +37,7 @@ from .chunked import Fallback, FieldRequest, IndexedLog, open_indexed, read_fiel
 from .container import McapData
 from .decode import ChannelDecoder
 from .errors import LogError, LogWarning
-from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, RigFile, SignalSpec, did_you_mean, load_rig_file
+from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, RigFile, SignalSpec, load_rig_file
 from .sources import read_source
 
 PathLike = str | os.PathLike[str]
@@ -396,7 +397,7 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
     ----------
     path : the MCAP log, or a ROS 2 bag folder (metadata.yaml + .mcap splits, read as one log in time order, named by the folder).
     rig : a :class:`RigFile` or its path; its ``[signals.*]`` map the topics (needed unless
-        the log was written by the workbench) and its ``[rig]`` values win over embedded metadata.
+        the log was written by the workbench) and its ``[rig]`` wins over embedded metadata.
     salvage : read the readable part of a damaged file (with a :class:`LogWarning`) instead
         of raising :class:`LogError`.
     require : the signals the log must provide (default y, p1, p2, u; validation adds

@@ -264,8 +264,8 @@ def resolve_rig(rig: RigFile | RigGeometry | str | os.PathLike[str] | None = Non
                                {k: v[0] for k, v in logged.items()})
     try:
         geometry = RigGeometry(**values)
-    except ParameterError as exc:  # the combination (a supply below the stated atmosphere)
-        raise InputError(f"{sources['supply_pressure']}: {exc}") from None
+    except ParameterError as exc:  # a combination (a logged supply below the stated atmosphere)
+        raise InputError(f"the rig from {', '.join(dict.fromkeys(sources.values()))}: {exc}") from None
     return ResolvedRig(geometry, sources, tuple(notes), {k: v[0] for k, v in logged.items()})
 
 

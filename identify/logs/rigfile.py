@@ -7,11 +7,10 @@ Every problem is a :class:`RigFileError` naming the file and the key.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 import os
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
@@ -19,7 +18,7 @@ from typing import Any
 
 from servopneu.controller.settings import ControllerSettings
 from servopneu.plant.errors import InputError
-from servopneu.plant.parameters import closest_key
+from servopneu.plant.parameters import did_you_mean
 from servopneu.plant.rig import RigGeometry, check_rig_values
 from servopneu.plant.signals import REQUIRED_SIGNALS, SIGNAL_NAMES
 
@@ -201,26 +200,6 @@ def parse_rig_dict(data: Mapping[str, Any], path: str | os.PathLike[str] | None 
             raise RigFileError(f"{name}: {exc}") from None
     return RigFile(rig_values=MappingProxyType(rig_values), signals=signals, controller=controller,
                    path=Path(path) if path is not None else None, sections=frozenset(data))
-
-
-def did_you_mean(key: str, valid: Sequence[str], shown: str = "{!r}") -> str:
-    """" (did you mean X?)" naming the valid key closest to ``key`` (``difflib``; for names of a few
-    letters such as the signals a looser match, and every one of the closest), or empty when none is close.
-
-    Parameters
-    ----------
-    key : the unknown name as found; valid : the names allowed; shown : how a name is shown (``"[{}]"``)
-
-    Returns
-    -------
-    str : " (did you mean 'field'?)", or ""
-    """
-    near = closest_key(key, valid)
-    if near is not None:
-        return f" (did you mean {shown.format(near)}?)"
-    scored = sorted(((difflib.SequenceMatcher(None, str(key).lower(), v.lower()).ratio(), v) for v in valid), reverse=True)
-    best = [v for score, v in scored if score >= 0.5 and score == scored[0][0]]
-    return f" (did you mean {' or '.join(shown.format(v) for v in sorted(best))}?)" if best else ""
 
 
 def _parse_signal(name: str, signal: str, table: Any) -> SignalSpec:
