@@ -37,7 +37,7 @@ def test_a_caller_that_needs_it_says_so(valve_test):
 
 def test_require_names_known_signals(valve_test):
     log, rig = valve_test
-    with pytest.raises(ValueError, match=r"require: unknown signal 'yref'; expected any of y, p1, p2, ps, u, y_ref, T"):
+    with pytest.raises(ValueError, match=r"require: unknown signal 'yref' \(did you mean 'y_ref'\?\); expected any of y, p1, p2, ps, u, y_ref, T"):
         read_logs(log, rig, require=("y", "yref"))
 
 
