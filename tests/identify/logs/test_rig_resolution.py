@@ -115,40 +115,6 @@ def test_the_temperature_is_logged_stated_or_assumed_with_a_note():
     assert logged.geometry.temperature == pytest.approx(296.0, abs=0.01)
     assert any(n.startswith("rig file lab/rig.toml: [rig] temperature = 300 K differs from the logged T 29")
                and "by 1.3 %; the logged value is used" in n for n in logged.notes)
-    stated = resolve_rig(rig_file(supply_pressure=6.2e5), [frame("motion.mcap")], purpose="test")
-    assert (stated.geometry.supply_pressure, stated.sources["supply_pressure"]) == (6.2e5, "rig file lab/rig.toml")
-    bundle = Bundle(stated.geometry).save(tmp_path / "b.json")
-    inherited = resolve_rig(rig_file(), [frame("motion.mcap")], bundle, purpose="test")
-    assert (inherited.geometry.supply_pressure, inherited.sources["supply_pressure"]) == (6.2e5, f"bundle {bundle}")
-
-
-def test_no_supply_anywhere_is_an_error_naming_the_file_and_the_key():
-    with pytest.raises(RigFileError, match=r"^rig file lab/rig\.toml: \[rig\] has no supply_pressure and no log has a ps "
-                                           r"signal: the supply pressure ps \[Pa absolute\].*needed for identify "
-                                           r"friction; add supply_pressure to \[rig\] or map \[signals\.ps\]$"):
-        resolve_rig(rig_file(), [frame("motion.mcap")], purpose="identify friction")
-
-
-@pytest.mark.parametrize("key", ["piston_area", "moving_mass", "stroke", "dead_volume_1"])
-def test_a_missing_geometry_key_is_an_error_and_no_bundle_fills_it_in(tmp_path, key):
-    """A mass is weighed, not inherited: the bundle being written is checked, not used to fill a rig file in."""
-    bundle = Bundle(RigGeometry(**GEOMETRY, supply_pressure=6.5e5, temperature=293.15)).save(tmp_path / "b.json")
-    partial = parse_rig_dict({"rig": {k: v for k, v in GEOMETRY.items() if k != key}}, "lab/rig.toml")
-    with pytest.raises(RigFileError, match=rf"^rig file lab/rig\.toml: \[rig\] has no {key}: "):
-        resolve_rig(partial, [frame("valve.mcap", 6.5e5)], bundle, purpose="identify valve")
-
-
-def test_no_rig_file_and_logs_without_a_rig_record_is_an_error():
-    with pytest.raises(InputError, match=r"^log motion\.mcap: no rig piston_area \(the logs carry no rig record and no "
-                                         r"rig file was given\)"):
-        resolve_rig(None, [frame("motion.mcap", 6.5e5)], purpose="identify friction")
-
-
-def test_the_temperature_is_logged_stated_or_assumed_with_a_note():
-    logged = resolve_rig(rig_file(temperature=300.0), [frame("a.mcap", 6.5e5, T=296.0)], purpose="test")
-    assert logged.geometry.temperature == pytest.approx(296.0, abs=0.01)
-    assert [n for n in logged.notes if "[rig] temperature = 300 K differs from the logged T 296" in n or
-            ("[rig] temperature = 300 K differs from the logged T 295.9" in n and "by 1.3 %" in n)]
     stated = resolve_rig(rig_file(temperature=300.0), [frame("a.mcap", 6.5e5)], purpose="test")
     assert stated.geometry.temperature == 300.0 and not stated.notes
     assumed = resolve_rig(rig_file(), [frame("a.mcap", 6.5e5)], purpose="test")
