@@ -13,7 +13,7 @@ from servopneu._lazy import lazy_namespace
 
 if TYPE_CHECKING:  # static checkers and IDEs see the eager imports
     from .cascade import PAPER_GAINS, CascadeController, StabilityReport, smoothing_m  # noqa: F401
-    from .loop import SensorNoise, closed_loop, tracking_error  # noqa: F401
+    from .loop import SensorNoise, closed_loop, controller_commands, tracking_error  # noqa: F401
     from .references import CallableReference, PaperPolynomial, PaperSine, Reference, StepTrain, make_reference, smooth_step  # noqa: F401
     from .settings import ControllerSettings  # noqa: F401
 
@@ -25,6 +25,7 @@ _LAZY = MappingProxyType({
     "smoothing_m": ".cascade",
     "SensorNoise": ".loop",
     "closed_loop": ".loop",
+    "controller_commands": ".loop",
     "tracking_error": ".loop",
     "CallableReference": ".references",
     "PaperPolynomial": ".references",

@@ -136,6 +136,30 @@ def observer_update(z_hat, rate_const, forcing, dt):
 
 
 @jit
+def quantised(x, q):
+    """A sensor reading x on an ADC of step q: q floor(x/q + 1/2) [unit of x] (q = 0: x itself)."""
+    if q > 0.0:
+        return q * math.floor(x / q + 0.5)
+    return x
+
+
+@jit
+def velocity_update(v_hat, acc, y, y_prev, dt, alpha, beta, tau_c):
+    """The controller's velocity estimate [m/s] at this tick from the last one ``v_hat`` [m/s], the
+    last nominal acceleration ``acc`` [m/s^2] and the measured positions y, y_prev [m] of this and
+    the last tick, dt [s] apart.
+
+    tau_c = 0: the paper's filtered backward difference, a first-order low-pass with
+    alpha = dt / (velocity_filter_tau + dt). tau_c > 0: a complementary filter with
+    beta = tau_c / (tau_c + dt): the integrated model acceleration at high, the differenced
+    position at low frequency.
+    """
+    if tau_c > 0.0:
+        return beta * (v_hat + dt * acc) + (1.0 - beta) * (y - y_prev) / dt
+    return v_hat + alpha * ((y - y_prev) / dt - v_hat)
+
+
+@jit
 def cascade_law(y, p1, p2, v_hat, z_hat, yd, vd, ad, jd, c, nv):
     """One evaluation of the cascade controller ``c`` (a :data:`CONTROLLER_DTYPE` record) with the
     nominal valve map ``nv`` (:class:`~servopneu.plant.valve.ValveKernel`) from the measured
@@ -233,18 +257,12 @@ def closed_loop_kernel(ref, noise, x0, loop, controller, nv, plant):
         ym = y + noise[0, k]
         p1m = p1 + noise[1, k]
         p2m = p2 + noise[2, k]
-        if q_y > 0.0:
-            ym = q_y * math.floor(ym / q_y + 0.5)
-        if q_p > 0.0:
-            p1m = q_p * math.floor(p1m / q_p + 0.5)
-            p2m = q_p * math.floor(p2m / q_p + 0.5)
+        ym = quantised(ym, q_y)
+        p1m = quantised(p1m, q_p)
+        p2m = quantised(p2m, q_p)
         if k == 0:
             y_prev = ym
-        if tau_c > 0.0:
-            # complementary filter: integrated model acceleration at high, differenced position at low frequency
-            v_hat = beta * (v_hat + dt * acc) + (1.0 - beta) * (ym - y_prev) / dt
-        else:
-            v_hat += alpha * ((ym - y_prev) / dt - v_hat)          # filtered backward difference
+        v_hat = velocity_update(v_hat, acc, ym, y_prev, dt, alpha, beta, tau_c)
         y_prev = ym
         u, F_hat, p_delta_d, s, m, g, acc = cascade_law(
             ym, p1m, p2m, v_hat, z_hat, ref[0, k], ref[1, k], ref[2, k], ref[3, k], ctrl, nv)
@@ -268,4 +286,48 @@ def closed_loop_kernel(ref, noise, x0, loop, controller, nv, plant):
             z_hat = observer_update(z_hat, m * sigma0 / g, v_hat - sigma0 * K * s, dt)
         y, v, p1, p2, z = plant_tick(y, v, p1, p2, z, u, nsub, dt, 0.0, False, rig, fr, pv.kind, pv.knots,
                                      pv.opening, pv.coef, pv.cond)
+    return out
+
+
+#: columns of :func:`controller_kernel`'s result
+CONTROLLER_COLUMNS = ("u", "v_hat", "z_hat", "F_hat", "p_delta_d")
+
+
+@jit
+def controller_kernel(meas, ref, dt, controller, nv):
+    """The sampled controller of :func:`closed_loop_kernel` alone, fed given measurements.
+
+    meas : (3, N) measured y [m], p1, p2 [Pa] at the ticks; ref : (4, N) y_d and derivatives;
+    dt : control period [s]; controller : (1,) array of :data:`CONTROLLER_DTYPE`; nv : the
+    controller's valve map (ValveKernel). Returns (N, 5) in the order of ``CONTROLLER_COLUMNS``:
+    the command u [V] of tick k, the velocity estimate [m/s], the observer state z_hat [m] it
+    used, F_hat [N] and p_delta_d [Pa]. The controller starts as the closed loop's does (v_hat,
+    z_hat 0, the first position difference 0).
+    """
+    ctrl = controller[0]
+    n = meas.shape[1]
+    out = np.empty((n, len(CONTROLLER_COLUMNS)))
+    alpha = dt / (ctrl.velocity_filter_tau + dt)
+    tau_c = ctrl.complementary_tau
+    beta = tau_c / (tau_c + dt)
+    comp = ctrl.friction_compensation
+    sigma0 = ctrl.sigma0
+    K = ctrl.K
+    acc = 0.0
+    v_hat = 0.0
+    z_hat = 0.0
+    y_prev = meas[0, 0] if n > 0 else 0.0
+    for k in range(n):
+        ym = meas[0, k]
+        v_hat = velocity_update(v_hat, acc, ym, y_prev, dt, alpha, beta, tau_c)
+        y_prev = ym
+        u, F_hat, p_delta_d, s, m, g, acc = cascade_law(
+            ym, meas[1, k], meas[2, k], v_hat, z_hat, ref[0, k], ref[1, k], ref[2, k], ref[3, k], ctrl, nv)
+        out[k, 0] = u
+        out[k, 1] = v_hat
+        out[k, 2] = z_hat
+        out[k, 3] = F_hat
+        out[k, 4] = p_delta_d
+        if comp:
+            z_hat = observer_update(z_hat, m * sigma0 / g, v_hat - sigma0 * K * s, dt)
     return out

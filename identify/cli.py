@@ -141,6 +141,8 @@ SUBCOMMANDS: Mapping[str, Subcommand] = MappingProxyType({
                            *_pipeline("validate")),
     "batch": Subcommand("calibrate many rigs from a manifest (RIGS.toml), one task per rig: valve, friction, validate",
                         *_pipeline("batch")),
+    "export": Subcommand("the calibrated controller as C99 for the rig's real-time target (--check: against the workbench)",
+                         *_pipeline("export")),
     "demo": Subcommand("the whole pipeline on the embedded default: valve, friction, validate, true vs identified",
                        *_pipeline("demo", "servopneu.identify.demo")),
 })
