@@ -16,6 +16,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import weakref
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -153,22 +154,40 @@ def compile_library(sources: Sequence[str | os.PathLike[str]], output: str | os.
     return Path(output)
 
 
+def _unload(handle: int, folder: tempfile.TemporaryDirectory[str] | None) -> None:
+    """Close a library ctypes loaded, then remove its folder. The loader knows a loaded library by
+    its file's identity: left open while its file is deleted, a later library whose file reuses
+    the inode would be taken for it."""
+    import _ctypes
+
+    close = getattr(_ctypes, "FreeLibrary" if sys.platform == "win32" else "dlclose", None)
+    if close is not None:
+        close(handle)
+    if folder is not None:
+        folder.cleanup()
+
+
 class CompiledController:
     """An exported controller compiled and loaded with ctypes: one controller state, the four
     functions of its header, and :meth:`commands` to run it over recorded inputs.
+
+    The library is closed when the controller is garbage-collected (and its temporary folder
+    removed); ``lib`` is valid while the controller lives. Several controllers may load one
+    library file: the loader shares its code and any data, each has its own state.
 
     Parameters
     ----------
     library : path
         The shared library (:func:`compile_library` of the export's C file).
-    keep : object, optional
-        Kept alive with the controller (the temporary folder holding the library).
+    folder : tempfile.TemporaryDirectory, optional
+        The temporary folder holding the library, removed with the controller.
     """
 
-    def __init__(self, library: str | os.PathLike[str], keep: Any = None) -> None:
+    def __init__(self, library: str | os.PathLike[str],
+                 folder: tempfile.TemporaryDirectory[str] | None = None) -> None:
         self.library_path = Path(library)
-        self._keep = keep
         lib = ctypes.CDLL(str(self.library_path))
+        weakref.finalize(self, _unload, lib._handle, folder)
         lib.servopneu_state_size.argtypes = []
         lib.servopneu_state_size.restype = ctypes.c_size_t
         lib.servopneu_reset.argtypes = [ctypes.c_void_p]
@@ -254,4 +273,4 @@ def build(source: str | os.PathLike[str], compiler: str | None = None,
     folder = tempfile.TemporaryDirectory(prefix="servopneu-export-", ignore_cleanup_errors=True)
     library = Path(folder.name) / f"servopneu_controller{library_suffix()}"
     compile_library([source, *extra_sources], library, compiler, flags)
-    return CompiledController(library, keep=folder)
+    return CompiledController(library, folder)
