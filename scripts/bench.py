@@ -36,6 +36,11 @@ montecarlo_runs_per_s_2proc    the same on 2 local processes, pool started (_sta
 montecarlo_speedup_2proc       their ratio (target >= 1.6; _startup: start-up included), same script
 calibration_demo_s             valve + friction + validate of the default data set, in-process (scripts/bench_calibration.py)
 batch_2rigs_jobs*_s, batch_speedup_2proc  `run_batch` of two rigs on 1 and 2 processes, same script
+export_step_ns_<family>        one servopneu_step of the exported C (identify export), -O2, per valve family
+                               (perondi_guenther, iso6358), over a 16 s paper-polynomial run (scripts/bench_export.py);
+                               export_step_period_fraction_<family> the same against the 1 ms period
+export_<fn>_per_step_<family>  libm calls per step (exp, expm1, atan, sqrt, pow), counted by a build with counting
+                               wrappers; export_libm_calls_max_<family> the most in one step, same script
 """
 
 from __future__ import annotations
@@ -245,12 +250,19 @@ def bench_validate(quick: bool) -> list[tuple[str, float]]:
     return [("validate_log_s", seconds), ("validate_report_s", report)]
 
 
+def bench_export(quick: bool) -> list[tuple[str, float]]:
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_export import bench_export as run
+
+    return run(quick)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="shorter baselines")
     groups = {"closed_loop": bench_closed_loop, "logs": bench_logs, "startup": bench_startup, "valve": bench_valve,
               "friction": bench_friction, "validate": bench_validate, "montecarlo": bench_montecarlo,
-              "calibration": bench_calibration}
+              "calibration": bench_calibration, "export": bench_export}
     parser.add_argument("--only", choices=list(groups), help="run one group")
     args = parser.parse_args(argv)
     for name, fn in groups.items():
