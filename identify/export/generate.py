@@ -70,10 +70,10 @@ class SourceFile:
     sha256: str | None
 
     def line(self) -> str:
-        """``role: path (sha256 ...)``, or ``role: a Python object``."""
+        """``role: path, sha256 <hex>``, or ``role: a Python object (no file)``."""
         if self.path is None:
             return f"{self.role}: a Python object (no file)"
-        return f"{self.role}: {self.path} (sha256 {self.sha256})"
+        return f"{self.role}: {self.path}, sha256 {self.sha256}"
 
 
 @dataclass(frozen=True)
