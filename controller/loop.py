@@ -105,8 +105,9 @@ def closed_loop(
     controller : CascadeController or callable
         The controller, sampling every dt: the workbench's compiled cascade controller, or a
         callable step (y, p1, p2, y_d, dy_d, ddy_d, dddy_d) -> u [V] (SI, the readings the
-        sensor model gives) called once per tick in order, e.g. an exported C controller. The
-        loop around a callable runs at Python speed, with the same sensors and plant; its
+        sensor model gives) called once per tick in order, e.g. an exported C controller (start
+        it from its reset state: the loop does not reset it). The loop around a callable runs at
+        Python speed (~40 us per tick), with the same sensors and plant; its
         ``z_hat``, ``F_hat``, ``v_hat`` and ``p_delta_d`` columns are NaN (not observable).
     reference : str, Reference or callable
         ``"paper-polynomial"``, ``"paper-sine"``, a Reference, or a callable
