@@ -113,6 +113,23 @@ def test_a_model_bundle_without_friction_is_one_line(tmp_path, iso_tracking, cap
     _one_line_error(capsys, status, "nominal.json", "'friction'")
 
 
+def test_the_rig_files_model_bundle_is_the_controllers_model(tmp_path, iso_tracking, capsys):
+    """As validate replays it: a rig file's model_bundle (relative to the rig file) is the exported model."""
+    from servopneu.plant import LuGre
+
+    nominal = Bundle.paper().replace(friction=LuGre(sigma0=7100.0, sigma1=70.0, sigma2=80.0, Fc=28.0, Fs=34.0,
+                                                    vs=0.03)).save(tmp_path / "nominal.json")
+    rig = _user_rig(tmp_path, iso_tracking, controller=USER_CONTROLLER + 'model_bundle = "nominal.json"\n')
+    out = tmp_path / "o"
+    status = main(["export", str(iso_tracking["truth"]), "--rig", str(rig), "--out", str(out)])
+    captured = capsys.readouterr()
+    assert status == 0, captured.err
+    assert f"controller model: {nominal}, sha256 {_sha(nominal)}" in captured.out
+    assert "perondi-guenther valve inverse" in captured.out          # the nominal's valve, not the bundle's ISO
+    source = (out / "servopneu_controller.c").read_text()
+    assert "static const double SP_SIGMA0 = 7100.0;" in source and "sp_iso_flow" not in source
+
+
 def test_gains_breaking_eq_46_are_one_line(tmp_path, iso_tracking, capsys):
     rig = _user_rig(tmp_path, iso_tracking, controller=USER_CONTROLLER.replace("K = 1.8e-6", "K = 0.05"))
     status = main(["export", str(iso_tracking["truth"]), "--rig", str(rig), "--out", str(tmp_path / "o")])
@@ -131,15 +148,14 @@ def test_a_valve_model_without_an_inverse_is_refused(tmp_path, iso_tracking):
         export_controller(bundle, _user_rig(tmp_path, iso_tracking), tmp_path / "o")
 
 
-def test_check_of_a_log_without_reference_is_one_line(tmp_path, capsys):
-    from servopneu.datasets import default_dataset
+def test_check_of_a_log_without_reference_is_one_line(tmp_path, iso_tracking, capsys):
+    """An open-loop log (no y_ref) cannot be replayed: --check names the log and the signal."""
+    from servopneu.datasets.logformat import example_frame, write_ros2_log
 
-    valve_log = default_dataset().paths("valve-step")[0]
-    rig = tmp_path / "rig.toml"
-    rig.write_text(USER_CONTROLLER)
-    status = main(["export", str(default_dataset().truth_path), "--rig", str(rig), "--out", str(tmp_path / "o"),
-                   "--check", str(valve_log)])
-    _one_line_error(capsys, status, str(valve_log), "y_ref")
+    log = write_ros2_log(tmp_path / "open-loop.mcap", example_frame(1.5).drop(columns=["y_ref"]), units=U_UNITS)
+    status = main(["export", str(iso_tracking["truth"]), "--rig", str(_user_rig(tmp_path, iso_tracking)), "--out",
+                   str(tmp_path / "o"), "--check", str(log)])
+    _one_line_error(capsys, status, str(log), "y_ref")
 
 
 def test_check_of_a_log_at_another_period_is_one_line(tmp_path, iso_tracking, capsys):
