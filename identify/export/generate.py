@@ -229,7 +229,8 @@ def resolve_controller(bundle: Bundle | str | os.PathLike[str], rig: RigFile | s
         model, model_source = Bundle.load(model_path), _file_source("controller model", model_path)
         sources.append(model_source)
     _require(model, model_source, "valve", "export the controller (valve inverse, eq. 38)")
-    _require(model, model_source, "friction", "export the controller (friction observer, eqs 21-23)")
+    _require(model, model_source, "friction", "export the controller (friction observer, eqs 21-23)"
+             if settings.friction_compensation else "export the controller as identify validate replays it")
     valve_model = getattr(model.valve, "model", type(model.valve).__name__)
     family = FAMILIES.get(valve_model)
     if family is None or model.valve.kernel.kind != family.kind:
