@@ -8,9 +8,15 @@ constrained (expression) parameters are evaluated without bounds and checked aga
 bounds afterwards, and what a caller must know about the fit — no convergence, a parameter at a
 bound, no covariance — is returned in :attr:`FitResult.warnings` instead of being hidden.
 
-Standard errors are lmfit's: the covariance is ``(JᵀJ)⁻¹`` at the solution scaled by the reduced
-chi-square (``scale_covar=True``), the convention of NIST StRD's certified standard deviations;
-those of expression parameters are propagated through the covariance (lmfit, ``uncertainties``).
+Standard errors are not lmfit's: lmfit takes the covariance from the solver's last Jacobian, whose
+relative finite-difference step falls below one ulp of the residual where a parameter is fitted to
+~0, and the result is then singular or silently wrong depending on the last bits of the arithmetic.
+The covariance is ``(JᵀJ)⁻¹`` at the solution scaled by the reduced chi-square (``scale_covar=True``,
+the convention of NIST StRD's certified standard deviations) from a Jacobian resolved by
+construction (:mod:`servopneu.identify.covariance`: central differences on a per-parameter scale
+with an absolute floor, each column checked against rounding, exact columns for linear
+parameters), :func:`covariance_at` at any given point; those of expression parameters are
+propagated through it (the delta method).
 
 Example: a steady-state friction curve with ``Fs >= Fc`` as an expression::
 
@@ -36,14 +42,13 @@ import numpy as np
 from servopneu.plant.errors import InputError
 from servopneu.plant.parameters import Bounds, Parameter, check_number, unknown_key_message
 
+from .covariance import CENTRAL_STEP, RESOLVED_RTOL, STEP_FACTORS, Jacobian, least_squares_covariance, resolved_jacobian
+
 METHODS = ("least_squares", "leastsq")   # lmfit methods with a Jacobian, hence a covariance
 BOUND_RTOL = 1e-6                        # "at a bound": within this fraction of the parameter's scale
 # Finite-difference step of least_squares relative to |x|. scipy's default (sqrt(eps) * max(1, |x|)) is
 # absolute for |x| < 1: 3 % of K = 2.22e-6, and Misra1a's b2 = 5.5e-4 gets its stderr 2.6e-5 wrong.
 DIFF_STEP = 1.49e-8
-#: relative central-difference step of the covariance recomputed where lmfit's Jacobian was singular
-#: (_refined_covariance): eps^(1/3), the optimum for central differences
-CENTRAL_STEP = 6.06e-6
 
 
 class FitError(InputError):
@@ -67,6 +72,8 @@ class FitResult:
     success, message, nfev : the solver's verdict, its message and the number of residual calls
     warnings : what the caller must know: no convergence, parameters at a bound, no covariance
     expressions : the constraint expressions of derived parameters, by name
+    jacobian : the resolved Jacobian of the varied parameters at the solution the covariance comes from
+        (:class:`~servopneu.identify.covariance.Jacobian`), None where none was computed
     """
 
     parameters: tuple[Parameter, ...]
@@ -84,6 +91,7 @@ class FitResult:
     nfev: int
     warnings: tuple[str, ...] = ()
     expressions: Mapping[str, str] = field(default_factory=dict)
+    jacobian: Jacobian | None = None
 
     def values(self) -> dict[str, float]:
         """Fitted values of all parameters.
@@ -288,54 +296,136 @@ def _bound_warnings(by_name: Mapping[str, Parameter], values: Mapping[str, float
     return out
 
 
-def _refined_covariance(wrapped: _Residual, params: Any, varied: Sequence[str], by_name: Mapping[str, Parameter],
-                        scale_covar: bool) -> tuple[np.ndarray | None, dict[str, float] | None]:
-    """The covariance of the varied parameters and the stderr of every parameter, when lmfit's Jacobian at
-    the solution was singular because a relative finite-difference step vanished: a parameter fitted to
-    ~0 (a force offset of 1e-10 N after the offsets were removed) gets a step of DIFF_STEP x 1e-10 N, below
-    one ulp of a residual of tens of newtons, hence a zero column. Central differences with steps
-    CENTRAL_STEP max(|x|, |x_start|), |x_start| taken as 1 unit where the start is 0 (scipy's absolute
-    floor: a start at 0 gives no scale, and the fitted ~1e-10 none either), then
-    (J^T J)^-1 scaled by the reduced chi-square as lmfit does; derived parameters by the delta method.
-    (None, None) if that Jacobian is singular too."""
+def _floor(p: Parameter, scales: Mapping[str, float]) -> float:
+    """A parameter's typical magnitude [its unit]: as given, else its start's magnitude, else 1 unit."""
+    if p.name in scales:
+        return check_number(f"scales[{p.name!r}]", scales[p.name], p.unit, lower=0.0, lower_open=True,
+                            error=FitError)
+    return abs(p.value) if p.value != 0 else 1.0
+
+
+@dataclass(frozen=True, eq=False)
+class Covariance:
+    """The covariance at a point (:func:`covariance_at`).
+
+    Attributes
+    ----------
+    names : the varied parameters, in the order of ``matrix``
+    matrix : (p, p) covariance [their units], None when not estimable (see ``warnings``)
+    stderr : standard errors of the varied and the derived parameters, by name (empty without ``matrix``)
+    warnings : why there is no covariance, naming the parameter
+    jacobian : the Jacobian it was computed from (steps and discrepancy per column)
+    """
+
+    names: tuple[str, ...]
+    matrix: np.ndarray | None
+    stderr: Mapping[str, float]
+    warnings: tuple[str, ...]
+    jacobian: Jacobian
+
+
+def _covariance(wrapped: _Residual, params: Any, varied: Sequence[str], by_name: Mapping[str, Parameter], *,
+                scale_covar: bool, rel_step: float, scales: Mapping[str, float],
+                linear: Mapping[str, np.ndarray], rtol: float = RESOLVED_RTOL) -> Covariance:
+    """The covariance of the varied parameters at ``params`` from a resolved Jacobian (:mod:`.covariance`),
+    and the stderr of the derived parameters by linear propagation through it (the delta method)."""
     trial = params.copy()
     x = np.array([float(params[n].value) for n in varied])
-    scale = np.array([max(abs(v), abs(by_name[n].value) or 1.0) for n, v in zip(varied, x)])
+    floor = np.array([_floor(by_name[n], scales) for n in varied])
+    lower = np.array([by_name[n].bounds.lower for n in varied])
+    upper = np.array([by_name[n].bounds.upper for n in varied])
     derived = [n for n in params if params[n].expr is not None]
 
-    def at(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def put(values: np.ndarray) -> None:
         for n, v in zip(varied, values):
             trial[n].value = float(v)
         trial.update_constraints()
-        return wrapped(trial), np.array([float(trial[n].value) for n in derived])
 
-    r0, _ = at(x)
-    J = np.empty((r0.size, x.size))
-    G = np.empty((len(derived), x.size))
-    for j, n in enumerate(varied):
-        lo, hi = by_name[n].bounds.lower, by_name[n].bounds.upper
-        up, down = x.copy(), x.copy()
-        up[j] = min(x[j] + CENTRAL_STEP * scale[j], hi)
-        down[j] = max(x[j] - CENTRAL_STEP * scale[j], lo)
-        (r_up, d_up), (r_down, d_down) = at(up), at(down)
-        J[:, j] = (r_up - r_down) / (up[j] - down[j])
-        G[:, j] = (d_up - d_down) / (up[j] - down[j])
-    try:
-        cov = np.linalg.inv(J.T @ J)
-    except np.linalg.LinAlgError:
-        return None, None
-    if scale_covar:
-        cov = cov * float(r0 @ r0) / (r0.size - x.size)
-    if not np.all(np.isfinite(cov)) or np.any(np.diag(cov) < 0):
-        return None, None
-    stderr = {n: float(math.sqrt(cov[j, j])) for j, n in enumerate(varied)}
-    stderr |= {n: float(math.sqrt(max(g @ cov @ g, 0.0))) for n, g in zip(derived, G)}
-    return cov, stderr
+    def residual(values: np.ndarray) -> np.ndarray:
+        put(values)
+        return wrapped(trial)
+
+    for n in linear:
+        if n not in varied:
+            raise FitError(unknown_key_message(n, varied, "linear") + " (a varied parameter)")
+    exact = {j: np.asarray(linear[n], dtype=float) for j, n in enumerate(varied) if n in linear}
+    jac = resolved_jacobian(residual, x, floor, rel_step=rel_step, lower=lower, upper=upper, exact=exact, rtol=rtol)
+    messages = []
+    for j in jac.unresolved:
+        p = by_name[varied[j]]
+        if not np.any(jac.matrix[:, j]):
+            messages.append(f"covariance not estimable: the residual does not change with {p.name} (steps up to "
+                            f"{max(STEP_FACTORS) * rel_step * max(abs(x[j]), floor[j]):.3g} {p.unit}): no standard errors")
+        else:
+            messages.append(f"covariance not estimable: the Jacobian column of {p.name} is not resolved by finite "
+                            f"differences (its one-sided differences disagree by {100 * jac.discrepancy[j]:.3g} % at "
+                            f"the best step, {jac.steps[j]:.3g} {p.unit}): no standard errors")
+    cov = None if messages else least_squares_covariance(jac.matrix, jac.residual, np.maximum(np.abs(x), floor),
+                                                         scale_covar=scale_covar)
+    if cov is None:
+        if not messages:
+            messages.append("covariance not estimable (singular Jacobian at the solution): no standard errors")
+        return Covariance(tuple(varied), None, {}, tuple(messages), jac)
+    stderr = {n: float(math.sqrt(max(cov[j, j], 0.0))) for j, n in enumerate(varied)}
+    if derived:
+        # derived values are cheap (no residual call): central differences with the residual's steps
+        G = np.empty((len(derived), x.size))
+        for j in range(x.size):
+            h = jac.steps[j] or rel_step * max(abs(x[j]), floor[j])
+            up, down = x.copy(), x.copy()
+            up[j], down[j] = min(x[j] + h, upper[j]), max(x[j] - h, lower[j])
+            put(up)
+            d_up = np.array([float(trial[n].value) for n in derived])
+            put(down)
+            d_down = np.array([float(trial[n].value) for n in derived])
+            G[:, j] = (d_up - d_down) / (up[j] - down[j])
+        stderr |= {n: float(math.sqrt(max(g @ cov @ g, 0.0))) for n, g in zip(derived, G)}
+    return Covariance(tuple(varied), cov, stderr, (), jac)
+
+
+def covariance_at(residual: Callable[[dict[str, float]], np.ndarray], parameters: Sequence[Parameter], *,
+                  fixed: Sequence[str] = (), expressions: Mapping[str, str] | None = None,
+                  scales: Mapping[str, float] | None = None, linear: Mapping[str, np.ndarray] | None = None,
+                  scale_covar: bool = True, rel_step: float = CENTRAL_STEP) -> Covariance:
+    """The least-squares covariance ``s^2 (J^T J)^-1`` at the parameters' values (not a fit: the point
+    is given), from a Jacobian resolved by construction (:mod:`servopneu.identify.covariance`).
+
+    Parameters
+    ----------
+    residual, parameters, fixed, expressions : as :func:`fit_least_squares`; the point is each
+        parameter's ``value``
+    scales : ``{name: typical magnitude}`` [its unit], the absolute floor of its finite-difference step
+        (default: the magnitude of its value, or 1 unit where that is 0)
+    linear : ``{name: column}`` for parameters the residual is linear in (a force offset): the column
+        ``d residual / d parameter`` is used exactly (checked once against a difference)
+    scale_covar : scale by ``s^2 = RSS / (n - p)`` (True) or not (residual weighted by known sigmas)
+    rel_step : the finite-difference step relative to ``max(|value|, scale)``
+
+    Returns
+    -------
+    Covariance : ``matrix`` None with the reason in ``warnings`` where a column is not resolved or the
+        Jacobian is singular
+
+    Raises
+    ------
+    FitError : as :func:`fit_least_squares` for bad parameters or residuals; a non-positive scale.
+    """
+    expressions = dict(expressions or {})
+    by_name = _check_parameters(parameters, tuple(fixed), expressions)
+    params = _lmfit_parameters(by_name, tuple(fixed), expressions)
+    varied = [n for n, par in params.items() if par.vary]
+    if not varied:
+        raise FitError("parameters: nothing varied, every parameter is fixed or derived")
+    wrapped = _Residual(residual, expressions)
+    return _covariance(wrapped, params, varied, by_name, scale_covar=scale_covar, rel_step=rel_step,
+                       scales=dict(scales or {}), linear=dict(linear or {}))
 
 
 def fit_least_squares(residual: Callable[[dict[str, float]], np.ndarray], parameters: Sequence[Parameter], *,
                       fixed: Sequence[str] = (), expressions: Mapping[str, str] | None = None,
-                      method: str = "least_squares", max_nfev: int | None = None, **kws: Any) -> FitResult:
+                      method: str = "least_squares", max_nfev: int | None = None,
+                      scales: Mapping[str, float] | None = None, linear: Mapping[str, np.ndarray] | None = None,
+                      resolve_rtol: float = RESOLVED_RTOL, **kws: Any) -> FitResult:
     """Minimise ``sum(residual(values)**2)`` over the parameters' values within their bounds.
 
     Parameters
@@ -354,11 +444,18 @@ def fit_least_squares(residual: Callable[[dict[str, float]], np.ndarray], parame
         ``"leastsq"`` (MINPACK Levenberg–Marquardt, bounds by lmfit's variable transformation)
     max_nfev : maximum number of residual calls (lmfit's default, ``2000 (nvarys + 1)``, if None);
         reaching it is reported in ``warnings``, not raised
+    scales : ``{name: typical magnitude}`` [its unit]: the absolute floor of the covariance's
+        finite-difference step (:func:`covariance_at`; default the magnitude of the start, 1 unit at 0)
+    linear : ``{name: column d residual / d parameter}`` for parameters the residual is linear in (force
+        offsets): their covariance columns are exact
+    resolve_rtol : the agreement of the differences with h and 2h that resolves a covariance column
+        (:data:`~servopneu.identify.covariance.RESOLVED_RTOL`; looser for a simulated residual)
     **kws : ``scale_covar`` (default True: covariance scaled by the reduced chi-square, the NIST StRD
         convention; False when the residual is weighted by known absolute standard deviations), and
         solver options passed through (scipy ``least_squares``: ``x_scale="jac"``, ``ftol``, ``xtol``,
         ``gtol`` (lmfit's default 1e-8 each), ``loss``, ``diff_step`` (here default :data:`DIFF_STEP`,
-        relative to each parameter's magnitude)...)
+        relative to each parameter's magnitude; a larger one, for a residual that is a simulation, is
+        also the covariance's relative step)...)
 
     Returns
     -------
@@ -394,10 +491,13 @@ def fit_least_squares(residual: Callable[[dict[str, float]], np.ndarray], parame
 
     import lmfit
 
+    rel_step = max(CENTRAL_STEP, float(kws.get("diff_step") or 0.0))
     if method == "least_squares":
         kws.setdefault("diff_step", DIFF_STEP)
     scale_covar = bool(kws.pop("scale_covar", True))
-    out = lmfit.minimize(wrapped, params, method=method, max_nfev=max_nfev, scale_covar=scale_covar, **kws)
+    # the covariance is computed below from a resolved Jacobian, never from the solver's last one
+    out = lmfit.minimize(wrapped, params, method=method, max_nfev=max_nfev, scale_covar=scale_covar,
+                         calc_covar=False, **kws)
 
     values = {name: float(par.value) for name, par in out.params.items()}
     warnings = []
@@ -407,30 +507,22 @@ def fit_least_squares(residual: Callable[[dict[str, float]], np.ndarray], parame
         warnings.append(f"did not converge: {message}")
     warnings += _bound_warnings(by_name, values, varied)
 
-    covariance = getattr(out, "covar", None)
-    refined: dict[str, float] | None = None
-    if covariance is None and method == "least_squares" and ndata > len(varied):
-        covariance, refined = _refined_covariance(wrapped, out.params, varied, by_name, scale_covar)
-    if covariance is not None:
-        covariance = np.array(covariance, dtype=float)
-        covariance = 0.5 * (covariance + covariance.T)     # inv(JᵀJ) is symmetric only up to rounding
-        if covariance.shape != (len(varied), len(varied)) or not np.all(np.isfinite(covariance)) \
-                or not np.all(np.diag(covariance) >= 0):
-            covariance = None
-    if covariance is not None and ndata == len(varied):
-        covariance = None                    # zero degrees of freedom: redchi, hence every stderr, is meaningless
+    covariance, stderrs, jacobian = None, {}, None
+    if ndata == len(varied):
+        # zero degrees of freedom: redchi, hence every stderr, is meaningless
         warnings.append(f"as many residual values as varied parameters ({ndata}): no standard errors")
-    elif covariance is None:
-        warnings.append("covariance not estimable (singular or unavailable Jacobian at the solution): "
-                        "no standard errors")
+    else:
+        found = _covariance(wrapped, out.params, varied, by_name, scale_covar=scale_covar, rel_step=rel_step,
+                            scales=dict(scales or {}), linear=dict(linear or {}), rtol=resolve_rtol)
+        covariance, stderrs, jacobian = found.matrix, found.stderr, found.jacobian
+        warnings += found.warnings
 
     fitted = []
     for name, p in by_name.items():
         x = values[name]
         stderr = None
-        if covariance is not None and name not in fixed:
-            s = refined.get(name) if refined is not None else out.params[name].stderr
-            stderr = float(s) if s is not None and math.isfinite(s) else None
+        if name in stderrs and math.isfinite(stderrs[name]):
+            stderr = stderrs[name]
         if name in expressions and x not in p.bounds:
             raise FitError(f"{name} = {expressions[name]} = {x:.6g} [{p.unit}] after the fit: expected a value in "
                            f"[{p.bounds.lower:g}, {p.bounds.upper:g}]; constrain it through its expression")
@@ -444,5 +536,5 @@ def fit_least_squares(residual: Callable[[dict[str, float]], np.ndarray], parame
         residual=np.array(out.residual, dtype=float), ndata=int(out.ndata), nvarys=int(out.nvarys),
         chisqr=float(out.chisqr), redchi=float(out.redchi), aic=float(out.aic), bic=float(out.bic),
         success=success, message=message, nfev=int(out.nfev), warnings=tuple(warnings),
-        expressions=expressions,
+        expressions=expressions, jacobian=jacobian,
     )

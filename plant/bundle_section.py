@@ -1,11 +1,14 @@
-"""Write one section of a bundle file, leaving the others byte-for-byte as they are (DESIGN.md, ``-o B``).
+"""Write one section of a bundle file, leaving every other byte as it is (``-o B``).
 
-``identify valve LOGS... -o B`` and ``identify friction LOGS... -o B`` each own one section. The
-existing file is edited as text: the top-level JSON values are located exactly (the ``json``
-module's own scanner), only the written section's value and the ``provenance`` value are
-replaced (or inserted), and every other byte is kept. The result is parsed and validated as a
-bundle, and the untouched sections are compared with the original text, before it is written
-atomically; any failure leaves the existing file as it was.
+``identify valve LOGS... -o B`` and ``identify friction LOGS... -o B`` each own one section and its
+provenance entry ``provenance.sections.<section>``. The existing file is edited as text: the JSON
+values are located exactly (the ``json`` module's own scanner), only the written section's value and
+its provenance entry are replaced (or inserted, in the file's own line ending and indentation), and
+every other byte is kept: CRLF stays CRLF, other sections' provenance is not re-serialised, non-ASCII
+paths stay unescaped. The result is parsed and compared with the intended document and validated as
+a bundle before it is written atomically; any failure leaves the existing file as it was. The
+read-modify-write holds a lock on ``.NAME.lock`` beside the bundle (``filelock``), so that two
+commands finishing together both land.
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -26,12 +29,37 @@ from .valve import ValveModel
 
 _SECTION_TYPES = {"valve": ValveModel, "friction": LuGre}
 _WHITESPACE = " \t\n\r"
+#: seconds a write waits for another command's write of the same bundle to finish
+LOCK_TIMEOUT = 60.0
 
 
 def _skip_ws(text: str, i: int) -> int:
     while i < len(text) and text[i] in _WHITESPACE:
         i += 1
     return i
+
+
+def _members(text: str, start: int) -> tuple[dict[str, tuple[int, int, int]], int]:
+    """The members of the JSON object whose ``{`` is at ``text[start]`` (the text known to parse): key ->
+    (start of its key's quote, start of its value, end of its value), and the index of the closing ``}``."""
+    decoder = json.JSONDecoder()
+    members: dict[str, tuple[int, int, int]] = {}
+    if text[start:start + 1] != "{":
+        raise BundleError("expected a JSON object")
+    i = _skip_ws(text, start + 1)
+    if text[i:i + 1] == "}":
+        return members, i
+    while True:
+        key_start = i
+        key, i = json.decoder.scanstring(text, i + 1)  # i at the opening quote
+        i = _skip_ws(text, i)
+        i = _skip_ws(text, i + 1)  # past ':'
+        _, end = decoder.raw_decode(text, i)
+        members[key] = (key_start, i, end)
+        i = _skip_ws(text, end)
+        if text[i] == "}":
+            return members, i
+        i = _skip_ws(text, i + 1)  # past ','
 
 
 def top_level_spans(text: str) -> dict[str, tuple[int, int]]:
@@ -45,29 +73,63 @@ def top_level_spans(text: str) -> dict[str, tuple[int, int]]:
     -------
     dict : key -> (start, end) of its value's text (without surrounding whitespace)
     """
-    decoder = json.JSONDecoder()
-    spans: dict[str, tuple[int, int]] = {}
     i = _skip_ws(text, 0)
     if text[i:i + 1] != "{":
         raise BundleError("expected a JSON object at the top level")
-    i = _skip_ws(text, i + 1)
-    if text[i:i + 1] == "}":
-        return spans
-    while True:
-        key, i = json.decoder.scanstring(text, i + 1)  # i at the opening quote
-        i = _skip_ws(text, i)
-        i = _skip_ws(text, i + 1)  # past ':'
-        _, end = decoder.raw_decode(text, i)
-        spans[key] = (i, end)
-        i = _skip_ws(text, end)
-        if text[i] == "}":
-            return spans
-        i = _skip_ws(text, i + 1)  # past ','
+    return {key: (a, b) for key, (_, a, b) in _members(text, i)[0].items()}
 
 
-def _value_text(value: Any) -> str:
-    """A top-level value as :meth:`Bundle.save` lays it out (``json.dumps(indent=2)`` of the whole)."""
-    return json.dumps(value, indent=2, allow_nan=False).replace("\n", "\n  ")
+class _Layout:
+    """How the existing file is laid out, so that what is written into it follows: its line ending,
+    its indentation unit (None: compact, one line) and whether it escapes non-ASCII characters."""
+
+    def __init__(self, text: str, top: Mapping[str, tuple[int, int, int]]) -> None:
+        self.newline = "\r\n" if "\r\n" in text else "\n"
+        first = min((k for k, _, _ in top.values()), default=None)
+        self.unit = None if first is None else _indent_of(text, first)
+
+    def dump(self, value: Any, indent: str | None) -> str:
+        """``value`` as JSON text for a member whose line starts with ``indent`` (None: compact)."""
+        if self.unit is None or indent is None:
+            return json.dumps(value, ensure_ascii=False, allow_nan=False)
+        return json.dumps(value, indent=self.unit, ensure_ascii=False, allow_nan=False).replace(
+            "\n", self.newline + indent)
+
+
+def _indent_of(text: str, pos: int) -> str | None:
+    """The whitespace from the line start to ``pos`` when nothing else precedes it on its line, else None."""
+    line_start = max(text.rfind("\n", 0, pos), text.rfind("\r", 0, pos)) + 1
+    lead = text[line_start:pos]
+    return lead if line_start > 0 and lead.strip(" \t") == "" else None
+
+
+def _member_edit(text: str, obj: int, path: Sequence[str], value: Any, layout: _Layout, indent: str | None,
+                 order: Sequence[str] = ()) -> tuple[int, int, str]:
+    """The edit (start, end, replacement) that sets ``path`` inside the object at ``text[obj]`` to
+    ``value``, touching nothing else: the innermost existing member's value is replaced, or the missing
+    member inserted (after the member that precedes it in ``order``, else after the last one). ``indent``
+    is the indentation of the object's own line."""
+    members, close = _members(text, obj)
+    key = path[0]
+    if key in members:
+        key_start, start, end = members[key]
+        if len(path) == 1:
+            return start, end, layout.dump(value, _indent_of(text, key_start))
+        return _member_edit(text, start, path[1:], value, layout, _indent_of(text, key_start))
+    for inner in reversed(path[1:]):
+        value = {inner: value}
+    name = json.dumps(key, ensure_ascii=False)
+    if not members:
+        inner_indent = None if indent is None or layout.unit is None else indent + layout.unit
+        if inner_indent is None:
+            return obj + 1, close, f"{name}: {layout.dump(value, None)}"
+        return obj + 1, close, f"{layout.newline}{inner_indent}{name}: {layout.dump(value, inner_indent)}{layout.newline}{indent}"
+    earlier = [k for k in order[:order.index(key)] if k in members] if key in order else []
+    after = earlier[-1] if earlier else max(members, key=lambda k: members[k][2])
+    sibling = _indent_of(text, members[after][0])
+    gap = f",{layout.newline}{sibling}" if sibling is not None else ", "
+    end = members[after][2]
+    return end, end, f"{gap}{name}: {layout.dump(value, sibling)}"
 
 
 def _log_entries(logs: Iterable[Any]) -> list[dict[str, str]]:
@@ -94,20 +156,39 @@ def _first_rig_difference(found: RigGeometry, given: RigGeometry) -> tuple[str, 
     return None
 
 
+def lock_path(path: str | os.PathLike[str]) -> Path:
+    """The lock file of a bundle's read-modify-write: ``.NAME.lock`` beside it (kept; the lock is the
+    operating system's, held on the open file, and is released when the writer ends, however it ends).
+
+    Parameters
+    ----------
+    path : the bundle file
+
+    Returns
+    -------
+    Path
+    """
+    path = Path(path)
+    return path.with_name(f".{path.name}.lock")
+
+
 def write_bundle_section(path: str | os.PathLike[str], section: str, value: ValveModel | LuGre, *,
                          rig: RigGeometry, logs: Iterable[Any] = (), source: str | None = None) -> Path:
     """Write the ``valve`` or ``friction`` section of a bundle file; create the bundle if absent.
 
     Absent file: a new bundle with ``rig``, this section and provenance is written.
-    Existing file: it must be a valid bundle whose rig equals ``rig``; only ``section`` and the
-    ``provenance`` value are replaced, every other byte of the file stays as it was (a section not
-    yet present is inserted in the order format, rig, valve, friction, provenance). The file is
-    written atomically; on any error the existing file is not changed.
+    Existing file: it must be a valid bundle whose rig equals ``rig``; only ``section`` and this
+    section's provenance entry ``provenance.sections[section]`` are replaced, every other byte of the
+    file stays as it was (a section not yet present is inserted in the order format, rig, valve,
+    friction, provenance; what is written follows the file's line ending and indentation, non-ASCII
+    text as it is). The read-modify-write holds a lock (:func:`lock_path`): two commands writing
+    sections of one bundle at the same moment both land. The file is written atomically; on any error
+    the existing file is not changed.
 
     Provenance: ``provenance.sections[section] = {"created", "software", "source", "logs":
     [{"path", "sha256"}]}`` describes this write; the other top-level provenance keys (``created``,
     ``software``, ``source``, ``logs`` of the bundle's first write, as older bundles have them) and
-    the other sections' entries are kept.
+    the other sections' entries are kept as text.
 
     Parameters
     ----------
@@ -126,9 +207,12 @@ def write_bundle_section(path: str | os.PathLike[str], section: str, value: Valv
     ------
     BundleError : the existing file is not a valid bundle, its rig differs from ``rig`` (the first
         differing key named with both values), ``value`` is not the section's type, or the result
-        is not a valid bundle (e.g. a valve whose supply differs from the rig's); a log is unreadable.
+        is not a valid bundle (e.g. a valve whose supply differs from the rig's); a log is unreadable;
+        another command held the bundle's lock for :data:`LOCK_TIMEOUT` seconds.
     OSError : the file could not be written (the existing file is unchanged).
     """
+    from filelock import FileLock, Timeout
+
     path = Path(path)
     if section not in _SECTION_TYPES:
         raise BundleError(f"section: expected one of {list(OPTIONAL_SECTIONS)}, found {section!r}")
@@ -137,19 +221,42 @@ def write_bundle_section(path: str | os.PathLike[str], section: str, value: Valv
     if not isinstance(rig, RigGeometry):
         raise BundleError(f"rig: expected a RigGeometry, found {type(rig).__name__}")
     entry = {"created": utc_now(), "software": software_version(), "source": source, "logs": _log_entries(logs)}
-    if not path.exists():
-        provenance = {"created": entry["created"], "software": entry["software"], "sections": {section: entry}}
-        bundle = Bundle(rig, **{section: value}, provenance=provenance)
-        Bundle.from_dict(bundle.to_dict(), str(path))  # what is written must load (e.g. its fit record)
-        return bundle.save(path)
-    text = _replace_section(path, section, value, rig, entry)
-    atomic_write_text(path, text)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lock = lock_path(path)
+    try:
+        with FileLock(lock, timeout=LOCK_TIMEOUT):
+            if not path.exists():
+                text = _new_bundle_text(path, section, value, rig, entry)
+            else:
+                text = _replace_section(path, section, value, rig, entry)
+            atomic_write_text(path, text)
+    except Timeout:
+        raise BundleError(f"{path}: another command has been writing this bundle for {LOCK_TIMEOUT:g} s "
+                          f"(lock {lock}); nothing written") from None
     return path
+
+
+def _new_bundle_text(path: Path, section: str, value: ValveModel | LuGre, rig: RigGeometry,
+                     entry: Mapping[str, Any]) -> str:
+    """A new bundle file's text, as :meth:`Bundle.save` lays it out with non-ASCII text kept; validated."""
+    provenance = {"created": entry["created"], "software": entry["software"], "sections": {section: dict(entry)}}
+    data = Bundle(rig, **{section: value}, provenance=provenance).to_dict()
+    text = json.dumps(data, indent=2, ensure_ascii=False, allow_nan=False) + "\n"
+    Bundle.from_dict(json.loads(text), str(path))  # what is written must load (e.g. its fit record)
+    return text
+
+
+def _read_exact(path: Path) -> str:
+    """The file's text with its line endings as they are (no newline translation)."""
+    try:
+        return path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise BundleError(f"{path}: cannot read the bundle ({exc})") from None
 
 
 def _replace_section(path: Path, section: str, value: ValveModel | LuGre, rig: RigGeometry,
                      entry: Mapping[str, Any]) -> str:
-    """The new file text: ``section`` and ``provenance`` replaced, all else kept; validated."""
+    """The new file text: ``section`` and ``provenance.sections[section]`` replaced, all else kept; validated."""
     data = read_json(path)
     existing = Bundle.from_dict(data, str(path))
     diff = _first_rig_difference(existing.rig, rig)
@@ -157,34 +264,25 @@ def _replace_section(path: Path, section: str, value: ValveModel | LuGre, rig: R
         key, found, given = diff
         raise BundleError(f"{path}: rig.{key}: the bundle's rig has {found!r}, the given rig {given!r}; "
                           f"a bundle describes one rig (write to a new bundle, or correct the rig file)")
-    text = path.read_text(encoding="utf-8")
-    spans = top_level_spans(text)
-    provenance = dict(data.get("provenance", {}))
-    sections = dict(provenance.get("sections", {}))
-    sections[section] = dict(entry)
-    provenance["sections"] = sections
-    new_values = {section: value.to_dict(), "provenance": provenance}
-    # edits from the end of the file backwards, so that earlier spans stay valid
-    edits: list[tuple[int, int, str]] = []
-    for key, new in new_values.items():
-        if key in spans:
-            start, end = spans[key]
-            edits.append((start, end, _value_text(new)))
-        else:
-            before = [k for k in SECTIONS[:SECTIONS.index(key)] if k in spans]
-            anchor = spans[before[-1]][1] if before else max(end for _, end in spans.values())
-            edits.append((anchor, anchor, f",\n  {json.dumps(key)}: {_value_text(new)}"))
+    text = _read_exact(path)
+    if json.loads(text) != data:  # pragma: no cover - the file changed between the two reads (the lock forbids it)
+        raise BundleError(f"{path}: the bundle changed while it was read")
+    top_start = _skip_ws(text, 0)
+    top, _ = _members(text, top_start)
+    layout = _Layout(text, top)
+    new_section = value.to_dict()
+    edits = [_member_edit(text, top_start, [section], new_section, layout, "", SECTIONS),
+             _member_edit(text, top_start, ["provenance", "sections", section], dict(entry), layout, "", SECTIONS)]
     new_text = text
     for start, end, replacement in sorted(edits, key=lambda e: e[0], reverse=True):
         new_text = new_text[:start] + replacement + new_text[end:]
-    # the result must be a valid bundle and every other section's text unchanged
+    # the result must be the intended document and a valid bundle
+    expected = json.loads(text)
+    expected[section] = new_section
+    provenance = expected.setdefault("provenance", {})
+    provenance.setdefault("sections", {})[section] = json.loads(json.dumps(dict(entry)))
     result = json.loads(new_text)
+    if result != expected:  # pragma: no cover - a bug in the splice above
+        raise AssertionError(f"{path}: the edited bundle is not the intended document")
     Bundle.from_dict(result, str(path))
-    new_spans = top_level_spans(new_text)
-    for key, (start, end) in spans.items():
-        if key not in new_values:
-            a, b = new_spans[key]
-            if new_text[a:b] != text[start:end]:  # pragma: no cover - a bug in the splice above
-                raise AssertionError(f"{path}: section {key!r} would change")
     return new_text
-

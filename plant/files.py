@@ -20,8 +20,22 @@ def _target_mode(path: Path) -> int:
         return 0o666 & ~umask
 
 
+def _fsync_folder(folder: Path) -> None:
+    """Make a rename in ``folder`` durable (POSIX; where a folder cannot be opened, as on Windows, a no-op)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
 def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[Any]], Any], *, binary: bool = True) -> Path:
-    """Run ``write(file)`` on a temporary file next to ``path``, fsync it, then rename it into place.
+    """Run ``write(file)`` on a temporary file next to ``path``, fsync it, rename it into place, fsync the folder.
 
     The permissions of an existing file are kept (``mkstemp`` alone would leave 0600); a failure
     at any point removes the temporary file and leaves an existing ``path`` as it was.
@@ -45,12 +59,14 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[Any]], Any], 
     mode = _target_mode(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        with (os.fdopen(fd, "wb") if binary else os.fdopen(fd, "w", encoding="utf-8")) as fh:
+        # text as given: no newline translation (a CRLF file stays CRLF, an LF one LF, on every system)
+        with (os.fdopen(fd, "wb") if binary else os.fdopen(fd, "w", encoding="utf-8", newline="")) as fh:
             write(fh)
             fh.flush()
             os.fsync(fh.fileno())
         os.chmod(tmp, mode)
         os.replace(tmp, path)
+        _fsync_folder(path.parent)
     except BaseException:
         try:
             os.unlink(tmp)
@@ -61,7 +77,7 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[Any]], Any], 
 
 
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
-    """Write ``text`` (UTF-8) to ``path`` atomically (:func:`atomic_write`).
+    """Write ``text`` (UTF-8, line endings as they are in ``text``) to ``path`` atomically (:func:`atomic_write`).
 
     Parameters
     ----------

@@ -69,7 +69,7 @@ from .ringdown import RINGDOWN_MIN_SAMPLES, RINGDOWN_UNCERTAINTY, fit_ringdown, 
 from .segments import Segment, Signals, find_segments, signals_from_frame
 from .startstate import WindowBatch, profiled_stderr, with_starts
 from .static import MIN_MAP_DOF, StaticFit, fit_static, friction_points, static_residual
-from .uncertainty import cluster_covariance, jacobian, raised_to
+from .uncertainty import SIMULATION_RTOL, cluster_covariance, jacobian, raised_to
 from .windowfit import DYNAMIC_ROUNDS, SIGMA1_STARTS, DynamicTask, coherent, joint_parameters, lugre_of, run_dynamic_task
 
 #: plausible moving mass [kg] of a pneumatic positioning rig (carriage and payload)
@@ -343,8 +343,13 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     # Fs from the windows' break-aways (stage 3), which the start states were estimated with
     init = LuGre(dyn.sigma0, dyn.sigma1, static.values["sigma2"], static.values["Fc"],
                  max(dyn.Fs, static.values["Fc"]), dyn.vs if vs_from_windows else static.values["vs"])
+    # typical magnitudes, the floors of the covariance's finite-difference steps (sigma1 and Fs - Fc may
+    # end on 0): the bristle's critical damping sqrt(sigma0 M), a viscous force of Fc at 1 m/s
+    floors = {"sigma0": init.sigma0, "sigma1": math.sqrt(init.sigma0 * mass), "sigma2": init.Fc / 1.0,
+              "Fc": init.Fc, "Fs_excess": init.Fc, "vs": init.vs}
     joint = fit_least_squares(joint_residual, joint_parameters(init), expressions={"Fs": "Fc + Fs_excess"},
-                              x_scale="jac", diff_step=1e-4, ftol=1e-7, xtol=1e-7)
+                              x_scale="jac", diff_step=1e-4, ftol=1e-7, xtol=1e-7, scales=floors,
+                              resolve_rtol=SIMULATION_RTOL)
     final = lugre_of(joint.values())
     timings["joint"] = time.perf_counter() - clock
     ringdown, first_joint = None, final
@@ -362,7 +367,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
                 held = dataclasses.replace(final, sigma0=ringdown.sigma0, sigma1=ringdown.sigma1)
                 joint = fit_least_squares(joint_residual, joint_parameters(held), fixed=("sigma0", "sigma1"),
                                           expressions={"Fs": "Fc + Fs_excess"}, x_scale="jac", diff_step=1e-4,
-                                          ftol=1e-7, xtol=1e-7)
+                                          ftol=1e-7, xtol=1e-7, scales=floors, resolve_rtol=SIMULATION_RTOL)
                 final = lugre_of(joint.values())
             else:
                 # (the joint sigma0's quarter period may pick fewer windows: then no ring-down at all)
@@ -377,8 +382,12 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     def vec_residual(xv: np.ndarray) -> np.ndarray:
         return joint_residual(dict(zip(order, xv)))
 
-    r = vec_residual(x)
-    J = jacobian(vec_residual, x)
+    bounds = {p.name: p.bounds for p in joint_parameters(final)}
+    # the joint fit's own Jacobian where it varied all six (same residual, point, steps), else computed
+    jac = joint.jacobian if joint.names == order and joint.jacobian is not None else jacobian(
+        vec_residual, x, np.array([floors[n] for n in order]), lower=np.array([bounds[n].lower for n in order]),
+        upper=np.array([bounds[n].upper for n in order]))
+    r, J = jac.residual, jac.matrix
     # clusters are logs: a log's windows and map points share its slow sensor drift (pressure offsets
     # wander over tens of seconds), so they are not independent of each other, while logs are
     clusters = _log_clusters(windows, points, len(r))

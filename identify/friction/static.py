@@ -173,7 +173,8 @@ def fit_static(points: pd.DataFrame, where: str = "logs", offsets: bool | str = 
             warnings_module.simplefilter("ignore", RuntimeWarning)
             trial = fit_least_squares(residual, static_parameters(Fc, Fs_excess, float(vs), sigma2)
                                       + [Parameter(n, 0.0, "N") for n in names],
-                                      expressions={"Fs": "Fc + Fs_excess"}, x_scale="jac")
+                                      expressions={"Fs": "Fc + Fs_excess"}, x_scale="jac",
+                                      linear={n: (which == k).astype(float) for k, n in enumerate(names)})
         if result is None or trial.chisqr < result.chisqr:
             result = trial
     warnings += [f"static map: {w}" for w in result.warnings]

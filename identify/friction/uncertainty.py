@@ -13,18 +13,20 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from ..covariance import Jacobian, resolved_jacobian
 
-def jacobian(residual: Callable[[np.ndarray], np.ndarray], x: np.ndarray, rel_step: float = 1e-4) -> np.ndarray:
-    """Central-difference Jacobian d residual / d x at x (steps rel_step |x|)."""
-    x = np.asarray(x, dtype=float)
-    cols = []
-    for i in range(x.size):
-        h = rel_step * max(abs(x[i]), 1e-12)
-        xp, xm = x.copy(), x.copy()
-        xp[i] += h
-        xm[i] -= h
-        cols.append((residual(xp) - residual(xm)) / (2 * h))
-    return np.column_stack(cols)
+#: the agreement of the differences with h and 2h that resolves a column of the simulated windows'
+#: residual (:func:`jacobian`)
+SIMULATION_RTOL = 1e-2
+
+
+def jacobian(residual: Callable[[np.ndarray], np.ndarray], x: np.ndarray, floor: np.ndarray, *,
+             lower: np.ndarray | None = None, upper: np.ndarray | None = None, rel_step: float = 1e-4) -> Jacobian:
+    """The Jacobian d residual / d x at x, resolved (:func:`servopneu.identify.covariance.resolved_jacobian`):
+    central steps rel_step max(|x|, floor) within the bounds, each column checked against rounding (a
+    parameter at or near 0, sigma1 or Fs - Fc on their bound, keeps a step of rel_step floor). rel_step
+    1e-4: the residual is a simulation on a fixed grid, whose rounding exceeds that of a formula."""
+    return resolved_jacobian(residual, x, floor, rel_step=rel_step, lower=lower, upper=upper, rtol=SIMULATION_RTOL)
 
 
 def raised_to(cov: np.ndarray, floor: np.ndarray) -> np.ndarray:

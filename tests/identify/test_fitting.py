@@ -20,7 +20,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from servopneu.identify.fitting import FitError, FitResult, fit_least_squares
+from servopneu.identify.covariance import RESOLVED_RTOL
+from servopneu.identify.fitting import FitError, FitResult, covariance_at, fit_least_squares
 from servopneu.plant.errors import InputError
 from servopneu.plant.parameters import POSITIVE, Bounds, Parameter
 
@@ -168,30 +169,116 @@ def test_expression_constraint_holds_and_its_stderr_is_propagated():
     assert r2["Fs"].stderr == pytest.approx(sigma / math.sqrt(n), rel=1e-6)
 
 
-def test_a_parameter_fitted_to_zero_keeps_its_standard_errors():
-    """A force offset b whose optimum is ~1e-10 N on a residual of ~40 N (the map refitted after its offsets
-    were removed): the relative finite-difference step DIFF_STEP |b| is below one ulp of the residual and
-    lmfit's Jacobian gets a zero column. The covariance recomputed with central differences must equal the
-    ordinary least-squares one, s^2 (X^T X)^-1, s^2 = RSS/(n - p) (any regression text), derived ones by
-    the linear propagation."""
-    rng = np.random.default_rng(3)
+def _offset_problem(seed: int):
+    """y = 40 N + c x + b + noise, the noise made orthogonal to the model (so that the optimum is b = 0,
+    c = 2 exactly): a force offset b on a residual built from forces of ~40 N."""
+    rng = np.random.default_rng(seed)
     x = np.linspace(0.0, 1.0, 60)
     X = np.c_[np.ones_like(x), x]
     noise = 0.2 * rng.standard_normal(x.size)
-    noise -= X @ np.linalg.lstsq(X, noise, rcond=None)[0]      # orthogonal to the model: b lands at 1e-10
-    y = 40.0 + 2.0 * x + 1e-10 + noise
+    noise -= X @ np.linalg.lstsq(X, noise, rcond=None)[0]
 
     def res(p):
-        return 40.0 + p["c"] * x + p["b"] - y
+        return 40.0 + p["c"] * x + p["b"] - (40.0 + 2.0 * x + noise)
+    return res, X
 
-    pars = [Parameter("b", 0.0, "N"), Parameter("c", 1.0, "N"), Parameter("c_plus_b", 1.0, "N")]
-    r = fit_least_squares(res, pars, expressions={"c_plus_b": "c + b"})
+
+@pytest.mark.parametrize("b", [0.0, 1e-10, 3e-8])
+@pytest.mark.parametrize("declared", [False, True])
+def test_covariance_at_an_offset_near_zero_is_the_ordinary_least_squares_one(b, declared):
+    """At fixed points b = 0, 1e-10 and 3e-8 N, where a step relative to |b| is at or below one ulp of a
+    residual built from 40 N forces (lmfit's Jacobian column came out 0 or 13.96 instead of 1), the
+    covariance with the offset's scale 1 N equals the ordinary least-squares one, s^2 (X^T X)^-1 with s^2 = RSS / (n - p) (any
+    regression text), by finite differences and with the offset's column declared linear; the
+    derived c + b by linear propagation."""
+    res, X = _offset_problem(3)
+    pars = [Parameter("b", b, "N"), Parameter("c", 2.0, "N"), Parameter("c_plus_b", 2.0, "N")]
+    found = covariance_at(res, pars, expressions={"c_plus_b": "c + b"}, scales={"b": 1.0},
+                          linear={"b": np.ones(X.shape[0])} if declared else None)
+    r = res({"b": b, "c": 2.0})
+    cov = float(r @ r) / (X.shape[0] - 2) * np.linalg.inv(X.T @ X)
+    assert found.warnings == () and found.names == ("b", "c")
+    np.testing.assert_allclose(found.matrix, cov, rtol=1e-6)
+    assert found.stderr["b"] == pytest.approx(math.sqrt(cov[0, 0]), rel=1e-6)
+    assert found.stderr["c_plus_b"] == pytest.approx(math.sqrt(cov[0, 0] + cov[1, 1] + 2 * cov[0, 1]), rel=1e-6)
+
+
+@pytest.mark.parametrize("seed", [3, 11])
+def test_a_parameter_fitted_to_zero_keeps_its_standard_errors(seed):
+    """Wherever the solver stops near b = 0 (last-bit behaviour), the fit's covariance is the ordinary
+    least-squares one."""
+    res, X = _offset_problem(seed)
+    r = fit_least_squares(res, [Parameter("b", 0.0, "N"), Parameter("c", 1.0, "N")])
     assert abs(r["b"].value) < 1e-6 and r["c"].value == pytest.approx(2.0, rel=1e-6)
     assert not any("not estimable" in w for w in r.warnings)
-    cov = float(noise @ noise) / (x.size - 2) * np.linalg.inv(X.T @ X)
-    np.testing.assert_allclose(r.covariance, cov, rtol=1e-5)
-    assert r["b"].stderr == pytest.approx(math.sqrt(cov[0, 0]), rel=1e-5)
-    assert r["c_plus_b"].stderr == pytest.approx(math.sqrt(cov[0, 0] + cov[1, 1] + 2 * cov[0, 1]), rel=1e-5)
+    cov = r.chisqr / (X.shape[0] - 2) * np.linalg.inv(X.T @ X)
+    np.testing.assert_allclose(r.covariance, cov, rtol=1e-6)
+    assert r["b"].stderr == pytest.approx(math.sqrt(cov[0, 0]), rel=1e-6)
+
+
+@pytest.mark.parametrize("a, b", [(3.0, 0.0), (0.7, 1e-9), (5.0, 2.5)])
+@pytest.mark.parametrize("scaled", [False, True])
+def test_covariance_at_a_nonlinear_point_uses_the_analytic_jacobian(a, b, scaled):
+    """y = a exp(-b t): J = [exp(-b t), -a t exp(-b t)] analytically; at b = 0 (no scale from the value)
+    the step rests on the floor, and the covariance matches s^2 (J^T J)^-1 of the analytic J: to 1e-6 with
+    b's scale given (1/s), to the accuracy the column check promises without (b = 1e-9 then sets the
+    step's floor, and its column is resolved to RESOLVED_RTOL)."""
+    rng = np.random.default_rng(int(1e3 * a))
+    t = np.linspace(0.0, 2.0, 41)
+    y = 3.0 * np.exp(-1.5 * t) + 0.05 * rng.standard_normal(t.size)
+
+    def res(v):
+        return v["a"] * np.exp(-v["b"] * t) - y
+
+    found = covariance_at(res, [Parameter("a", a, "m"), Parameter("b", b, "1/s")],
+                          scales={"b": 1.0} if scaled else None)
+    J = np.c_[np.exp(-b * t), -a * t * np.exp(-b * t)]
+    rr = res({"a": a, "b": b})
+    np.testing.assert_allclose(found.matrix, float(rr @ rr) / (t.size - 2) * np.linalg.inv(J.T @ J),
+                               rtol=1e-6 if scaled else 4 * RESOLVED_RTOL)
+
+
+def test_a_column_below_one_ulp_is_reported_not_used():
+    """A floor of 1e-22 N puts every step tried (up to 6e-14 N) within a few ulps of a 40 N residual: no
+    standard errors and a warning naming b, instead of a quantised column."""
+    res, _ = _offset_problem(3)
+    found = covariance_at(res, [Parameter("b", 0.0, "N"), Parameter("c", 2.0, "N")], scales={"b": 1e-22})
+    assert found.matrix is None and found.stderr == {}
+    assert len(found.warnings) == 1 and "covariance not estimable" in found.warnings[0]
+    assert " of b " in found.warnings[0] or "with b " in found.warnings[0]
+
+
+def test_a_parameter_the_residual_ignores_is_named():
+    found = covariance_at(lambda v: decay(v), [Parameter("a", 3.0, "m"), Parameter("b", 1.5, "1/s"),
+                                               Parameter("unused", 1.0, "m")])
+    assert found.matrix is None
+    assert found.warnings == ("covariance not estimable: the residual does not change with unused "
+                              "(steps up to 0.0606 m): no standard errors",)
+
+
+def test_a_column_declared_linear_is_checked():
+    """A wrong exact column is a programming error of the caller, not silently used."""
+    with pytest.raises(ValueError, match="not linear"):
+        covariance_at(decay, [Parameter("a", 3.0, "m"), Parameter("b", 1.5, "1/s")], linear={"a": np.ones(X.size)})
+
+
+def test_a_parameter_on_its_bound_gets_a_one_sided_column():
+    """Fs_excess = 0 on its lower bound 0: the residual is not evaluated below it, and the one-sided
+    second-order column still gives the ordinary least-squares covariance of the linear model."""
+    v = np.linspace(0.1, 1.0, 12)
+    rng = np.random.default_rng(5)
+    force = 30.0 + 0.0 * np.exp(-v / 0.2) + 0.3 * rng.standard_normal(v.size)
+    seen = []
+
+    def res(p):
+        seen.append(p["e"])
+        return p["Fc"] + p["e"] * np.exp(-v / 0.2) - force
+
+    found = covariance_at(res, [Parameter("Fc", 30.0, "N"), Parameter("e", 0.0, "N", bounds=POSITIVE)])
+    assert min(seen) >= 0.0
+    X = np.c_[np.ones_like(v), np.exp(-v / 0.2)]
+    rr = res({"Fc": 30.0, "e": 0.0})
+    np.testing.assert_allclose(found.matrix, float(rr @ rr) / (v.size - 2) * np.linalg.inv(X.T @ X), rtol=1e-6)
 
 
 def test_fixed_parameters_stay_and_have_no_stderr():

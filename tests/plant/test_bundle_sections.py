@@ -123,7 +123,7 @@ def test_create_writes_rig_and_the_section_with_provenance(tmp_path):
     assert sha256_file(log) == hashlib.sha256(log.read_bytes()).hexdigest()
     loaded = Bundle.load(path)
     assert loaded == Bundle(RIG, VALVE) and loaded.friction is None
-    assert sorted(p.name for p in path.parent.iterdir()) == ["b.json"]  # no temporary left
+    assert sorted(p.name for p in path.parent.iterdir()) == [".b.json.lock", "b.json"]  # no temporary left
 
 
 def test_replace_valve_in_full_bundle_leaves_friction_and_rig_byte_identical(tmp_path):
@@ -194,7 +194,7 @@ def test_rig_mismatch_is_an_error_and_the_file_is_unchanged(tmp_path):
     assert message.startswith(f"{path}: rig.stroke: ")  # the first differing key, in field order
     assert "1.0" in message and "0.5" in message and "\n" not in message
     assert _sha(path) == digest
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["b.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".b.json.lock", "b.json"]
 
 
 @pytest.mark.parametrize("text, expected", [
@@ -244,7 +244,7 @@ def test_os_error_while_writing_leaves_the_file(tmp_path, monkeypatch):
     with pytest.raises(OSError):
         write_bundle_section(path, "friction", OTHER_FRICTION, rig=RIG)
     assert _sha(path) == digest
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["b.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".b.json.lock", "b.json"]
     assert bundle_section_module.atomic_write_text  # the write goes through the atomic writer
 
 
@@ -270,9 +270,15 @@ def test_bundle_written_by_main_still_loads_and_takes_a_section(tmp_path):
     src = Path(__file__).parent / "data" / "bundle_main_0d004ed.json"
     old = Bundle.load(src)
     # Bundle.paper()'s valve is a least-squares fit made at import: another LAPACK build moves its
-    # coefficients by ~1e-13 relative (numpy 2.4.6 here), so the sections compare to rounding
+    # coefficients in their last bits (~1e-13 relative with numpy 2.4.6), by how much depends on the
+    # fit's conditioning; what the map fixes is its mass flow, compared over the whole map to 1e-9
     assert old.rig == PAPER.rig and old.friction == PAPER.friction
-    assert _floats(old.valve.to_dict()) == pytest.approx(_floats(PAPER.valve.to_dict()), rel=1e-10, abs=1e-15)
+    p = np.linspace(RIG.atmospheric_pressure, RIG.supply_pressure, 41)[:, None]
+    u = np.linspace(-5.0, 5.0, 81)[None, :]
+    for chamber in (1, 2):
+        np.testing.assert_allclose(old.valve.mass_flow(chamber, p, u), PAPER.valve.mass_flow(chamber, p, u),
+                                   rtol=1e-9, atol=1e-9 * float(np.abs(PAPER.valve.mass_flow(1, p, u)).max()))
+    assert _floats(old.valve.to_dict()) == pytest.approx(_floats(PAPER.valve.to_dict()), rel=1e-6, abs=1e-12)
     assert _without_floats(old.valve.to_dict()) == _without_floats(PAPER.valve.to_dict())
     assert old.valve.fit["method"].startswith("least squares")
     assert old.provenance["source"] == "Bundle.paper()" and "sections" not in old.provenance
