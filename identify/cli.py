@@ -9,13 +9,17 @@ Only the chosen subcommand is configured, and what a subcommand needs is importe
 runs: ``identify --help`` imports neither pandas nor the plant (numba).
 
 Exit status: 0 success; 2 bad input or usage, with one line ``identify: error: ...`` on
-stderr and no traceback; 1 anything else (a bug), with the traceback.
+stderr and no traceback; 1 anything else (a bug), with the traceback; 130 interrupted (Ctrl-C),
+with one line saying what was left (``identify: interrupted; bundle.json unchanged``). The program
+is installed as ``identify`` and as ``servopneu`` (ImageMagick also has an ``identify``); messages
+name the one the user typed.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 import traceback
 import warnings
@@ -24,6 +28,23 @@ from types import MappingProxyType
 from typing import Any, NamedTuple
 
 PROG = "identify"
+#: the names the program is installed under (pyproject [project.scripts])
+PROGRAM_NAMES = ("identify", "servopneu")
+#: exit status of a run stopped by Ctrl-C (128 + SIGINT, as a shell reports it)
+INTERRUPTED = 130
+
+
+def program_name() -> str:
+    """The name the user ran the program by: ``identify`` or ``servopneu`` (``identify`` otherwise,
+    e.g. for ``python -m servopneu.identify``).
+
+    Returns
+    -------
+    str
+    """
+    name = os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else PROG
+    name = name.removesuffix(".exe").removesuffix("-script.py")
+    return name if name in PROGRAM_NAMES else PROG
 
 
 class _Parser(argparse.ArgumentParser):
@@ -63,11 +84,14 @@ def add_executor_arguments(parser: argparse.ArgumentParser, what: str) -> None:
     parser : the subcommand's parser.
     what : what runs in parallel, for the help ("the Monte Carlo runs").
     """
+    from .executor import executor_argument, jobs_argument
+
     where = parser.add_mutually_exclusive_group()
-    where.add_argument("--jobs", type=int, default=1, metavar="N",
+    where.add_argument("--jobs", type=jobs_argument, default=1, metavar="N",
                        help=f"local processes for {what} (default 1: this process)")
-    where.add_argument("--executor", default=None, metavar="dask://HOST:PORT",
-                       help=f"run {what} on a Dask scheduler (pip install -e '.[dask]')")
+    where.add_argument("--executor", type=executor_argument, default=None, metavar="dask://HOST:PORT",
+                       help=f"run {what} on a Dask scheduler (pip install -e '.[dask]'); checked to answer "
+                            f"before the work starts")
 
 
 def _configure_inspect(parser: argparse.ArgumentParser) -> None:
@@ -88,7 +112,7 @@ def _run_inspect(args: argparse.Namespace) -> int:
     print(json.dumps(report.document(), indent=2) if args.json else report)
     if report.problems:
         # the report is on stdout; the exit status lets scripts stop on an unusable log
-        print(f"{PROG}: error: {report.problems[0]}"
+        print(f"{program_name()}: error: {report.problems[0]}"
               + (f" (and {len(report.problems) - 1} more)" if len(report.problems) > 1 else ""), file=sys.stderr)
         return 2
     return 0
@@ -99,7 +123,12 @@ def _configure_simulate(parser: argparse.ArgumentParser) -> None:
 
     parser.add_argument("--synthetic-rig", default="paper", choices=sorted(RIGS), metavar="NAME",
                         help=f"synthetic rig: {', '.join(sorted(RIGS))} (default paper)")
-    parser.add_argument("--out", default="servopneu-data", metavar="DIR", help="output directory (default servopneu-data)")
+    from .outputs import output_folder
+
+    parser.add_argument("--out", default="servopneu-data", type=output_folder, metavar="DIR",
+                        help="output directory (default servopneu-data)")
+    parser.add_argument("--force", action="store_true",
+                        help="replace another data set in DIR (its truth, manifest and logs); without it that is refused")
     parser.add_argument("--experiments", default=",".join(EXPERIMENTS), metavar="LIST",
                         help=f"comma-separated subset of {','.join(EXPERIMENTS)} (default all)")
     parser.add_argument("--format", dest="fmt", default="workbench", choices=FORMATS,
@@ -110,8 +139,19 @@ def _configure_simulate(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_simulate(args: argparse.Namespace) -> int:
+    from servopneu.datasets import EXPERIMENTS
+
+    from .outputs import dataset_replacement
     from .simulate import format_simulation, simulate_dataset
 
+    names = tuple(e.strip() for e in args.experiments.split(",") if e.strip())
+    if all(n in EXPERIMENTS for n in names):   # (unknown names: the generator's own error)
+        lines, remove = dataset_replacement(args.out, rig=args.synthetic_rig, seed=args.seed, experiments=names,
+                                            fmt=args.fmt, quick=not args.full, force=args.force)
+        for path in remove:
+            path.unlink()
+        for line in lines:
+            print(line)
     simulation = simulate_dataset(args.synthetic_rig, args.out, args.experiments, seed=args.seed, fmt=args.fmt,
                                   quick=not args.full, progress=lambda line: print(f"  wrote {line}"))
     for line in format_simulation(simulation):
@@ -146,7 +186,7 @@ SUBCOMMANDS: Mapping[str, Subcommand] = MappingProxyType({
 })
 
 
-def build_parser(only: Collection[str] | None = None) -> argparse.ArgumentParser:
+def build_parser(only: Collection[str] | None = None, prog: str = PROG) -> argparse.ArgumentParser:
     """The ``identify`` argument parser.
 
     Parameters
@@ -154,13 +194,14 @@ def build_parser(only: Collection[str] | None = None) -> argparse.ArgumentParser
     only : configure the arguments of these subcommands only (None: all). The others are
         still listed by ``--help``; configuring one may import what it needs (``simulate``
         imports the data-set generator for its choices).
+    prog : the program name in usage and messages (``identify`` or ``servopneu``)
 
     Returns
     -------
     argparse.ArgumentParser
         Usage errors raise :class:`~.errors.UsageError` instead of exiting.
     """
-    parser = _Parser(prog=PROG, description="servopneu calibration workbench: rig logs to a calibrated bundle")
+    parser = _Parser(prog=prog, description="servopneu calibration workbench: rig logs to a calibrated bundle")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     commands.required = True
     for name, sub in SUBCOMMANDS.items():
@@ -175,7 +216,7 @@ def _print_warning(message: warnings.WarningMessage) -> None:
     from .logs.errors import LogWarning
 
     if issubclass(message.category, LogWarning):
-        print(f"{PROG}: warning: {message.message}", file=sys.stderr)
+        print(f"{program_name()}: warning: {message.message}", file=sys.stderr)
     else:
         print(warnings.formatwarning(message.message, message.category, message.filename, message.lineno),
               end="", file=sys.stderr)
@@ -199,7 +240,7 @@ def _failed(exc: Exception, caught: list[warnings.WarningMessage]) -> int:
     for message in caught:
         _print_warning(message)
     caught.clear()
-    print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
+    print(f"{program_name()}: error: {_one_line(exc)}", file=sys.stderr)
     return 2
 
 
@@ -213,23 +254,34 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        The exit status: 0 success, 2 bad input or usage, 1 a bug.
+        The exit status: 0 success, 2 bad input or usage, 1 a bug, 130 interrupted (Ctrl-C).
     """
     argv = list(sys.argv[1:] if argv is None else argv)
+    prog = program_name()
     # the subcommand is the first argument that is not an option (the top level has only -h)
     chosen = next((a for a in argv if not a.startswith("-")), None)
     try:
-        args = build_parser(only=() if chosen is None else (chosen,)).parse_args(argv)
+        args = build_parser(only=() if chosen is None else (chosen,), prog=prog).parse_args(argv)
     except SystemExit as exc:  # --help and friends
         return int(exc.code or 0) if not isinstance(exc.code, str) else 2
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted; nothing written", file=sys.stderr)
+        return INTERRUPTED
     except Exception as exc:
         return _failed(exc, [])
     from .logs.errors import LogWarning
+    from .outputs import interrupted_state, snapshot
 
+    # what the command may write, as it is now: after Ctrl-C the one line says whether it changed
+    outputs = {path: snapshot(path) for path in (getattr(args, "output", None), getattr(args, "out", None)) if path}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", LogWarning)
         try:
             return int(args.run(args))
+        except KeyboardInterrupt:
+            caught.clear()
+            print(f"{prog}: interrupted; {interrupted_state(outputs)}", file=sys.stderr)
+            return INTERRUPTED
         except Exception as exc:
             return _failed(exc, caught)
         finally:

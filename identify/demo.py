@@ -69,7 +69,8 @@ def format_table(rows: list[tuple[str, float, float, float | None, float | None,
     return lines
 
 
-def run_demo(out_dir: str | Path = "servopneu-demo", progress: Callable[[str], None] = print) -> dict[str, Any]:
+def run_demo(out_dir: str | Path = "servopneu-demo", progress: Callable[[str], None] = print, *,
+             force: bool = False) -> dict[str, Any]:
     """Run the embedded default end to end.
 
     Parameters
@@ -78,6 +79,8 @@ def run_demo(out_dir: str | Path = "servopneu-demo", progress: Callable[[str], N
         Folder for ``bundle.json`` and the validation's files.
     progress : callable
         Called with one line per stage.
+    force : bool
+        Replace a ``bundle.json`` of another rig in ``out_dir`` (refused otherwise, before any work).
 
     Returns
     -------
@@ -85,14 +88,17 @@ def run_demo(out_dir: str | Path = "servopneu-demo", progress: Callable[[str], N
         ``bundle`` (path), ``truth`` (the data set's truth.json), ``validation`` (:class:`~.core.Validation`), ``table`` (rows of
         :func:`parameter_table`), ``written`` (the validation's files).
     """
-    from servopneu.datasets import default_dataset
+    from servopneu.datasets import default_dataset, get_rig
     from servopneu.identify.friction import identify_friction
     from servopneu.identify.valve import identify_valve, write_valve_bundle
     from servopneu.plant import Bundle, write_bundle_section
 
+    from .outputs import demo_replacement
     from .validate import validate_bundle, write_outputs
 
     out = Path(out_dir)
+    for line in demo_replacement(out, get_rig("paper").truth.rig, force=force):
+        progress(line)
     out.mkdir(parents=True, exist_ok=True)
     clock = time.perf_counter()
 
@@ -134,8 +140,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser : argparse.ArgumentParser
         The ``demo`` subcommand's parser: ``--out DIR``.
     """
-    parser.add_argument("--out", default="servopneu-demo", metavar="DIR",
+    from .outputs import output_folder
+
+    parser.add_argument("--out", default="servopneu-demo", metavar="DIR", type=output_folder,
                         help="folder for bundle.json and the validation report (default servopneu-demo)")
+    parser.add_argument("--force", action="store_true",
+                        help="replace a bundle.json of another rig in DIR (without it: refused)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -151,7 +161,7 @@ def run(args: argparse.Namespace) -> int:
     int
         Exit status 0 (bad input raises an InputError, which the command turns into status 2).
     """
-    result = run_demo(args.out)
+    result = run_demo(args.out, force=args.force)
     print()
     for line in format_table(result["table"]):
         print(line)

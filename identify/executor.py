@@ -105,13 +105,80 @@ def dask_address(executor: str) -> str:
     return address
 
 
+def jobs_argument(value: str) -> int:
+    """``type=`` of ``--jobs N``: refused when parsing, before any work.
+
+    Parameters
+    ----------
+    value : the text given
+
+    Returns
+    -------
+    int : the count (>= 1)
+
+    Raises
+    ------
+    argparse.ArgumentTypeError : not a whole number of at least 1.
+    """
+    import argparse
+
+    try:
+        return check_jobs(int(value))
+    except (ValueError, UsageError):
+        raise argparse.ArgumentTypeError(f"expected a whole number of processes >= 1, found {value!r}") from None
+
+
+def executor_argument(value: str) -> str:
+    """``type=`` of ``--executor dask://HOST:PORT``: the address's form, dask.distributed installed and
+    the scheduler's port answering (a TCP connection within :data:`DASK_CONNECT_TIMEOUT`), checked when
+    parsing, before any work.
+
+    Parameters
+    ----------
+    value : the text given
+
+    Returns
+    -------
+    str : ``value``
+
+    Raises
+    ------
+    argparse.ArgumentTypeError : a malformed address, no dask.distributed, or nothing listening there.
+    """
+    import argparse
+    import importlib.util
+    import socket
+
+    try:
+        address = dask_address(value)
+    except UsageError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("--executor: ")) from None
+    if importlib.util.find_spec("distributed") is None:
+        raise argparse.ArgumentTypeError(f"{value}: needs dask.distributed, which is not installed "
+                                         "(pip install -e '.[dask]')")
+    host, _, port = address.split("://", 1)[1].rpartition(":")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=DASK_CONNECT_TIMEOUT).close()
+    except OSError as exc:
+        raise argparse.ArgumentTypeError(f"{value}: no Dask scheduler answers at {address} "
+                                         f"({exc.strerror or exc})") from None
+    return value
+
+
+def _ignore_interrupts() -> None:
+    """A local worker leaves Ctrl-C to the command (which stops the pool): no traceback per worker."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _local_pool(jobs: int) -> ProcessPoolExecutor:
     if "forkserver" in multiprocessing.get_all_start_methods():
         context = multiprocessing.get_context("forkserver")
         context.set_forkserver_preload(list(WORKER_PRELOAD))
     else:  # pragma: no cover - Windows and macOS without forkserver
         context = multiprocessing.get_context("spawn")
-    return ProcessPoolExecutor(max_workers=jobs, mp_context=context)
+    return ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_ignore_interrupts)
 
 
 @contextmanager
@@ -171,8 +238,18 @@ def open_executor(jobs: int | None = 1, executor: str | Executor | None = None) 
     pool = _local_pool(jobs)
     try:
         yield pool
-    finally:
+    except KeyboardInterrupt:
+        # Ctrl-C: do not wait for the running tasks (minutes of fitting); the workers ignore SIGINT, so
+        # they are ended here (the pool has no public way to end running tasks before Python 3.14)
+        processes = getattr(pool, "_processes", None) or {}
+        for process in list(processes.values()):
+            process.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    except BaseException:
         pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True, cancel_futures=True)
 
 
 def map_tasks(fn: Callable[[T], R], tasks: Iterable[T], executor: Executor,

@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..cli import add_executor_arguments
+from ..cli import add_executor_arguments, program_name
+from ..outputs import output_folder
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -20,7 +21,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     add_executor_arguments(parser, "the rigs (one task per rig)")
     parser.add_argument("--only", metavar="STEPS", help="comma-separated subset of valve,friction,validate (default all)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the validation replay's sensor noise (default 0)")
-    parser.add_argument("--out", metavar="DIR", help="folder for batch.json and batch.csv (default: the manifest's)")
+    parser.add_argument("--out", metavar="DIR", type=output_folder, help="folder for batch.json and batch.csv (default: the manifest's)")
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
 
 
@@ -48,5 +49,5 @@ def run(args: argparse.Namespace) -> int:
     status = result.exit_status
     if status:
         failed = [r.name for r in result.rigs if r.status != "ok"]
-        print(f"identify: error: {len(failed)} of {len(result.rigs)} rigs failed: {', '.join(failed)}", file=sys.stderr)
+        print(f"{program_name()}: error: {len(failed)} of {len(result.rigs)} rigs failed: {', '.join(failed)}", file=sys.stderr)
     return status

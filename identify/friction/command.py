@@ -16,12 +16,13 @@ from pathlib import Path
 from servopneu.plant import write_bundle_section
 
 from ..cli import add_executor_arguments, add_log_arguments
+from ..outputs import bundle_output
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``identify friction``."""
     add_log_arguments(parser)
-    parser.add_argument("-o", "--output", metavar="BUNDLE",
+    parser.add_argument("-o", "--output", metavar="BUNDLE", type=bundle_output,
                         help="bundle file: created, or only its friction section replaced")
     parser.add_argument("--asymmetric", action="store_true",
                         help="also fit the friction-velocity map per direction (reported; the bundle stays symmetric); "

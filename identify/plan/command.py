@@ -17,7 +17,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     None
     """
     parser.add_argument("--rig", metavar="RIG", required=True, help="rig file (TOML) of the rig to plan for")
-    parser.add_argument("--out", default="plan", metavar="DIR", help="output directory (default plan)")
+    from ..outputs import output_folder
+
+    parser.add_argument("--out", default="plan", metavar="DIR", type=output_folder, help="output directory (default plan)")
+    parser.add_argument("--force", action="store_true",
+                        help="remove an older plan's runs in DIR that this plan does not have (without it: refused)")
     parser.add_argument("--only", metavar="LIST", help="comma-separated subset of valve,motion,presliding,tracking")
     parser.add_argument("--dead-zone", type=float, metavar="V", help="the valve's dead zone as known [V] (default 0.2)")
     parser.add_argument("--max-speed", type=float, metavar="M_S", help="no reference faster [m/s] (default 1)")
@@ -42,11 +46,17 @@ def run(args: argparse.Namespace) -> int:
     ------
     InputError : a bad rig file or setting, or a rig that cannot fit a plan (exit 2)
     """
+    from ..outputs import plan_replacement
     from .plan import make_plan
     from .write import write_plan
 
     plan = make_plan(args.rig, only=args.only, dead_zone_guess=args.dead_zone, max_speed=args.max_speed,
                      u_max=args.u_max, nominal_flow=args.nominal_flow, stroke_margin=args.stroke_margin)
+    lines, remove = plan_replacement(args.out, [r.name for r in plan.runs], force=args.force)
+    for path in remove:
+        path.unlink()
+    for line in lines:
+        print(line)
     paths = write_plan(plan, args.out)
     print(plan.summary())
     print(f"wrote {len(paths)} files to {args.out} (read {paths[-1]} first)")

@@ -18,7 +18,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
     add_log_arguments(parser)
     parser.add_argument("--bundle", required=True, metavar="B", help="the bundle to validate (needs valve and friction)")
-    parser.add_argument("--out", required=True, metavar="DIR",
+    from ..outputs import output_folder
+
+    parser.add_argument("--out", required=True, metavar="DIR", type=output_folder,
                         help="folder for report.html, metrics.json and one CSV per log (other files are left alone)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the replay's sensor noise (default 0)")
     parser.add_argument("--monte-carlo", type=int, default=0, metavar="N",

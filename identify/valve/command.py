@@ -17,9 +17,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     None
     """
     from servopneu.identify.cli import add_log_arguments
+    from servopneu.identify.outputs import bundle_output
 
     add_log_arguments(parser)
-    parser.add_argument("-o", "--output", metavar="BUNDLE",
+    parser.add_argument("-o", "--output", metavar="BUNDLE", type=bundle_output,
                         help="bundle to write the valve section into (created, or only its valve section replaced)")
     parser.add_argument("--model", default="auto", choices=("auto", "perondi-guenther", "iso6358"),
                         help="model family (default auto: the one of lower BIC; both are fitted and recorded)")
