@@ -356,3 +356,26 @@ def test_valve_dict_round_trip(valve):
     assert again.to_dict() == valve.to_dict()
     p = np.linspace(P_ATM, PS, 17)
     np.testing.assert_array_equal(again.mass_flow(1, p, 3.0), valve.mass_flow(1, p, 3.0))
+
+
+def test_the_paper_map_is_stored_and_is_still_the_least_squares_fit_to_the_iso_valve():
+    """PerondiGuenther.paper() is stored, not fitted at import: computed, the fit moved in its last bits
+    with the BLAS kernel (OPENBLAS_CORETYPE) and numpy's SIMD level (AVX-512 vs AVX2), and with it the
+    paper rig's truth.json and every log simulated with it. It is the same numbers on every machine (the
+    bundle stored from main at 0d004ed) and still the fit that from_iso6358 computes, to 1e-9 of the
+    choked flow over the whole map."""
+    import json
+    from pathlib import Path
+
+    stored = json.loads((Path(__file__).parent / "data" / "bundle_main_0d004ed.json").read_text(encoding="utf-8"))
+    assert PerondiGuenther.paper().to_dict() == stored["valve"]
+    iso = ISO6358Valve.paper()
+    fresh = PerondiGuenther.from_iso6358(iso, order=5, anchor_pressure=iso.supply_pressure - 1.0e5)
+    p = np.linspace(iso.atmospheric_pressure, iso.supply_pressure, 61)[:, None]
+    u = np.linspace(-5.0, 5.0, 41)[None, :]
+    choked = float(np.abs(iso.mass_flow(1, np.array([iso.atmospheric_pressure]), 5.0)).max())
+    for chamber in (1, 2):
+        np.testing.assert_allclose(PerondiGuenther.paper().mass_flow(chamber, p, u), fresh.mass_flow(chamber, p, u),
+                                   rtol=0, atol=1e-9 * choked)
+    for key, value in fresh.fit["rms_deviation_fraction_of_choked_flow"].items():
+        assert PerondiGuenther.paper().fit["rms_deviation_fraction_of_choked_flow"][key] == pytest.approx(value, rel=1e-6)
