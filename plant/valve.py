@@ -22,6 +22,7 @@ from .errors import BundleError, InputError
 from .fitrecord import fit_section
 from .parameters import Parameter, check_keys, check_number
 from .rig import P_ATM, PAPER_SUPPLY_PRESSURE, RHO0
+from .valve_paper import PAPER_BRANCHES, paper_fit
 
 #: Measured nominal flow of the paper's MPYE-5-1/8 [m^3/s (ANR)] (paper, "The Pneumatic Positioning System").
 PAPER_NOMINAL_FLOW = 7.10e-3
@@ -29,15 +30,6 @@ PAPER_NOMINAL_FLOW = 7.10e-3
 PAPER_DEAD_ZONE = 0.2
 PAPER_COMMAND_RANGE = (-5.0, 5.0)
 PATHS = ("supply_to_chamber_1", "chamber_1_to_exhaust", "supply_to_chamber_2", "chamber_2_to_exhaust")
-#: PerondiGuenther.paper(): from_iso6358(ISO6358Valve.paper(), 5, anchor_pressure=6e5) stored, as computed at import
-#: it moved with the BLAS kernel and numpy's SIMD level (tests/plant/test_valve.py: still that fit); [kg/s], [-]
-_CHARGING = (0.013509344035484405, 0.032210471245595215, -0.17498655468474045, 0.7391282464520882,
-             -1.173016482867829, 0.6707477037471232)
-_DISCHARGING = (0.04360390424110891, -0.19812619936653642, 0.6036501272887449, -0.9477782263790134,
-                0.7356146378318198, -0.2231815064620765)
-_PAPER_BRANCHES = (_CHARGING, _DISCHARGING, _CHARGING, _DISCHARGING)
-_PAPER_FIT_RMS = (("chamber_1_positive_u", 0.01904603068145574), ("chamber_1_negative_u", 0.006377502199709771),
-                  ("chamber_2_positive_u", 0.006377502199709771), ("chamber_2_negative_u", 0.01904603068145574))
 
 
 class ValveKernel(NamedTuple):
@@ -439,11 +431,8 @@ class PerondiGuenther(ValveModel):
         PerondiGuenther
         """
         iso = ISO6358Valve.paper()
-        fit = {"method": "least squares to an ISO 6358 valve at full opening, P of degree 5",
-               "anchor_pressure": iso.supply_pressure - 1.0e5,
-               "rms_deviation_fraction_of_choked_flow": dict(_PAPER_FIT_RMS)}
         return cls(iso.opening, iso.supply_pressure, iso.atmospheric_pressure, iso.supply_temperature,
-                   iso.command_range, branches=_PAPER_BRANCHES, fit=fit)
+                   iso.command_range, branches=PAPER_BRANCHES, fit=paper_fit())
 
     def to_dict(self) -> dict[str, Any]:
         d = self._common_dict()
