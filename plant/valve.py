@@ -22,6 +22,8 @@ from .errors import BundleError, InputError
 from .fitrecord import fit_section
 from .parameters import Parameter, check_keys, check_number
 from .rig import P_ATM, PAPER_SUPPLY_PRESSURE, RHO0
+from .valve_flow import sonic_conductance_from_nominal_flow
+from .valve_paper import PAPER_BRANCHES, paper_fit
 
 #: Measured nominal flow of the paper's MPYE-5-1/8 [m^3/s (ANR)] (paper, "The Pneumatic Positioning System").
 PAPER_NOMINAL_FLOW = 7.10e-3
@@ -423,14 +425,15 @@ class PerondiGuenther(ValveModel):
 
         The pressure branches are least-squares fits (P of degree 5) to ``ISO6358Valve.paper()``, held
         to its flow at the nominal-flow point (7 bar abs supply, 6 bar abs chamber), so the map
-        passes 420 L/min there.
+        passes 420 L/min there; stored, so that the map is the same on every machine.
 
         Returns
         -------
         PerondiGuenther
         """
         iso = ISO6358Valve.paper()
-        return cls.from_iso6358(iso, order=5, anchor_pressure=iso.supply_pressure - 1.0e5)
+        return cls(iso.opening, iso.supply_pressure, iso.atmospheric_pressure, iso.supply_temperature,
+                   iso.command_range, branches=PAPER_BRANCHES, fit=paper_fit())
 
     def to_dict(self) -> dict[str, Any]:
         d = self._common_dict()
@@ -461,26 +464,6 @@ class PerondiGuenther(ValveModel):
             branches=tuple(tuple(pb[name]) if isinstance(pb[name], Sequence) else pb[name] for name in PATHS),
             fit=fit_section(data, where),
         )
-
-
-def sonic_conductance_from_nominal_flow(
-    q_nominal: float, b: float, m: float = 0.5, p_up: float = PAPER_SUPPLY_PRESSURE, dp: float = 1.0e5
-) -> float:
-    """Sonic conductance C [m^3/(s Pa)] that gives a nominal flow (ISO 6358 subsonic formula, NOTES.md;
-    FESTO rates nominal flow at 6 bar gauge, 1 bar drop).
-
-    Parameters
-    ----------
-    q_nominal : nominal flow [m^3/s ANR]
-    b : critical pressure ratio [-]; m : subsonic index [-]
-    p_up : upstream pressure [Pa absolute]; dp : pressure drop [Pa]
-
-    Returns
-    -------
-    float : C = q_nominal / (p_up psi((p_up - dp)/p_up)) [m^3/(s Pa)]
-    """
-    pr = (p_up - dp) / p_up
-    return q_nominal / (p_up * vf.iso6358_psi(pr, b, m))
 
 
 @dataclass(frozen=True)
