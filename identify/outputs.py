@@ -179,7 +179,7 @@ def demo_replacement(out: str | os.PathLike[str], rig: Any, *, force: bool) -> l
     if not path.exists():
         return []
     try:
-        same = Bundle.load(path).rig == rig
+        same = Bundle.load(path).rig.identity_difference(rig) is None
         what = "the previous demo's bundle" if same else "another rig's bundle"
     except BundleError:
         same, what = False, "a file that is not a valid bundle"

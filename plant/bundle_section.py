@@ -179,7 +179,8 @@ def write_bundle_section(path: str | os.PathLike[str], section: str, value: Valv
     """Write the ``valve`` or ``friction`` section of a bundle file; create the bundle if absent.
 
     Absent file: a new bundle with ``rig``, this section and provenance is written.
-    Existing file: it must be a valid bundle whose rig equals ``rig``; only ``section`` and this
+    Existing file: it must be a valid bundle of the same rig (geometry, mass and gas equal; a supply or
+    temperature more than 1 % apart is a warning, see :func:`_first_rig_difference`); only ``section`` and this
     section's provenance entry ``provenance.sections[section]`` are replaced, every other byte of the
     file stays as it was (a section not yet present is inserted in the order format, rig, valve,
     friction, provenance; what is written follows the file's line ending and indentation, non-ASCII

@@ -121,19 +121,19 @@ def test_simulate_command_refuses_before_simulating(tmp_path, capsys):
 
 
 def test_demo_refuses_another_rigs_bundle_before_the_work(tmp_path, capsys):
-    other = Bundle(RigGeometry(moving_mass=7.5, stroke=0.5))
+    other = Bundle(RigGeometry.paper().replace(moving_mass=7.5, stroke=0.5))
     path = other.save(tmp_path / "bundle.json")
     before = path.read_bytes()
     assert main(["demo", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert f"{path}: is another rig's bundle; the demo would replace it" in err and err.count("\n") == 1
     assert path.read_bytes() == before
-    assert demo_replacement(tmp_path, RigGeometry(moving_mass=7.5, stroke=0.5), force=False) == [
+    assert demo_replacement(tmp_path, RigGeometry.paper().replace(moving_mass=7.5, stroke=0.5), force=False) == [
         f"replacing {path} (the previous demo's bundle)"]
-    assert demo_replacement(tmp_path, RigGeometry(), force=True) == [f"replacing {path} (another rig's bundle)"]
+    assert demo_replacement(tmp_path, RigGeometry.paper(), force=True) == [f"replacing {path} (another rig's bundle)"]
     path.write_text("[]", encoding="utf-8")
     with pytest.raises(OutputError, match="is a file that is not a valid bundle"):
-        demo_replacement(tmp_path, RigGeometry(), force=False)
+        demo_replacement(tmp_path, RigGeometry.paper(), force=False)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -163,7 +163,7 @@ def test_plan_refuses_to_leave_an_older_plans_runs_and_removes_only_them_with_fo
 
 
 def test_plan_command_with_force_leaves_one_plan_and_the_users_files(tmp_path, capsys):
-    text = ros2_rig_toml(("y", "p1", "p2", "ps", "u", "y_ref"), rig=RigGeometry(), units={"u": (1.0, -5.0)},
+    text = ros2_rig_toml(("y", "p1", "p2", "ps", "u", "y_ref"), rig=RigGeometry.paper(), units={"u": (1.0, -5.0)},
                          controller={"KD": 40.0, "lambda": 20.0})
     rig = tmp_path / "rig.toml"
     rig.write_text(text, encoding="utf-8")
