@@ -10,6 +10,7 @@ states (:mod:`.replay`). Metrics come from :mod:`servopneu.identify.metrics`.
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import warnings
 from collections.abc import Sequence
@@ -33,7 +34,8 @@ from ..logs.reader import as_rig_file, read_log
 from ..logs.rigfile import REQUIRED_SIGNALS, RigFile, load_rig_file
 from . import montecarlo as mc
 from . import replay as rp
-from .reference import fit_reference
+from . import verdict as vd
+from .reference import fit_reference, white_noise_std
 
 #: shortest log that is validated [s]
 MIN_DURATION = 1.0
@@ -130,7 +132,8 @@ class Validation:
         Returns
         -------
         pandas.DataFrame
-            Columns: path, reference, friction_compensation, duration [s], tracking_rms_log,
+            Columns: path, verdict (reproduced, not reproduced, inconclusive: :mod:`.verdict`),
+            reference, friction_compensation, duration [s], tracking_rms_log,
             tracking_rms_sim [m], tracking_rms_ratio [1], tracking_max_log, tracking_max_sim [m],
             fit_y, fit_p1, fit_p2, fit_u [%], rms_y [m], rms_p1, rms_p2 [Pa], rms_u [V],
             kstep_fit_y, kstep_fit_p1, kstep_fit_p2 [%], kstep_rms_y [m], kstep_rms_p1,
@@ -144,7 +147,7 @@ class Validation:
         rows = []
         for log in self.logs:
             m = log.metrics
-            row = {"log": log.name, "path": log.path, "reference": m["reference"]["name"],
+            row = {"log": log.name, "path": log.path, "verdict": m["verdict"]["status"], "reference": m["reference"]["name"],
                    "friction_compensation": m["controller"]["settings"]["friction_compensation"],
                    "duration": m["duration_s"],
                    "tracking_rms_log": m["tracking"]["logged"]["rms_m"],
@@ -182,7 +185,9 @@ class Validation:
         dict
             ``format``, ``bundle`` (source, sections, provenance), ``settings``, ``logs`` (one
             object per validated log: path, name, duration_s, dt_s, reference, controller,
-            sensors, tracking, signals, holds, open_loop, counterfactual, warnings; ``monte_carlo``
+            sensors, tracking, signals, holds, open_loop, counterfactual, alternatives (replays with one
+            change: [{replay, tracking_rms_m}]), noise (position_m, pressure_pa, command_v,
+            command_replayed_v), verdict ({status, measures, reasons}: :func:`.verdict.judge`), warnings; ``monte_carlo``
             with a Monte Carlo, :func:`.montecarlo.summarise`),
             ``skipped`` ([{path, reason}]), ``warnings``.
         """
@@ -202,7 +207,8 @@ class Validation:
         list of str
             ``<stem>: tracking RMS logged .. mm, simulated .. mm (+x %); fit y .. %, p1 .. %, p2 .. %;
             compensation predicted .. mm vs .. mm without`` (with a Monte Carlo, a second line per log:
-            :func:`.montecarlo.summary_line`), then ``<path>: not validated: <reason>``
+            :func:`.montecarlo.summary_line`), its verdict (:func:`.verdict.summary_line`), then
+            ``<path>: not validated: <reason>``
             and ``warning: <line>``.
         """
         lines = []
@@ -217,6 +223,7 @@ class Validation:
                          f"without")
             if "monte_carlo" in m:
                 lines.append(mc.summary_line(log.name, m["monte_carlo"]))
+            lines.append(vd.summary_line(log.name, m["verdict"]))
         lines += [f"{s.path}: not validated: {s.reason}" for s in self.skipped]
         lines += [f"warning: {w}" for w in self.warnings]
         return lines
@@ -265,6 +272,16 @@ def _controller(frame: pd.DataFrame, rigfile: RigFile | None, bundle: Bundle, wh
     model.require("valve", f"replay the controller of {where} (its model_bundle)")
     model.require("friction", f"replay the controller of {where} (its model_bundle)")
     return settings, model, {"settings": settings.to_dict(), "source": source, "model": model_source}
+
+
+def _differs(model: Bundle, bundle: Bundle) -> bool:
+    """Whether the controller's model is another parameter set than the bundle (provenance aside)."""
+    if model is bundle:
+        return False
+    a, b = model.to_dict(), bundle.to_dict()
+    a.pop("provenance", None)
+    b.pop("provenance", None)
+    return a != b
 
 
 def _track(t: np.ndarray, y: np.ndarray, y_ref: np.ndarray) -> dict[str, float]:
@@ -360,14 +377,22 @@ def _validate_one(path: Path, shown: str, frame: pd.DataFrame, bundle: Bundle, r
                                                        "fraction_outside": metrics.fraction_outside_band(a, band)}
         else:
             open_loop["signals"][name]["whiteness"] = None
-    for name in ("p1", "p2"):
-        fit = signals[name]["fit_percent"]
-        if fit is not None and fit < 90.0:
-            warns.append(f"{where}: {name} fit {fit:.1f} % in the closed-loop replay (below 90 %); the open-loop "
-                         f"k-step check separates valve from friction errors")
+    noise_levels = {"y": math.hypot(sensors["position_std"], sensors["position_lsb"] / math.sqrt(12.0)),
+                    "p": math.hypot(sensors["pressure_std"], sensors["pressure_lsb"] / math.sqrt(12.0)),
+                    "u": white_noise_std(s["u"], 11), "u_sim": white_noise_std(simulated["u"], 11)}
+    spread = {"y": float(np.std(s["y"] - s["y_ref"])), "p1": float(np.std(s["p1"])), "p2": float(np.std(s["p2"])),
+              "u": float(np.std(s["u"]))}
+    alternatives = {f"friction_compensation = {str(not comp).lower()}": rms_other}
     ratio = tracking["rms_ratio"]
-    if not 0.85 <= ratio <= 1.15:
-        warns.append(f"{where}: simulated tracking RMS is {100 * (ratio - 1):+.0f} % off the logged one (outside ±15 %)")
+    if (not vd.TRACKING_BAND[0] <= ratio <= vd.TRACKING_BAND[1] and _differs(model, bundle)
+            and tracking["logged"]["rms_m"] > vd.NOISE_MULTIPLE * noise_levels["y"]):
+        # the run's controller may have run on the bundle under validation rather than its model_bundle
+        as_bundle = rp.replay(bundle, bundle, settings, grid, ref.samples, noise, seed)
+        alternatives["the bundle under validation as the controller's model (not its model_bundle)"] = \
+            _track(t, as_bundle["y_meas"].to_numpy(), s["y_ref"])["rms_m"]
+    verdict, verdict_warnings = vd.judge(where, tracking, signals, open_loop, noise_levels, spread, controller, dt,
+                                         alternatives)
+    warns += verdict_warnings
     series = pd.DataFrame({"t": t, "y_ref": s["y_ref"], "y_log": s["y"], "y_sim": simulated["y"], "p1_log": s["p1"],
                            "p1_sim": simulated["p1"], "p2_log": s["p2"], "p2_sim": simulated["p2"], "u_log": s["u"],
                            "u_sim": simulated["u"]}, columns=list(CSV_COLUMNS))
@@ -381,7 +406,11 @@ def _validate_one(path: Path, shown: str, frame: pd.DataFrame, bundle: Bundle, r
               "tracking": tracking, "signals": signals, "holds": holds, "open_loop": open_loop,
               "counterfactual": {"rms_with_compensation_m": with_c, "rms_without_compensation_m": without_c,
                                  "benefit": without_c / with_c if with_c > 0 else None,
-                                 "logged_setting": bool(comp)}}
+                                 "logged_setting": bool(comp)},
+              "alternatives": [{"replay": label, "tracking_rms_m": rms} for label, rms in alternatives.items()],
+              "noise": {"position_m": noise_levels["y"], "pressure_pa": noise_levels["p"],
+                        "command_v": noise_levels["u"], "command_replayed_v": noise_levels["u_sim"]},
+              "verdict": verdict}
     return LogValidation(shown, path.stem, record, series, acf, ol, other, tuple(warns), model)
 
 
