@@ -9,6 +9,9 @@ Measures and bands (per log):
   (simulated RMS <= :data:`NOISE_MULTIPLE` x the position noise).
 - closed-loop fit of p1 and p2 >= :data:`PRESSURE_FIT_MIN` (replayed sensor readings against
   the logged ones), and of the command u >= :data:`COMMAND_FIT_MIN`.
+- command noise ratio (white noise of the replayed command / of the logged one) inside
+  :data:`COMMAND_NOISE_RANGE`: the replayed loop passes the sensor noise to the valve with the
+  gain of the loop that ran.
 - 50 ms open-loop prediction of p1 and p2 (logged command, no controller) fit >=
   :data:`OPEN_LOOP_PRESSURE_FIT_MIN`.
 
@@ -43,7 +46,11 @@ OPEN_LOOP_PRESSURE_FIT_MIN = 97.0
 #: a signal within this multiple of its noise gives no test [1]
 NOISE_MULTIPLE = 3.0
 #: replayed / logged command noise outside this range: the replayed loop amplifies sensor noise differently [1]
+#: (1.2-1.4 with the controller that ran on the synthetic rigs of the tests, 2.3-11 with doubled KD and
+#: lambda or three times Kp)
 COMMAND_NOISE_RANGE = (0.5, 2.0)
+#: command noise below this fraction of the command's spread on both sides: no noise test [1]
+COMMAND_NOISE_FLOOR = 0.01
 
 REPRODUCED, NOT_REPRODUCED, INCONCLUSIVE = "reproduced", "not reproduced", "inconclusive"
 
@@ -156,14 +163,27 @@ def judge(where: str, tracking: Mapping[str, Any], signals: Mapping[str, Any], o
     if command["passed"] is False:
         warns.append(f"{where}: the replayed command u fits {command['value']:.1f} % against the logged one (below "
                      f"{COMMAND_FIT_MIN:g} %): the replayed controller does not issue the commands that ran")
+    gain = noise["u_sim"] / noise["u"] if noise["u"] > 0 else math.inf
+    g_lo, g_hi = COMMAND_NOISE_RANGE
+    if max(noise["u"], noise["u_sim"]) < COMMAND_NOISE_FLOOR * spread["u"]:
+        closed.append(_measure("command noise ratio", gain, "", f"{g_lo:g} to {g_hi:g}", None,
+                               "both commands are smooth: no test"))
+    else:
+        closed.append(_measure("command noise ratio", gain, "", f"{g_lo:g} to {g_hi:g}", g_lo <= gain <= g_hi,
+                               "white noise of the replayed / the logged command: the loop's gain on sensor noise"))
+        if not g_lo <= gain <= g_hi:
+            warns.append(f"{where}: the replayed command carries {gain:.2g}x the logged command's noise "
+                         f"({noise['u_sim']:.3g} V against {noise['u']:.3g} V; band {g_lo:g} to {g_hi:g}): the "
+                         "replayed loop passes sensor noise through with another gain than the one that ran")
     horizon = 1e3 * open_loop["horizon_s"]
     plant = [_fit_measure(f"{name} {horizon:.3g} ms open-loop fit", open_loop["signals"][name]["fit_percent"],
                           OPEN_LOOP_PRESSURE_FIT_MIN, spread[name], noise["p"]) for name in ("p1", "p2")]
     measures = closed + plant
     tested = [m for m in measures if m["passed"] is not None]
-    if not tested:
+    if not tested or (tested == [track] and at_noise and track["passed"]):
         status = INCONCLUSIVE
-        reasons.append("nothing this run does rises above the sensors' noise: record a run that moves")
+        reasons.append("the run stays within the sensors' noise (tracking error, pressures, command), and so does "
+                       "the replay: that tests little; record a run that moves the piston and the pressures")
     elif all(m["passed"] for m in tested):
         status = REPRODUCED
     else:
@@ -177,11 +197,13 @@ def judge(where: str, tracking: Mapping[str, Any], signals: Mapping[str, Any], o
                        "chamber volumes differ from the rig's")
     elif closed_failed:
         missed = ", ".join(shown(m) for m in closed_failed)
-        if all(m["passed"] for m in plant):
+        plant_fits = all(m["passed"] for m in plant)
+        if plant_fits:
             lead = (f"the bundle predicts the plant open loop ({horizon:.3g} ms pressure fit {fits}, band >= "
                     f"{OPEN_LOOP_PRESSURE_FIT_MIN:g} %) but not the closed loop ({missed})")
         else:
-            lead = f"the closed loop is not reproduced ({missed})"
+            lead = (f"the closed loop is not reproduced ({missed}) and the open loop gives no test on this run (the "
+                    "pressures stay within their noise): the bundle's friction and the controller are both candidates")
         fitting = {} if at_noise else {label: rms for label, rms in alternatives.items() if lo <= rms / rms_log <= hi}
         if fitting and not lo <= ratio <= hi:
             label, rms = min(fitting.items(), key=lambda kv: abs(math.log(kv[1] / rms_log)))
@@ -190,17 +212,14 @@ def judge(where: str, tracking: Mapping[str, Any], signals: Mapping[str, Any], o
                            f"({_settings_text(controller)}); give this log the rig file of the controller that "
                            "ran (a <run>.rig.toml beside it, or its own --rig)")
         else:
-            reason = (f"{lead}: the controller that ran may differ from the one replayed ({_settings_text(controller)}"
+            reason = (f"{lead}{':' if plant_fits else ';'} the controller that ran may differ from the one replayed ({_settings_text(controller)}"
                       f"; control period {1e3 * dt:.3g} ms). Check its gains against [controller], the extensions it "
                       "runs (inverse_blend, complementary_tau; 0 turns each off), its velocity filter "
                       "(velocity_filter_tau), its sample rate and discretisation, and the parameter set its "
                       "friction compensation and valve inverse ran with ([controller] model_bundle)")
-            if noise["u"] > 0:
-                gain = noise["u_sim"] / noise["u"]
-                if not COMMAND_NOISE_RANGE[0] <= gain <= COMMAND_NOISE_RANGE[1]:
-                    reason += (f"; the replayed command carries {gain:.2g}x the logged command's noise "
-                               f"({noise['u_sim']:.3g} V against {noise['u']:.3g} V): the replayed loop passes "
-                               "sensor noise through with another gain (KD, lambda, Kp, the velocity filter)")
+            if not g_lo <= gain <= g_hi:
+                reason += (f"; the replayed command carries {gain:.2g}x the logged command's noise: the gains on "
+                           "sensor noise differ (KD, lambda, Kp, the velocity filter)")
             reasons.append(reason)
     warns += [f"{where}: {r}" for r in reasons if status == NOT_REPRODUCED]
     return {"status": status, "measures": measures, "reasons": reasons}, warns
