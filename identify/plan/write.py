@@ -18,9 +18,10 @@ from typing import Any
 
 import numpy as np
 
-from servopneu.datasets.logformat import DEFAULT_START_NS, MSGDEFS, ROS2_SIGNALS, write_ros2_log
-from servopneu.plant.files import atomic_write, atomic_write_text
+from servopneu.datasets.logformat import DEFAULT_START_NS, ROS2_SIGNALS, write_ros2_log
+from servopneu.plant.files import atomic_write_text
 
+from .float64mcap import write_float64_topics
 from .plan import Plan, PlannedRun
 from .settings import EXPERIMENTS, READER
 
@@ -33,9 +34,15 @@ _CHECKS = MappingProxyType({
                "position sensor zeroed at the chamber-1 end (y = 0)",
                "controller with friction compensation OFF, gains of the rig file's [controller]"),
     "presliding": ("as for motion; the piston at rest at y0 before the sine or the first step starts",),
-    "tracking": ("controller gains of the rig file's [controller]; friction compensation as the run's name says, "
-                 "and a copy of the rig file with that friction_compensation kept beside the recording as "
-                 "<run>.rig.toml (identify validate replays the controller as it ran)",
+    "tracking": ("valve and friction identified: bundle.json holds both sections (the runs above, then the two "
+                 "identify commands)",
+                 "the controller running on bundle.json's parameters (its valve inverse, friction observer and mass) "
+                 "with the gains of the rig file's [controller]; a run recorded on another parameter set (the "
+                 "nominal one, before calibration) names that set in its rig file: [controller] model_bundle = "
+                 "\"<file>.json\" (path relative to the rig file)",
+                 "friction compensation as the run's name says, and a copy of the rig file with that "
+                 "friction_compensation kept beside the recording as <run>.rig.toml (identify validate replays "
+                 "the controller as it ran; one --rig for every log would replay each with that file's setting)",
                  "the piston at rest at y0 before the run"),
 })
 
@@ -81,22 +88,10 @@ def write_run(plan: Plan, run: PlannedRun, out_dir: str | os.PathLike[str]) -> l
 def _write_reference_mcap(path: Path, frame: Any, topic: str, scale: float, offset: float) -> Path:
     """y_ref on ``topic`` in the rig's raw unit, and v_ref, a_ref, j_ref [SI] on ``topic/v_ref`` etc., all
     std_msgs/msg/Float64 at log time = sample time (a feed-forward controller needs the derivatives)."""
-    from mcap_ros2.writer import Writer as Ros2Writer
-
-    t_ns = (DEFAULT_START_NS + np.round(frame["t"].to_numpy() * 1e9)).astype(np.int64).tolist()
-    columns = [((frame["y_ref"].to_numpy() - offset) / scale).tolist()]
-    columns += [frame[c].to_numpy().tolist() for c in ("v_ref", "a_ref", "j_ref")]
+    t_ns = DEFAULT_START_NS + np.round(frame["t"].to_numpy() * 1e9).astype(np.int64)
+    columns = [(frame["y_ref"].to_numpy() - offset) / scale] + [frame[c].to_numpy() for c in ("v_ref", "a_ref", "j_ref")]
     topics = [topic, f"{topic}/v_ref", f"{topic}/a_ref", f"{topic}/j_ref"]
-
-    def write(fh: Any) -> None:
-        writer = Ros2Writer(fh)
-        schema = writer.register_msgdef("std_msgs/msg/Float64", MSGDEFS["std_msgs/msg/Float64"])
-        for k, ns in enumerate(t_ns):
-            for name, values in zip(topics, columns):
-                writer.write_message(name, schema, {"data": values[k]}, log_time=ns, publish_time=ns, sequence=k)
-        writer.finish()
-
-    return atomic_write(path, write, binary=True)
+    return write_float64_topics(path, t_ns, topics, columns)
 
 
 def plan_markdown(plan: Plan) -> str:
@@ -159,7 +154,16 @@ def plan_markdown(plan: Plan) -> str:
         runs = [r for r in plan.runs if r.experiment == experiment]
         if not runs:
             continue
-        lines += [f"### {experiment} (read by `{READER[experiment]}`)", "", "Check before the first run:", ""]
+        lines += [f"### {experiment} (read by `{READER[experiment]}`)", ""]
+        if experiment == "tracking":
+            lines += ["Record these last, with the calibrated controller: after `identify valve` and `identify "
+                      "friction` have written bundle.json, load its parameters into the rig's controller (valve "
+                      "inverse, friction observer, mass), then record. `identify validate` replays each run's "
+                      "controller with the model its rig file names as [controller] model_bundle, and without one "
+                      "with bundle.json itself: a run recorded on another parameter set and not naming it is "
+                      "replayed with a controller that did not run (validation warns when a log looks recorded "
+                      "with another model or compensation setting).", ""]
+        lines += ["Check before the first run:", ""]
         lines += [f"- [ ] {c}" for c in _CHECKS[experiment]]
         lines += ["", "| # | run | duration [s] | set-up | starts at [min] |", "|---|---|---|---|---|"]
         for r in runs:
