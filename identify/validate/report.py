@@ -23,16 +23,20 @@ from servopneu.plant import Bundle
 from servopneu.plant.files import atomic_write_text
 from servopneu.plant.fitrecord import FitRecord, is_record
 
+from . import verdict as vd
 from .core import LogValidation, Validation, ValidationError
 
 _STYLE = """
-body{font-family:system-ui,sans-serif;margin:2em auto;max-width:1100px;color:#222;line-height:1.4}
+body{font-family:system-ui,sans-serif;margin:2em auto;padding:0 1em;max-width:1100px;color:#222;line-height:1.4;
+overflow-wrap:anywhere}
 h1{font-size:1.6em}h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:2em}
-table{border-collapse:collapse;margin:.6em 0}td,th{border:1px solid #ccc;padding:.25em .6em;text-align:right}
-th{background:#f3f3f3}td.l,th.l{text-align:left}.warn{background:#fff4e0;border-left:4px solid #e69500;padding:.4em .8em}
-.ok{color:#11772d}.bad{color:#b3261e}img{max-width:100%;display:block;margin:.5em 0}code{background:#f5f5f5}
+table{border-collapse:collapse;margin:.6em 0;max-width:100%}td,th{border:1px solid #ccc;padding:.25em .6em;
+text-align:right}th{background:#f3f3f3}td.l,th.l{text-align:left}
+.warn{background:#fff4e0;border-left:4px solid #e69500;padding:.4em .8em}
+.ok{color:#11772d}.bad{color:#b3261e}.none{color:#666}img{max-width:100%;height:auto;display:block;margin:.5em 0}
+code{background:#f5f5f5}.scroll{overflow-x:auto;max-width:100%}details{margin:.6em 0}summary{cursor:pointer}
+.verdict{border:1px solid #ccc;border-radius:4px;padding:.2em 1em;margin:1em 0}.verdict h3{margin:.4em 0}
 """
-
 
 def _jsonable(value: Any) -> Any:
     """Plain JSON values: numpy scalars to Python, non-finite floats to None (JSON has no NaN)."""
@@ -289,7 +293,7 @@ def _monte_carlo_section(validation: Validation) -> str:
             rows.append((log.name, label, _num(1e3 * dist["median"]), _num(1e3 * dist["p05"]), _num(1e3 * dist["p95"]),
                          _num(1e3 * m["logged"][f"{key}_m"]), "yes" if m["inside_band"][key] else "no"))
     return "\n".join([
-        "<h2>Monte Carlo: the calibration's uncertainty as tracking error</h2>",
+        "<h3>Monte Carlo: the calibration's uncertainty as tracking error</h3>",
         f"<p>{_e(d.get('runs'))} closed-loop replays per log, plants drawn from {_e(d.get('distribution'))} with "
         f"covariance_scale {_e(d.get('covariance_scale'))} (friction: {_e(', '.join(d.get('sections', {}).get('friction', {}).get('parameters', [])))}; "
         f"valve: {_e(str(valve.get('parameters')) + ' parameters' if valve.get('drawn') else valve.get('note'))}); "
@@ -319,9 +323,10 @@ def _bundle_section(bundle: Bundle, source: str) -> str:
             continue
         record = FitRecord.from_dict(fit, f"{section}.fit")
         if section == "valve":
-            parts.append("<h3>Valve fit parameters</h3>" + _table(
+            parts.append(f"<details><summary>Valve fit parameters ({len(record.parameters)})</summary>" + _table(
                 ["parameter", "value", "stderr", "unit"],
-                [(n, _num(d.get("value")), _num(d.get("stderr")), d.get("unit", "")) for n, d in record.parameters.items()]))
+                [(n, _num(d.get("value")), _num(d.get("stderr")), d.get("unit", "")) for n, d in record.parameters.items()])
+                + "</details>")
         stats = record.statistics
         parts.append(f"<p>{section} fit: {_e(record.method)}; points {_e(stats.get('points'))}, fit "
                      f"{_e(_num(stats.get('fit_percent'), '.1f'))} %, residual RMS {_e(_num(stats.get('residual_rms')))} "
@@ -329,38 +334,79 @@ def _bundle_section(bundle: Bundle, source: str) -> str:
         corr = record.correlation()
         if corr:
             names = corr["parameters"]
-            parts.append(f"<p>{section} parameter correlations:</p>" + _table(
-                [""] + names, [[n] + [_num(v, "+.2f") for v in row] for n, row in zip(names, corr["matrix"])]))
+            parts.append(f"<details><summary>{_e(section)} parameter correlations ({len(names)} x {len(names)})"
+                         '</summary><div class="scroll">' + _table(
+                             [""] + names, [[n] + [_num(v, "+.2f") for v in row] for n, row in zip(names, corr["matrix"])])
+                         + "</div></details>")
         for w in record.warnings:
             parts.append(f'<p class="warn">{_e(section)} fit: {_e(w)}</p>')
     return "\n".join(parts)
 
 
-def _log_section(log: LogValidation) -> str:
+_VERDICT_CLASS = {vd.REPRODUCED: "ok", vd.NOT_REPRODUCED: "bad", vd.INCONCLUSIVE: "none"}
+
+
+def _measure_value(m: dict[str, Any]) -> str:
+    if m["value"] is None:
+        return "–"
+    if m["unit"] == "m":
+        return f"{1e3 * m['value']:.3g} mm"
+    return f"{m['value']:.1f} %" if m["unit"] == "%" else f"{m['value']:.3g}"
+
+
+def _verdict_block(log: LogValidation) -> str:
+    """Does the bundle predict this run: the status, each measure against its band, why not."""
+    m = log.metrics
+    v, ctl = m["verdict"], m["controller"]
+    result = {True: '<span class="ok">in band</span>', False: '<span class="bad">outside</span>',
+              None: '<span class="none">no test</span>'}
+    rows = "".join(f'<tr><td class="l">{_e(x["name"])}</td><td>{_e(_measure_value(x))}</td><td class="l">'
+                   f'{_e(x["band"])}</td><td class="l">{result[x["passed"]]}</td><td class="l">{_e(x["note"])}</td></tr>'
+                   for x in v["measures"])
+    table = ('<table><tr><th class="l">measure</th><th>value</th><th class="l">band</th><th class="l">result</th>'
+             f'<th class="l">note</th></tr>{rows}</table>')
+    comp = "on" if ctl["settings"]["friction_compensation"] else "off"
+    parts = [f'<div class="verdict"><h3><code>{_e(log.name)}</code>: '
+             f'<span class="{_VERDICT_CLASS[v["status"]]}">{_e(v["status"])}</span></h3>',
+             f"<p>{_e(m['reference']['name'])}, {m['duration_s']:.3g} s, friction compensation {comp}; tracking RMS "
+             f"logged {1e3 * m['tracking']['logged']['rms_m']:.3g} mm, replayed "
+             f"{1e3 * m['tracking']['simulated']['rms_m']:.3g} mm. Controller from {_e(ctl['source'])}, its model "
+             f"{_e(ctl['model'])}.</p>", table]
+    if v["status"] != vd.REPRODUCED:
+        parts += [f'<p class="warn">Why: {_e(r)}</p>' for r in v["reasons"]]
+    parts.append("</div>")
+    return "\n".join(parts)
+
+
+def _log_figures(log: LogValidation) -> str:
+    return "\n".join([f"<h3>Log <code>{_e(log.path)}</code></h3>", compare_figure(log), tracking_figure(log),
+                      residual_figure(log), open_loop_figure(log)])
+
+
+def _log_details(log: LogValidation) -> str:
     m = log.metrics
     tr, sig, ol, cf = m["tracking"], m["signals"], m["open_loop"], m["counterfactual"]
     ctl = m["controller"]
-    parts = [f"<h2>Log <code>{_e(log.path)}</code></h2>",
+    parts = [f"<h3>Log <code>{_e(log.path)}</code></h3>",
              f"<p>Kind {_e(m.get('kind'))}, reference {_e(m['reference']['name'])}, {m['duration_s']:.3g} s at "
-             f"dt = {1e3 * m['dt_s']:.3g} ms. Controller from {_e(ctl['source'])}, its model from "
-             f"{_e(ctl['model'])}: " + _e(", ".join(f"{k} = {v}" for k, v in ctl["settings"].items())) + ".</p>",
+             f"dt = {1e3 * m['dt_s']:.3g} ms, sha256 {_e((m.get('sha256') or '–')[:12])}. Controller from "
+             f"{_e(ctl['source'])}, its model from {_e(ctl['model'])}: "
+             + _e(", ".join(f"{k} = {v}" for k, v in ctl["settings"].items())) + ".</p>",
              "<p>Sensor model estimated from the log: " + _e(", ".join(f"{k} = {v:.3g}" for k, v in m["sensors"].items()))
              + f"; reference spline stated error dy_d {m['reference']['stated_error']['dy_d_m_s']:.2g} m/s.</p>"]
-    ratio = tr["rms_ratio"]
-    cls = "ok" if 0.85 <= ratio <= 1.15 else "bad"
     parts.append(_table(["tracking error", "RMS [mm]", "max [mm]", "mean [mm]"], [
         ("logged", _num(1e3 * tr["logged"]["rms_m"]), _num(1e3 * tr["logged"]["max_abs_m"]), _num(1e3 * tr["logged"]["mean_m"])),
         ("simulated", _num(1e3 * tr["simulated"]["rms_m"]), _num(1e3 * tr["simulated"]["max_abs_m"]),
          _num(1e3 * tr["simulated"]["mean_m"]))]))
-    parts.append(f'<p class="{cls}">Simulated / logged tracking RMS = {ratio:.3f}.</p>')
-    parts.append(_table(["signal", "fit %", "RMS error", "max error", "residual lags outside 99 %",
-                         "k-step fit %", "k-step RMS at end", "k-step end-error lags outside 99 %"],
-                        [(n, _num(sig[n]["fit_percent"], ".2f"), _num(sig[n]["rms_error"]), _num(sig[n]["max_error"]),
-                          _num(100 * sig[n]["whiteness"]["fraction_outside"], ".0f") + " %" if "whiteness" in sig[n] else "–",
-                          _num(ol["signals"][n]["fit_percent"], ".2f") if n in ol["signals"] else "–",
-                          _num(ol["signals"][n]["rms_end"]) if n in ol["signals"] else "–",
-                          _num(100 * ol["signals"][n]["whiteness"]["fraction_outside"], ".0f") + " %"
-                          if n in ol["signals"] and ol["signals"][n]["whiteness"] else "–") for n in sig]))
+    parts.append('<div class="scroll">' + _table(
+        ["signal", "fit %", "RMS error", "max error", "residual lags outside 99 %", "k-step fit %", "k-step RMS at end",
+         "k-step end-error lags outside 99 %"],
+        [(n, _num(sig[n]["fit_percent"], ".2f"), _num(sig[n]["rms_error"]), _num(sig[n]["max_error"]),
+          _num(100 * sig[n]["whiteness"]["fraction_outside"], ".0f") + " %" if "whiteness" in sig[n] else "–",
+          _num(ol["signals"][n]["fit_percent"], ".2f") if n in ol["signals"] else "–",
+          _num(ol["signals"][n]["rms_end"]) if n in ol["signals"] else "–",
+          _num(100 * ol["signals"][n]["whiteness"]["fraction_outside"], ".0f") + " %"
+          if n in ol["signals"] and ol["signals"][n]["whiteness"] else "–") for n in sig]) + "</div>")
     parts.append(f"<p>Units SI (m, Pa, V). The closed-loop residual is not expected to be white (the replay's "
                  f"noise is its own, and small state differences persist). Open loop: {ol['windows']} windows of "
                  f"{1e3 * ol['horizon_s']:.3g} ms from logged states under the logged command (pressure errors "
@@ -373,13 +419,16 @@ def _log_section(log: LogValidation) -> str:
         parts.append(_table(["hold", "y_ref [m]", "logged error [mm]", "simulated error [mm]"],
                             [(f"{h['t0_s']:.2f}-{h['t1_s']:.2f} s", _num(h["y_ref_m"]), _num(1e3 * h["logged_m"]),
                               _num(None if h["simulated_m"] is None else 1e3 * h["simulated_m"])) for h in m["holds"]]))
-    parts += [compare_figure(log), tracking_figure(log), residual_figure(log), open_loop_figure(log)]
-    parts += [f'<p class="warn">{_e(w)}</p>' for w in log.warnings]
     return "\n".join(parts)
 
 
 def render_html(validation: Validation) -> str:
     """The report page: self-contained HTML (figures as PNG data URIs, no script, no URL).
+
+    The verdict per log first (does the bundle predict it, by which measure, against which band,
+    why not), then the warnings, the figures, the numbers per log, and the bundle's parameters with
+    the long listings (valve fit parameters, correlation matrices) folded away in ``<details>``.
+    Nothing is wider than the page: figures scale down, wide tables scroll inside their own box.
 
     Parameters
     ----------
@@ -393,34 +442,32 @@ def render_html(validation: Validation) -> str:
     """
     b = validation.bundle
     models: dict[str, Bundle] = {}
-    rows = []
     for log in validation.logs:
-        m = log.metrics
-        rows.append((log.name, m.get("kind") or "–", f"{m['duration_s']:.3g}", (m.get("sha256") or "–")[:12],
-                     m["reference"]["name"], "on" if m["controller"]["settings"]["friction_compensation"] else "off",
-                     _num(1e3 * m["tracking"]["logged"]["rms_m"]), _num(1e3 * m["tracking"]["simulated"]["rms_m"]),
-                     _num(m["signals"]["p1"]["fit_percent"], ".1f"), _num(m["signals"]["p2"]["fit_percent"], ".1f")))
         if log.model is not None and log.model.friction != b.friction:
-            models.setdefault(str(m["controller"]["model"]), log.model)
+            models.setdefault(str(log.metrics["controller"]["model"]), log.model)
+    counts = {status: sum(log.metrics["verdict"]["status"] == status for log in validation.logs)
+              for status in (vd.REPRODUCED, vd.NOT_REPRODUCED, vd.INCONCLUSIVE)}
     parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
+             '<meta name="viewport" content="width=device-width, initial-scale=1">',
              "<title>servopneu validation report</title>", f"<style>{_STYLE}</style></head><body>",
              "<h1>Bundle validation: closed-loop replay of logged runs</h1>",
-             f"<p>{len(validation.logs)} log(s) validated, {len(validation.skipped)} not validated; seed "
-             f"{validation.settings.get('seed')}. The rig's cascade controller (paper eqs 21-38) runs on the simulated "
-             "plant with this bundle, tracking the logged reference from each log's first state with a sensor model "
-             "estimated from the log.</p>",
-             "<h2>Logs and summary</h2>", _table(["log", "kind", "duration [s]", "sha256", "reference", "compensation",
-                                                  "tracking RMS logged [mm]", "simulated [mm]", "fit p1 %", "fit p2 %"],
-                                                 rows, 5)]
+             f"<p>Bundle <code>{_e(validation.bundle_source)}</code>: {len(validation.logs)} log(s) validated "
+             f"({', '.join(f'{n} {s}' for s, n in counts.items() if n)}), {len(validation.skipped)} not validated. "
+             "The rig's cascade controller (paper eqs 21-38) runs on the simulated plant with this bundle, tracking "
+             "the logged reference from each log's first state with a sensor model estimated from the log; the "
+             f"open-loop check runs the logged command on the plant alone. Seed {validation.settings.get('seed')}.</p>",
+             "<h2>Verdict per log</h2>"]
+    parts += [_verdict_block(log) for log in validation.logs]
     if validation.skipped:
         parts.append("<h3>Logs not validated</h3>" + _table(["log", "reason"], [(s.path, s.reason) for s in validation.skipped], 2))
     parts.append("<h2>Warnings</h2>" + ("".join(f'<p class="warn">{_e(w)}</p>' for w in validation.warnings) or "<p>None.</p>"))
-    parts += ["<h2>Bundle</h2>", _bundle_section(b, validation.bundle_source),
-              "<h3>Friction-velocity map</h3>", friction_figure(b, models, validation.logs),
+    parts += ["<h2>Figures</h2>"] + [_log_figures(log) for log in validation.logs]
+    parts += ["<h3>Friction-velocity map</h3>", friction_figure(b, models, validation.logs),
               "<h3>Valve maps</h3>", valve_figure(b),
-              "<h2>Predicted benefit of friction compensation</h2>", benefit_figure(validation),
+              "<h3>Predicted benefit of friction compensation</h3>", benefit_figure(validation),
               _monte_carlo_section(validation)]
-    parts += [_log_section(log) for log in validation.logs]
+    parts += ["<h2>Numbers per log</h2>"] + [_log_details(log) for log in validation.logs]
+    parts += ["<h2>Parameters of the bundle</h2>", _bundle_section(b, validation.bundle_source)]
     parts.append("</body></html>")
     return "\n".join(parts)
 
