@@ -46,7 +46,7 @@ OPEN_LOOP_PRESSURE_FIT_MIN = 97.0
 #: a signal within this multiple of its noise gives no test [1]
 NOISE_MULTIPLE = 3.0
 #: replayed / logged command noise outside this range: the replayed loop amplifies sensor noise differently [1]
-#: (1.2-1.4 with the controller that ran on the synthetic rigs of the tests, 2.3-11 with doubled KD and
+#: (1.2-1.4 with the controller that ran on the paper rig's tracking logs, 2.3-11 with doubled KD and
 #: lambda or three times Kp)
 COMMAND_NOISE_RANGE = (0.5, 2.0)
 #: command noise below this fraction of the command's spread on both sides: no noise test [1]
