@@ -185,7 +185,8 @@ class Validation:
         dict
             ``format``, ``bundle`` (source, sections, provenance), ``settings``, ``logs`` (one
             object per validated log: path, name, duration_s, dt_s, reference, controller,
-            sensors, tracking, signals, holds, open_loop, counterfactual, alternatives (replays with one
+            sensors, tracking, signals, holds, open_loop (``signals.y.displacement_fit_percent``: the
+            distance moved in each window, predicted against logged), counterfactual, alternatives (replays with one
             change: [{replay, tracking_rms_m}]), noise (position_m, pressure_pa, command_v,
             command_replayed_v), verdict ({status, measures, reasons}: :func:`.verdict.judge`), warnings; ``monte_carlo``
             with a Monte Carlo, :func:`.montecarlo.summarise`),
@@ -364,6 +365,9 @@ def _validate_one(path: Path, shown: str, frame: pd.DataFrame, bundle: Bundle, r
     open_loop = {"horizon_s": ol["horizon"], "windows": int(len(ol["starts"])), "spacing_s": spacing,
                  "signals": {name: {"fit_percent": _fit(ol["logged"][name].ravel(), ol["predicted"][name].ravel()),
                                     "rms_end": ol["rms_end"][name]} for name in ("y", "p1", "p2")}}
+    # the position moved in each window, predicted against logged: where friction and mass show
+    moved = {key: ol[key]["y"] - ol[key]["y"][:, :1] for key in ("predicted", "logged")}
+    open_loop["signals"]["y"]["displacement_fit_percent"] = _fit(moved["logged"].ravel(), moved["predicted"].ravel())
     # whiteness of the windows' end errors, one per window: with the right model they come from
     # sensor noise and are independent; a model error repeats with the operating point
     ol["acf"] = {}
@@ -381,7 +385,7 @@ def _validate_one(path: Path, shown: str, frame: pd.DataFrame, bundle: Bundle, r
                     "p": math.hypot(sensors["pressure_std"], sensors["pressure_lsb"] / math.sqrt(12.0)),
                     "u": white_noise_std(s["u"], 11), "u_sim": white_noise_std(simulated["u"], 11)}
     spread = {"y": float(np.std(s["y"] - s["y_ref"])), "p1": float(np.std(s["p1"])), "p2": float(np.std(s["p2"])),
-              "u": float(np.std(s["u"]))}
+              "u": float(np.std(s["u"])), "moved": float(np.std(moved["logged"]))}
     alternatives = {f"friction_compensation = {str(not comp).lower()}": rms_other}
     ratio = tracking["rms_ratio"]
     if (not vd.TRACKING_BAND[0] <= ratio <= vd.TRACKING_BAND[1] and _differs(model, bundle)

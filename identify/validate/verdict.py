@@ -13,7 +13,9 @@ Measures and bands (per log):
   :data:`COMMAND_NOISE_RANGE`: the replayed loop passes the sensor noise to the valve with the
   gain of the loop that ran.
 - 50 ms open-loop prediction of p1 and p2 (logged command, no controller) fit >=
-  :data:`OPEN_LOOP_PRESSURE_FIT_MIN`.
+  :data:`OPEN_LOOP_PRESSURE_FIT_MIN`, and of the distance the piston moves in each window
+  (y - y at the window's start) >= :data:`OPEN_LOOP_DISPLACEMENT_FIT_MIN`: the pressures test
+  the valve map, the displacement the friction and the mass.
 
 A fit % compares a signal's residual with its spread; a signal that hardly moves above its
 noise (standard deviation < :data:`NOISE_MULTIPLE` x its noise) gives no test. Independent
@@ -43,6 +45,9 @@ PRESSURE_FIT_MIN = 90.0
 COMMAND_FIT_MIN = 50.0
 #: 50 ms open-loop pressure fit band [%]: the plant predicts the pressures
 OPEN_LOOP_PRESSURE_FIT_MIN = 97.0
+#: 50 ms open-loop displacement fit band [%]: the plant predicts how far the piston moves (98.4-99.7 % with
+#: the true parameters on the synthetic rigs of the tests, 84-86 % with the paper's friction on the sticky rig)
+OPEN_LOOP_DISPLACEMENT_FIT_MIN = 95.0
 #: a signal within this multiple of its noise gives no test [1]
 NOISE_MULTIPLE = 3.0
 #: replayed / logged command noise outside this range: the replayed loop amplifies sensor noise differently [1]
@@ -178,6 +183,10 @@ def judge(where: str, tracking: Mapping[str, Any], signals: Mapping[str, Any], o
     horizon = 1e3 * open_loop["horizon_s"]
     plant = [_fit_measure(f"{name} {horizon:.3g} ms open-loop fit", open_loop["signals"][name]["fit_percent"],
                           OPEN_LOOP_PRESSURE_FIT_MIN, spread[name], noise["p"]) for name in ("p1", "p2")]
+    # a displacement is the difference of two position readings: its noise is sqrt(2) sigma_y
+    plant.append(_fit_measure(f"y {horizon:.3g} ms open-loop displacement fit",
+                              open_loop["signals"]["y"].get("displacement_fit_percent"), OPEN_LOOP_DISPLACEMENT_FIT_MIN,
+                              spread["moved"], math.sqrt(2.0) * noise["y"]))
     measures = closed + plant
     tested = [m for m in measures if m["passed"] is not None]
     if not tested or (tested == [track] and at_noise and track["passed"]):
@@ -190,20 +199,25 @@ def judge(where: str, tracking: Mapping[str, Any], signals: Mapping[str, Any], o
         status = NOT_REPRODUCED
     plant_failed = [m for m in plant if m["passed"] is False]
     closed_failed = [m for m in closed if m["passed"] is False]
-    fits = ", ".join(f"{n} {open_loop['signals'][n]['fit_percent']:.1f} %" for n in ("p1", "p2"))
+    fits = ", ".join(shown(m).replace(f" {horizon:.3g} ms open-loop", "").replace(" fit", "") for m in plant)
     if plant_failed:
-        reasons.append(f"the plant: the {horizon:.3g} ms open-loop pressure predictions (logged command, no "
-                       f"controller) fit {fits}, band >= {OPEN_LOOP_PRESSURE_FIT_MIN:g} %: the valve map or the "
-                       "chamber volumes differ from the rig's")
+        blame = []
+        if any(m is not plant[-1] for m in plant_failed):
+            blame.append("the pressures point at the valve map or the chamber volumes")
+        if plant[-1]["passed"] is False:
+            blame.append("the position points at the friction or the moving mass")
+        reasons.append(f"the plant: the {horizon:.3g} ms open-loop predictions (logged command, no controller) fit "
+                       f"{fits} (bands >= {OPEN_LOOP_PRESSURE_FIT_MIN:g} % pressures, >= "
+                       f"{OPEN_LOOP_DISPLACEMENT_FIT_MIN:g} % displacement): {'; '.join(blame)}")
     elif closed_failed:
         missed = ", ".join(shown(m) for m in closed_failed)
-        plant_fits = all(m["passed"] for m in plant)
+        plant_fits = all(m["passed"] is True for m in plant)
         if plant_fits:
-            lead = (f"the bundle predicts the plant open loop ({horizon:.3g} ms pressure fit {fits}, band >= "
-                    f"{OPEN_LOOP_PRESSURE_FIT_MIN:g} %) but not the closed loop ({missed})")
+            lead = (f"the bundle predicts the plant open loop ({horizon:.3g} ms fit {fits}, inside the bands) but not "
+                    f"the closed loop ({missed})")
         else:
-            lead = (f"the closed loop is not reproduced ({missed}) and the open loop gives no test on this run (the "
-                    "pressures stay within their noise): the bundle's friction and the controller are both candidates")
+            lead = (f"the closed loop is not reproduced ({missed}) and the open loop is no full test on this run "
+                    "(a signal within its noise): the bundle's plant and the controller are both candidates")
         fitting = {} if at_noise else {label: rms for label, rms in alternatives.items() if lo <= rms / rms_log <= hi}
         if fitting and not lo <= ratio <= hi:
             label, rms = min(fitting.items(), key=lambda kv: abs(math.log(kv[1] / rms_log)))
@@ -212,8 +226,8 @@ def judge(where: str, tracking: Mapping[str, Any], signals: Mapping[str, Any], o
                            f"({_settings_text(controller)}); give this log the rig file of the controller that "
                            "ran (a <run>.rig.toml beside it, or its own --rig)")
         else:
-            reason = (f"{lead}{':' if plant_fits else ';'} the controller that ran may differ from the one replayed ({_settings_text(controller)}"
-                      f"; control period {1e3 * dt:.3g} ms). Check its gains against [controller], the extensions it "
+            reason = (f"{lead}{':' if plant_fits else ';'} the controller that ran may differ from the one replayed "
+                      f"({_settings_text(controller)}; control period {1e3 * dt:.3g} ms). Check its gains against [controller], the extensions it "
                       "runs (inverse_blend, complementary_tau; 0 turns each off), its velocity filter "
                       "(velocity_filter_tau), its sample rate and discretisation, and the parameter set its "
                       "friction compensation and valve inverse ran with ([controller] model_bundle)")

@@ -85,7 +85,7 @@ def test_the_gains_the_runs_ran_with_reproduce_them(paper_ros2):
     validation = validate_bundle(logs, Bundle.load(paper_ros2.truth_path))
     assert [log.metrics["verdict"]["status"] for log in validation.logs] == [REPRODUCED, REPRODUCED]
     assert not any(CONTROLLER_DIFFERS in w or "looks recorded with" in w for w in validation.warnings)
-    assert all(line.endswith("(7 measures in their bands)") for line in validation.summary() if "verdict" in line)
+    assert all(line.endswith("(8 measures in their bands)") for line in validation.summary() if "verdict" in line)
 
 
 @pytest.mark.parametrize("setting", [True, False])
