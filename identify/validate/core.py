@@ -285,6 +285,15 @@ def _differs(model: Bundle, bundle: Bundle) -> bool:
     return a != b
 
 
+def _command_map(u_log: np.ndarray, u_sim: np.ndarray) -> dict[str, float | None]:
+    """The straight line u_log ~ scale u_sim + offset [1, V] (least squares) and the fit % of the logged
+    command after it: a command logged with another sign, scale or null than the rig file maps."""
+    if np.ptp(u_sim) == 0.0:
+        return {"scale": None, "offset": None, "fit_percent": None}
+    scale, offset = np.polyfit(u_sim, u_log, 1)
+    return {"scale": float(scale), "offset": float(offset), "fit_percent": _fit(u_log, scale * u_sim + offset)}
+
+
 def _track(t: np.ndarray, y: np.ndarray, y_ref: np.ndarray) -> dict[str, float]:
     e = metrics.tracking_errors(t, y, y_ref, (float(t[0]), np.inf))
     return {"rms_m": e.rms, "max_abs_m": e.max_abs, "mean_m": e.mean, "window_s": [e.window[0], None]}
@@ -395,7 +404,7 @@ def _validate_one(path: Path, shown: str, frame: pd.DataFrame, bundle: Bundle, r
         alternatives["the bundle under validation as the controller's model (not its model_bundle)"] = \
             _track(t, as_bundle["y_meas"].to_numpy(), s["y_ref"])["rms_m"]
     verdict, verdict_warnings = vd.judge(where, tracking, signals, open_loop, noise_levels, spread, controller, dt,
-                                         alternatives)
+                                         alternatives, _command_map(s["u"], simulated["u"]))
     warns += verdict_warnings
     series = pd.DataFrame({"t": t, "y_ref": s["y_ref"], "y_log": s["y"], "y_sim": simulated["y"], "p1_log": s["p1"],
                            "p1_sim": simulated["p1"], "p2_log": s["p2"], "p2_sim": simulated["p2"], "u_log": s["u"],

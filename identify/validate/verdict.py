@@ -24,7 +24,8 @@ gives 100 (1 - sqrt(2) / 3) = 53 %: the command band of 50 % is what noise alone
 while the replayed command of the right bundle and controller fits 79-97 % on the synthetic rigs
 of the tests (its residual the two noise realisations, their RMS within 10 % of that).
 
-Why a replay differs, checked in this order: the open loop (the plant, no controller); then,
+Why a replay differs, checked in this order: the command's mapping (a logged command that fits the
+replayed one only with another sign, scale or null); the open loop (the plant, no controller); then,
 when the plant predicts the pressures and the closed loop does not, the controller: the
 replays of the other friction-compensation setting and of the other model (``model_bundle`` /
 the bundle under validation) against the logged error, else the gains, extensions and
@@ -54,6 +55,13 @@ NOISE_MULTIPLE = 3.0
 #: (1.2-1.4 with the controller that ran on the paper rig's tracking logs, 2.3-11 with doubled KD and
 #: lambda or three times Kp)
 COMMAND_NOISE_RANGE = (0.5, 2.0)
+#: a logged command that fits the replayed one only after a line u_log = a u_sim + b with |a - 1| above this
+#: [1], or |b| above this fraction of the command's spread [1], is mapped otherwise (sign, scale, null)
+COMMAND_SCALE_TOLERANCE = 0.2
+COMMAND_OFFSET_TOLERANCE = 0.2
+#: ... and only when that line raises its fit by this much [% points]: an inverted sign or a null moved by
+#: the command's spread costs 100 points and more, other gains or compensation tens
+COMMAND_REMAP_GAIN = 50.0
 #: command noise below this fraction of the command's spread on both sides: no noise test [1]
 COMMAND_NOISE_FLOOR = 0.01
 
@@ -107,7 +115,8 @@ def _settings_text(controller: Mapping[str, Any]) -> str:
 
 def judge(where: str, tracking: Mapping[str, Any], signals: Mapping[str, Any], open_loop: Mapping[str, Any],
           noise: Mapping[str, float], spread: Mapping[str, float], controller: Mapping[str, Any], dt: float,
-          alternatives: Mapping[str, float]) -> tuple[dict[str, Any], list[str]]:
+          alternatives: Mapping[str, float],
+          command_map: Mapping[str, float | None] | None = None) -> tuple[dict[str, Any], list[str]]:
     """The verdict of one log and the warnings that explain it.
 
     Parameters
@@ -128,6 +137,10 @@ def judge(where: str, tracking: Mapping[str, Any], signals: Mapping[str, Any], o
     alternatives : dict
         Label (``"friction_compensation = false"``, ...) -> tracking RMS [m] of a replay with that
         one change; compared with the logged RMS when the replay as configured misses it.
+    command_map : dict, optional
+        ``scale`` [1], ``offset`` [V] of the least-squares line logged command ~ scale x replayed
+        command + offset, and ``fit_percent`` of the logged command after it [%]: a command that fits
+        only after a sign, scale or null change is mapped otherwise than the rig file says.
 
     Returns
     -------
@@ -200,7 +213,19 @@ def judge(where: str, tracking: Mapping[str, Any], signals: Mapping[str, Any], o
     plant_failed = [m for m in plant if m["passed"] is False]
     closed_failed = [m for m in closed if m["passed"] is False]
     fits = ", ".join(shown(m).replace(f" {horizon:.3g} ms open-loop", "").replace(" fit", "") for m in plant)
-    if plant_failed:
+    mapped = command_map or {}
+    remapped = (command["passed"] is False and mapped.get("fit_percent") is not None
+                and mapped["fit_percent"] >= max(COMMAND_FIT_MIN, command["value"] + COMMAND_REMAP_GAIN)
+                and (abs(mapped["scale"] - 1.0) > COMMAND_SCALE_TOLERANCE
+                     or abs(mapped["offset"]) > COMMAND_OFFSET_TOLERANCE * spread["u"]))
+    if remapped:
+        # a wrong command mapping also spoils the open loop, which applies the logged command
+        reasons.append(f"the command: the logged u is the replayed one x {mapped['scale']:.3g} "
+                       f"{mapped['offset']:+.3g} V (fit {mapped['fit_percent']:.1f} % after that line, "
+                       f"{command['value']:.1f} % without): the logged command's sign, scale or null differs from "
+                       "what [signals.u] maps (scale, offset) or from the valve's null; the open-loop check applies "
+                       "the logged command and is off for the same reason")
+    elif plant_failed:
         blame = []
         if any(m is not plant[-1] for m in plant_failed):
             blame.append("the pressures point at the valve map or the chamber volumes")

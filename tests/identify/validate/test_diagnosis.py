@@ -131,6 +131,26 @@ def test_a_run_on_the_calibrated_model_is_told_from_its_model_bundle(tmp_path):
     assert said[0].startswith(f"log {log}: ")
 
 
+def test_a_command_logged_with_the_other_sign_is_named(paper_ros2, tmp_path):
+    """``scale = -1`` on u: tracking and closed-loop pressures still fit (the replay never reads u), the
+    replayed command fits about -100 %; the verdict lists the command and the warning names its mapping."""
+    log = paper_ros2.directory / "tracking-paper-sine-comp.mcap"
+    text = log.with_suffix(".rig.toml").read_text()
+    rig = _rig_file(tmp_path / "rig.toml", text, {'[signals.u]\ntopic = "/rig/valve/command"\nfield = "data"\n':
+                                                  '[signals.u]\ntopic = "/rig/valve/command"\nfield = "data"\n'
+                                                  'scale = -1.0\n'})
+    validation = validate_bundle([log], Bundle.load(paper_ros2.truth_path), rig)
+    result = validation.logs[0]
+    assert abs(result.metrics["tracking"]["rms_ratio"] - 1) <= 0.15      # what passed before, with u only in metrics.json
+    command = _measure(result, "u fit")
+    assert command["passed"] is False and command["value"] < -90
+    assert result.metrics["verdict"]["status"] == NOT_REPRODUCED
+    assert any(line.startswith("verdict tracking-paper-sine-comp: not reproduced: u fit -1") for line in validation.summary())
+    said = [w for w in validation.warnings if "the logged u is the replayed one x -1" in w]
+    assert len(said) == 1 and said[0].startswith(f"log {log}: the command:") and "[signals.u]" in said[0]
+    assert any(w.startswith(f"log {log}: the replayed command u fits -1") for w in validation.warnings)
+
+
 def _still_run(rig, amplitude, seed, path):
     """The rig holding 0.4 m against a reference sine of ``amplitude`` [m] inside the bristles' reach:
     the piston does not slide, and the logged tracking error is mostly the position sensor's noise."""
