@@ -28,7 +28,7 @@ from .core import LogValidation, Validation, ValidationError
 
 _STYLE = """
 body{font-family:system-ui,sans-serif;margin:2em auto;padding:0 1em;max-width:1100px;color:#222;line-height:1.4;
-overflow-wrap:anywhere}
+overflow-wrap:break-word}
 h1{font-size:1.6em}h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:2em}
 table{border-collapse:collapse;margin:.6em 0;max-width:100%}td,th{border:1px solid #ccc;padding:.25em .6em;
 text-align:right}th{background:#f3f3f3}td.l,th.l{text-align:left}
@@ -36,6 +36,7 @@ text-align:right}th{background:#f3f3f3}td.l,th.l{text-align:left}
 .ok{color:#11772d}.bad{color:#b3261e}.none{color:#666}img{max-width:100%;height:auto;display:block;margin:.5em 0}
 code{background:#f5f5f5}.scroll{overflow-x:auto;max-width:100%}details{margin:.6em 0}summary{cursor:pointer}
 .verdict{border:1px solid #ccc;border-radius:4px;padding:.2em 1em;margin:1em 0}.verdict h3{margin:.4em 0}
+td.n,th.n{white-space:nowrap}
 """
 
 def _jsonable(value: Any) -> Any:
@@ -351,7 +352,7 @@ def _measure_value(m: dict[str, Any]) -> str:
         return "–"
     if m["unit"] == "m":
         return f"{1e3 * m['value']:.3g} mm"
-    return f"{m['value']:.1f} %" if m["unit"] == "%" else f"{m['value']:.3g}"
+    return f"{m['value']:.2f} %" if m["unit"] == "%" else f"{m['value']:.3g}"
 
 
 def _verdict_block(log: LogValidation) -> str:
@@ -360,17 +361,17 @@ def _verdict_block(log: LogValidation) -> str:
     v, ctl = m["verdict"], m["controller"]
     result = {True: '<span class="ok">in band</span>', False: '<span class="bad">outside</span>',
               None: '<span class="none">no test</span>'}
-    rows = "".join(f'<tr><td class="l">{_e(x["name"])}</td><td>{_e(_measure_value(x))}</td><td class="l">'
-                   f'{_e(x["band"])}</td><td class="l">{result[x["passed"]]}</td><td class="l">{_e(x["note"])}</td></tr>'
-                   for x in v["measures"])
-    table = ('<table><tr><th class="l">measure</th><th>value</th><th class="l">band</th><th class="l">result</th>'
-             f'<th class="l">note</th></tr>{rows}</table>')
+    rows = "".join(f'<tr><td class="l">{_e(x["name"])}</td><td class="n">{_e(_measure_value(x))}</td><td class="l">'
+                   f'{_e(x["band"])}</td><td class="l n">{result[x["passed"]]}</td><td class="l">{_e(x["note"])}</td>'
+                   "</tr>" for x in v["measures"])
+    table = ('<table><tr><th class="l">measure</th><th class="n">value</th><th class="l">band</th>'
+             f'<th class="l n">result</th><th class="l">note</th></tr>{rows}</table>')
     comp = "on" if ctl["settings"]["friction_compensation"] else "off"
     parts = [f'<div class="verdict"><h3><code>{_e(log.name)}</code>: '
              f'<span class="{_VERDICT_CLASS[v["status"]]}">{_e(v["status"])}</span></h3>',
              f"<p>{_e(m['reference']['name'])}, {m['duration_s']:.3g} s, friction compensation {comp}; tracking RMS "
              f"logged {1e3 * m['tracking']['logged']['rms_m']:.3g} mm, replayed "
-             f"{1e3 * m['tracking']['simulated']['rms_m']:.3g} mm. Controller from {_e(ctl['source'])}, its model "
+             f"{1e3 * m['tracking']['simulated']['rms_m']:.3g} mm. Controller from {_e(ctl['source'])}; its model from "
              f"{_e(ctl['model'])}.</p>", table]
     if v["status"] != vd.REPRODUCED:
         parts += [f'<p class="warn">Why: {_e(r)}</p>' for r in v["reasons"]]

@@ -90,6 +90,8 @@ def shown(measure: Mapping[str, Any]) -> str:
         return f"{measure['name']} –"
     if unit == "m":
         return f"{measure['name']} {1e3 * value:.3g} mm"
+    if unit == "%":
+        return f"{measure['name']} {value:.4g} %"
     return f"{measure['name']} {value:.3g}" + (f" {unit}" if unit else "")
 
 
