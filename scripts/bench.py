@@ -30,14 +30,15 @@ startup_baseline_s             wall time of `python -c "import numpy, pandas, mc
 startup_ratio                  their ratio (target <= 1.5)
 validate_log_s                 validate_bundle on one 16 s tracking log (replay, counterfactual, k-step), after warm-up
 validate_report_s              writing report.html, metrics.json and the CSV for it
+plan_write_s                   make_plan + write_plan of the default plan of a paper-rig rig file (28 runs, 16 min)
+plan_reference_mcap_s          the reference runs' MCAPs (4 Float64 topics at 1 kHz) with the plan's bulk writer;
+                               _mcap_ros2_s the same through mcap_ros2's per-message writer, _speedup_vs_mcap_ros2
+                               their ratio, plan_reference_messages how many (--quick: the tracking runs only;
+                               scripts/bench_plan.py)
 montecarlo_runs_per_s_1proc    a 32-run Monte Carlo validation of one 16 s tracking log, runs per second in
                                this process (scripts/bench_montecarlo.py)
 montecarlo_runs_per_s_2proc    the same on 2 local processes, pool started (_startup: start-up included)
 montecarlo_speedup_2proc       their ratio (target >= 1.6; _startup: start-up included), same script
-plan_write_s                   make_plan + write_plan of the default plan of a paper-rig rig file (28 runs, 16 min)
-plan_reference_mcap_s          the reference runs' MCAPs (4 Float64 topics at 1 kHz) with the plan's bulk writer;
-                               _mcap_ros2_s the same through mcap_ros2's per-message writer, _speedup_vs_mcap_ros2
-                               their ratio, plan_reference_messages how many (--quick: the tracking runs only)
 calibration_demo_s             valve + friction + validate of the default data set, in-process (scripts/bench_calibration.py)
 batch_2rigs_jobs*_s, batch_speedup_2proc  `run_batch` of two rigs on 1 and 2 processes, same script
 """
@@ -165,6 +166,13 @@ def bench_calibration(quick: bool) -> list[tuple[str, float]]:
     return run(quick)
 
 
+def bench_plan(quick: bool) -> list[tuple[str, float]]:
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_plan import bench_plan as run
+
+    return run(quick)
+
+
 def bench_valve(quick: bool) -> list[tuple[str, float]]:
     """Wall time of ``identify valve`` on the default data set's valve-step logs (generated or cached)."""
     import contextlib
@@ -249,69 +257,13 @@ def bench_validate(quick: bool) -> list[tuple[str, float]]:
     return [("validate_log_s", seconds), ("validate_report_s", report)]
 
 
-def _reference_mcap_by_mcap_ros2(path: Path, frame, topic: str) -> None:
-    """The plan's reference MCAP written message by message through ``mcap_ros2``'s writer (the baseline)."""
-    from mcap_ros2.writer import Writer as Ros2Writer
-
-    from servopneu.datasets.logformat import DEFAULT_START_NS
-    from servopneu.identify.plan.float64mcap import FLOAT64_MSGDEF
-
-    t_ns = (DEFAULT_START_NS + np.round(frame["t"].to_numpy() * 1e9)).astype(np.int64).tolist()
-    columns = [frame[c].to_numpy().tolist() for c in ("y_ref", "v_ref", "a_ref", "j_ref")]
-    topics = [topic, f"{topic}/v_ref", f"{topic}/a_ref", f"{topic}/j_ref"]
-    with open(path, "wb") as fh:
-        writer = Ros2Writer(fh)
-        schema = writer.register_msgdef("std_msgs/msg/Float64", FLOAT64_MSGDEF)
-        for k, ns in enumerate(t_ns):
-            for name, values in zip(topics, columns):
-                writer.write_message(name, schema, {"data": values[k]}, log_time=ns, publish_time=ns, sequence=k)
-        writer.finish()
-
-
-def bench_plan(quick: bool) -> list[tuple[str, float]]:
-    """``make_plan`` + ``write_plan`` of the default plan of a paper-rig rig file (28 runs, 16 min); the
-    reference runs' MCAPs alone with the plan's bulk writer and with ``mcap_ros2``'s per-message writer
-    (--quick: the four tracking runs only for both)."""
-    import tempfile
-
-    from servopneu.datasets.logformat import ros2_rig_toml
-    from servopneu.identify.plan import make_plan, write_plan
-    from servopneu.identify.plan.float64mcap import write_float64_topics
-
-    with tempfile.TemporaryDirectory() as tmp:
-        rig = Path(tmp) / "rig.toml"
-        rig.write_text(ros2_rig_toml(("y", "p1", "p2", "ps", "u", "y_ref"), rig=Bundle.paper().rig,
-                                     units={"u": (1.0, -5.0)}))
-        t0 = time.perf_counter()
-        plan = make_plan(rig)
-        write_plan(plan, Path(tmp) / "plan")
-        total = time.perf_counter() - t0
-        runs = [r for r in plan.runs if "y_ref" in r.frame and (not quick or r.experiment == "tracking")]
-        messages = 4 * sum(len(r.frame) for r in runs)
-        topic = "/rig/reference/position"
-
-        def bulk() -> None:
-            for r in runs:
-                f = r.frame
-                t_ns = 1_700_000_000_000_000_000 + np.round(f["t"].to_numpy() * 1e9).astype(np.int64)
-                write_float64_topics(Path(tmp) / "bulk.mcap", t_ns, [topic, f"{topic}/v_ref", f"{topic}/a_ref",
-                                     f"{topic}/j_ref"], [f[c].to_numpy() for c in ("y_ref", "v_ref", "a_ref", "j_ref")])
-
-        fast = best_of(bulk, 1 if quick else 3)
-        t0 = time.perf_counter()
-        for r in runs:
-            _reference_mcap_by_mcap_ros2(Path(tmp) / "mcap_ros2.mcap", r.frame, topic)
-        slow = time.perf_counter() - t0
-    return [("plan_write_s", total), ("plan_reference_messages", float(messages)), ("plan_reference_mcap_s", fast),
-            ("plan_reference_mcap_ros2_s", slow), ("plan_reference_speedup_vs_mcap_ros2", slow / fast)]
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="shorter baselines")
-    groups = {"closed_loop": bench_closed_loop, "logs": bench_logs, "startup": bench_startup, "valve": bench_valve,
+    groups = {"closed_loop": bench_closed_loop, "logs": bench_logs, "startup": bench_startup,
+              "valve": bench_valve, "plan": bench_plan,
               "friction": bench_friction, "validate": bench_validate, "montecarlo": bench_montecarlo,
-              "calibration": bench_calibration, "plan": bench_plan}
+              "calibration": bench_calibration}
     parser.add_argument("--only", choices=list(groups), help="run one group")
     args = parser.parse_args(argv)
     for name, fn in groups.items():
