@@ -32,6 +32,11 @@ startup_baseline_s             wall time of `python -c "import numpy, pandas, mc
 startup_ratio                  their ratio (target <= 1.5)
 validate_log_s                 validate_bundle on one 16 s tracking log (replay, counterfactual, k-step), after warm-up
 validate_report_s              writing report.html, metrics.json and the CSV for it
+plan_write_s                   make_plan + write_plan of the default plan of a paper-rig rig file (28 runs, 16 min)
+plan_reference_mcap_s          the reference runs' MCAPs (4 Float64 topics at 1 kHz) with the plan's bulk writer;
+                               _mcap_ros2_s the same through mcap_ros2's per-message writer, _speedup_vs_mcap_ros2
+                               their ratio, plan_reference_messages how many (--quick: the tracking runs only;
+                               scripts/bench_plan.py)
 montecarlo_runs_per_s_1proc    a 32-run Monte Carlo validation of one 16 s tracking log, runs per second in
                                this process (scripts/bench_montecarlo.py)
 montecarlo_runs_per_s_2proc    the same on 2 local processes, pool started (_startup: start-up included)
@@ -168,6 +173,13 @@ def bench_calibration(quick: bool) -> list[tuple[str, float]]:
     return run(quick)
 
 
+def bench_plan(quick: bool) -> list[tuple[str, float]]:
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_plan import bench_plan as run
+
+    return run(quick)
+
+
 def bench_valve(quick: bool) -> list[tuple[str, float]]:
     """Wall time of ``identify valve`` on the default data set's valve-step logs (generated or cached)."""
     import contextlib
@@ -262,7 +274,8 @@ def bench_export(quick: bool) -> list[tuple[str, float]]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="shorter baselines")
-    groups = {"closed_loop": bench_closed_loop, "logs": bench_logs, "startup": bench_startup, "valve": bench_valve,
+    groups = {"closed_loop": bench_closed_loop, "logs": bench_logs, "startup": bench_startup,
+              "valve": bench_valve, "plan": bench_plan,
               "friction": bench_friction, "validate": bench_validate, "montecarlo": bench_montecarlo,
               "calibration": bench_calibration, "export": bench_export}
     parser.add_argument("--only", choices=list(groups), help="run one group")
