@@ -26,7 +26,7 @@ __all__ = ["PAPER_GAINS", "CascadeController", "StabilityReport", "smoothing_m"]
 
 
 def smoothing_m(v: Any, kv: float) -> Any:
-    """The smoothed |v| of the modified observer, m(v) = (2/pi) v atan(kv v) (paper, eq. 23).
+    """The smoothed ``|v|`` of the modified observer, m(v) = (2/pi) v atan(kv v) (paper, eq. 23).
 
     Parameters
     ----------
@@ -58,7 +58,7 @@ class StabilityReport:
     KD_required : float
         The KD [N s/m] that (47) needs at v_max.
     v_guaranteed : float
-        The largest |v| [m/s] up to which (47) holds with this KD.
+        The largest ``|v|`` [m/s] up to which (47) holds with this KD.
     """
 
     v_max: float
@@ -100,7 +100,7 @@ class CascadeController:
     friction_compensation : bool
         Add the LuGre observer's F_hat (eqs 21, 23).
     inverse_blend : float
-        [Pa/s], >= 0: for |u_hat| below it the command is blended linearly to 0 V instead of
+        [Pa/s], >= 0: for ``|u_hat|`` below it the command is blended linearly to 0 V instead of
         jumping across the valve's dead zone (0 = the exact inverse of eq. 38 everywhere). The
         default, about 3 % of u_hat at full opening mid-stroke, corresponds to a pressure error of
         inverse_blend / Kp = 3.3 kPa, i.e. 1.4 N on the paper's piston; with SensorNoise.typical()
@@ -191,9 +191,11 @@ class CascadeController:
         -------
         StabilityReport
 
+        Notes
+        -----
         The paper bounds g(v) by Fs when deriving (47)-(48) from Gershgorin's condition (ii);
-        (ii) has to hold for every g in [Fc, Fs], so its worst case g = Fc is used here — the
-        paper's Fs version is not conservative.
+        condition (ii) has to hold for every g in [Fc, Fs], so its worst case g = Fc is used here —
+        the paper's Fs version is not conservative.
         """
         fr = self.bundle.friction
         m_bar = float(smoothing_m(abs(v_max), self.kv))

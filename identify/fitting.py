@@ -135,7 +135,8 @@ class FitResult:
 
         Returns
         -------
-        dict : ``{"method", "settings", "parameters": {name: {value, stderr, unit}}, "covariance":
+        dict
+            ``{"method", "settings", "parameters": {name: {value, stderr, unit}}, "covariance":
             {"parameters": [...], "matrix": [[...]]} | None, "statistics": {"points", "residual_rms",
             "residual_unit", "fit_percent", "aic", "bic"}, "data": [...], "warnings": [...]}``
 

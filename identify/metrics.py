@@ -119,7 +119,7 @@ class TrackingErrors:
     Attributes
     ----------
     rms : RMS error [m]
-    max_abs : largest |error| [m]
+    max_abs : largest ``|error|`` [m]
     mean : mean error [m] (negative: the piston lags below the reference)
     window : (t0, t1) the statistics cover [s]; samples with t0 <= t < t1 (``closed="left"``) or
         t0 <= t <= t1 (``closed="both"``)
@@ -300,7 +300,7 @@ def residual_autocorrelation(residual: Any, max_lag: int) -> tuple[np.ndarray, n
 
 
 def fraction_outside_band(acf: Any, band: float) -> float:
-    """Fraction of lags k >= 1 with |acf[k]| > band (about 0.01 for a white residual and the 99 % band).
+    """Fraction of lags k >= 1 with ``|acf[k]| > band`` (about 0.01 for a white residual and the 99 % band).
 
     Parameters
     ----------

@@ -39,7 +39,7 @@ def stribeck(v, Fc, Fs, vs):
 
 
 def bristle_rate(z, v, sigma0, g):
-    """dz/dt = v - sigma0 |v| z / g(v) [m/s] (paper eq. 8).
+    """``dz/dt = v - sigma0 |v| z / g(v)`` [m/s] (paper eq. 8).
 
     Parameters
     ----------
@@ -58,7 +58,7 @@ def bristle_rate(z, v, sigma0, g):
 def bristle_update(z, v, h, sigma0, g):
     """Exact z after time h at constant velocity v [m] (NOTES.md, "LuGre friction").
 
-    z(h) = z_ss + (z - z_ss) exp(-sigma0 |v| h / g),  z_ss = sign(v) g / sigma0.
+    ``z(h) = z_ss + (z - z_ss) exp(-sigma0 |v| h / g)``, ``z_ss = sign(v) g / sigma0``.
     Written with expm1 so that v -> 0 reduces smoothly to z + v h without a branch.
 
     Parameters

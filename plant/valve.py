@@ -60,7 +60,7 @@ class Opening:
     """Normalised opening a_i(u) [-] of each chamber's path, piecewise linear in u [V].
 
     u : strictly ascending knots [V]; chamber_1, chamber_2 : opening at the knots in [0, 1], zero at the null
-    (u = 0), non-decreasing in |u| (monotone away from the null). Flat beyond the outer knots (saturation).
+    (u = 0), non-decreasing in ``|u|`` (monotone away from the null). Flat beyond the outer knots (saturation).
     """
 
     u: tuple[float, ...]
@@ -89,7 +89,7 @@ class Opening:
 
     @classmethod
     def linear(cls, dead_zone: float = PAPER_DEAD_ZONE, u_max: float = 5.0) -> Opening:
-        """Closed for |u| <= dead_zone [V], linear to fully open at |u| = u_max [V], both chambers.
+        """Closed for ``|u| <= dead_zone`` [V], linear to fully open at ``|u| = u_max`` [V], both chambers.
 
         Parameters
         ----------
@@ -136,7 +136,7 @@ class Opening:
         Raises
         ------
         BundleError : an unknown or missing key, another unit, knots not ascending, openings outside
-            [0, 1], not closed at u = 0 or not growing with |u| (named by key).
+            [0, 1], not closed at u = 0 or not growing with ``|u|`` (named by key).
         """
         if not isinstance(data, Mapping):
             raise BundleError(f"{where}: expected an object with u, chamber_1, chamber_2, found {data!r}")

@@ -24,23 +24,37 @@ _SHOW = {"sigma0": ("N/m", 1.0), "sigma1": ("N s/m", 1.0), "sigma2": ("N s/m", 1
 class FrictionFit:
     """Identified LuGre friction with its uncertainty and the data behind it.
 
-    friction : the LuGre parameters (``stderr`` by name; ``fit`` the bundle's fit record);
-    names : parameter order of ``covariance`` (sigma0, sigma1, sigma2, Fc, Fs, vs);
-    covariance : (6, 6) cluster-robust covariance [SI units of the names];
-    segments : per log, what each stretch is and whether/why it was used;
-    windows : the simulation-error windows (log, kind, t0, t1);
-    warnings : identifiability, passivity, fit problems (one line each);
-    curves : DataFrames ``map_points`` (log, t0, t1, v [m/s], friction [N], samples), ``map_fit``
-      (v, friction of the fitted map and of the dynamic fit), ``dynamic`` (log, window, kind, t [s],
-      y_measured, y_simulated [m], start-state nuisances removed, friction_measured, friction_simulated
-      [N]), and where sigma1 came from presliding ring-downs ``ringdown`` (log, window, t [s], y_measured,
-      y_simulated, y_joint [m]: with the ring-down's sigma1 and with the joint fit's);
-    static : the map-only estimates (``{"both": {...}}``, or per direction ``positive``/``negative``
-      with ``asymmetric``), values and stderr; rig : the rig geometry the logs were read with;
-    logs : the logs used (``path``, ``sha256`` where read from a file);
-    offsets : per log with steady motion in both directions, the force offset removed (``N``, its
-      ``stderr_N``, and ``Pa`` = N / A, the implied p1 - p2 sensor offset); empty with ``asymmetric``,
-      whose per-direction maps cannot tell an offset from an asymmetry.
+    Attributes
+    ----------
+    friction : LuGre
+        The LuGre parameters (``stderr`` by name; ``fit`` the bundle's fit record).
+    names : tuple of str
+        Parameter order of ``covariance`` (sigma0, sigma1, sigma2, Fc, Fs, vs).
+    covariance : numpy.ndarray
+        (6, 6) cluster-robust covariance [SI units of the names].
+    segments : tuple of Segment
+        Per log, what each stretch is and whether/why it was used.
+    windows : tuple of dict
+        The simulation-error windows (log, kind, t0, t1).
+    warnings : tuple of str
+        Identifiability, passivity, fit problems (one line each).
+    curves : dict of pandas.DataFrame
+        ``map_points`` (log, t0, t1, v [m/s], friction [N], samples), ``map_fit`` (v, friction of the
+        fitted map and of the dynamic fit), ``dynamic`` (log, window, kind, t [s], y_measured,
+        y_simulated [m], start-state nuisances removed, friction_measured, friction_simulated [N]), and
+        where sigma1 came from presliding ring-downs ``ringdown`` (log, window, t [s], y_measured,
+        y_simulated, y_joint [m]: with the ring-down's sigma1 and with the joint fit's).
+    static : dict
+        The map-only estimates (``{"both": {...}}``, or per direction ``positive``/``negative`` with
+        ``asymmetric``), values and stderr.
+    rig : RigGeometry
+        The rig geometry the logs were read with.
+    logs : tuple of dict
+        The logs used (``path``, ``sha256`` where read from a file).
+    offsets : dict
+        Per log with steady motion in both directions, the force offset removed (``N``, its
+        ``stderr_N``, and ``Pa`` = N / A, the implied p1 - p2 sensor offset); empty with ``asymmetric``,
+        whose per-direction maps cannot tell an offset from an asymmetry.
     """
 
     friction: LuGre

@@ -1,20 +1,29 @@
-"""The README's examples run as written (in a scratch directory) and print what the README shows.
+"""The examples of the README and of the documentation pages run as written and print what they show.
 
-Convention for README examples (the lead and every helper follow it when adding one):
+Convention for examples in ``README.md`` and ``docs/**/*.md`` (everyone adding one follows it):
 
 - A ```` ```python ```` block that prints must be followed directly (blank lines aside) by a
   ```` ```text ```` block holding what it prints. A python block that prints and shows no output
   fails here, with the output to paste.
 - A ```` ```console ```` block holds commands, each on a line starting with ``$ ``, each followed by
-  what it prints; the commands it may run are ``identify ...`` and ``python -m servopneu.datasets ...``
-  (run in-process, in a scratch directory; ``*`` and ``?`` expand as in a shell). Other blocks (```` ```bash ````, plain ```` ``` ````) are
-  not run.
+  what it prints; the commands it may run are ``identify ...`` (or ``servopneu ...``) and ``python -m
+  servopneu.datasets ...`` (run in-process; ``*`` and ``?`` expand as in a shell). Other blocks (```` ```bash ````,
+  ```` ```toml ````, ```` ```json ````, plain ```` ``` ````) are not run.
+- Where they run: each README block in a scratch directory of its own; the blocks of a docs page one after
+  the other in one scratch directory per page, as a reader following the page would (a later block reads
+  what an earlier one wrote).
+- A block that runs a full pipeline (``identify demo``, ``friction``, ``validate`` or ``batch``, or their
+  library functions) is marked ``slow`` (run by ``python -m pytest -m slow``), and so is every block after
+  it on a docs page.
 - Expected and printed output are compared line by line, blank lines and spacing ignored, token by
   token: a number with a decimal point or an exponent may differ by ``REL_TOL`` (1 %) of the shown
   value or by one unit in its last shown digit, whichever is larger (``1.29`` accepts 1.28 to 1.30,
   ``86.10`` accepts 85.24 to 86.96); an integer (a count, an index) must be equal; any other text must
   be equal. A line ``...`` stands for any number of lines (none included); a token ``...`` within a
   line stands for any number of tokens of that line (a wall time: ``seed 0, ... s``).
+- A value shown with a standard error that is at least half its size, ``54.837 +- 50.4``, is one the data
+  do not determine: its digits are not compared. The printed pair matches when the printed value lies in
+  the shown interval (value ± stderr) and its printed stderr is again at least half its size.
 """
 
 from __future__ import annotations
@@ -33,12 +42,20 @@ from pathlib import Path
 
 import pytest
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+DOCS = ROOT / "docs"
 #: relative tolerance of a shown decimal number (see the module docstring)
 REL_TOL = 0.01
 FENCE = re.compile(r"^```(\w*)[^\n]*\n(.*?)^```[ \t]*$", flags=re.S | re.M)
 NUMBER = re.compile(r"(?<![\w.])[-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?(?![\w.])")
 ELLIPSIS = "..."
+#: a shown stderr at least this fraction of its value marks the value as undetermined (compared by interval)
+WIDE = 0.5
+PLUS_MINUS = ("+-", "±")
+#: what makes a block slow: the full pipelines, as commands and as library calls
+SLOW = re.compile(r"^\$ (?:identify|servopneu) (?:demo|friction|validate|batch)\b"
+                  r"|\b(?:identify_friction|validate_bundle|run_batch|run_demo)\(", flags=re.M)
 
 
 @dataclass(frozen=True)
@@ -121,8 +138,36 @@ def _sequence_matches(expected: list, found: list, item_matches) -> bool:
     return match(0, 0)
 
 
+def _is_wide(value: str, stderr: str) -> bool:
+    return abs(float(stderr)) >= WIDE * abs(float(value))
+
+
+def _pairs(tokens: list[str]) -> list:
+    """Tokens with each undetermined ``value +- stderr`` (stderr >= WIDE * value) joined into one tuple."""
+    out: list = []
+    k = 0
+    while k < len(tokens):
+        window = tokens[k:k + 3]
+        if (len(window) == 3 and window[1] in PLUS_MINUS and NUMBER.fullmatch(window[0]) and NUMBER.fullmatch(window[2])
+                and _is_wide(window[0], window[2])):
+            out.append((float(window[0]), float(window[2])))
+            k += 3
+        else:
+            out.append(tokens[k])
+            k += 1
+    return out
+
+
+def _item_matches(expected, found) -> bool:
+    if isinstance(expected, tuple):
+        # undetermined: the printed value inside the shown interval, and still undetermined
+        return (isinstance(found, tuple) and abs(found[0] - expected[0]) <= expected[1] * (1 + 1e-9)
+                and _is_wide(str(found[0]), str(found[1])))
+    return not isinstance(found, tuple) and token_matches(expected, found)
+
+
 def line_matches(expected: str, found: str) -> bool:
-    return _sequence_matches(_tokens(expected), _tokens(found), token_matches)
+    return _sequence_matches(_pairs(_tokens(expected)), _pairs(_tokens(found)), _item_matches)
 
 
 def output_matches(expected: str, found: str) -> bool:
@@ -142,47 +187,84 @@ def _mismatch(where: str, expected: str, found: str) -> str:
             near = difflib.get_close_matches(line, got, n=1, cutoff=0.0)
             first = f"first shown line not printed:\n  shown:   {line}\n  printed: {near[0] if near else '(nothing)'}\n"
             break
-    return (f"{where}: printed output differs from the README (decimals within {REL_TOL:.0%} or one unit "
+    return (f"{where}: printed output differs from what the page shows (decimals within {REL_TOL:.0%} or one unit "
             f"in the last digit, integers and text equal)\n{first}--- shown\n{expected}\n--- printed\n{found}")
 
 
-# --- the README ----------------------------------------------------------------------------------
+# --- the pages --------------------------------------------------------------------------------------
 
-BLOCKS = readme_blocks(README.read_text(encoding="utf-8"))
-EXAMPLES = python_examples(BLOCKS)
-CONSOLE = [(block, cmd, out) for block in BLOCKS if block.lang == "console" for cmd, out in console_commands(block)]
+def pages() -> list[Path]:
+    """The README and every Markdown page of the documentation (not the build, not generated tables)."""
+    docs = [p for p in sorted(DOCS.rglob("*.md")) if not {"_build", "_generated"} & set(p.relative_to(DOCS).parts)]
+    return [README, *docs]
+
+
+@dataclass(frozen=True)
+class Example:
+    """One runnable block: a python block with the text it shows, or one console command."""
+
+    page: Path
+    block: Block
+    kind: str          # "python" or "console"
+    command: str       # the python source, or the console command
+    shown: str | None  # what it shows (None: a python block without a text block)
+    slow: bool
+
+    @property
+    def where(self) -> str:
+        name = self.page.relative_to(ROOT).as_posix()
+        what = f": $ {self.command}" if self.kind == "console" else ""
+        return f"{name} {self.kind} block at line {self.block.line}{what}"
+
+    @property
+    def session(self) -> str:
+        """The scratch directory's key: one per README block, one per docs page."""
+        return f"{self.page}:{self.block.line}" if self.page == README else str(self.page)
+
+
+def page_examples(page: Path) -> list[Example]:
+    blocks = readme_blocks(page.read_text(encoding="utf-8"))
+    shown_after = {id(b): after for b, after in python_examples(blocks)}
+    out: list[Example] = []
+    slow_from_here = False
+    for block in blocks:
+        slow = bool(SLOW.search(block.text))
+        if page != README:
+            slow_from_here |= slow
+            slow = slow_from_here
+        if block.lang == "python":
+            after = shown_after[id(block)]
+            out.append(Example(page, block, "python", block.text, None if after is None else after.text, slow))
+        elif block.lang == "console":
+            for command, shown in console_commands(block):
+                # a command is slow on its own merits in the README, where blocks do not share a directory
+                own = slow if page != README else bool(SLOW.search(f"$ {command}")) or slow
+                out.append(Example(page, block, "console", command, shown, own))
+    return out
+
+
+EXAMPLES = [e for page in pages() for e in page_examples(page)]
+
+
+def _param(example: Example):
+    return pytest.param(example, id=f"{example.page.name}:{example.block.line}"
+                        + (f":{example.command.split()[1]}" if example.kind == "console" else ""),
+                        marks=[pytest.mark.slow] if example.slow else [])
 
 
 def _run_python(source: str, name: str) -> str:
     buffer = io.StringIO()
     with warnings.catch_warnings(), contextlib.redirect_stdout(buffer):
         warnings.simplefilter("ignore")  # the paper's gains warn about eq. 47 by design
-        exec(compile(source, name, "exec"), {"__name__": "__readme__"})
+        exec(compile(source, name, "exec"), {"__name__": "__docs_example__"})
     return buffer.getvalue()
-
-
-def test_readme_has_python_examples():
-    assert len(EXAMPLES) >= 5
-
-
-@pytest.mark.parametrize("index", range(len(EXAMPLES)))
-def test_readme_example_prints_what_the_readme_shows(index, tmp_path, monkeypatch):
-    block, shown = EXAMPLES[index]
-    monkeypatch.chdir(tmp_path)
-    where = f"README.md python block at line {block.line}"
-    printed = _run_python(block.text, where)
-    if shown is None:
-        assert not printed.strip(), (f"{where} prints, but no ```text block follows it; add after the block:\n"
-                                     f"```text\n{printed}```")
-    else:
-        assert output_matches(shown.text, printed), _mismatch(where, shown.text, printed)
 
 
 def _run_command(command: str) -> tuple[int, str]:
     # wildcards expand as a shell's do: sorted matches, an argument without a match kept as written
     argv = [m for arg in shlex.split(command) for m in (sorted(glob.glob(arg)) if glob.has_magic(arg) else [])
             or [arg]]
-    if argv[0] == "identify":
+    if argv[0] in ("identify", "servopneu"):
         from servopneu.identify.cli import main
         argv = argv[1:]
     elif argv[:3] == ["python", "-m", "servopneu.datasets"]:
@@ -198,27 +280,42 @@ def _run_command(command: str) -> tuple[int, str]:
     return status, buffer.getvalue()
 
 
+def _run(example: Example) -> str:
+    """Run one example; returns what it printed (a console command must exit with status 0)."""
+    if example.kind == "python":
+        return _run_python(example.command, example.where)
+    status, printed = _run_command(example.command)
+    assert status == 0, f"{example.where}: exit status {status}"
+    return printed
+
+
 @pytest.fixture(scope="module")
-def block_dirs(tmp_path_factory):
-    """One working directory per console block: a block's commands run in order, like a shell
-    session (a later command reads what an earlier one wrote)."""
+def sessions():
+    """Scratch directory per session (see :attr:`Example.session`) and how many of its examples ran."""
     return {}
 
 
-@pytest.mark.parametrize("index", range(len(CONSOLE)))
-def test_readme_command_prints_what_the_readme_shows(index, block_dirs, tmp_path_factory, monkeypatch):
-    block, command, shown = CONSOLE[index]
-    if block.line not in block_dirs:
-        block_dirs[block.line] = tmp_path_factory.mktemp(f"console-{block.line}")
-        monkeypatch.chdir(block_dirs[block.line])
-        # run alone (-k): the block's earlier commands first, as the reader would have
-        for earlier in [c for b, c, _ in CONSOLE[:index] if b is block]:
-            assert _run_command(earlier)[0] == 0, f"README.md console block at line {block.line}: $ {earlier}"
-    monkeypatch.chdir(block_dirs[block.line])
-    status, printed = _run_command(command)
-    where = f"README.md console block at line {block.line}: $ {command}"
-    assert status == 0, f"{where}: exit status {status}"
-    assert output_matches(shown, printed), _mismatch(where, shown, printed)
+def test_every_page_is_found_and_the_readme_has_examples():
+    assert len([e for e in EXAMPLES if e.page == README and e.kind == "python"]) >= 1
+    assert len(pages()) > 10
+
+
+@pytest.mark.parametrize("example", [_param(e) for e in EXAMPLES])
+def test_example_prints_what_the_page_shows(example, sessions, tmp_path_factory, monkeypatch):
+    if example.session not in sessions:
+        sessions[example.session] = tmp_path_factory.mktemp("example")
+        monkeypatch.chdir(sessions[example.session])
+        # run alone (-k): the session's earlier examples first, as the reader would have
+        for earlier in EXAMPLES[:EXAMPLES.index(example)]:
+            if earlier.session == example.session:
+                _run(earlier)
+    monkeypatch.chdir(sessions[example.session])
+    printed = _run(example)
+    if example.shown is None:
+        assert not printed.strip(), (f"{example.where} prints, but no ```text block follows it; add after the block:\n"
+                                     f"```text\n{printed}```")
+    else:
+        assert output_matches(example.shown, printed), _mismatch(example.where, example.shown, printed)
 
 
 # --- the comparison itself: it must fail when a printed number drifts -----------------------------
@@ -241,6 +338,13 @@ def test_readme_command_prints_what_the_readme_shows(index, block_dirs, tmp_path
     ("seed 0, ... s", "seed 0, 4.8 s", True),
     ("seed 0, ... s", "seed 1, 4.8 s", False),
     ("one\ntwo", "one", False),
+    # undetermined values (stderr >= half the value): compared by interval
+    ("vs 54.837 +- 50.4 mm/s", "vs 62.5 +- 106 mm/s", True),
+    ("vs 54.837 +- 50.4 mm/s", "vs 105.0 +- 80 mm/s", True),
+    ("vs 54.837 +- 50.4 mm/s", "vs 106.0 +- 80 mm/s", False),       # outside the shown interval
+    ("vs 54.837 +- 50.4 mm/s", "vs 54.837 +- 5.0 mm/s", False),     # the printed value is determined
+    ("vs 10.2 +- 0.7 mm/s", "vs 10.9 +- 0.7 mm/s", False),          # determined: digits at 1 %
+    ("Fs 43.334 ± 43.7 N", "Fs 80 ± 90 N", True),
 ])
 def test_output_comparison(shown, printed, same):
     assert output_matches(shown, printed) is same
