@@ -10,10 +10,10 @@ Convention for examples in ``README.md`` and ``docs/**/*.md`` (everyone adding o
   servopneu.datasets ...`` (run in-process; ``*`` and ``?`` expand as in a shell). Other blocks (```` ```bash ````,
   ```` ```toml ````, ```` ```json ````, plain ```` ``` ````) are not run.
 - Where they run: each README block in a scratch directory of its own; the blocks of a docs page one after
-  the other in one scratch directory per page, as a reader following the page would (a later block reads
-  what an earlier one wrote).
-- A block that runs a full pipeline (``identify demo``, ``friction``, ``validate`` or ``batch``, or their
-  library functions) is marked ``slow`` (run by ``python -m pytest -m slow``), and so is every block after
+  the other in one scratch directory and one Python namespace per page, as a reader following the page
+  in one shell and one interpreter would (a later block uses what an earlier one wrote or defined).
+- A block that runs a full pipeline (``identify demo``, ``friction``, ``validate``, ``batch`` or ``plan``, or
+  their library functions, or a plan's rehearsal) is marked ``slow`` (run by ``python -m pytest -m slow``), and so is every block after
   it on a docs page.
 - Expected and printed output are compared line by line, blank lines and spacing ignored, token by
   token: a number with a decimal point or an exponent may differ by ``REL_TOL`` (1 %) of the shown
@@ -54,8 +54,8 @@ ELLIPSIS = "..."
 WIDE = 0.5
 PLUS_MINUS = ("+-", "±")
 #: what makes a block slow: the full pipelines, as commands and as library calls
-SLOW = re.compile(r"^\$ (?:identify|servopneu) (?:demo|friction|validate|batch)\b"
-                  r"|\b(?:identify_friction|validate_bundle|run_batch|run_demo)\(", flags=re.M)
+SLOW = re.compile(r"^\$ (?:identify|servopneu) (?:demo|friction|validate|batch|plan)\b"
+                  r"|\b(?:identify_friction|validate_bundle|run_batch|run_demo|rehearse)\(", flags=re.M)
 
 
 @dataclass(frozen=True)
@@ -252,11 +252,11 @@ def _param(example: Example):
                         marks=[pytest.mark.slow] if example.slow else [])
 
 
-def _run_python(source: str, name: str) -> str:
+def _run_python(source: str, name: str, namespace: dict) -> str:
     buffer = io.StringIO()
     with warnings.catch_warnings(), contextlib.redirect_stdout(buffer):
         warnings.simplefilter("ignore")  # the paper's gains warn about eq. 47 by design
-        exec(compile(source, name, "exec"), {"__name__": "__docs_example__"})
+        exec(compile(source, name, "exec"), namespace)
     return buffer.getvalue()
 
 
@@ -280,10 +280,11 @@ def _run_command(command: str) -> tuple[int, str]:
     return status, buffer.getvalue()
 
 
-def _run(example: Example) -> str:
-    """Run one example; returns what it printed (a console command must exit with status 0)."""
+def _run(example: Example, namespace: dict) -> str:
+    """Run one example (python in ``namespace``); returns what it printed (a console command must exit
+    with status 0)."""
     if example.kind == "python":
-        return _run_python(example.command, example.where)
+        return _run_python(example.command, example.where, namespace)
     status, printed = _run_command(example.command)
     assert status == 0, f"{example.where}: exit status {status}"
     return printed
@@ -291,7 +292,7 @@ def _run(example: Example) -> str:
 
 @pytest.fixture(scope="module")
 def sessions():
-    """Scratch directory per session (see :attr:`Example.session`) and how many of its examples ran."""
+    """Per session (see :attr:`Example.session`): its scratch directory and its Python namespace."""
     return {}
 
 
@@ -303,14 +304,15 @@ def test_every_page_is_found_and_the_readme_has_examples():
 @pytest.mark.parametrize("example", [_param(e) for e in EXAMPLES])
 def test_example_prints_what_the_page_shows(example, sessions, tmp_path_factory, monkeypatch):
     if example.session not in sessions:
-        sessions[example.session] = tmp_path_factory.mktemp("example")
-        monkeypatch.chdir(sessions[example.session])
+        sessions[example.session] = (tmp_path_factory.mktemp("example"), {"__name__": "__docs_example__"})
+        monkeypatch.chdir(sessions[example.session][0])
         # run alone (-k): the session's earlier examples first, as the reader would have
         for earlier in EXAMPLES[:EXAMPLES.index(example)]:
             if earlier.session == example.session:
-                _run(earlier)
-    monkeypatch.chdir(sessions[example.session])
-    printed = _run(example)
+                _run(earlier, sessions[example.session][1])
+    folder, namespace = sessions[example.session]
+    monkeypatch.chdir(folder)
+    printed = _run(example, namespace)
     if example.shown is None:
         assert not printed.strip(), (f"{example.where} prints, but no ```text block follows it; add after the block:\n"
                                      f"```text\n{printed}```")
