@@ -3,6 +3,8 @@
     nice python scripts/docs_tables.py                 # demo, friction acceptance (all truths), bench --quick
     python scripts/docs_tables.py --quick              # friction acceptance --quick too
     python scripts/docs_tables.py --only accuracy      # or speed
+    python scripts/docs_tables.py --bench-groups closed_loop,startup   # some of bench.py's groups
+    python scripts/docs_tables.py --keep DIR / --reuse DIR             # keep the raw outputs / format them again
 
 It runs what exists — ``identify demo``, ``scripts/friction_acceptance.py`` and ``scripts/bench.py`` —
 each in its own process, reads what they print and writes Markdown tables, dated and with the
@@ -41,8 +43,8 @@ class Runs:
 
     def run(self, argv: list[str], key: str) -> tuple[str, float]:
         """stdout of a command run in a fresh process (stderr passed through), and its wall time; with
-        ``reuse`` the output kept by an earlier run with ``keep`` instead."""
-        if self.reuse is not None:
+        ``reuse`` the output an earlier run kept there instead, where it kept one."""
+        if self.reuse is not None and (self.reuse / f"{key}.txt").exists():
             text = (self.reuse / f"{key}.txt").read_text(encoding="utf-8")
             stdout, _, seconds = text.rpartition("\nwall seconds: ")
             return stdout, float(seconds)
@@ -182,17 +184,23 @@ def _describe(name: str, described: dict[str, str]) -> str:
     return ""
 
 
-def speed_section(runs: Runs, quick_bench: bool) -> list[str]:
-    argv = [sys.executable, str(SCRIPTS / "bench.py")] + (["--quick"] if quick_bench else [])
-    stdout, seconds = runs.run(argv, "bench")
+def speed_section(runs: Runs, quick_bench: bool, groups: list[str] | None) -> list[str]:
+    stdout, seconds = "", 0.0
+    for group in groups or [None]:
+        argv = [sys.executable, str(SCRIPTS / "bench.py")] + (["--quick"] if quick_bench else []) \
+            + (["--only", group] if group else [])
+        out, took = runs.run(argv, f"bench-{group}" if group else "bench")
+        stdout, seconds = stdout + out, seconds + took
     described = bench_descriptions()
     rows = []
     for line in stdout.splitlines():
         if m := re.match(r"^(\w+): (\S+)$", line.strip()):
             rows.append([f"`{m.group(1)}`", m.group(2), _describe(m.group(1), described)])
-    out = [f"### `python scripts/bench.py{' --quick' if quick_bench else ''}`", "",
-           f"One run ({seconds / 60:.1f} min). Wall times depend on the machine's load (see the load average "
-           f"above); ratios are measured against a baseline in the same run.", ""]
+    which = f" --only {', '.join(groups)}" if groups else ""
+    out = [f"### `python scripts/bench.py{' --quick' if quick_bench else ''}{which}`", "",
+           f"One run ({seconds / 60:.1f} min){'; groups ' + ', '.join(groups) if groups else ', every group'}. "
+           f"Wall times depend on the machine's load (see the load average above); ratios are measured against "
+           f"a baseline in the same run.", ""]
     return out + table(["line", "value", "what"], rows)
 
 
@@ -210,6 +218,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="friction acceptance --quick (ROS 2 only, fewer speeds)")
     parser.add_argument("--full-bench", action="store_true", help="scripts/bench.py without --quick (the hour log)")
     parser.add_argument("--only", choices=("accuracy", "speed"), help="one of the two pages")
+    parser.add_argument("--bench-groups", metavar="LIST",
+                        help="comma-separated scripts/bench.py groups (default all), each run as its own --only")
     parser.add_argument("--keep", type=Path, metavar="DIR", help="also keep each run's raw output in DIR")
     parser.add_argument("--reuse", type=Path, metavar="DIR", help="format the raw outputs kept in DIR instead of running")
     args = parser.parse_args(argv)
@@ -219,7 +229,8 @@ def main(argv: list[str] | None = None) -> int:
         write(OUT / "accuracy.md", "accuracy", head + demo_section(runs) + acceptance_section(runs, args.quick))
     if args.only in (None, "speed"):
         head = machine()
-        write(OUT / "speed.md", "speed", head + speed_section(runs, not args.full_bench))
+        groups = args.bench_groups.split(",") if args.bench_groups else None
+        write(OUT / "speed.md", "speed", head + speed_section(runs, not args.full_bench, groups))
     return 0
 
 
