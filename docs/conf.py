@@ -42,9 +42,17 @@ numpydoc_xref_param_type = False
 
 html_theme = "pydata_sphinx_theme"
 html_title = f"servopneu {release}"
-html_static_path: list[str] = []
+html_static_path = ["_static"]
+html_css_files = ["servopneu.css"]
 html_theme_options = {
     "navigation_with_keys": False,
     "show_toc_level": 2,
+    # the format references' tables need the width the page-contents sidebar would take
+    # (no two wildcard patterns may match one page; the last match wins)
+    "secondary_sidebar_items": {
+        "reference/*": [],
+        **{page: ["page-toc"] for page in ("index", "accuracy", "speed", "changelog", "reference/index", "reference/cli",
+                                           "tutorials/*", "howto/*", "explanation/*", "reference/api/*")},
+    },
 }
 html_show_sourcelink = False

@@ -176,10 +176,12 @@ def _bundle_schema(model: str, friction: bool) -> set[str]:
 
 
 def _valve_bundle(rig: str, tmp_path: Path) -> dict[str, Any]:
-    from servopneu.datasets import generate
+    from servopneu.datasets import default_dataset, generate
     from servopneu.identify.valve import identify_valve, write_valve_bundle
 
-    data = generate(rig, tmp_path / "data", experiments="valve", seed=3, quick=True)
+    # the paper rig's default data set is shared with the rest of the suite
+    data = default_dataset() if rig == "paper" else generate(rig, tmp_path / "data", experiments="valve", seed=3,
+                                                              quick=True)
     out = tmp_path / "bundle.json"
     write_valve_bundle(identify_valve(data.paths("valve-step")), out)
     return json.loads(out.read_text(encoding="utf-8"))
@@ -245,12 +247,21 @@ def test_metrics_json_reference(tmp_path):
     from servopneu.datasets import default_dataset
 
     data = default_dataset()
-    written = _metrics(data.paths("tracking")[:1], data.truth_path, tmp_path)
+    # a valve log beside the polynomial tracking log (which holds twice): it cannot be validated, so
+    # ``skipped`` has an entry
+    written = _metrics(data.paths("tracking")[:1] + data.paths("valve-step")[:1], data.truth_path, tmp_path)
+    assert len(written["logs"]) == 1 and len(written["skipped"]) == 1 and written["logs"][0]["holds"]
     table = {p for p, required in schema_rows("metrics-json.md").items() if required != "with `--monte-carlo`"}
     shown = example("metrics-json.md")            # made with --monte-carlo: without its two objects
     del shown["settings"]["monte_carlo"]
     for log in shown["logs"]:
         del log["monte_carlo"]
+    # the example's sine run never rests (no holds) and every log of it was validated (none skipped):
+    # those two lists' items come from the run here
+    assert shown["skipped"] == [] and all(log["holds"] == [] for log in shown["logs"])
+    shown["skipped"] = written["skipped"]
+    for log in shown["logs"]:
+        log["holds"] = written["logs"][0]["holds"]
     assert_documented("metrics-json.md", written, opaque=METRICS_OPAQUE, table=table, shown=shown)
 
 
@@ -258,8 +269,13 @@ def test_metrics_json_reference(tmp_path):
 def test_metrics_json_reference_monte_carlo(identified_bundle, tmp_path):
     from servopneu.datasets import default_dataset
 
-    written = _metrics(default_dataset().paths("tracking")[-1:], identified_bundle, tmp_path, monte_carlo=2)
-    assert_documented("metrics-json.md", written, opaque=METRICS_OPAQUE)
+    data = default_dataset()
+    written = _metrics(data.paths("tracking")[-1:] + data.paths("valve-step")[:1], identified_bundle, tmp_path,
+                       monte_carlo=2)
+    shown = example("metrics-json.md")
+    shown["skipped"] = written["skipped"]         # as above
+    assert written["logs"][0]["holds"] == []      # the same sine run as the example's: it never rests
+    assert_documented("metrics-json.md", written, opaque=METRICS_OPAQUE, shown=shown)
 
 
 # --- plan.json --------------------------------------------------------------------------------------
