@@ -41,18 +41,26 @@ class Runs:
     keep: Path | None = None
     reuse: Path | None = None
 
-    def run(self, argv: list[str], key: str) -> tuple[str, float]:
-        """stdout of a command run in a fresh process (stderr passed through), and its wall time; with
-        ``reuse`` the output an earlier run kept there instead, where it kept one."""
+    def run(self, argv: list[str], key: str) -> tuple[str, float, str]:
+        """stdout of a command run in a fresh process (stderr passed through), its wall time and the load
+        average when it started; with ``reuse`` what an earlier run kept there instead, where it kept one."""
         if self.reuse is not None and (self.reuse / f"{key}.txt").exists():
             text = (self.reuse / f"{key}.txt").read_text(encoding="utf-8")
+            text, _, load = text.rpartition("\nload average at the start: ")
             stdout, _, seconds = text.rpartition("\nwall seconds: ")
-            return stdout, float(seconds)
+            return stdout, float(seconds), load.strip()
+        load = _load()
         stdout, seconds = _run(argv)
         if self.keep is not None:
             self.keep.mkdir(parents=True, exist_ok=True)
-            (self.keep / f"{key}.txt").write_text(f"{stdout}\nwall seconds: {seconds}", encoding="utf-8")
-        return stdout, seconds
+            (self.keep / f"{key}.txt").write_text(f"{stdout}\nwall seconds: {seconds}\nload average at the start: {load}",
+                                                   encoding="utf-8")
+        return stdout, seconds, load
+
+
+def _load() -> str:
+    """The 1, 5 and 15 min load averages."""
+    return ", ".join(f"{x:.1f}" for x in os.getloadavg()) if hasattr(os, "getloadavg") else "unknown"
 
 
 def _run(argv: list[str]) -> tuple[str, float]:
@@ -76,10 +84,16 @@ def machine() -> list[str]:
     except OSError:
         pass
     versions = ", ".join(f"{name} {importlib.metadata.version(name)}" for name in LIBRARIES)
-    load = ", ".join(f"{x:.1f}" for x in os.getloadavg()) if hasattr(os, "getloadavg") else "unknown"
-    command = " ".join(["python scripts/docs_tables.py", *sys.argv[1:]])
+    shown, skip = [], False
+    for arg in sys.argv[1:]:     # where the raw outputs were kept is the maker's business, not the reader's
+        if skip or arg in ("--keep", "--reuse"):
+            skip = not skip
+            continue
+        shown.append(arg)
+    command = " ".join(["python scripts/docs_tables.py", *shown])
     return [f"Generated {datetime.date.today().isoformat()} by `{command}` on:", "",
-            f"- CPU: {cpu}, {os.cpu_count()} cores; load average at the start {load} (1, 5, 15 min)",
+            f"- CPU: {cpu}, {os.cpu_count()} cores (each run below states the load average, 1, 5 and 15 min, "
+            f"when it started: other work on the machine slows the wall times)",
             f"- Python {platform.python_version()} ({platform.system()} {platform.release()}); {versions}",
             ""]
 
@@ -101,7 +115,7 @@ DEMO_ROW = re.compile(r"^(\S+(?: \S+)*?)\s+(\S+)\s+(\S+)\s+([-+]\d+\.\d %|–)\s
 
 def demo_section(runs: Runs) -> list[str]:
     with tempfile.TemporaryDirectory() as tmp:
-        stdout, seconds = runs.run([sys.executable, "-m", "servopneu.identify.cli", "demo", "--out", tmp], "demo")
+        stdout, seconds, load = runs.run([sys.executable, "-m", "servopneu.identify.cli", "demo", "--out", tmp], "demo")
     rows, replays = [], []
     lines = stdout.splitlines()
     start = next(k for k, line in enumerate(lines) if line.startswith("parameter"))
@@ -114,7 +128,7 @@ def demo_section(runs: Runs) -> list[str]:
     replays = [line for line in lines if ": tracking RMS logged" in line]
     out = ["### `identify demo`: the paper's rig, identified from its default data set", "",
            f"The six LuGre parameters and the valve's mass flow at six points, true against identified "
-           f"(`identify demo`, {seconds:.0f} s wall including the start-up):", ""]
+           f"(`identify demo`, {seconds:.0f} s wall including the start-up, at a load average of {load}):", ""]
     out += table(["parameter", "true", "identified", "error", "± stderr", "unit"], rows)
     out += ["Each tracking log replayed with the identified bundle (`identify validate`):", ""]
     out += [f"- {line}" for line in replays] + [""]
@@ -129,7 +143,7 @@ PARAM_LINE = re.compile(r"^\s+(?P<n>\w+)\s+(?P<value>\S+)\s+truth\s+(?P<truth>\S
 
 def acceptance_section(runs: Runs, quick: bool) -> list[str]:
     argv = [sys.executable, str(SCRIPTS / "friction_acceptance.py")] + (["--quick"] if quick else [])
-    stdout, seconds = runs.run(argv, "friction_acceptance")
+    stdout, seconds, load = runs.run(argv, "friction_acceptance")
     fits: list[tuple[dict[str, str], list[dict[str, str]]]] = []
     for line in stdout.splitlines():
         if m := RUN_LINE.match(line):
@@ -144,7 +158,8 @@ def acceptance_section(runs: Runs, quick: bool) -> list[str]:
     tolerances = " ".join(f"{p['n']} {p['tol']} %" for p in fits[0][1]) if fits else ""
     verdict = stdout.strip().splitlines()[-1] if stdout.strip() else "(no output)"
     out = ["### `identify friction` on truths the tests do not use", "",
-           f"`python scripts/friction_acceptance.py{' --quick' if quick else ''}` ({seconds / 60:.1f} min): four "
+           f"`python scripts/friction_acceptance.py{' --quick' if quick else ''}` ({seconds / 60:.1f} min at a load "
+           f"average of {load}): four "
            f"friction truths under the lab's closed loop with realistic sensors, each as workbench and as ROS 2 "
            f"logs; per parameter the relative error and z = (identified − true) / stderr. Tolerances: "
            f"{tolerances}; a check passes when the error is inside its tolerance and |z| < 3. Verdict: "
@@ -163,7 +178,7 @@ def bench_descriptions() -> dict[str, str]:
     described: dict[str, str] = {}
     last = None
     for line in doc.splitlines():
-        if m := re.match(r"^(\w[\w*<>]*)\s{2,}(\S.*)$", line):
+        if m := re.match(r"^(\w[\w*<>]*)\s+(\S.*)$", line):
             last = m.group(1)
             described[last] = m.group(2)
         elif last and line.startswith(" ") and line.strip():
@@ -185,22 +200,23 @@ def _describe(name: str, described: dict[str, str]) -> str:
 
 
 def speed_section(runs: Runs, quick_bench: bool, groups: list[str] | None) -> list[str]:
-    stdout, seconds = "", 0.0
+    stdout, seconds, loads = "", 0.0, []
     for group in groups or [None]:
         argv = [sys.executable, str(SCRIPTS / "bench.py")] + (["--quick"] if quick_bench else []) \
             + (["--only", group] if group else [])
-        out, took = runs.run(argv, f"bench-{group}" if group else "bench")
+        out, took, load = runs.run(argv, f"bench-{group}" if group else "bench")
         stdout, seconds = stdout + out, seconds + took
+        loads.append(f"{group or 'all'}: {load}")
     described = bench_descriptions()
     rows = []
     for line in stdout.splitlines():
         if m := re.match(r"^(\w+): (\S+)$", line.strip()):
             rows.append([f"`{m.group(1)}`", m.group(2), _describe(m.group(1), described)])
-    which = f" --only {', '.join(groups)}" if groups else ""
+    which = " --only GROUP" if groups else ""
     out = [f"### `python scripts/bench.py{' --quick' if quick_bench else ''}{which}`", "",
-           f"One run ({seconds / 60:.1f} min){'; groups ' + ', '.join(groups) if groups else ', every group'}. "
-           f"Wall times depend on the machine's load (see the load average above); ratios are measured against "
-           f"a baseline in the same run.", ""]
+           f"One run ({seconds / 60:.1f} min){'; GROUP in ' + ', '.join(groups) if groups else ', every group'}. "
+           f"Load average when each started: {'; '.join(loads)}. Wall times depend on the machine's load; ratios "
+           f"are measured against a baseline in the same run.", ""]
     return out + table(["line", "value", "what"], rows)
 
 
