@@ -12,8 +12,8 @@ Convention for examples in ``README.md`` and ``docs/**/*.md`` (everyone adding o
 - Where they run: each README block in a scratch directory of its own; the blocks of a docs page one after
   the other in one scratch directory and one Python namespace per page, as a reader following the page
   in one shell and one interpreter would (a later block uses what an earlier one wrote or defined).
-- A block that runs a full pipeline (``identify demo``, ``friction``, ``validate``, ``batch`` or ``plan``, or
-  their library functions, or a plan's rehearsal) is marked ``slow`` (run by ``python -m pytest -m slow``), and so is every block after
+- A block that runs a full pipeline (``identify demo``, ``friction``, ``validate``, ``batch``, ``plan`` or
+  ``export``, or their library functions, or a plan's rehearsal) is marked ``slow`` (run by ``python -m pytest -m slow``), and so is every block after
   it on a docs page.
 - Expected and printed output are compared line by line, blank lines and spacing ignored, token by
   token: a number with a decimal point or an exponent may differ by ``REL_TOL`` (1 %) of the shown
@@ -54,7 +54,7 @@ ELLIPSIS = "..."
 WIDE = 0.5
 PLUS_MINUS = ("+-", "±")
 #: what makes a block slow: the full pipelines, as commands and as library calls
-SLOW = re.compile(r"^\$ (?:identify|servopneu) (?:demo|friction|validate|batch|plan)\b"
+SLOW = re.compile(r"^\$ (?:identify|servopneu) (?:demo|friction|validate|batch|plan|export)\b"
                   r"|\b(?:identify_friction|validate_bundle|run_batch|run_demo|rehearse)\(", flags=re.M)
 
 
