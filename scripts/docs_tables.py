@@ -126,7 +126,7 @@ def demo_section(runs: Runs) -> list[str]:
         if m:
             rows.append(list(m.groups()))
     replays = [line for line in lines if ": tracking RMS logged" in line]
-    out = ["### `identify demo`: the paper's rig, identified from its default data set", "",
+    out = ["## `identify demo`: the paper's rig, identified from its default data set", "",
            f"The six LuGre parameters and the valve's mass flow at six points, true against identified "
            f"(`identify demo`, {seconds:.0f} s wall including the start-up, at a load average of {load}):", ""]
     out += table(["parameter", "true", "identified", "error", "± stderr", "unit"], rows)
@@ -157,7 +157,7 @@ def acceptance_section(runs: Runs, quick: bool) -> list[str]:
         rows.append([head["name"], head["fmt"], head["logs"], head["stuck"], *cells, head["seconds"]])
     tolerances = " ".join(f"{p['n']} {p['tol']} %" for p in fits[0][1]) if fits else ""
     verdict = stdout.strip().splitlines()[-1] if stdout.strip() else "(no output)"
-    out = ["### `identify friction` on truths the tests do not use", "",
+    out = ["## `identify friction` on truths the tests do not use", "",
            f"`python scripts/friction_acceptance.py{' --quick' if quick else ''}` ({seconds / 60:.1f} min at a load "
            f"average of {load}): four "
            f"friction truths under the lab's closed loop with realistic sensors, each as workbench and as ROS 2 "
@@ -213,7 +213,7 @@ def speed_section(runs: Runs, quick_bench: bool, groups: list[str] | None) -> li
         if m := re.match(r"^(\w+): (\S+)$", line.strip()):
             rows.append([f"`{m.group(1)}`", m.group(2), _describe(m.group(1), described)])
     which = " --only GROUP" if groups else ""
-    out = [f"### `python scripts/bench.py{' --quick' if quick_bench else ''}{which}`", "",
+    out = [f"## `python scripts/bench.py{' --quick' if quick_bench else ''}{which}`", "",
            f"One run ({seconds / 60:.1f} min){'; GROUP in ' + ', '.join(groups) if groups else ', every group'}. "
            f"Load average when each started: {'; '.join(loads)}. Wall times depend on the machine's load; ratios "
            f"are measured against a baseline in the same run.", ""]
