@@ -8,7 +8,9 @@ Convention for examples in ``README.md`` and ``docs/**/*.md`` (everyone adding o
 - A ```` ```console ```` block holds commands, each on a line starting with ``$ ``, each followed by
   what it prints; the commands it may run are ``identify ...`` (or ``servopneu ...``) and ``python -m
   servopneu.datasets ...`` (run in-process; ``*`` and ``?`` expand as in a shell). Other blocks (```` ```bash ````,
-  ```` ```toml ````, ```` ```json ````, plain ```` ``` ````) are not run.
+  ```` ```toml ````, ```` ```json ````, plain ```` ``` ````) are not run. A command exits with status 0, or with
+  status 2 where its output shows the one-line ``identify: error: ...`` (stderr is then compared as well);
+  one whose output shows a Ctrl-C (a line starting ``^C``) is skipped.
 - Where they run: each README block in a scratch directory of its own; the blocks of a docs page one after
   the other in one scratch directory and one Python namespace per page, as a reader following the page
   in one shell and one interpreter would (a later block uses what an earlier one wrote or defined).
@@ -53,6 +55,10 @@ ELLIPSIS = "..."
 #: a shown stderr at least this fraction of its value marks the value as undetermined (compared by interval)
 WIDE = 0.5
 PLUS_MINUS = ("+-", "±")
+#: a shown one-line error: the command is expected to exit with status 2
+ERROR_LINE = re.compile(r"^(?:identify|servopneu): error: ", flags=re.M)
+#: a shown interrupt (Ctrl-C), which an example cannot reproduce
+INTERRUPT = re.compile(r"^\^C", flags=re.M)
 #: what makes a block slow: the full pipelines, as commands and as library calls
 SLOW = re.compile(r"^\$ (?:identify|servopneu) (?:demo|friction|validate|batch|plan|export)\b"
                   r"|\b(?:identify_friction|validate_bundle|run_batch|run_demo|rehearse)\(", flags=re.M)
@@ -260,7 +266,8 @@ def _run_python(source: str, name: str, namespace: dict) -> str:
     return buffer.getvalue()
 
 
-def _run_command(command: str) -> tuple[int, str]:
+def _run_command(command: str) -> tuple[int, str, str]:
+    """Exit status, stdout and stderr of a console command run in this process."""
     # wildcards expand as a shell's do: sorted matches, an argument without a match kept as written
     argv = [m for arg in shlex.split(command) for m in (sorted(glob.glob(arg)) if glob.has_magic(arg) else [])
             or [arg]]
@@ -273,21 +280,28 @@ def _run_command(command: str) -> tuple[int, str]:
     else:
         raise AssertionError(f"console command {command!r}: only 'identify ...' and "
                              f"'python -m servopneu.datasets ...' run here")
-    buffer = io.StringIO()
-    with warnings.catch_warnings(), contextlib.redirect_stdout(buffer):
+    buffer, errors = io.StringIO(), io.StringIO()
+    with warnings.catch_warnings(), contextlib.redirect_stdout(buffer), contextlib.redirect_stderr(errors):
         warnings.simplefilter("ignore")
         status = main(argv)
-    return status, buffer.getvalue()
+    return status, buffer.getvalue(), errors.getvalue()
 
 
 def _run(example: Example, namespace: dict) -> str:
-    """Run one example (python in ``namespace``); returns what it printed (a console command must exit
-    with status 0)."""
+    """Run one example (python in ``namespace``); returns what it printed. A console command must exit
+    with status 0, or with status 2 where it shows its one-line error (then its stderr counts as printed)."""
     if example.kind == "python":
         return _run_python(example.command, example.where, namespace)
-    status, printed = _run_command(example.command)
+    status, printed, errors = _run_command(example.command)
+    if example.shown is not None and ERROR_LINE.search(example.shown):
+        assert status == 2, f"{example.where}: exit status {status}, expected 2 (the block shows an error)"
+        return printed + errors
     assert status == 0, f"{example.where}: exit status {status}"
     return printed
+
+
+def _interrupted(example: Example) -> bool:
+    return example.shown is not None and bool(INTERRUPT.search(example.shown))
 
 
 @pytest.fixture(scope="module")
@@ -308,10 +322,12 @@ def test_example_prints_what_the_page_shows(example, sessions, tmp_path_factory,
         monkeypatch.chdir(sessions[example.session][0])
         # run alone (-k): the session's earlier examples first, as the reader would have
         for earlier in EXAMPLES[:EXAMPLES.index(example)]:
-            if earlier.session == example.session:
+            if earlier.session == example.session and not _interrupted(earlier):
                 _run(earlier, sessions[example.session][1])
     folder, namespace = sessions[example.session]
     monkeypatch.chdir(folder)
+    if _interrupted(example):
+        pytest.skip(f"{example.where} shows a Ctrl-C, which is not reproduced here")
     printed = _run(example, namespace)
     if example.shown is None:
         assert not printed.strip(), (f"{example.where} prints, but no ```text block follows it; add after the block:\n"
@@ -358,3 +374,10 @@ def test_blocks_pair_python_with_the_text_after_it():
     assert (a.text, a.line, shown.text, b.text, none) == ("print(1)\n", 2, "1\n", "pass\n", None)
     assert console_commands(Block("console", "$ identify --help\nusage\n$ identify x\n", 1)) == \
         [("identify --help", "usage"), ("identify x", "")]
+
+
+def test_shown_errors_and_interrupts_are_recognised():
+    shown = "identify: error: argument --jobs: expected a whole number (see 'identify friction --help')"
+    assert ERROR_LINE.search(shown) and ERROR_LINE.search("servopneu: error: x") and not ERROR_LINE.search("no error: x")
+    assert INTERRUPT.search("friction: ...\n^Cidentify: interrupted; bundle.json unchanged")
+    assert not INTERRUPT.search("friction: 2 starts ^C")
