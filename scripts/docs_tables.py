@@ -160,11 +160,15 @@ def acceptance_section(runs: Runs, quick: bool) -> list[str]:
     out = ["## `identify friction` on truths the tests do not use", "",
            f"`python scripts/friction_acceptance.py{' --quick' if quick else ''}` ({seconds / 60:.1f} min at a load "
            f"average of {load}): four "
-           f"friction truths under the lab's closed loop with realistic sensors, each as workbench and as ROS 2 "
-           f"logs; per parameter the relative error and z = (identified − true) / stderr. Tolerances: "
+           f"friction truths under the lab's closed loop with realistic sensors, "
+           f"{'as ROS 2 logs' if quick else 'each as workbench and as ROS 2 logs'}; per parameter the relative error and z = (identified − true) / stderr. Tolerances: "
            f"{tolerances}; a check passes when the error is inside its tolerance and |z| < 3. Verdict: "
            f"**{verdict}**.", ""]
-    out += table(["truth", "logs", "s of logs", "stick-slip logs", *names, "fit s"], rows)
+    out += table(["truth", "format", "s of logs", "stick-slip logs", *names, "fit s"], rows)
+    failed = [f"{head['name']} [{head['fmt']}] {p['n']} {p['err']} % (tolerance {p['tol']} %, z {p['z']})"
+              for head, params in fits for p in params if p["ok"] != "ok"]
+    if failed:
+        out += ["Failed checks: " + "; ".join(failed) + ".", ""]
     return out
 
 
