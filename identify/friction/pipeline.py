@@ -51,6 +51,7 @@ from ..executor import map_tasks, open_executor
 from ..fitting import fit_least_squares
 from ..logs.reader import read_logs, split_rig
 from ..logs.rigfile import RigFile
+from .checks import check_motion_logs
 from .diagnostics import SIGMA1_SAMPLES, identifiability, offset_warnings, passivity_warning
 from .dynamic import (
     MAX_WINDOWS,
@@ -220,6 +221,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     timings: dict[str, float] = {}
     loaded = _load(logs, rig, salvage)
     signals = [signals_from_frame(frame, geo, name) for name, frame, geo, _ in loaded]
+    check_motion_logs(loaded, signals)
     spans = [smoothed_span(s.y) for s in signals]
     if not any(span > MIN_MOTION for span in spans):
         raise InputError(f"{loaded[0][0]}: no motion: the piston moves at most {1e3 * max(spans):.3g} mm in "

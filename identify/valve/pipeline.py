@@ -21,6 +21,8 @@ import pandas as pd
 from servopneu.plant.errors import InputError
 from servopneu.plant.rig import RigGeometry
 
+from ..fitting import FitError
+from .checks import check_frame, check_log, check_paths, fit_failure, log_agreement
 from .data import LogData, Settings, ValveWarning, extract_log, path_data, supply_pressure
 from .families import FAMILIES, FamilyFit, fit_families
 from .paths import PATH_OF, PathData, path_name
@@ -228,9 +230,14 @@ def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
     read_warnings = [str(w.message) for w in caught] + [e["timing"] for e in info if e.get("timing")]
     geo = _geometry(frames, info, rig)
     names = [e["path"] for e in info]
+    for f, name in zip(frames, names):
+        check_frame(f, name, geo)
     extracted = [extract_log(f, i, names[i], geo, settings) for i, f in enumerate(frames)]
+    for f, e in zip(frames, extracted):
+        check_log(f, e)
     points = pd.concat([e.points for e in extracted], ignore_index=True)
     _check_signs(points, names)
+    check_paths(points, names, settings.degrees)
     cross_check = [m for f, e in zip(frames, extracted) if (m := _cross_check(f.attrs.get("experiment"), e))]
     ps, ps_source, notes = supply_pressure(extracted, geo)
     notes += cross_check
@@ -244,8 +251,11 @@ def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
     command_range = (-float(amps[-1]), float(amps[1]))
     conditions = {"supply_pressure": ps, "atmospheric_pressure": pa, "supply_temperature": T}
     wanted = FAMILIES if model == "auto" else (model,)
-    families = fit_families(paths, conditions, command_range, degrees=settings.degrees, iso_m=settings.iso_m,
-                            fit_iso_m=settings.fit_iso_m, families=wanted)
+    try:
+        families = fit_families(paths, conditions, command_range, degrees=settings.degrees, iso_m=settings.iso_m,
+                                fit_iso_m=settings.fit_iso_m, families=wanted)
+    except (np.linalg.LinAlgError, FitError, FloatingPointError) as exc:
+        raise fit_failure(exc, names, paths) from None
     if model == "auto":
         chosen = min(families, key=lambda f: families[f].bic)
         by_aic = min(families, key=lambda f: families[f].aic)
@@ -262,6 +272,7 @@ def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
                          f"against noise {s['noise_rms'] * 1e3:.3g} g/s): the separable form, and the controller's "
                          f"exact inverse built on it, are doubtful")
     points = _with_fit(points, fam.model)
+    notes += log_agreement(points, fam.model, names, ps, pa)
     segments = [dict(s.to_dict(), log=names[e_i]) for e_i, e in enumerate(extracted) for s in e.steps]
     from .report import fit_record
 

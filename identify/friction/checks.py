@@ -1,0 +1,151 @@
+"""What motion logs must show before LuGre friction is fitted to them.
+
+Friction is dissipative: at steady speed it opposes the motion, so the force that keeps the piston
+moving, A (p1 - p2) - M y'' = F (paper eq. 12 with F_e = 0), points along the velocity on average.
+A force balance pointing against the motion is a wiring mistake (p1 and p2 swapped, or y inverted),
+and every parameter fitted to it is meaningless. Per log, before that: the signals are their own
+sensors, the chamber pressures lie between the atmosphere and the supply, and a position that moves
+under a logged reference y_ref spans about what its reference spans (a scale slip of 10x or 1000x,
+mm for m, shows there; a position beyond the stroke the unit check names).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from servopneu.plant.errors import InputError
+
+from .. import frame_checks
+from .segments import END_STOP_MARGIN, Signals
+
+#: chamber pressures may exceed [p_atm, ps] by this share of ps - p_atm: a moving piston compresses
+#: or expands a chamber faster than the valve fills or vents it [-]
+PRESSURE_MARGIN = 0.1
+#: samples moving faster than this [m/s] enter the force-direction check
+MOVING = 1e-3
+#: correlation time of the measured friction [s] (the acceleration filter's span): samples this far apart count once
+CORRELATION_TIME = 0.1
+#: significance [standard errors] of a force balance against the motion
+SIGNIFICANCE = 3.0
+#: a logged reference must span this much [m] for the position's span to be compared with it ...
+REFERENCE_SPAN = 0.01
+#: ... and the position's span may differ from the reference's by this factor either way
+SPAN_FACTOR = 3.0
+
+
+def check_frame(frame: pd.DataFrame, name: str, rig: Any) -> None:
+    """One motion log's signals against each other and the rig.
+
+    Parameters
+    ----------
+    frame : the log (t [s], y [m], p1, p2 [Pa], optionally ps [Pa], y_ref [m]); name : the log;
+    rig : its RigGeometry
+
+    Raises
+    ------
+    InputError : a unit the reader would refuse, a signal mapped twice, a pressure outside
+        [p_atm, ps], a position whose span disagrees with its reference's by a scale factor
+    """
+    for problem in (frame_checks.units(frame, rig), frame_checks.same_signal(frame),
+                    frame_checks.pressure_range(frame, rig, margin=PRESSURE_MARGIN), reference_span(frame)):
+        if problem:
+            raise InputError(f"log {name}: {problem}")
+
+
+def reference_span(frame: pd.DataFrame) -> str | None:
+    """A position that follows a logged reference spans about what the reference spans.
+
+    A tracking loop lags and overshoots, so the spans differ by tens of percent, never by the factor
+    10 or 1000 of a unit slip between the two signals.
+
+    Parameters
+    ----------
+    frame : the log (y, y_ref [m])
+
+    Returns
+    -------
+    str or None : both spans, their ratio and the likely causes
+    """
+    if "y_ref" not in frame or "y" not in frame or not len(frame):
+        return None
+    ref = float(np.ptp(frame["y_ref"].to_numpy(dtype=float)))
+    span = float(np.ptp(frame["y"].to_numpy(dtype=float)))
+    if ref < REFERENCE_SPAN or span < REFERENCE_SPAN / 10:
+        return None
+    ratio = span / ref
+    if 1.0 / SPAN_FACTOR <= ratio <= SPAN_FACTOR:
+        return None
+    return (f"y spans {1e3 * span:.4g} mm while its reference y_ref spans {1e3 * ref:.4g} mm ({ratio:.3g} x): "
+            f"expected about the same travel; one of them has the wrong scale (a position in mm or cm read as m?): "
+            f"check scale in [signals.y] and [signals.y_ref]")
+
+
+def _direction(sig: Signals) -> tuple[float, float, int] | None:
+    """(mean friction along the motion [N], its stderr [N], samples) of one log, the force offset
+    removed where the log moves both ways (a pressure-sensor offset adds to one direction what it
+    takes from the other)."""
+    inside = (sig.y > END_STOP_MARGIN) & (sig.y < sig.stroke - END_STOP_MARGIN)
+    pos, neg = inside & (sig.v > MOVING), inside & (sig.v < -MOVING)
+    n_pos, n_neg = int(pos.sum()), int(neg.sum())
+    if n_pos + n_neg == 0:
+        return None
+    along = np.sign(sig.v) * sig.friction
+    if n_pos and n_neg:
+        offset = 0.5 * (float(np.mean(sig.friction[pos])) + float(np.mean(sig.friction[neg])))
+        value = 0.5 * (float(np.mean(sig.friction[pos])) - float(np.mean(sig.friction[neg])))
+        spread = float(np.std(np.sign(sig.v[pos | neg]) * (sig.friction[pos | neg] - offset)))
+    else:
+        sel = pos | neg
+        value, spread = float(np.mean(along[sel])), float(np.std(along[sel]))
+    n = n_pos + n_neg
+    independent = max(1.0, n * sig.dt / CORRELATION_TIME)
+    return value, spread / math.sqrt(independent), n
+
+
+def check_force_direction(signals: Sequence[Signals]) -> None:
+    """The measured friction must oppose the motion (on average over the logs that move).
+
+    Parameters
+    ----------
+    signals : the logs' signals (v [m/s], friction = A (p1 - p2) - M a [N], y [m])
+
+    Raises
+    ------
+    InputError : the force balance points against the motion beyond its noise (names the logs)
+    """
+    per_log = {s.name: d for s in signals if (d := _direction(s)) is not None}
+    if not per_log:
+        return
+    n = sum(d[2] for d in per_log.values())
+    mean = sum(d[0] * d[2] for d in per_log.values()) / n
+    se = math.sqrt(sum((d[1] * d[2]) ** 2 for d in per_log.values())) / n
+    if mean >= -SIGNIFICANCE * se:
+        return
+    against = [name for name, d in per_log.items() if d[0] < 0]
+    label = ", ".join(against) if len(against) <= 3 else f"{against[0]} and {len(against) - 1} more"
+    raise InputError(f"log {label}: the pneumatic force A (p1 - p2) - M y'' pushes against the motion: "
+                     f"{-mean:.3g} +- {se:.2g} N against the velocity on average where |v| > {1e3 * MOVING:g} mm/s "
+                     f"({len(against)} of {len(per_log)} moving logs); friction opposes the motion, so the force "
+                     f"that moves the piston must point with it: p1 and p2 are swapped, or y is inverted "
+                     f"(check [signals.p1] is the chamber at y = 0, and the sign of scale in [signals.y])")
+
+
+def check_motion_logs(loaded: Sequence[tuple[str, pd.DataFrame, Any, Any]], signals: Sequence[Signals]) -> None:
+    """Every check of this module, before the friction fit.
+
+    Parameters
+    ----------
+    loaded : (name, frame, RigGeometry, log record) per log; signals : their :class:`Signals`
+
+    Raises
+    ------
+    InputError : the first problem found (one line naming the log)
+    """
+    for name, frame, rig, _ in loaded:
+        check_frame(frame, name, rig)
+    check_force_direction(signals)
