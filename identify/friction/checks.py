@@ -26,7 +26,7 @@ from .segments import END_STOP_MARGIN, Signals
 #: chamber pressures may exceed [p_atm, ps] by this share of ps - p_atm: a moving piston compresses
 #: or expands a chamber faster than the valve fills or vents it [-]
 PRESSURE_MARGIN = 0.1
-#: samples moving faster than this [m/s] enter the force-direction check
+#: samples moving faster than this [m/s] (and than half the log's cruising speed) enter the force-direction check
 MOVING = 1e-3
 #: correlation time of the measured friction [s] (the acceleration filter's span): samples this far apart count once
 CORRELATION_TIME = 0.1
@@ -86,11 +86,16 @@ def reference_span(frame: pd.DataFrame) -> str | None:
 
 
 def _direction(sig: Signals) -> tuple[float, float, int] | None:
-    """(mean friction along the motion [N], its stderr [N], samples) of one log, the force offset
+    """(mean friction along the motion at steady speed [N], its stderr [N], samples) of one log, the force offset
     removed where the log moves both ways (a pressure-sensor offset adds to one direction what it
     takes from the other)."""
     inside = (sig.y > END_STOP_MARGIN) & (sig.y < sig.stroke - END_STOP_MARGIN)
-    pos, neg = inside & (sig.v > MOVING), inside & (sig.v < -MOVING)
+    if not inside.any():
+        return None
+    # steady speed: at least half the log's cruising speed (its 90th percentile), where the bristles have
+    # settled and F is the steady-state friction; slower samples hold reversals and sticks
+    fast = max(MOVING, 0.5 * float(np.quantile(np.abs(sig.v[inside]), 0.9)))
+    pos, neg = inside & (sig.v > fast), inside & (sig.v < -fast)
     n_pos, n_neg = int(pos.sum()), int(neg.sum())
     if n_pos + n_neg == 0:
         return None
@@ -129,7 +134,7 @@ def check_force_direction(signals: Sequence[Signals]) -> None:
     against = [name for name, d in per_log.items() if d[0] < 0]
     label = ", ".join(against) if len(against) <= 3 else f"{against[0]} and {len(against) - 1} more"
     raise InputError(f"log {label}: the pneumatic force A (p1 - p2) - M y'' pushes against the motion: "
-                     f"{-mean:.3g} +- {se:.2g} N against the velocity on average where |v| > {1e3 * MOVING:g} mm/s "
+                     f"{-mean:.3g} +- {se:.2g} N against the velocity on average at steady speed "
                      f"({len(against)} of {len(per_log)} moving logs); friction opposes the motion, so the force "
                      f"that moves the piston must point with it: p1 and p2 are swapped, or y is inverted "
                      f"(check [signals.p1] is the chamber at y = 0, and the sign of scale in [signals.y])")

@@ -156,10 +156,13 @@ def check_directions(frame: pd.DataFrame, log: LogData) -> None:
         lo = float(below.max()) if len(below) else float(u[0])
         hi = float(above.min()) if len(above) else float(u[-1])
         null = 0.5 * (lo + hi)
+        spec = (frame.attrs.get("signals") or {}).get("u")
+        offset = float(spec.get("offset", 0.0)) if isinstance(spec, dict) else 0.0
+        now = f" (it is {offset:g})" if isinstance(spec, dict) else ""
+        hint = "; a 0-10 V valve has its null at 5 V" if offset == 0.0 and abs(null - 5.0) < NULL_TOLERANCE else ""
         raise ValveDataError(f"{where}: the chambers turn at u = {null:.3g} V, not at 0 V (chamber 1 empties at "
                              f"u <= {lo:.3g} V and fills at u >= {hi:.3g} V): u must be the command relative to the "
-                             f"valve's null; set offset = {-null:.3g} in [signals.u] (a 0-10 V valve has its null at "
-                             f"5 V: offset = -5.0)")
+                             f"valve's null; set offset = {offset - null:.3g} in [signals.u]{now}{hint}")
     raise ValveDataError(f"{where}: the chamber pressures do not follow the command: {100 * _against(d):.0f} % of "
                          f"their change in {steps} steps goes against the sign of u ({_example(d)}); expected u > 0 "
                          f"to fill chamber 1 and empty chamber 2: check [signals.u], [signals.p1], [signals.p2]")
