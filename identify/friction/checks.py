@@ -5,8 +5,8 @@ moving, A (p1 - p2) - M y'' = F (paper eq. 12 with F_e = 0), points along the ve
 A force balance pointing against the motion is a wiring mistake (p1 and p2 swapped, or y inverted),
 and every parameter fitted to it is meaningless. Per log, before that: the signals are their own
 sensors, the chamber pressures lie between the atmosphere and the supply, and a position that moves
-under a logged reference y_ref spans about what its reference spans (a scale slip of 10x or 1000x,
-mm for m, shows there; a position beyond the stroke the unit check names).
+under a logged reference y_ref stays near it (a scale slip between the two, cm for m, moves it away and
+shrinks its span; a position beyond the stroke the unit check names).
 """
 
 from __future__ import annotations
@@ -32,9 +32,10 @@ MOVING = 1e-3
 CORRELATION_TIME = 0.1
 #: significance [standard errors] of a force balance against the motion
 SIGNIFICANCE = 3.0
-#: a logged reference must span this much [m] for the position's span to be compared with it ...
+#: a logged reference must span this much [m] for the position to be compared with it ...
 REFERENCE_SPAN = 0.01
-#: ... and the position's span may differ from the reference's by this factor either way
+#: ... and a position whose span differs from the reference's by more than this factor either way, and
+#: which sits away from it, has another scale
 SPAN_FACTOR = 3.0
 
 
@@ -52,43 +53,50 @@ def check_frame(frame: pd.DataFrame, name: str, rig: Any) -> None:
         [p_atm, ps], a position whose span disagrees with its reference's by a scale factor
     """
     for problem in (frame_checks.units(frame, rig), frame_checks.same_signal(frame),
-                    frame_checks.pressure_range(frame, rig, margin=PRESSURE_MARGIN), reference_span(frame)):
+                    frame_checks.pressure_range(frame, rig, margin=PRESSURE_MARGIN),
+                    reference_span(frame, rig.stroke)):
         if problem:
             raise InputError(f"log {name}: {problem}")
 
 
-def reference_span(frame: pd.DataFrame) -> str | None:
-    """A position that follows a logged reference spans about what the reference spans.
+def reference_span(frame: pd.DataFrame, stroke: float) -> str | None:
+    """A position that follows a logged reference stays near it; one read with a wrong scale k does not.
 
-    A tracking loop lags and overshoots, so the spans differ by tens of percent, never by the factor
-    10 or 1000 of a unit slip between the two signals.
+    A tracking loop lags and overshoots by tens of percent of a move, and a stuck piston under a
+    presliding reference moves far less than it, but both stay where the reference is. A scale slip
+    between y and y_ref (cm or mm read with another unit's scale) makes the spans differ by the factor
+    k and puts the position (1 - k) of its distance from y = 0 away from the reference: both are
+    required (span ratio outside 1/3..3, medians further apart than half the reference's span and 5 %
+    of the stroke).
 
     Parameters
     ----------
-    frame : the log (y, y_ref [m])
+    frame : the log (y, y_ref [m]); stroke : the rig's stroke L [m]
 
     Returns
     -------
-    str or None : both spans, their ratio and the likely causes
+    str or None : both spans, where each sits, and the likely cause
     """
     if "y_ref" not in frame or "y" not in frame or not len(frame):
         return None
-    ref = float(np.ptp(frame["y_ref"].to_numpy(dtype=float)))
-    span = float(np.ptp(frame["y"].to_numpy(dtype=float)))
-    if ref < REFERENCE_SPAN or span < REFERENCE_SPAN / 10:
+    y, ref = frame["y"].to_numpy(dtype=float), frame["y_ref"].to_numpy(dtype=float)
+    ref_span, span = float(np.ptp(ref)), float(np.ptp(y))
+    if ref_span < REFERENCE_SPAN:
         return None
-    ratio = span / ref
-    if 1.0 / SPAN_FACTOR <= ratio <= SPAN_FACTOR:
+    ratio = span / ref_span
+    apart = abs(float(np.median(y)) - float(np.median(ref)))
+    if 1.0 / SPAN_FACTOR <= ratio <= SPAN_FACTOR or apart <= max(0.5 * ref_span, 0.05 * stroke):
         return None
-    return (f"y spans {1e3 * span:.4g} mm while its reference y_ref spans {1e3 * ref:.4g} mm ({ratio:.3g} x): "
-            f"expected about the same travel; one of them has the wrong scale (a position in mm or cm read as m?): "
-            f"check scale in [signals.y] and [signals.y_ref]")
+    return (f"y spans {1e3 * span:.4g} mm about {float(np.median(y)):.4g} m while its reference y_ref spans "
+            f"{1e3 * ref_span:.4g} mm about {float(np.median(ref)):.4g} m ({ratio:.3g} x): expected the position "
+            f"near its reference; one of them has the wrong scale (a position in mm or cm read with another "
+            f"unit's scale?): check scale in [signals.y] and [signals.y_ref]")
 
 
-def _direction(sig: Signals) -> tuple[float, float, int] | None:
-    """(mean friction along the motion at steady speed [N], its stderr [N], samples) of one log, the force offset
-    removed where the log moves both ways (a pressure-sensor offset adds to one direction what it
-    takes from the other)."""
+def _direction(sig: Signals) -> tuple[float, float, int, bool] | None:
+    """(mean friction along the motion at steady speed [N], its stderr [N], samples, both directions) of one
+    log, the force offset removed where the log moves both ways (a pressure-sensor offset adds to one
+    direction what it takes from the other)."""
     inside = (sig.y > END_STOP_MARGIN) & (sig.y < sig.stroke - END_STOP_MARGIN)
     if not inside.any():
         return None
@@ -109,7 +117,7 @@ def _direction(sig: Signals) -> tuple[float, float, int] | None:
         value, spread = float(np.mean(along[sel])), float(np.std(along[sel]))
     n = n_pos + n_neg
     independent = max(1.0, n * sig.dt / CORRELATION_TIME)
-    return value, spread / math.sqrt(independent), n
+    return value, spread / math.sqrt(independent), n, bool(n_pos and n_neg)
 
 
 def check_force_direction(signals: Sequence[Signals]) -> None:
@@ -123,7 +131,10 @@ def check_force_direction(signals: Sequence[Signals]) -> None:
     ------
     InputError : the force balance points against the motion beyond its noise (names the logs)
     """
-    per_log = {s.name: d for s in signals if (d := _direction(s)) is not None}
+    found = {s.name: d for s in signals if (d := _direction(s)) is not None}
+    # a log moving both ways shows the friction free of a force offset; where any does, only those decide
+    both = {name: d for name, d in found.items() if d[3]}
+    per_log = both or found
     if not per_log:
         return
     n = sum(d[2] for d in per_log.values())

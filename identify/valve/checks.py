@@ -32,7 +32,11 @@ if TYPE_CHECKING:  # pragma: no cover
 #: largest |u| about the null a proportional valve accepts [V] (MPYE class 0-10 V: +-5 V; +-10 V inputs)
 COMMAND_LIMIT = 10.0
 #: chamber pressures may exceed [p_atm, ps] by this share of ps - p_atm (sensor noise and offset) [-]
-PRESSURE_MARGIN = 0.03
+PRESSURE_MARGIN = 0.05
+#: a settled chamber may miss the supply or the atmosphere by this share of ps - p_atm before a warning [-]
+SETTLE_MARGIN = 0.025
+#: samples at the end of a step over which a settled chamber's pressure is taken
+SETTLED_SAMPLES = 50
 #: a step's pressure change counts as a direction when it exceeds this many times the sensor noise
 DIRECTION_NOISE = 20.0
 #: share of the pressure change [-] that may move against the sign of u before the wiring is doubted
@@ -201,6 +205,62 @@ def check_log(frame: pd.DataFrame, log: LogData) -> None:
     """
     check_directions(frame, log)
     check_command(log)
+
+
+def settled_levels(frames: Sequence[pd.DataFrame], logs: Sequence[LogData], rig: RigGeometry) -> list[str]:
+    """Where the chambers settle in the steps of each log's largest amplitudes: at the supply when the valve
+    fills them, at the atmosphere when it vents them. Elsewhere the pressure axis of the map,
+    x = (p - p_atm)/(ps - p_atm), is off: a sensor offset, a supply that is not the rig's stated one
+    (no ps logged), or a lab's atmosphere away from the rig's atmospheric_pressure.
+
+    Parameters
+    ----------
+    frames : the logs; logs : what :func:`~.data.extract_log` found in each; rig : their geometry
+
+    Returns
+    -------
+    list of str : a warning per chamber and end that misses its end pressure by more than
+    :data:`SETTLE_MARGIN` of ps - p_atm (the logs that do, the median level of each)
+    """
+    pa = float(rig.atmospheric_pressure)
+    misses: dict[tuple[int, bool], list[tuple[str, float, float, str]]] = {}
+    for frame, log in zip(frames, logs):
+        ps, source = frame_checks.supply_of(frame, rig)
+        amps = [abs(s.u) for s in log.steps if s.u != 0.0]
+        if not amps:
+            continue
+        large = 0.5 * max(amps)
+        levels: dict[tuple[int, bool], list[float]] = {}
+        for step in log.steps:
+            if abs(step.u) < large:
+                continue
+            for chamber in (1, 2):
+                if chamber not in step.chambers:
+                    continue
+                rng = step.chambers[chamber]
+                start = step.i0 if rng is None else rng[1]
+                if step.i1 - start < SETTLED_SAMPLES:
+                    continue
+                p = frame[f"p{chamber}"].to_numpy(dtype=float)[step.i1 - SETTLED_SAMPLES:step.i1]
+                fills = (chamber == 1) == (step.u > 0)
+                levels.setdefault((chamber, fills), []).append(float(np.median(p)))
+        for key, values in levels.items():
+            level, end = float(np.median(values)), ps if key[1] else pa
+            if abs(level - end) > SETTLE_MARGIN * (ps - pa):
+                misses.setdefault(key, []).append((log.name, level, end, source))
+    out = []
+    for (chamber, fills), found in sorted(misses.items()):
+        names = ", ".join(f"{name} {level / 1e5:.4g} bar" for name, level, _, _ in found)
+        end, source = found[0][2], found[0][3]
+        offset = float(np.median([level - e for _, level, e, _ in found]))
+        what = (f"the supply {end / 1e5:.4g} bar ({source})" if fills
+                else f"the atmosphere {end / 1e5:.4g} bar (the rig's atmospheric_pressure)")
+        cause = ("a supply other than the stated one (log ps, or correct [rig] supply_pressure)" if fills
+                 else "another atmosphere (set [rig] atmospheric_pressure)")
+        out.append(f"chamber {chamber} settles away from {what} when the valve {'fills' if fills else 'vents'} it "
+                   f"(steps at the largest amplitudes; log {names}): a p{chamber} sensor offset of about "
+                   f"{offset / 1e5:+.3g} bar, or {cause}; the map's pressure axis is off by as much")
+    return out
 
 
 def _label(names: Sequence[str]) -> str:

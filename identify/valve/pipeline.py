@@ -22,7 +22,7 @@ from servopneu.plant.errors import InputError
 from servopneu.plant.rig import RigGeometry
 
 from ..fitting import FitError
-from .checks import check_frame, check_log, check_paths, fit_failure, log_agreement
+from .checks import check_frame, check_log, check_paths, fit_failure, log_agreement, settled_levels
 from .data import LogData, Settings, ValveWarning, extract_log, path_data, supply_pressure
 from .families import FAMILIES, FamilyFit, fit_families
 from .paths import PATH_OF, PathData, path_name
@@ -240,6 +240,7 @@ def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
     check_paths(points, names, settings.degrees)
     cross_check = [m for f, e in zip(frames, extracted) if (m := _cross_check(f.attrs.get("experiment"), e))]
     ps, ps_source, notes = supply_pressure(extracted, geo)
+    notes += settled_levels(frames, extracted, geo)
     notes += cross_check
     pa, T = geo.atmospheric_pressure, geo.temperature
     paths: dict[tuple[int, int], PathData] = {}

@@ -69,7 +69,8 @@ MISTAKES = {
                          r"p1 and p2 are the same signal \(identical values on every row\); the rig file maps both to "
                          + re.escape(CH1)),
     "y scale 10x small": (lambda L: {"units": {"y": (0.1, 0.0)}},
-                          r"y spans \S+ mm while its reference y_ref spans \S+ mm \(0\.\d+ x\): .* wrong scale"),
+                          r"y spans \S+ mm about \S+ m while its reference y_ref spans \S+ mm about \S+ m "
+                          r"\(0\.0\d+ x\): expected the position near its reference; one of them has the wrong scale"),
     "pressure scale 2x": (lambda L: {"units": {"p1": (2.0, 0.0), "p2": (2.0, 0.0)}},
                           r"p1 reads up to \S+ bar, above the supply \S+ bar \(the logged ps\) on \d+ % of the samples"),
     "y in mm read as m": (lambda L: {"units": {"y": (1e3, 0.0), "y_ref": (1e3, 0.0)}},

@@ -182,3 +182,27 @@ def test_two_valves_fitted_as_one_are_named(valve_runs, truths):
 def test_one_valve_at_two_clamps_agrees(valve_runs, truths):
     fit = identify_valve(frames_of(valve_runs["paper"], truths["paper"].geometry), model="perondi-guenther")
     assert not [w for w in fit.warnings if "disagree" in w], fit.warnings
+
+
+def test_a_sensor_offset_or_a_wrong_supply_shows_where_the_chambers_settle(short_logs, tmp_path):
+    # paper: p1 reads 0.15 bar high (inside the 5 % margin of the range check, so the map is fitted)
+    data = short_logs["paper"]
+    rig = _rig_file(tmp_path / "offset.toml", data["geometry"], units={"p1": (1.0, 0.15e5)})
+    with pytest.warns(ValveWarning, match="settles away from"):
+        fit = identify_valve([data["log"]], rig, model="perondi-guenther")
+    settle = [w for w in fit.warnings if "settles away from" in w]
+    assert len(settle) == 2 and all("chamber 1" in w for w in settle), settle
+    for w in settle:
+        offset = float(re.search(r"a p1 sensor offset of about ([+-]\S+) bar", w).group(1))
+        assert offset == pytest.approx(0.15, abs=0.01)
+    # unseen: no ps logged and the rig file's supply 0.4 bar above the 6 bar the chambers reach
+    data = short_logs["unseen"]
+    geometry = dataclasses.replace(data["geometry"], supply_pressure=data["geometry"].supply_pressure + 0.4e5)
+    path = tmp_path / "supply.toml"
+    path.write_text(ros2_rig_toml(("y", "p1", "p2", "u"), rig=geometry))
+    with pytest.warns(ValveWarning, match="settles away from"):
+        fit = identify_valve([data["log"]], path, model="perondi-guenther")
+    settle = [w for w in fit.warnings if "settles away from the supply 6.4 bar (the rig's supply_pressure)" in w]
+    assert {w.split()[1] for w in settle} == {"1", "2"}, fit.warnings
+    for w in settle:
+        assert float(re.search(r"sensor offset of about ([+-]\S+) bar", w).group(1)) == pytest.approx(-0.4, abs=0.01)
