@@ -47,6 +47,9 @@ NULL_TOLERANCE = 1.0
 AGREEMENT = 0.05
 #: ... and by more than this many standard errors of the difference
 AGREEMENT_SIGMAS = 3.0
+#: logs that disagree by more than this share are refused: no two valves of one type and no one valve's logs
+#: differ so much; wrong chamber volumes (y inverted or in another unit) or supplies far apart do [-]
+REFUSAL = 0.5
 
 
 def _where(name: str) -> str:
@@ -356,10 +359,14 @@ def log_agreement(points: pd.DataFrame, model: Any, names: Sequence[str], ps: fl
     Returns
     -------
     list of str : one warning naming, per path where logs disagree, the two furthest apart (or none)
+
+    Raises
+    ------
+    ValveDataError : logs that disagree by more than :data:`REFUSAL` on a path
     """
     if points["log"].nunique() < 2:
         return []
-    parts = []
+    parts, worst = [], 0.0
     for (chamber, sign) in PATH_OF:
         sel = points[(points["chamber"] == chamber) & (points["sign"] == sign)]
         ratios = {int(k): _per_log_ratio(g) for k, g in sel.groupby("log") if np.sum(g["q_fit"] ** 2) > 0}
@@ -369,16 +376,24 @@ def log_agreement(points: pd.DataFrame, model: Any, names: Sequence[str], ps: fl
         hi = max(ratios, key=lambda k: ratios[k][0])
         (r_lo, se_lo), (r_hi, se_hi) = ratios[lo], ratios[hi]
         diff, se = r_hi - r_lo, float(np.hypot(se_lo, se_hi))
-        if diff <= AGREEMENT * r_lo or diff <= AGREEMENT_SIGMAS * se:
+        rel = diff / r_lo if r_lo > 0 else float("inf")
+        if rel <= AGREEMENT or diff <= AGREEMENT_SIGMAS * se:
             continue
         u_ref = sign * float(np.max(np.abs(sel["u"].to_numpy(float))))
         p_ref = pa + 0.5 * (ps - pa)
         q = abs(float(np.asarray(model.mass_flow(chamber, np.array([p_ref]), np.array([u_ref])))[0]))
         parts.append(f"on {path_name(chamber, sign)} at u = {u_ref:+.3g} V and p{chamber} = {p_ref / 1e5:.3g} bar, "
                      f"{names[hi]} gives {1e3 * q * r_hi:.4g} g/s and {names[lo]} {1e3 * q * r_lo:.4g} g/s "
-                     f"({100 * diff / r_lo:.0f} % apart, {diff / se:.0f} standard errors; the pooled map "
+                     f"({100 * rel:.0f} % apart, {diff / se:.0f} standard errors; the pooled map "
                      f"{1e3 * q:.4g} g/s)")
+        worst = max(worst, rel)
     if not parts:
         return []
+    if worst > REFUSAL:
+        raise ValveDataError(f"logs {_label(names)}: they disagree about the valve by up to {100 * worst:.0f} %, more "
+                             f"than one valve's logs or two valves of one type do: {'; '.join(parts)}; the flows come "
+                             f"from the chamber volumes, so check y in each log (its sign and unit: the clamp "
+                             f"position), [rig] piston_area and dead volumes, and that the logs are of one valve at "
+                             f"one supply; fit each valve's logs on their own")
     return [f"the logs disagree about the valve: {'; '.join(parts)}: two different valves, or another supply, "
             f"temperature or chamber volume in one log? The map fits them as one; fit each valve's logs on their own"]

@@ -21,7 +21,6 @@ import pandas as pd
 from servopneu.plant.errors import InputError
 from servopneu.plant.rig import RigGeometry
 
-from ..fitting import FitError
 from .checks import check_frame, check_log, check_paths, fit_failure, log_agreement, settled_levels
 from .data import LogData, Settings, ValveWarning, extract_log, path_data, supply_pressure
 from .families import FAMILIES, FamilyFit, fit_families
@@ -255,7 +254,7 @@ def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
     try:
         families = fit_families(paths, conditions, command_range, degrees=settings.degrees, iso_m=settings.iso_m,
                                 fit_iso_m=settings.fit_iso_m, families=wanted)
-    except (np.linalg.LinAlgError, FitError, FloatingPointError) as exc:
+    except (ValueError, ArithmeticError) as exc:  # LinAlgError, FitError and the solvers' own
         raise fit_failure(exc, names, paths) from None
     if model == "auto":
         chosen = min(families, key=lambda f: families[f].bic)

@@ -206,3 +206,21 @@ def test_a_sensor_offset_or_a_wrong_supply_shows_where_the_chambers_settle(short
     assert {w.split()[1] for w in settle} == {"1", "2"}, fit.warnings
     for w in settle:
         assert float(re.search(r"sensor offset of about ([+-]\S+) bar", w).group(1)) == pytest.approx(-0.4, abs=0.01)
+
+
+@pytest.mark.parametrize("truth", ("paper", "unseen"))
+def test_logs_far_apart_are_refused(truth, valve_runs, truths):
+    # y inverted (an encoder counting from the other end, y' = L - y): the clamps at 0.3 L and 0.7 L swap, so
+    # each log's chamber volumes, and its flows, are off by a factor V1(0.7 L) / V1(0.3 L) ~ 2.3, the other way
+    # in each log: no pooled map of one valve, and no warning, but an error naming both logs
+    geometry = truths[truth].geometry
+    frames = frames_of(valve_runs[truth], geometry)
+    for f in frames:
+        f["y"] = geometry.stroke - f["y"]
+    with pytest.raises(ValveDataError) as info:
+        identify_valve(frames, model="perondi-guenther")
+    msg = str(info.value)
+    names = [r.name for r in valve_runs[truth]]
+    assert msg.startswith(f"logs {names[0]}, {names[1]}: they disagree about the valve by up to ")
+    assert float(re.search(r"by up to (\d+) %", msg).group(1)) > 200
+    assert "check y in each log (its sign and unit: the clamp position)" in msg
