@@ -211,7 +211,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     ------
     InputError : an unreadable log, no rig geometry, a missing or implausible moving mass, logs without
         motion (e.g. a clamped-piston valve log), too few steady segments for the map, no data for the
-        dynamic parameters.
+        dynamic parameters, a wiring or unit mistake the data show (checks.py: a force against the motion).
     """
     say = progress or _quiet
     check_number("calibration", calibration, "-", lower=0.0, upper=0.5)

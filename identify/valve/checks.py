@@ -37,8 +37,10 @@ PRESSURE_MARGIN = 0.05
 SETTLE_MARGIN = 0.025
 #: samples at the end of a step over which a settled chamber's pressure is taken
 SETTLED_SAMPLES = 50
-#: a step's pressure change counts as a direction when it exceeds this many times the sensor noise
+#: a step's pressure change counts as a direction when it exceeds this many times the sensor noise ...
 DIRECTION_NOISE = 20.0
+#: ... and its |u| is at least this share of the log's largest [-]
+DIRECTION_AMPLITUDE = 0.2
 #: share of the pressure change [-] that may move against the sign of u before the wiring is doubted
 AGAINST_SHARE = 0.25
 #: the chambers turn this far [V] from u = 0 at most (dead zone and null offset of a real valve)
@@ -75,7 +77,8 @@ def check_frame(frame: pd.DataFrame, name: str, rig: RigGeometry) -> None:
 
 
 def step_directions(frame: pd.DataFrame, log: LogData) -> pd.DataFrame:
-    """Which way each chamber's pressure went in each step where it changed well above its noise.
+    """Which way each chamber's pressure went in each step where it changed well above its noise (steps
+    at |u| of a fifth of the log's largest or more).
 
     Parameters
     ----------
@@ -88,7 +91,10 @@ def step_directions(frame: pd.DataFrame, log: LogData) -> pd.DataFrame:
     larger y: chamber 1 rising or chamber 2 falling, else -1)
     """
     rows = []
+    largest = max((abs(s.u) for s in log.steps), default=0.0)
     for step in log.steps:
+        if abs(step.u) < DIRECTION_AMPLITUDE * largest:
+            continue  # near the null a leaking spool moves the chambers towards its own equilibrium
         for chamber in (1, 2):
             rng = step.chambers.get(chamber)
             if rng is None:

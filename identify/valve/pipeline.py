@@ -212,7 +212,10 @@ def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
     Raises
     ------
     InputError : a moving piston, a saturated pressure sensor, steps of one sign only, a log too
-        short to differentiate, unreadable logs, an unknown model (one line each)
+        short to differentiate, unreadable logs, an unknown model, a wiring or unit mistake the data
+        show (checks.py: command sign or chambers inverted, a signal mapped twice, a null away from
+        0 V, steps beyond +-10 V, pressures outside [p_atm, ps]), a path with one amplitude, logs far
+        apart, a numerical failure of the fit (one line each)
     """
     if model not in MODELS:
         raise InputError(f"model: expected one of {', '.join(MODELS)}, found {model!r}")
