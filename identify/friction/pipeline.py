@@ -52,6 +52,7 @@ from ..fitting import fit_least_squares
 from ..logs.reader import read_logs, split_rig
 from ..logs.rig_resolution import ResolvedRig, resolve_rig
 from ..logs.rigfile import RigFile
+from .checks import check_motion_logs
 from .diagnostics import SIGMA1_SAMPLES, identifiability, offset_warnings, passivity_warning
 from .dynamic import (
     MAX_WINDOWS,
@@ -210,7 +211,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     ------
     InputError : an unreadable log, no rig geometry, a missing or implausible moving mass, logs without
         motion (e.g. a clamped-piston valve log), too few steady segments for the map, no data for the
-        dynamic parameters.
+        dynamic parameters, a wiring or unit mistake the data show (checks.py: a force against the motion).
     """
     say = progress or _quiet
     check_number("calibration", calibration, "-", lower=0.0, upper=0.5)
@@ -220,6 +221,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
     timings: dict[str, float] = {}
     loaded, resolved = _load(logs, rig, salvage, bundle)
     signals = [signals_from_frame(frame, geo, name) for name, frame, geo, _ in loaded]
+    check_motion_logs(loaded, signals)
     spans = [smoothed_span(s.y) for s in signals]
     if not any(span > MIN_MOTION for span in spans):
         raise InputError(f"{loaded[0][0]}: no motion: the piston moves at most {1e3 * max(spans):.3g} mm in "

@@ -22,6 +22,7 @@ import pandas as pd
 from servopneu.plant.errors import InputError
 from servopneu.plant.rig import RigGeometry
 
+from .checks import check_frame, check_log, check_paths, fit_failure, log_agreement, settled_levels
 from .data import LogData, Settings, ValveWarning, extract_log, path_data, supply_pressure
 from .families import FAMILIES, FamilyFit, fit_families
 from .paths import PATH_OF, PathData, path_name
@@ -205,7 +206,10 @@ def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
     Raises
     ------
     InputError : a moving piston, a saturated pressure sensor, steps of one sign only, a log too
-        short to differentiate, unreadable logs, an unknown model (one line each)
+        short to differentiate, unreadable logs, an unknown model, a wiring or unit mistake the data
+        show (checks.py: command sign or chambers inverted, a signal mapped twice, a null away from
+        0 V, steps beyond +-10 V, pressures outside [p_atm, ps]), a path with one amplitude, logs far
+        apart, a numerical failure of the fit (one line each)
     """
     if model not in MODELS:
         raise InputError(f"model: expected one of {', '.join(MODELS)}, found {model!r}")
@@ -222,12 +226,17 @@ def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
     read_warnings = [str(w.message) for w in caught] + [e["timing"] for e in info if e.get("timing")]
     geo, rig_notes = _geometry(frames, rig, bundle)
     names = [e["path"] for e in info]
+    for f, name in zip(frames, names):
+        check_frame(f, name, geo)
     extracted = [extract_log(f, i, names[i], geo, settings) for i, f in enumerate(frames)]
+    for f, e in zip(frames, extracted):
+        check_log(f, e)
     points = pd.concat([e.points for e in extracted], ignore_index=True)
     _check_signs(points, names)
+    check_paths(points, names, settings.degrees)
     cross_check = [m for f, e in zip(frames, extracted) if (m := _cross_check(f.attrs.get("experiment"), e))]
     ps, ps_source, notes = supply_pressure(extracted, geo)
-    notes = rig_notes + notes + cross_check
+    notes = rig_notes + notes + settled_levels(frames, extracted, geo) + cross_check
     pa, T = geo.atmospheric_pressure, geo.temperature
     paths: dict[tuple[int, int], PathData] = {}
     for (chamber, sign) in PATH_OF:
@@ -238,8 +247,11 @@ def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
     command_range = (-float(amps[-1]), float(amps[1]))
     conditions = {"supply_pressure": ps, "atmospheric_pressure": pa, "supply_temperature": T}
     wanted = FAMILIES if model == "auto" else (model,)
-    families = fit_families(paths, conditions, command_range, degrees=settings.degrees, iso_m=settings.iso_m,
-                            fit_iso_m=settings.fit_iso_m, families=wanted)
+    try:
+        families = fit_families(paths, conditions, command_range, degrees=settings.degrees, iso_m=settings.iso_m,
+                                fit_iso_m=settings.fit_iso_m, families=wanted)
+    except (ValueError, ArithmeticError) as exc:  # LinAlgError, FitError and the solvers' own
+        raise fit_failure(exc, names, paths) from None
     if model == "auto":
         chosen = min(families, key=lambda f: families[f].bic)
         by_aic = min(families, key=lambda f: families[f].aic)
@@ -256,6 +268,7 @@ def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
                          f"against noise {s['noise_rms'] * 1e3:.3g} g/s): the separable form, and the controller's "
                          f"exact inverse built on it, are doubtful")
     points = _with_fit(points, fam.model)
+    notes += log_agreement(points, fam.model, names, ps, pa)
     segments = [dict(s.to_dict(), log=names[e_i]) for e_i, e in enumerate(extracted) for s in e.steps]
     from .report import fit_record
 
