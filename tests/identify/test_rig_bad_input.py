@@ -97,7 +97,8 @@ def test_writing_onto_a_bundle_whose_rig_lacks_a_key_is_refused_and_the_bundle_k
     rig = tmp_path / "rig.toml"
     rig.write_text(_rig_text())
     message = _refused(["valve", log, "--rig", rig, "-o", bundle], capsys)
-    assert message.startswith(f"{bundle}: rig: missing key '{key}': ")
+    # -o is checked when the arguments are parsed: argparse names the option first
+    assert message.startswith(f"argument -o/--output: {bundle}: rig: missing key '{key}': "), message
     assert bundle.read_bytes() == before
     message = _refused(["validate", log, "--bundle", bundle, "--rig", rig, "--out", tmp_path / "v"], capsys)
     assert message.startswith(f"{bundle}: rig: missing key '{key}': ")

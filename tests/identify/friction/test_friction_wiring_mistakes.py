@@ -32,7 +32,7 @@ CH1, CH2 = ROS2_SIGNALS["p1"].topic, ROS2_SIGNALS["p2"].topic
 def _other_rig() -> SyntheticRig:
     """A 25 mm bore-class cylinder (3.14 cm^2, 0.8 m stroke) carrying 4 kg, with softer, lower friction."""
     rig = RigGeometry(piston_area=3.14e-4, stroke=0.8, dead_volume_1=3.0e-6, dead_volume_2=2.5e-6, moving_mass=4.0,
-                      supply_pressure=7.0e5)
+                      supply_pressure=7.0e5, temperature=293.15)
     truth = Bundle.paper().replace(rig=rig, friction=LuGre(sigma0=8000.0, sigma1=60.0, sigma2=40.0, Fc=20.0,
                                                             Fs=28.0, vs=0.01))
     return SyntheticRig("other", truth, SensorModel.typical(rig.stroke), description="test truth: other cylinder")
@@ -106,7 +106,7 @@ def test_the_right_mapping_passes_and_the_force_opposes_friction(truth, motion_l
 
     data = motion_logs[truth]
     rig = _rig_file(tmp_path / "rig.toml", data["rig"].geometry)
-    loaded = _load([data["log"]], str(rig), False)
+    loaded, _ = _load([data["log"]], str(rig), False, None)
     signals = [signals_from_frame(frame, geo, name) for name, frame, geo, _ in loaded]
     check_motion_logs(loaded, signals)   # no error on the sound log
     # and the same signals with the force reversed are refused

@@ -77,9 +77,9 @@ MISTAKES = {
 }
 
 
-def _refused(args, log, tmp_path, capsys) -> str:
+def _refused(args, log, geometry, tmp_path, capsys) -> str:
     bundle = tmp_path / "bundle.json"
-    Bundle.paper().save(bundle)
+    Bundle.paper().replace(rig=geometry).save(bundle)  # an earlier bundle of this rig: kept as it was
     digest = sha256_file(bundle)
     assert main([*args, "-o", str(bundle)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -95,7 +95,7 @@ def test_a_wiring_mistake_is_one_line_naming_the_log(mistake, truth, short_logs,
     transform, pattern = MISTAKES[mistake]
     data = short_logs[truth]
     rig = _rig_file(tmp_path / "rig.toml", data["geometry"], **transform)
-    line = _refused(["valve", str(data["log"]), "--rig", str(rig)], data["log"], tmp_path, capsys)
+    line = _refused(["valve", str(data["log"]), "--rig", str(rig)], data["log"], data["geometry"], tmp_path, capsys)
     assert re.search(pattern, line), line
 
 
@@ -111,7 +111,7 @@ def test_the_right_mapping_passes_the_checks(short_logs, tmp_path):
 def test_a_0_10_V_command_without_its_offset_names_the_null(short_logs, tmp_path, capsys):
     data = short_logs["paper"]
     rig = _rig_file(tmp_path / "rig.toml", data["geometry"])
-    line = _refused(["valve", str(data["raw_0_10"]), "--rig", str(rig)], data["raw_0_10"], tmp_path, capsys)
+    line = _refused(["valve", str(data["raw_0_10"]), "--rig", str(rig)], data["raw_0_10"], data["geometry"], tmp_path, capsys)
     assert re.search(r"the chambers turn at u = 5 V, not at 0 V .* set offset = -5 in \[signals\.u\] \(it is 0\); "
                      r"a 0-10 V valve has its null at 5 V", line), line
 
