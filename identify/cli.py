@@ -277,6 +277,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return INTERRUPTED
     except Exception as exc:
         return _failed(exc, [])
+    try:
+        from .executor import check_scheduler
+
+        check_scheduler(getattr(args, "executor", None))
+    except Exception as exc:
+        return _failed(exc, [])
     from .logs.errors import LogWarning
     from .outputs import interrupted_state, snapshot
 

@@ -125,13 +125,13 @@ def jobs_argument(value: str) -> int:
     try:
         return check_jobs(int(value))
     except (ValueError, UsageError):
-        raise argparse.ArgumentTypeError(f"expected a whole number of processes >= 1, found {value!r}") from None
+        raise argparse.ArgumentTypeError(f"expected a whole number of processes >= 1, found {value}") from None
 
 
 def executor_argument(value: str) -> str:
-    """``type=`` of ``--executor dask://HOST:PORT``: the address's form, dask.distributed installed and
-    the scheduler's port answering (a TCP connection within :data:`DASK_CONNECT_TIMEOUT`), checked when
-    parsing, before any work.
+    """``type=`` of ``--executor dask://HOST:PORT``: the address's form and dask.distributed installed,
+    checked when parsing (whether the scheduler answers is :func:`check_scheduler`'s, after parsing,
+    so that a conflict with ``--jobs`` is named first).
 
     Parameters
     ----------
@@ -143,26 +143,44 @@ def executor_argument(value: str) -> str:
 
     Raises
     ------
-    argparse.ArgumentTypeError : a malformed address, no dask.distributed, or nothing listening there.
+    argparse.ArgumentTypeError : a malformed address, or no dask.distributed.
     """
     import argparse
     import importlib.util
-    import socket
 
     try:
-        address = dask_address(value)
+        dask_address(value)
     except UsageError as exc:
         raise argparse.ArgumentTypeError(str(exc).removeprefix("--executor: ")) from None
     if importlib.util.find_spec("distributed") is None:
         raise argparse.ArgumentTypeError(f"{value}: needs dask.distributed, which is not installed "
                                          "(pip install -e '.[dask]')")
+    return value
+
+
+def check_scheduler(executor: str | None) -> None:
+    """Refuse, before any work, an ``--executor`` whose scheduler does not answer (a TCP connection
+    within :data:`DASK_CONNECT_TIMEOUT`).
+
+    Parameters
+    ----------
+    executor : ``dask://HOST:PORT``, or None (local processes: nothing to check)
+
+    Raises
+    ------
+    UsageError : nothing listens at the address.
+    """
+    import socket
+
+    if executor is None:
+        return
+    address = dask_address(executor)
     host, _, port = address.split("://", 1)[1].rpartition(":")
     try:
         socket.create_connection((host.strip("[]"), int(port)), timeout=DASK_CONNECT_TIMEOUT).close()
     except OSError as exc:
-        raise argparse.ArgumentTypeError(f"{value}: no Dask scheduler answers at {address} "
-                                         f"({exc.strerror or exc})") from None
-    return value
+        raise UsageError(f"--executor {executor}: no Dask scheduler answers at {address} "
+                         f"({exc.strerror or exc})") from None
 
 
 def _ignore_interrupts() -> None:

@@ -47,7 +47,7 @@ def test_servopneu_is_installed_beside_identify_and_messages_use_the_name_typed(
 
 
 @pytest.mark.parametrize("make_args, expected", [
-    (lambda d: ["friction", "missing.mcap", "--jobs", "0"], "argument --jobs: expected a whole number of processes >= 1, found '0'"),
+    (lambda d: ["friction", "missing.mcap", "--jobs", "0"], "argument --jobs: expected a whole number of processes >= 1, found 0"),
     (lambda d: ["validate", "missing.mcap", "--bundle", "b.json", "--out", str(d), "--jobs", "-3"], "argument --jobs"),
     (lambda d: ["friction", "missing.mcap", "--executor", "tcp://host:1"], "argument --executor: expected 'dask://HOST:PORT'"),
     (lambda d: ["friction", "missing.mcap", "--executor", f"dask://127.0.0.1:{_free_port()}"], "no Dask scheduler answers at tcp://127.0.0.1:"),

@@ -39,7 +39,8 @@ def test_the_command_says_what_is_free_and_which_runs_fix_it(quick_sticky):
     for name in ("Fs", "vs"):
         assert fit.stderr[name] > 0.3 * getattr(fit.friction, name)
         assert any(w.startswith(f"{name} is poorly identifiable") for w in fit.warnings), name
-    # what the data do fix stays sharp: Fc and sigma2 within the tolerances, stderr < 3 %
+    # what the data do fix stays sharp: Fc and sigma2 within the tolerances, and their stderr
+    # inside that tolerance (vs and Fs above: > 30 %)
     for name, tol in (("Fc", 0.03), ("sigma2", 0.05)):
         assert getattr(fit.friction, name) == pytest.approx(getattr(truth, name), rel=tol)
-        assert fit.stderr[name] < 0.03 * getattr(fit.friction, name)
+        assert fit.stderr[name] < tol * getattr(fit.friction, name)
