@@ -22,6 +22,8 @@ from .errors import BundleError, InputError
 from .fitrecord import fit_section
 from .parameters import Parameter, check_keys, check_number
 from .rig import P_ATM, PAPER_SUPPLY_PRESSURE, RHO0
+from .valve_flow import sonic_conductance_from_nominal_flow
+from .valve_paper import PAPER_BRANCHES, paper_fit
 
 #: Measured nominal flow of the paper's MPYE-5-1/8 [m^3/s (ANR)] (paper, "The Pneumatic Positioning System").
 PAPER_NOMINAL_FLOW = 7.10e-3
@@ -60,7 +62,7 @@ class Opening:
     """Normalised opening a_i(u) [-] of each chamber's path, piecewise linear in u [V].
 
     u : strictly ascending knots [V]; chamber_1, chamber_2 : opening at the knots in [0, 1], zero at the null
-    (u = 0), non-decreasing in |u| (monotone away from the null). Flat beyond the outer knots (saturation).
+    (u = 0), non-decreasing in ``|u|`` (monotone away from the null). Flat beyond the outer knots (saturation).
     """
 
     u: tuple[float, ...]
@@ -89,7 +91,7 @@ class Opening:
 
     @classmethod
     def linear(cls, dead_zone: float = PAPER_DEAD_ZONE, u_max: float = 5.0) -> Opening:
-        """Closed for |u| <= dead_zone [V], linear to fully open at |u| = u_max [V], both chambers.
+        """Closed for ``|u| <= dead_zone`` [V], linear to fully open at ``|u| = u_max`` [V], both chambers.
 
         Parameters
         ----------
@@ -136,7 +138,7 @@ class Opening:
         Raises
         ------
         BundleError : an unknown or missing key, another unit, knots not ascending, openings outside
-            [0, 1], not closed at u = 0 or not growing with |u| (named by key).
+            [0, 1], not closed at u = 0 or not growing with ``|u|`` (named by key).
         """
         if not isinstance(data, Mapping):
             raise BundleError(f"{where}: expected an object with u, chamber_1, chamber_2, found {data!r}")
@@ -423,14 +425,15 @@ class PerondiGuenther(ValveModel):
 
         The pressure branches are least-squares fits (P of degree 5) to ``ISO6358Valve.paper()``, held
         to its flow at the nominal-flow point (7 bar abs supply, 6 bar abs chamber), so the map
-        passes 420 L/min there.
+        passes 420 L/min there; stored, so that the map is the same on every machine.
 
         Returns
         -------
         PerondiGuenther
         """
         iso = ISO6358Valve.paper()
-        return cls.from_iso6358(iso, order=5, anchor_pressure=iso.supply_pressure - 1.0e5)
+        return cls(iso.opening, iso.supply_pressure, iso.atmospheric_pressure, iso.supply_temperature,
+                   iso.command_range, branches=PAPER_BRANCHES, fit=paper_fit())
 
     def to_dict(self) -> dict[str, Any]:
         d = self._common_dict()
@@ -461,26 +464,6 @@ class PerondiGuenther(ValveModel):
             branches=tuple(tuple(pb[name]) if isinstance(pb[name], Sequence) else pb[name] for name in PATHS),
             fit=fit_section(data, where),
         )
-
-
-def sonic_conductance_from_nominal_flow(
-    q_nominal: float, b: float, m: float = 0.5, p_up: float = PAPER_SUPPLY_PRESSURE, dp: float = 1.0e5
-) -> float:
-    """Sonic conductance C [m^3/(s Pa)] that gives a nominal flow (ISO 6358 subsonic formula, NOTES.md;
-    FESTO rates nominal flow at 6 bar gauge, 1 bar drop).
-
-    Parameters
-    ----------
-    q_nominal : nominal flow [m^3/s ANR]
-    b : critical pressure ratio [-]; m : subsonic index [-]
-    p_up : upstream pressure [Pa absolute]; dp : pressure drop [Pa]
-
-    Returns
-    -------
-    float : C = q_nominal / (p_up psi((p_up - dp)/p_up)) [m^3/(s Pa)]
-    """
-    pr = (p_up - dp) / p_up
-    return q_nominal / (p_up * vf.iso6358_psi(pr, b, m))
 
 
 @dataclass(frozen=True)

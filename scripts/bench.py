@@ -23,6 +23,8 @@ longlog_<N>s_*                 a generated N s (3600; --quick: 600), 1 kHz, six-
                                whole_file_peak_mb: the same log read the old way (whole file at once)
 log_inspect_json_seconds       `identify inspect --json` of that log (from its summary), same script
 log_read_bag_seconds           reading it as a ROS 2 bag folder of three .mcap splits, same script
+log_read_db3_bag_seconds       ... as a ROS 2 SQLite3 bag (.db3, written by rosbags), same script
+log_read_ros1_bag_seconds      ... as a ROS 1 bag (written by rosbags), same script (one run each)
 valve_identify_s               wall time of `identify valve` (read, fit both families, summary) on the default
                                data set's valve logs, in-process, after one warm-up run
 startup_help_s                 wall time of `identify --help` (median of runs interleaved with the baseline's)
@@ -30,6 +32,11 @@ startup_baseline_s             wall time of `python -c "import numpy, pandas, mc
 startup_ratio                  their ratio (target <= 1.5)
 validate_log_s                 validate_bundle on one 16 s tracking log (replay, counterfactual, k-step), after warm-up
 validate_report_s              writing report.html, metrics.json and the CSV for it
+plan_write_s                   make_plan + write_plan of the default plan of a paper-rig rig file (28 runs, 16 min)
+plan_reference_mcap_s          the reference runs' MCAPs (4 Float64 topics at 1 kHz) with the plan's bulk writer;
+                               _mcap_ros2_s the same through mcap_ros2's per-message writer, _speedup_vs_mcap_ros2
+                               their ratio, plan_reference_messages how many (--quick: the tracking runs only;
+                               scripts/bench_plan.py)
 montecarlo_runs_per_s_1proc    a 32-run Monte Carlo validation of one 16 s tracking log, runs per second in
                                this process (scripts/bench_montecarlo.py)
 montecarlo_runs_per_s_2proc    the same on 2 local processes, pool started (_startup: start-up included)
@@ -39,6 +46,11 @@ batch_2rigs_jobs*_s, batch_speedup_2proc  `run_batch` of two rigs on 1 and 2 pro
 align_tick_s, align_hold_s     putting six 1 kHz topics of 1M messages each (--quick: 200k; offsets -0.3 to
                                +0.4 ms, 0.3 ms jitter) on the base's ticks: paired (the default) and held;
                                align_tick_over_hold their ratio
+export_step_ns_<family>        one servopneu_step of the exported C (identify export), -O2, per valve family
+                               (perondi_guenther, iso6358), over a 16 s paper-polynomial run (scripts/bench_export.py);
+                               export_step_period_fraction_<family> the same against the 1 ms period
+export_<fn>_per_step_<family>  libm calls per step (exp, expm1, atan, sqrt, pow), counted by a build with counting
+                               wrappers; export_libm_calls_max_<family> the most in one step, same script
 """
 
 from __future__ import annotations
@@ -164,6 +176,13 @@ def bench_calibration(quick: bool) -> list[tuple[str, float]]:
     return run(quick)
 
 
+def bench_plan(quick: bool) -> list[tuple[str, float]]:
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_plan import bench_plan as run
+
+    return run(quick)
+
+
 def bench_valve(quick: bool) -> list[tuple[str, float]]:
     """Wall time of ``identify valve`` on the default data set's valve-step logs (generated or cached)."""
     import contextlib
@@ -265,12 +284,20 @@ def bench_align(quick: bool) -> list[tuple[str, float]]:
     return [("align_tick_s", tick), ("align_hold_s", hold), ("align_tick_over_hold", tick / hold)]
 
 
+def bench_export(quick: bool) -> list[tuple[str, float]]:
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_export import bench_export as run
+
+    return run(quick)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="shorter baselines")
-    groups = {"closed_loop": bench_closed_loop, "logs": bench_logs, "startup": bench_startup, "valve": bench_valve,
+    groups = {"closed_loop": bench_closed_loop, "logs": bench_logs, "startup": bench_startup,
+              "valve": bench_valve, "plan": bench_plan,
               "friction": bench_friction, "validate": bench_validate, "montecarlo": bench_montecarlo,
-              "calibration": bench_calibration, "align": bench_align}
+              "calibration": bench_calibration, "align": bench_align, "export": bench_export}
     parser.add_argument("--only", choices=list(groups), help="run one group")
     args = parser.parse_args(argv)
     for name, fn in groups.items():

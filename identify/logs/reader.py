@@ -19,7 +19,6 @@ from __future__ import annotations
 import os
 import warnings
 from collections.abc import Callable, Collection, Sequence
-from pathlib import Path
 from types import ModuleType
 from typing import Any, overload
 
@@ -27,7 +26,8 @@ import numpy as np
 import pandas as pd
 
 from servopneu.plant.errors import InputError
-from servopneu.plant.rig import RigGeometry
+from servopneu.plant.parameters import did_you_mean
+from servopneu.plant.rig import RigGeometry, check_rig_values
 
 from . import signal_checks
 from .align import ALIGN_METHODS, Aligned, Stream, choose_base
@@ -35,9 +35,9 @@ from .align import align as align_streams
 from .chunked import Fallback, FieldRequest, IndexedLog, open_indexed, read_fields
 from .container import McapData
 from .decode import ChannelDecoder
-from .errors import LogError, LogWarning
+from .errors import LogError, LogWarning, escape_control
 from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, RigFile, SignalSpec, load_rig_file
-from .sources import read_source
+from .sources import log_path, log_sources, read_source
 
 PathLike = str | os.PathLike[str]
 
@@ -127,13 +127,16 @@ def damage_summary(data: McapData | IndexedLog, where: str) -> str | None:
     return what + more
 
 
-def _channel_list(data: McapData) -> str:
-    items = []
-    for cid, channel in sorted(data.channels.items(), key=lambda kv: kv[1].topic):
+def _channel_list(data: McapData | IndexedLog) -> str:
+    """The topics of a log with type and count (one entry per topic and type, however many
+    channels carry it)."""
+    counts: dict[tuple[str, str], int] = {}
+    for cid, channel in data.channels.items():
         schema = data.schema_of(cid)
-        count = data.count(cid)
-        items.append(f"{channel.topic} ({schema.name if schema else channel.message_encoding}, {count} messages)")
-    return ", ".join(items) if items else "none"
+        key = (channel.topic, schema.name if schema else channel.message_encoding)
+        counts[key] = counts.get(key, 0) + data.count(cid)
+    items = [f"{topic} ({kind}, {n} messages)" for (topic, kind), n in sorted(counts.items())]
+    return escape_control(", ".join(items)) if items else "none"
 
 
 def _logformat() -> ModuleType:
@@ -195,8 +198,9 @@ def _embedded_layout(metadata: dict[str, dict[str, str]], where: str) -> tuple[d
     return signals, rig, experiment
 
 
-def signal_mapping(data: McapData | IndexedLog, rigfile: RigFile | None, where: str) -> tuple[dict[str, SignalSpec], RigGeometry, dict | None, str]:
-    """(signals, rig geometry, experiment, where the mapping came from) for one log.
+def signal_mapping(data: McapData | IndexedLog, rigfile: RigFile | None, where: str
+                   ) -> tuple[dict[str, SignalSpec], dict[str, float], dict[str, str], dict | None, str]:
+    """(signals, rig values, their sources, experiment, where the mapping came from) for one log.
 
     Parameters
     ----------
@@ -207,8 +211,9 @@ def signal_mapping(data: McapData | IndexedLog, rigfile: RigFile | None, where: 
     Returns
     -------
     tuple
-        (signal name -> :class:`SignalSpec`, :class:`~servopneu.plant.rig.RigGeometry`,
-        experiment dict or None, a phrase naming where the mapping came from).
+        (signal name -> :class:`SignalSpec`, rig key -> value [SI] as the rig file's ``[rig]`` and the
+        log's own ``servopneu.rig`` record state it (the file's keys win; nothing filled in), rig key ->
+        where its value came from, experiment dict or None, a phrase naming where the mapping came from).
 
     Raises
     ------
@@ -218,21 +223,25 @@ def signal_mapping(data: McapData | IndexedLog, rigfile: RigFile | None, where: 
     logformat = _logformat()
     embedded = embedded_layout(data.metadata, where)
     experiment = embedded[2] if embedded else None
+    values: dict[str, float] = {}
+    sources: dict[str, str] = {}
+    if embedded is not None:
+        values = embedded_rig(embedded[1], where)
+        sources = dict.fromkeys(values, f"{where}: metadata {logformat.METADATA_RIG}")
+    if rigfile is not None:
+        values.update(rigfile.rig_values)
+        sources.update(dict.fromkeys(rigfile.rig_values, f"rig file {rigfile.path}"))
     if rigfile is not None and rigfile.signals:
-        return dict(rigfile.signals), rigfile.rig, experiment, f"rig file {rigfile.path}"
+        return dict(rigfile.signals), values, sources, experiment, f"rig file {rigfile.path}"
     if embedded is None:
         raise LogError(f"{where}: no signal mapping: the log has no {logformat.METADATA_LAYOUT} metadata (it was not "
                        f"written by the workbench) and no rig file with [signals.*] was given; pass --rig RIG.toml. "
                        f"Topics in the file: {_channel_list(data)}")
-    signals, rig_dict, _ = embedded
-    # the rig file's geometry only if it has a [rig] section: one with just [controller]
-    # must not replace a workbench log's own rig with the paper's
-    rig = rigfile.rig if rigfile is not None and "rig" in rigfile.sections else embedded_rig(rig_dict, where)
-    return signals, rig, experiment, f"layout {logformat.LAYOUT_FORMAT}/{logformat.LAYOUT_VERSION}"
+    return embedded[0], values, sources, experiment, f"layout {logformat.LAYOUT_FORMAT}/{logformat.LAYOUT_VERSION}"
 
 
-def embedded_rig(rig_dict: dict | None, where: str) -> RigGeometry:
-    """The rig of a log's ``servopneu.rig`` metadata.
+def embedded_rig(rig_dict: dict | None, where: str) -> dict[str, float]:
+    """The rig values of a log's ``servopneu.rig`` metadata.
 
     Parameters
     ----------
@@ -241,16 +250,16 @@ def embedded_rig(rig_dict: dict | None, where: str) -> RigGeometry:
 
     Returns
     -------
-    RigGeometry
-        Paper values for what the metadata lacks.
+    dict
+        rig key -> value [SI] as the metadata states them (nothing filled in; checked and plausible).
 
     Raises
     ------
     LogError
-        A value of the metadata is not valid.
+        A key or value of the metadata is not valid.
     """
     try:
-        return RigGeometry.from_dict(rig_dict or {}, where=f"{where}: metadata {_logformat().METADATA_RIG}")
+        return check_rig_values(rig_dict or {}, f"{where}: metadata {_logformat().METADATA_RIG}", LogError)
     except InputError as exc:
         raise LogError(str(exc)) from None
 
@@ -388,7 +397,9 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
 
     Parameters
     ----------
-    path : the MCAP log, or a ROS 2 bag folder (metadata.yaml + .mcap splits, read as one log in time order, named by the folder).
+    path : the log: an MCAP file, a ROS 1 bag (``.bag``), or a ROS 2 bag folder (``metadata.yaml`` and its
+        ``.mcap`` or ``.db3`` splits, read as one log in time order, named by the folder; its
+        ``metadata.yaml`` names it too).
     rig : a :class:`RigFile` or its path; its ``[signals.*]`` map the topics (needed unless
         the log was written by the workbench) and its ``[rig]`` wins over embedded metadata.
     salvage : read the readable part of a damaged file (with a :class:`LogWarning`) instead
@@ -411,7 +422,9 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
     pandas.DataFrame
         Columns ``t`` [s] (0 at the first row) and the signals present, in
         :data:`SIGNAL_NAMES` order: y [m], p1, p2, ps [Pa absolute], u [V], y_ref [m], T [K].
-        ``attrs``: ``source`` (path), ``rig`` (RigGeometry dict), ``experiment`` (dict or
+        ``attrs``: ``source`` (path), ``rig`` (the rig values the rig file's ``[rig]`` and the log's
+        own record state, key -> SI value; a command resolves the rest with
+        :func:`~.rig_resolution.resolve_rig`), ``rig_sources`` (key -> where it came from), ``experiment`` (dict or
         None), ``t0_ns`` (log time of t = 0 [ns]), ``sample_period`` [s], ``gaps`` (list of
         dicts with kind, signal, topic, start/end/duration [s], rows_dropped, period [s]),
         ``lags`` (per signal how it was placed, ``align``, and its ``median``/``min``/``max``
@@ -429,13 +442,14 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
     RigFileError
         ``rig`` names a rig file that is not valid.
     """
-    path = Path(path)
+    path = log_path(path)
     where = f"log {path}"
     rigfile = as_rig_file(rig)
     require = tuple(require)
     unknown = [s for s in require if s not in SIGNAL_NAMES]
     if unknown:
-        raise InputError(f"require: unknown signal {unknown[0]!r}; expected any of {', '.join(SIGNAL_NAMES)}")
+        raise InputError(f"require: unknown signal {unknown[0]!r}{did_you_mean(unknown[0], SIGNAL_NAMES)}; "
+                         f"expected any of {', '.join(SIGNAL_NAMES)}")
     if align not in ALIGN_METHODS:
         raise InputError(f"align: expected one of {', '.join(map(repr, ALIGN_METHODS))}, found {align!r}")
     data: McapData | IndexedLog | None = open_indexed(path) if chunked and not path.is_dir() else None
@@ -450,8 +464,10 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
         warnings.warn(LogWarning(f"{problem}; salvaging them"), stacklevel=3)
     if data.message_count == 0:
         raise LogError(f"{where}: the log contains no messages (channels: {_channel_list(data)}); expected a recorded log")
+    for problem in data.warnings if isinstance(data, McapData) else ():  # e.g. counts that differ from a bag's metadata
+        warnings.warn(LogWarning(f"{where}: {problem}"), stacklevel=3)
 
-    specs, geometry, experiment, source = signal_mapping(data, rigfile, where)
+    specs, rig_values, rig_sources, experiment, source = signal_mapping(data, rigfile, where)
     missing = [s for s in require if s not in specs]
     if missing:
         mapped = [s for s in SIGNAL_NAMES if s in specs]
@@ -480,7 +496,7 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
     origin = data.start_ns() or 0
     for name, stream in streams.items():
         spec = specs[name]
-        problem = signal_checks.check_plausible(name, stream.values, spec.scale, spec.offset, geometry, stream.t_ns, origin)
+        problem = signal_checks.check_plausible(name, stream.values, spec.scale, spec.offset, rig_values, stream.t_ns, origin)
         if problem:
             raise LogError(f"{where}: {name} on {spec.topic}: {problem}")
 
@@ -499,7 +515,8 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
     frame = pd.DataFrame(aligned.block.T, columns=["t", *streams], copy=False)
     frame.attrs.update({
         "source": str(path),
-        "rig": geometry.to_dict(),
+        "rig": rig_values,
+        "rig_sources": rig_sources,
         "experiment": experiment,
         "t0_ns": t0,
         "sample_period": streams[base].period_ns / 1e9,
@@ -528,13 +545,14 @@ def read_log_set(paths: Sequence[PathLike], rig: RigFile | PathLike | None = Non
 
     Parameters
     ----------
-    paths : the MCAP logs or bag folders (a single path is taken as a list of one).
+    paths : the logs (MCAP files, bag folders, ROS 1 bags; a single path is taken as a list
+        of one); a folder of logs without bag metadata stands for its logs, in name order.
     rig, salvage, require, fast, align : as for :func:`read_log`.
 
     Returns
     -------
     list of pandas.DataFrame
-        One frame per file, in the order given.
+        One frame per log, in the order given.
 
     Raises
     ------
@@ -544,7 +562,7 @@ def read_log_set(paths: Sequence[PathLike], rig: RigFile | PathLike | None = Non
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
     rigfile = as_rig_file(rig)
-    return [read_log(p, rigfile, salvage=salvage, require=require, fast=fast, align=align) for p in paths]
+    return [read_log(p, rigfile, salvage=salvage, require=require, fast=fast, align=align) for p in log_sources(paths)]
 
 
 @overload
