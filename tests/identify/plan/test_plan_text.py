@@ -11,7 +11,7 @@ from servopneu.plant import RigGeometry
 
 def test_plan_md_says_when_to_record_the_tracking_runs(tmp_path):
     rig = tmp_path / "rig.toml"
-    rig.write_text(ros2_rig_toml(("y", "p1", "p2", "u", "y_ref"), rig=RigGeometry(stroke=0.6, supply_pressure=6.0e5),
+    rig.write_text(ros2_rig_toml(("y", "p1", "p2", "u", "y_ref"), rig=RigGeometry.paper().replace(stroke=0.6, supply_pressure=6.0e5),
                                  controller={"KD": 40.0, "lambda": 20.0}))
     text = plan_markdown(make_plan(rig, only="valve,tracking"))
     tracking = text[text.index("### tracking"):]
