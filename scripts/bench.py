@@ -34,12 +34,25 @@ startup_baseline_s             wall time of `python -c "import numpy, pandas, mc
 startup_ratio                  their ratio (target <= 1.5)
 validate_log_s                 validate_bundle on one 16 s tracking log (replay, counterfactual, k-step), after warm-up
 validate_report_s              writing report.html, metrics.json and the CSV for it
+plan_write_s                   make_plan + write_plan of the default plan of a paper-rig rig file (28 runs, 16 min)
+plan_reference_mcap_s          the reference runs' MCAPs (4 Float64 topics at 1 kHz) with the plan's bulk writer;
+                               _mcap_ros2_s the same through mcap_ros2's per-message writer, _speedup_vs_mcap_ros2
+                               their ratio, plan_reference_messages how many (--quick: the tracking runs only;
+                               scripts/bench_plan.py)
 montecarlo_runs_per_s_1proc    a 32-run Monte Carlo validation of one 16 s tracking log, runs per second in
                                this process (scripts/bench_montecarlo.py)
 montecarlo_runs_per_s_2proc    the same on 2 local processes, pool started (_startup: start-up included)
 montecarlo_speedup_2proc       their ratio (target >= 1.6; _startup: start-up included), same script
 calibration_demo_s             valve + friction + validate of the default data set, in-process (scripts/bench_calibration.py)
 batch_2rigs_jobs*_s, batch_speedup_2proc  `run_batch` of two rigs on 1 and 2 processes, same script
+align_tick_s, align_hold_s     putting six 1 kHz topics of 1M messages each (--quick: 200k; offsets -0.3 to
+                               +0.4 ms, 0.3 ms jitter) on the base's ticks: paired (the default) and held;
+                               align_tick_over_hold their ratio
+export_step_ns_<family>        one servopneu_step of the exported C (identify export), -O2, per valve family
+                               (perondi_guenther, iso6358), over a 16 s paper-polynomial run (scripts/bench_export.py);
+                               export_step_period_fraction_<family> the same against the 1 ms period
+export_<fn>_per_step_<family>  libm calls per step (exp, expm1, atan, sqrt, pow), counted by a build with counting
+                               wrappers; export_libm_calls_max_<family> the most in one step, same script
 """
 
 from __future__ import annotations
@@ -179,6 +192,13 @@ def bench_dataset(quick: bool) -> list[tuple[str, float]]:
     return [("dataset_default_generate_s", generated), ("dataset_default_reuse_s", reused)]
 
 
+def bench_plan(quick: bool) -> list[tuple[str, float]]:
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_plan import bench_plan as run
+
+    return run(quick)
+
+
 def bench_valve(quick: bool) -> list[tuple[str, float]]:
     """Wall time of ``identify valve`` on the default data set's valve-step logs (generated or cached)."""
     import contextlib
@@ -263,12 +283,37 @@ def bench_validate(quick: bool) -> list[tuple[str, float]]:
     return [("validate_log_s", seconds), ("validate_report_s", report)]
 
 
+def bench_align(quick: bool) -> list[tuple[str, float]]:
+    from servopneu.identify.logs.align import Stream, align
+
+    n = 200_000 if quick else 1_000_000
+    rng = np.random.default_rng(0)
+    ticks = 1_700_000_000_000_000_000 + 1_000_000 * np.arange(n, dtype=np.int64)
+    offsets = {"y": 0, "p1": 250_000, "p2": 250_000, "ps": 250_000, "u": 400_000, "y_ref": -300_000}
+    stamps = {s: ticks + off + rng.integers(0, 300_000, n) for s, off in offsets.items()}
+    values = {s: rng.normal(size=n) for s in offsets}
+
+    def run(method: str) -> None:
+        align({s: Stream(s, f"/{s}", stamps[s], values[s]) for s in offsets}, "y", method=method)
+
+    tick, hold = best_of(lambda: run("tick"), 3), best_of(lambda: run("hold"), 3)
+    return [("align_tick_s", tick), ("align_hold_s", hold), ("align_tick_over_hold", tick / hold)]
+
+
+def bench_export(quick: bool) -> list[tuple[str, float]]:
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_export import bench_export as run
+
+    return run(quick)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="shorter baselines")
-    groups = {"closed_loop": bench_closed_loop, "logs": bench_logs, "startup": bench_startup, "valve": bench_valve,
-              "dataset": bench_dataset, "friction": bench_friction, "validate": bench_validate, "montecarlo": bench_montecarlo,
-              "calibration": bench_calibration}
+    groups = {"closed_loop": bench_closed_loop, "logs": bench_logs, "startup": bench_startup,
+              "valve": bench_valve, "plan": bench_plan, "dataset": bench_dataset,
+              "friction": bench_friction, "validate": bench_validate, "montecarlo": bench_montecarlo,
+              "calibration": bench_calibration, "align": bench_align, "export": bench_export}
     parser.add_argument("--only", choices=list(groups), help="run one group")
     args = parser.parse_args(argv)
     for name, fn in groups.items():

@@ -26,7 +26,8 @@ import numpy as np
 import pandas as pd
 
 from servopneu.plant.errors import InputError
-from servopneu.plant.rig import RigGeometry
+from servopneu.plant.parameters import did_you_mean
+from servopneu.plant.rig import RigGeometry, check_rig_values
 
 from . import signal_checks
 from .align import ALIGN_METHODS, Aligned, Stream, choose_base
@@ -197,8 +198,9 @@ def _embedded_layout(metadata: dict[str, dict[str, str]], where: str) -> tuple[d
     return signals, rig, experiment
 
 
-def signal_mapping(data: McapData | IndexedLog, rigfile: RigFile | None, where: str) -> tuple[dict[str, SignalSpec], RigGeometry, dict | None, str]:
-    """(signals, rig geometry, experiment, where the mapping came from) for one log.
+def signal_mapping(data: McapData | IndexedLog, rigfile: RigFile | None, where: str
+                   ) -> tuple[dict[str, SignalSpec], dict[str, float], dict[str, str], dict | None, str]:
+    """(signals, rig values, their sources, experiment, where the mapping came from) for one log.
 
     Parameters
     ----------
@@ -209,8 +211,9 @@ def signal_mapping(data: McapData | IndexedLog, rigfile: RigFile | None, where: 
     Returns
     -------
     tuple
-        (signal name -> :class:`SignalSpec`, :class:`~servopneu.plant.rig.RigGeometry`,
-        experiment dict or None, a phrase naming where the mapping came from).
+        (signal name -> :class:`SignalSpec`, rig key -> value [SI] as the rig file's ``[rig]`` and the
+        log's own ``servopneu.rig`` record state it (the file's keys win; nothing filled in), rig key ->
+        where its value came from, experiment dict or None, a phrase naming where the mapping came from).
 
     Raises
     ------
@@ -220,21 +223,25 @@ def signal_mapping(data: McapData | IndexedLog, rigfile: RigFile | None, where: 
     logformat = _logformat()
     embedded = embedded_layout(data.metadata, where)
     experiment = embedded[2] if embedded else None
+    values: dict[str, float] = {}
+    sources: dict[str, str] = {}
+    if embedded is not None:
+        values = embedded_rig(embedded[1], where)
+        sources = dict.fromkeys(values, f"{where}: metadata {logformat.METADATA_RIG}")
+    if rigfile is not None:
+        values.update(rigfile.rig_values)
+        sources.update(dict.fromkeys(rigfile.rig_values, f"rig file {rigfile.path}"))
     if rigfile is not None and rigfile.signals:
-        return dict(rigfile.signals), rigfile.rig, experiment, f"rig file {rigfile.path}"
+        return dict(rigfile.signals), values, sources, experiment, f"rig file {rigfile.path}"
     if embedded is None:
         raise LogError(f"{where}: no signal mapping: the log has no {logformat.METADATA_LAYOUT} metadata (it was not "
                        f"written by the workbench) and no rig file with [signals.*] was given; pass --rig RIG.toml. "
                        f"Topics in the file: {_channel_list(data)}")
-    signals, rig_dict, _ = embedded
-    # the rig file's geometry only if it has a [rig] section: one with just [controller]
-    # must not replace a workbench log's own rig with the paper's
-    rig = rigfile.rig if rigfile is not None and "rig" in rigfile.sections else embedded_rig(rig_dict, where)
-    return signals, rig, experiment, f"layout {logformat.LAYOUT_FORMAT}/{logformat.LAYOUT_VERSION}"
+    return embedded[0], values, sources, experiment, f"layout {logformat.LAYOUT_FORMAT}/{logformat.LAYOUT_VERSION}"
 
 
-def embedded_rig(rig_dict: dict | None, where: str) -> RigGeometry:
-    """The rig of a log's ``servopneu.rig`` metadata.
+def embedded_rig(rig_dict: dict | None, where: str) -> dict[str, float]:
+    """The rig values of a log's ``servopneu.rig`` metadata.
 
     Parameters
     ----------
@@ -243,16 +250,16 @@ def embedded_rig(rig_dict: dict | None, where: str) -> RigGeometry:
 
     Returns
     -------
-    RigGeometry
-        Paper values for what the metadata lacks.
+    dict
+        rig key -> value [SI] as the metadata states them (nothing filled in; checked and plausible).
 
     Raises
     ------
     LogError
-        A value of the metadata is not valid.
+        A key or value of the metadata is not valid.
     """
     try:
-        return RigGeometry.from_dict(rig_dict or {}, where=f"{where}: metadata {_logformat().METADATA_RIG}")
+        return check_rig_values(rig_dict or {}, f"{where}: metadata {_logformat().METADATA_RIG}", LogError)
     except InputError as exc:
         raise LogError(str(exc)) from None
 
@@ -385,7 +392,7 @@ def _burst_hint(signal: str, spec: SignalSpec, gaps: int) -> str:
 
 def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: bool = False,
              require: Collection[str] = REQUIRED_SIGNALS, fast: bool = True, chunked: bool = True,
-             align: str = "hold") -> pd.DataFrame:
+             align: str = "tick") -> pd.DataFrame:
     """Read one MCAP log into a frame: column ``t`` [s] and the signals in SI on one time base.
 
     Parameters
@@ -404,23 +411,27 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
     chunked : read an intact, indexed MCAP file chunk by chunk (:mod:`.chunked`; memory: the
         decoded columns and a few MB, not the file); False, or a bag folder, an unindexed or a
         damaged file: read the whole file at once. Both give the same frame.
-    align : how signals on other topics are put on the base signal's times: ``"hold"`` (the
-        last value at or before each base time, what a controller at the base rate saw) or
-        ``"interpolate"`` (linear between the samples around it: no hold delay, ~0.3-0.7 ms on
-        ROS 2 logs; rows without a sample after them are dropped).
+    align : how signals on other topics are put on the base signal's times (:mod:`.align`):
+        ``"tick"`` (row k holds control tick k of every topic published at the base rate with
+        offsets under half a period; other topics held), ``"hold"`` (the last value at or before
+        each base time, what a controller at the base rate saw) or ``"interpolate"`` (linear
+        between the samples around it; rows without a sample after them are dropped).
 
     Returns
     -------
     pandas.DataFrame
         Columns ``t`` [s] (0 at the first row) and the signals present, in
         :data:`SIGNAL_NAMES` order: y [m], p1, p2, ps [Pa absolute], u [V], y_ref [m], T [K].
-        ``attrs``: ``source`` (path), ``rig`` (RigGeometry dict), ``experiment`` (dict or
+        ``attrs``: ``source`` (path), ``rig`` (the rig values the rig file's ``[rig]`` and the log's
+        own record state, key -> SI value; a command resolves the rest with
+        :func:`~.rig_resolution.resolve_rig`), ``rig_sources`` (key -> where it came from), ``experiment`` (dict or
         None), ``t0_ns`` (log time of t = 0 [ns]), ``sample_period`` [s], ``gaps`` (list of
         dicts with kind, signal, topic, start/end/duration [s], rows_dropped, period [s]),
-        ``lags`` (per signal median/max age of the held value [s]), ``signals`` (mapping
-        used), ``absent`` (mapped optional signal -> why it is not in this log), ``base``,
-        ``trimmed``, ``mapping`` (where the mapping came from), ``damage`` (salvaged problems),
-        and ``align`` if it is not ``"hold"``.
+        ``lags`` (per signal how it was placed, ``align``, and its ``median``/``min``/``max``
+        offset after the row's time when paired, else the age of the held value [s]),
+        ``signals`` (mapping used), ``absent`` (mapped optional signal -> why it is not in this
+        log), ``base``, ``trimmed``, ``mapping`` (where the mapping came from), ``damage``
+        (salvaged problems), ``align`` (the method).
 
     Raises
     ------
@@ -437,7 +448,8 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
     require = tuple(require)
     unknown = [s for s in require if s not in SIGNAL_NAMES]
     if unknown:
-        raise InputError(f"require: unknown signal {unknown[0]!r}; expected any of {', '.join(SIGNAL_NAMES)}")
+        raise InputError(f"require: unknown signal {unknown[0]!r}{did_you_mean(unknown[0], SIGNAL_NAMES)}; "
+                         f"expected any of {', '.join(SIGNAL_NAMES)}")
     if align not in ALIGN_METHODS:
         raise InputError(f"align: expected one of {', '.join(map(repr, ALIGN_METHODS))}, found {align!r}")
     data: McapData | IndexedLog | None = open_indexed(path) if chunked and not path.is_dir() else None
@@ -455,7 +467,7 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
     for problem in data.warnings if isinstance(data, McapData) else ():  # e.g. counts that differ from a bag's metadata
         warnings.warn(LogWarning(f"{where}: {problem}"), stacklevel=3)
 
-    specs, geometry, experiment, source = signal_mapping(data, rigfile, where)
+    specs, rig_values, rig_sources, experiment, source = signal_mapping(data, rigfile, where)
     missing = [s for s in require if s not in specs]
     if missing:
         mapped = [s for s in SIGNAL_NAMES if s in specs]
@@ -484,7 +496,7 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
     origin = data.start_ns() or 0
     for name, stream in streams.items():
         spec = specs[name]
-        problem = signal_checks.check_plausible(name, stream.values, spec.scale, spec.offset, geometry, stream.t_ns, origin)
+        problem = signal_checks.check_plausible(name, stream.values, spec.scale, spec.offset, rig_values, stream.t_ns, origin)
         if problem:
             raise LogError(f"{where}: {name} on {spec.topic}: {problem}")
 
@@ -495,13 +507,16 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
                        f"has a recent value of every other signal; time spans: "
                        + ", ".join(f"{n} {(s.t_ns[0] - origin) / 1e9:.6g}-{(s.t_ns[-1] - origin) / 1e9:.6g} s" for n, s in streams.items()))
     _report(aligned, specs, where)
+    for note in aligned.notes:
+        warnings.warn(LogWarning(f"{where}: {note}"), stacklevel=3)
     t0 = int(aligned.t_ns[0])
     np.divide(aligned.t_ns - t0, 1e9, out=aligned.block[0])
     # the block's rows are t and the streams in `present` order: the frame wraps it, no copy
     frame = pd.DataFrame(aligned.block.T, columns=["t", *streams], copy=False)
     frame.attrs.update({
         "source": str(path),
-        "rig": geometry.to_dict(),
+        "rig": rig_values,
+        "rig_sources": rig_sources,
         "experiment": experiment,
         "t0_ns": t0,
         "sample_period": streams[base].period_ns / 1e9,
@@ -514,8 +529,7 @@ def read_log(path: PathLike, rig: RigFile | PathLike | None = None, *, salvage: 
         "absent": absent,
         "damage": [d.detail for d in data.damage],
     })
-    if align != "hold":
-        frame.attrs["align"] = align
+    frame.attrs["align"] = align
     return frame
 
 
@@ -526,7 +540,7 @@ def _spec_dict(spec: SignalSpec, stream: Stream) -> dict[str, Any]:
 
 def read_log_set(paths: Sequence[PathLike], rig: RigFile | PathLike | None = None, *, salvage: bool = False,
                  require: Collection[str] = REQUIRED_SIGNALS, fast: bool = True,
-                 align: str = "hold") -> list[pd.DataFrame]:
+                 align: str = "tick") -> list[pd.DataFrame]:
     """:func:`read_log` for each path, the rig file loaded once.
 
     Parameters
@@ -561,7 +575,7 @@ def read_logs(path_or_paths: Sequence[PathLike], rig: RigFile | PathLike | None 
 
 def read_logs(path_or_paths: PathLike | Sequence[PathLike], rig: RigFile | PathLike | None = None, *,
               salvage: bool = False, require: Collection[str] = REQUIRED_SIGNALS,
-              fast: bool = True, align: str = "hold") -> pd.DataFrame | list[pd.DataFrame]:
+              fast: bool = True, align: str = "tick") -> pd.DataFrame | list[pd.DataFrame]:
     """Read MCAP rig logs: one path gives one frame (:func:`read_log`), a list gives a list.
 
     Parameters

@@ -1,9 +1,10 @@
 """``identify_valve``: clamped-piston logs -> the fitted valve map, with its records and segments.
 
 Both families (Perondi-Guenther, ISO 6358) are fitted to the same points; ``model="auto"`` keeps
-the one of lower BIC and records both families' AIC/BIC. The supply pressure of the map is the
-logged one (median over the used steps) where ps is logged, the rig's otherwise; the bundle's rig
-gets that same supply (the bundle requires the rig and the valve conditions to agree).
+the one of lower BIC and records both families' AIC/BIC. The rig comes from the rig file, the logs and
+the target bundle (:func:`~servopneu.identify.logs.rig_resolution.resolve_rig`). The supply pressure of the
+map is the logged one (median over the used steps) where ps is logged, the rig's otherwise; it is the valve
+section's own condition (``valve.conditions``), and a bundle created here gets it as its rig's supply too.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import pandas as pd
 from servopneu.plant.errors import InputError
 from servopneu.plant.rig import RigGeometry
 
+from .checks import check_frame, check_log, check_paths, fit_failure, log_agreement, settled_levels
 from .data import LogData, Settings, ValveWarning, extract_log, path_data, supply_pressure
 from .families import FAMILIES, FamilyFit, fit_families
 from .paths import PATH_OF, PathData, path_name
@@ -87,69 +89,22 @@ def _frames(logs: Sequence[Any], rig: Any, salvage: bool) -> tuple[list[pd.DataF
     for i, item in enumerate(logs):
         if isinstance(item, pd.DataFrame):
             frame = item
-            info.append({"path": str(frame.attrs.get("source", f"frame {i}")), "sha256": None, "timing": None})
+            info.append({"path": str(frame.attrs.get("source", f"frame {i}")), "sha256": None})
         elif isinstance(item, (str, os.PathLike)):
             frame = read_log(item, rigfile, salvage=salvage)
-            frame, note = _sample_times(frame, item, rigfile, salvage)
-            info.append({"path": str(item), "sha256": sha256_file(item), "timing": note})
+            info.append({"path": str(item), "sha256": sha256_file(item)})
         else:
             raise InputError(f"logs[{i}]: expected a log path or a DataFrame, found {type(item).__name__}")
         frames.append(frame)
     return frames, info
 
 
-_STAMPED = ("y", "p1", "p2", "ps")
+def _geometry(frames: Sequence[pd.DataFrame], rig: Any, bundle: Any) -> tuple[RigGeometry, list[str]]:
+    """The rig of the fit (:func:`~servopneu.identify.logs.rig_resolution.resolve_rig`) and its notes."""
+    from servopneu.identify.logs.rig_resolution import resolve_rig
 
-
-def _sample_times(frame: pd.DataFrame, path: Any, rigfile: Any, salvage: bool) -> tuple[pd.DataFrame, str | None]:
-    """Re-read a log on its messages' header stamps when the chamber pressures, held on the base
-    signal's log times, lag by more than half a sample (recorder jitter): dp/dt of such a series
-    carries one-sample steps. Only signals the rig file times by log_time change, and only if their
-    messages have a ``header.stamp``; otherwise the log stays as read (the note says so)."""
-    import dataclasses
-
-    from servopneu.identify import LogError, read_log
-
-    if rigfile is None or not rigfile.signals:
-        return frame, None
-    lags, dt = frame.attrs.get("lags", {}), float(frame.attrs.get("sample_period", 0.0))
-    worst = max((lags.get(s, {}).get("max", 0.0) for s in ("p1", "p2")), default=0.0)
-    if not dt or worst <= 0.5 * dt:
-        return frame, None
-    for names in (_STAMPED, ("p1", "p2")):
-        change = [n for n in names if n in rigfile.signals and rigfile.signals[n].time == "log_time"]
-        if not change:
-            continue
-        signals = dict(rigfile.signals)
-        for n in change:
-            signals[n] = dataclasses.replace(signals[n], time="header.stamp")
-        try:
-            again = read_log(path, dataclasses.replace(rigfile, signals=signals), salvage=salvage)
-        except LogError:
-            continue
-        return again, (f"log {path}: the pressures held on the log times lag by up to {worst * 1e3:.2f} ms (over half "
-                       f"the {dt * 1e3:.3g} ms sample period: recorder jitter); differentiated on the messages' "
-                       f"header.stamp of {', '.join(change)} instead")
-    return frame, (f"log {path}: the pressures held on the log times lag by up to {worst * 1e3:.2f} ms (over half the "
-                   f"{dt * 1e3:.3g} ms sample period) and have no header.stamp: dp/dt is noisier; map time = "
-                   f"\"header.stamp\" in the rig file if the sensors stamp their samples")
-
-
-def _geometry(frames: Sequence[pd.DataFrame], info: Sequence[dict[str, Any]], rig: Any) -> RigGeometry:
-    if isinstance(rig, RigGeometry):
-        return rig
-    geos = []
-    for frame, entry in zip(frames, info):
-        d = frame.attrs.get("rig")
-        if d is None:
-            raise InputError(f"log {entry['path']}: no rig geometry (a frame without attrs['rig']); pass rig=RigGeometry "
-                             f"or a rig file")
-        geos.append(RigGeometry.from_dict(d, where=f"log {entry['path']}: rig"))
-    for g, entry in zip(geos[1:], info[1:]):
-        if g != geos[0]:
-            raise InputError(f"log {entry['path']}: its rig differs from log {info[0]['path']}'s; fit the valve of one "
-                             f"rig at a time (one rig file for all its logs)")
-    return geos[0]
+    resolved = resolve_rig(rig, frames, bundle, purpose="identify valve (the chamber volumes and the flows)")
+    return resolved.geometry, list(resolved.notes)
 
 
 def _cross_check(experiment: Any, log: LogData) -> str | None:
@@ -192,7 +147,7 @@ def _check_signs(points: pd.DataFrame, names: Sequence[str]) -> None:
 
 def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
                    polytropic_exponent: float | None = None, settings: Settings | None = None,
-                   salvage: bool = False) -> ValveFit:
+                   salvage: bool = False, bundle: Any = None) -> ValveFit:
     """Fit the valve mass-flow maps from clamped-piston logs (issue 8).
 
     Parameters
@@ -203,6 +158,8 @@ def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
     polytropic_exponent : r in q = V/(r R T) dp/dt (default: the rig's heat capacity ratio, the paper's
         adiabatic chambers; 1.0 for isothermal)
     settings : :class:`Settings` (differentiator window, degrees, ...); salvage : read damaged logs' readable part
+    bundle : the bundle the valve section is to be written into (``-o``; a Bundle or a path, None or a path
+        that does not exist yet for none): a rig file that contradicts its rig fails here, before the fit
 
     Returns
     -------
@@ -211,7 +168,10 @@ def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
     Raises
     ------
     InputError : a moving piston, a saturated pressure sensor, steps of one sign only, a log too
-        short to differentiate, unreadable logs, an unknown model (one line each)
+        short to differentiate, unreadable logs, an unknown model, a wiring or unit mistake the data
+        show (checks.py: command sign or chambers inverted, a signal mapped twice, a null away from
+        0 V, steps beyond +-10 V, pressures outside [p_atm, ps]), a path with one amplitude, logs far
+        apart, a numerical failure of the fit (one line each)
     """
     if model not in MODELS:
         raise InputError(f"model: expected one of {', '.join(MODELS)}, found {model!r}")
@@ -225,15 +185,20 @@ def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         frames, info = _frames(list(logs), rig, salvage)
-    read_warnings = [str(w.message) for w in caught] + [e["timing"] for e in info if e.get("timing")]
-    geo = _geometry(frames, info, rig)
+    read_warnings = [str(w.message) for w in caught]
+    geo, rig_notes = _geometry(frames, rig, bundle)
     names = [e["path"] for e in info]
+    for f, name in zip(frames, names):
+        check_frame(f, name, geo)
     extracted = [extract_log(f, i, names[i], geo, settings) for i, f in enumerate(frames)]
+    for f, e in zip(frames, extracted):
+        check_log(f, e)
     points = pd.concat([e.points for e in extracted], ignore_index=True)
     _check_signs(points, names)
+    check_paths(points, names, settings.degrees)
     cross_check = [m for f, e in zip(frames, extracted) if (m := _cross_check(f.attrs.get("experiment"), e))]
     ps, ps_source, notes = supply_pressure(extracted, geo)
-    notes += cross_check
+    notes = rig_notes + notes + settled_levels(frames, extracted, geo) + cross_check
     pa, T = geo.atmospheric_pressure, geo.temperature
     paths: dict[tuple[int, int], PathData] = {}
     for (chamber, sign) in PATH_OF:
@@ -244,8 +209,11 @@ def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
     command_range = (-float(amps[-1]), float(amps[1]))
     conditions = {"supply_pressure": ps, "atmospheric_pressure": pa, "supply_temperature": T}
     wanted = FAMILIES if model == "auto" else (model,)
-    families = fit_families(paths, conditions, command_range, degrees=settings.degrees, iso_m=settings.iso_m,
-                            fit_iso_m=settings.fit_iso_m, families=wanted)
+    try:
+        families = fit_families(paths, conditions, command_range, degrees=settings.degrees, iso_m=settings.iso_m,
+                                fit_iso_m=settings.fit_iso_m, families=wanted)
+    except (ValueError, ArithmeticError) as exc:  # LinAlgError, FitError and the solvers' own
+        raise fit_failure(exc, names, paths) from None
     if model == "auto":
         chosen = min(families, key=lambda f: families[f].bic)
         by_aic = min(families, key=lambda f: families[f].aic)
@@ -262,6 +230,7 @@ def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
                          f"against noise {s['noise_rms'] * 1e3:.3g} g/s): the separable form, and the controller's "
                          f"exact inverse built on it, are doubtful")
     points = _with_fit(points, fam.model)
+    notes += log_agreement(points, fam.model, names, ps, pa)
     segments = [dict(s.to_dict(), log=names[e_i]) for e_i, e in enumerate(extracted) for s in e.steps]
     from .report import fit_record
 

@@ -50,7 +50,7 @@ def read_all(path, decoded: bool = False):
 
 
 def test_workbench_layout(tmp_path, frame):
-    rig = RigGeometry(stroke=0.75)
+    rig = RigGeometry.paper().replace(stroke=0.75)
     experiment = {"kind": "valve-step", "clamp_position": 0.3, "truth": {"model": "perondi-guenther", "n": np.int64(3)}}
     path = write_log(tmp_path / "steps.mcap", frame, rig, experiment)
     summary, metadata, messages = read_all(path)
@@ -90,7 +90,7 @@ def test_workbench_layout(tmp_path, frame):
 
 
 def test_layout_only_has_the_columns_given(tmp_path, frame):
-    path = write_log(tmp_path / "m.mcap", frame[["t", "y", "p1", "p2", "u"]], RigGeometry(), {"kind": "motion"})
+    path = write_log(tmp_path / "m.mcap", frame[["t", "y", "p1", "p2", "u"]], RigGeometry.paper(), {"kind": "motion"})
     summary, metadata, messages = read_all(path)
     assert {c.topic for c in summary.channels.values()} == {"/servopneu/position", "/servopneu/pressures", "/servopneu/valve"}
     pressures = next(body for topic, _, _, body in messages if topic == "/servopneu/pressures")
@@ -99,8 +99,8 @@ def test_layout_only_has_the_columns_given(tmp_path, frame):
 
 
 def test_same_input_same_bytes(tmp_path, frame):
-    a = write_log(tmp_path / "a.mcap", frame, RigGeometry(), {"kind": "motion"})
-    b = write_log(tmp_path / "b.mcap", frame, RigGeometry(), {"kind": "motion"})
+    a = write_log(tmp_path / "a.mcap", frame, RigGeometry.paper(), {"kind": "motion"})
+    b = write_log(tmp_path / "b.mcap", frame, RigGeometry.paper(), {"kind": "motion"})
     assert a.read_bytes() == b.read_bytes()
 
 
@@ -116,22 +116,22 @@ def test_same_input_same_bytes(tmp_path, frame):
 def test_write_log_rejects_bad_frames_and_leaves_no_file(tmp_path, frame, change, message):
     target = tmp_path / "bad.mcap"
     with pytest.raises(InputError, match=message):
-        write_log(target, change(frame), RigGeometry(), {"kind": "motion"})
+        write_log(target, change(frame), RigGeometry.paper(), {"kind": "motion"})
     assert list(tmp_path.iterdir()) == []
 
 
 def test_write_log_rejects_bad_experiment_and_rig(tmp_path, frame):
     with pytest.raises(InputError, match="string 'kind'"):
-        write_log(tmp_path / "x.mcap", frame, RigGeometry(), {"clamp": 0.5})
+        write_log(tmp_path / "x.mcap", frame, RigGeometry.paper(), {"clamp": 0.5})
     with pytest.raises(InputError, match=r"experiment.when: expected a JSON-serialisable"):
-        write_log(tmp_path / "x.mcap", frame, RigGeometry(), {"kind": "motion", "when": object()})
+        write_log(tmp_path / "x.mcap", frame, RigGeometry.paper(), {"kind": "motion", "when": object()})
     with pytest.raises(InputError, match="expected a RigGeometry"):
         write_log(tmp_path / "x.mcap", frame, {"stroke": 1.0}, {"kind": "motion"})
     assert list(tmp_path.iterdir()) == []
 
 
 def test_atomic_replace_keeps_the_old_file_on_failure(tmp_path, frame, monkeypatch):
-    path = write_log(tmp_path / "run.mcap", frame, RigGeometry(), {"kind": "motion"})
+    path = write_log(tmp_path / "run.mcap", frame, RigGeometry.paper(), {"kind": "motion"})
     before = path.read_bytes()
 
     def boom(*args, **kwargs):
@@ -139,7 +139,7 @@ def test_atomic_replace_keeps_the_old_file_on_failure(tmp_path, frame, monkeypat
 
     monkeypatch.setattr("servopneu.datasets.logformat.Writer.add_metadata", boom)
     with pytest.raises(RuntimeError, match="disk full"):
-        write_log(path, frame.assign(y=frame["y"] + 0.01), RigGeometry(), {"kind": "motion"})
+        write_log(path, frame.assign(y=frame["y"] + 0.01), RigGeometry.paper(), {"kind": "motion"})
     assert path.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == ["run.mcap"]
 
@@ -191,6 +191,31 @@ def test_ros2_log(tmp_path, frame):
     assert all_times == sorted(all_times)  # recorded in arrival order
 
 
+def test_ros2_topic_offsets_and_dropped_messages(tmp_path, frame):
+    """offsets_s shifts one topic's log times by a constant (either sign), dropped leaves messages
+    out; the other topics' jitter is what it is without them."""
+    plain = write_ros2_log(tmp_path / "plain.mcap", frame, seed=5)
+    shifted = write_ros2_log(tmp_path / "shifted.mcap", frame, seed=5, offsets_s={"p1": 2.5e-4, "u": -3e-4},
+                             dropped={"p2": [3, 10]})
+    def times(path):
+        out = {}
+        for topic, _, m, d in read_all(path, decoded=True)[2]:
+            out.setdefault(topic, []).append((m.log_time, d))
+        return out
+    a, b = times(plain), times(shifted)
+    for name in SIGNALS:
+        topic = ROS2_SIGNALS[name].topic
+        ta = np.array([lt for lt, _ in a[topic]])
+        tb = np.array([lt for lt, _ in b[topic]])
+        if name == "p2":
+            np.testing.assert_array_equal(tb, np.delete(ta, [3, 10]))
+            assert [d.fluid_pressure for _, d in b[topic]] == np.delete(frame["p2"].to_numpy(), [3, 10]).tolist()
+        else:
+            np.testing.assert_array_equal(tb - ta, {"p1": 250_000, "u": -300_000}.get(name, 0))
+    all_times = [m.log_time for _, _, m, _ in read_all(shifted, decoded=True)[2]]
+    assert all_times == sorted(all_times)
+
+
 def test_ros2_log_is_seeded(tmp_path, frame):
     a = write_ros2_log(tmp_path / "a.mcap", frame, seed=1).read_bytes()
     assert write_ros2_log(tmp_path / "b.mcap", frame, seed=1).read_bytes() == a
@@ -208,7 +233,7 @@ def test_ros2_units_and_temperature(tmp_path, frame):
 
 
 def test_ros2_rig_toml(frame):
-    text = ros2_rig_toml(SIGNALS, rig=RigGeometry(stroke=0.5), units={"p1": (1e5, 0.0), "u": (1.0, -5.0)},
+    text = ros2_rig_toml(SIGNALS, rig=RigGeometry.paper().replace(stroke=0.5), units={"p1": (1e5, 0.0), "u": (1.0, -5.0)},
                          topics={"u": "/valve"}, controller={"KD": 40.0, "friction_compensation": True},
                          time="header.stamp")
     data = tomllib.loads(text)
@@ -228,7 +253,10 @@ def test_ros2_rig_toml(frame):
      ({"units": {"p1": (0.0, 0.0)}}, "units\\['p1'\\] scale: expected a finite non-zero number, found 0.0"),
      ({"units": {"p1": (1.0, float("nan"))}}, "units\\['p1'\\] offset: expected a finite number, found nan"),
      ({"units": {"p1": ("1e5", 0.0)}}, "units\\['p1'\\] scale: expected a finite number, found '1e5'"),
-     ({"topics": {"p1": "/same", "p2": "/same"}}, "every signal needs its own topic")],
+     ({"topics": {"p1": "/same", "p2": "/same"}}, "every signal needs its own topic"),
+     ({"offsets_s": {"q": 1e-4}}, "offsets_s: unknown signal 'q'"),
+     ({"offsets_s": {"p1": float("inf")}}, "offsets_s\\['p1'\\]: expected a finite number"),
+     ({"dropped": {"p1": [-1]}}, "dropped\\['p1'\\]: expected sample indices in 0..")],
 )
 def test_ros2_writer_rejects_bad_arguments(tmp_path, frame, kwargs, message):
     with pytest.raises(InputError, match=message):

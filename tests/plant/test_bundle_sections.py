@@ -23,7 +23,6 @@ from servopneu.plant import (
     ISO6358Valve,
     LuGre,
     MissingSectionError,
-    RigGeometry,
     sha256_file,
     simulate,
     simulate_mechanics,
@@ -67,16 +66,20 @@ def test_partial_bundle_round_trip(tmp_path, section):
 
 
 def test_rig_only_bundle_loads_but_a_bundle_without_rig_does_not(tmp_path):
-    assert Bundle.from_dict({"format": "servopneu.bundle/1", "rig": {}}) == Bundle(RigGeometry())
+    assert Bundle.from_dict({"format": "servopneu.bundle/1", "rig": RIG.to_dict()}) == Bundle(RIG)
+    with pytest.raises(BundleError, match=r"^bundle: rig: missing key 'piston_area'"):
+        Bundle.from_dict({"format": "servopneu.bundle/1", "rig": {}})
     with pytest.raises(BundleError, match=r"^bundle: rig: missing section"):
         Bundle.from_dict({"format": "servopneu.bundle/1", "valve": VALVE.to_dict()})
 
 
 def test_valve_conditions_checked_only_with_a_valve():
-    rig = RigGeometry(supply_pressure=8.0e5)
+    rig = RIG.replace(atmospheric_pressure=9.5e4)
     assert Bundle(rig, friction=FRICTION).valve is None  # no valve: nothing to disagree with
-    with pytest.raises(BundleError, match=r"valve\.conditions\.supply_pressure: expected the rig's"):
+    with pytest.raises(BundleError, match=r"valve\.conditions\.atmospheric_pressure: expected the rig's"):
         Bundle(rig, VALVE)
+    # the supply the map was characterised at is the valve section's own condition
+    assert Bundle(RIG.replace(supply_pressure=8.0e5), VALVE).valve.supply_pressure == VALVE.supply_pressure
 
 
 def test_require_names_the_section_and_the_command():
@@ -123,7 +126,7 @@ def test_create_writes_rig_and_the_section_with_provenance(tmp_path):
     assert sha256_file(log) == hashlib.sha256(log.read_bytes()).hexdigest()
     loaded = Bundle.load(path)
     assert loaded == Bundle(RIG, VALVE) and loaded.friction is None
-    assert sorted(p.name for p in path.parent.iterdir()) == ["b.json"]  # no temporary left
+    assert sorted(p.name for p in path.parent.iterdir()) == [".b.json.lock", "b.json"]  # no temporary left
 
 
 def test_replace_valve_in_full_bundle_leaves_friction_and_rig_byte_identical(tmp_path):
@@ -187,14 +190,14 @@ def test_untouched_sections_stay_byte_identical_in_a_hand_formatted_file(tmp_pat
 def test_rig_mismatch_is_an_error_and_the_file_is_unchanged(tmp_path):
     path = PAPER.save(tmp_path / "b.json")
     digest = _sha(path)
-    other = RigGeometry(moving_mass=3.5, stroke=0.5)
+    other = RIG.replace(moving_mass=3.5, stroke=0.5)
     with pytest.raises(BundleError) as info:
         write_bundle_section(path, "friction", OTHER_FRICTION, rig=other)
     message = str(info.value)
     assert message.startswith(f"{path}: rig.stroke: ")  # the first differing key, in field order
     assert "1.0" in message and "0.5" in message and "\n" not in message
     assert _sha(path) == digest
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["b.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".b.json.lock", "b.json"]
 
 
 @pytest.mark.parametrize("text, expected", [
@@ -213,13 +216,13 @@ def test_invalid_existing_file_is_an_error_and_unchanged(tmp_path, text, expecte
 
 
 def test_result_that_is_not_a_valid_bundle_is_not_written(tmp_path):
-    """A valve whose supply differs from the rig's would make the bundle invalid: error, file kept."""
+    """A valve whose atmosphere differs from the rig's would make the bundle invalid: error, file kept."""
     path = Bundle(RIG, friction=FRICTION).save(tmp_path / "b.json")
     digest = _sha(path)
-    bad_valve = ISO6358Valve.paper().__class__(VALVE.opening, 8.0e5, VALVE.atmospheric_pressure,
+    bad_valve = ISO6358Valve.paper().__class__(VALVE.opening, VALVE.supply_pressure, 9.5e4,
                                                VALVE.supply_temperature, VALVE.command_range,
                                                paths=ISO6358Valve.paper().paths)
-    with pytest.raises(BundleError, match=r"valve\.conditions\.supply_pressure"):
+    with pytest.raises(BundleError, match=r"valve\.conditions\.atmospheric_pressure"):
         write_bundle_section(path, "valve", bad_valve, rig=RIG)
     assert _sha(path) == digest
     with pytest.raises(BundleError, match=r"friction: expected a LuGre, found PerondiGuenther"):
@@ -244,7 +247,7 @@ def test_os_error_while_writing_leaves_the_file(tmp_path, monkeypatch):
     with pytest.raises(OSError):
         write_bundle_section(path, "friction", OTHER_FRICTION, rig=RIG)
     assert _sha(path) == digest
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["b.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".b.json.lock", "b.json"]
     assert bundle_section_module.atomic_write_text  # the write goes through the atomic writer
 
 
@@ -270,9 +273,15 @@ def test_bundle_written_by_main_still_loads_and_takes_a_section(tmp_path):
     src = Path(__file__).parent / "data" / "bundle_main_0d004ed.json"
     old = Bundle.load(src)
     # Bundle.paper()'s valve is a least-squares fit made at import: another LAPACK build moves its
-    # coefficients by ~1e-13 relative (numpy 2.4.6 here), so the sections compare to rounding
+    # coefficients in their last bits (~1e-13 relative with numpy 2.4.6), by how much depends on the
+    # fit's conditioning; what the map fixes is its mass flow, compared over the whole map to 1e-9
     assert old.rig == PAPER.rig and old.friction == PAPER.friction
-    assert _floats(old.valve.to_dict()) == pytest.approx(_floats(PAPER.valve.to_dict()), rel=1e-10, abs=1e-15)
+    p = np.linspace(RIG.atmospheric_pressure, RIG.supply_pressure, 41)[:, None]
+    u = np.linspace(-5.0, 5.0, 81)[None, :]
+    for chamber in (1, 2):
+        np.testing.assert_allclose(old.valve.mass_flow(chamber, p, u), PAPER.valve.mass_flow(chamber, p, u),
+                                   rtol=1e-9, atol=1e-9 * float(np.abs(PAPER.valve.mass_flow(1, p, u)).max()))
+    assert _floats(old.valve.to_dict()) == pytest.approx(_floats(PAPER.valve.to_dict()), rel=1e-6, abs=1e-12)
     assert _without_floats(old.valve.to_dict()) == _without_floats(PAPER.valve.to_dict())
     assert old.valve.fit["method"].startswith("least squares")
     assert old.provenance["source"] == "Bundle.paper()" and "sections" not in old.provenance
