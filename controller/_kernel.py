@@ -207,11 +207,11 @@ def cascade_law(y, p1, p2, v_hat, z_hat, yd, vd, ad, jd, c, nv):
     V2 = A * (c.L - y) + c.V20
     h_hat = -r * A * v_hat * (p1 / V1 + p2 / V2)               # eq. 15
     u_a = dp_delta_d - h_hat                                   # eq. 35
-    u_hat = u_a - Kp * (p_delta - p_delta_d) - A * s           # eq. 31 (A s kept: DESIGN.md)
+    u_hat = u_a - Kp * (p_delta - p_delta_d) - A * s           # eq. 31 (A s kept: docs/explanation/models.md#the-cascade-controller-eqs-1738)
     blend = c.inverse_blend
     if abs(u_hat) < blend:
         # Near u_hat = 0 the exact inverse jumps across the dead zone; blend linearly from the
-        # command for +-blend to 0 V so that noise does not make the spool chatter (NOTES.md).
+        # command for +-blend to 0 V so that noise does not make the spool chatter (docs/explanation/models.md#the-cascade-controller-eqs-1738).
         edge = valve_inverse_scalar(p1, p2, V1, V2, math.copysign(blend, u_hat), c.rRT, nv.u_min,
                                     nv.u_max, nv.kind, nv.knots, nv.opening, nv.coef, nv.cond)
         u = edge * abs(u_hat) / blend

@@ -3,7 +3,7 @@
 ``paper-polynomial``: eqs 55-56 of the paper. Eq. 55 as printed is 0.3 times the
 7th-order smooth step s(tau) = -20 tau^7 + 70 tau^6 - 84 tau^5 + 35 tau^4 and so
 would only rise by 0.3 m; the text says the piston goes from 0.05 m to 0.95 m, so
-the step is scaled by 0.9 m here (DESIGN.md, "Known pitfalls in the paper").
+the step is scaled by 0.9 m here (docs/explanation/pitfalls.md#in-the-paper).
 Each 2 s transition uses tau = (t - t0)/2 s, then a 2 s hold; the cycle repeats every 8 s.
 
 ``paper-sine``: y_d = y_mid + 0.45 sin(2 t) m about mid-stroke (paper, "Experimental Results").

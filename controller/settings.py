@@ -1,8 +1,8 @@
 """The cascade controller's settings: its default gains (the one place they are written) and
-the rig file's ``[controller]`` table (DESIGN.md "The rig file").
+the rig file's ``[controller]`` table (docs/reference/rig-file.md).
 
 The defaults are the paper's Experimental Results (KD = 40 N s/m, lambda = 20 1/s,
-Kp = 150 1/s, K = 2.22e-6) with DESIGN.md's kv, velocity filter and this project's
+Kp = 150 1/s, K = 2.22e-6) with docs/reference/rig-file.md's kv, velocity filter and this project's
 extensions ``inverse_blend`` and ``complementary_tau`` (README). Both
 :class:`~servopneu.controller.CascadeController` and :class:`ControllerSettings` take
 their defaults from here, and both check values with :func:`check_setting`.
@@ -29,7 +29,7 @@ DEFAULT_KP = 150.0
 DEFAULT_K = 2.22e-6
 #: slope kv [s/m] of the smoothed |v|, m(v) = (2/pi) v atan(kv v) (paper eq. 23)
 DEFAULT_KV = 1000.0
-#: first-order low-pass on the backward difference of y [s] (DESIGN.md; 0 = raw difference)
+#: first-order low-pass on the backward difference of y [s] (docs/reference/rig-file.md; 0 = raw difference)
 DEFAULT_VELOCITY_FILTER_TAU = 0.005
 #: add the LuGre observer's friction estimate (paper eqs 21, 23)
 DEFAULT_FRICTION_COMPENSATION = True
@@ -140,7 +140,7 @@ class ControllerSettings:
         Crossover [s] of the complementary velocity estimator, >= 0 (0 = filtered difference).
     model_bundle : str or None
         Path of the parameter bundle the recorded run's controller used, relative to the rig
-        file (DESIGN.md); None = the bundle under validation. Only the string is kept here,
+        file (docs/reference/rig-file.md); None = the bundle under validation. Only the string is kept here,
         validation resolves it.
 
     Raises

@@ -8,10 +8,10 @@ needed to check identification later), and the true signals before the sensors (
 - :func:`valve_steps` — piston clamped (y' = 0, known chamber volumes), voltage steps on both
   sides of the null, each after a reset step of the opposite sign, so that every step sweeps
   chamber 1 from about atmosphere to supply and chamber 2 from supply to atmosphere (u > 0),
-  or the reverse (u < 0): the data for q_m = V/(r R T) dp/dt (NOTES.md, paper eq. 2 with y' = 0).
+  or the reverse (u < 0): the data for q_m = V/(r R T) dp/dt (docs/explanation/models.md#valve-mass-flow, paper eq. 2 with y' = 0).
 - :func:`motion_runs` — the lab's cascade controller (nominal parameters, friction compensation
   off) tracking constant-velocity ramps out and back across the stroke, one log per speed:
-  the friction-velocity map F_ss(v) = g(v) sign v + sigma2 v (NOTES.md, eqs 7-9 at steady state).
+  the friction-velocity map F_ss(v) = g(v) sign v + sigma2 v (docs/explanation/models.md#lugre-friction-eqs-79, eqs 7-9 at steady state).
 - :func:`presliding_runs` — slow sub-millimetre sines: bristle deflection well below Fs/sigma0,
   data for sigma0 and sigma1.
 - :func:`tracking_runs` — the paper's polynomial (eqs 55-56) and sine references, with and

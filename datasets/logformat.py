@@ -490,7 +490,7 @@ def ros2_rig_toml(
     controller: Mapping[str, Any] | None = None,
     time: str | None = None,
 ) -> str:
-    """Rig-file text (DESIGN.md, "The rig file") mapping a log written by :func:`write_ros2_log`
+    """Rig-file text (docs/reference/rig-file.md) mapping a log written by :func:`write_ros2_log`
     with the same ``topics`` and ``units``; ``time = "header.stamp"`` maps header times."""
     where = "rig file"
     topic_names = _ros2_topics(topics, where)

@@ -9,7 +9,7 @@ A :class:`SyntheticRig` is what a lab has on its bench without knowing it exactl
   a supply-pressure sensor, white noise on each and an optional slow offset on the pressure
   sensors;
 - ``controller_bundle`` — what the lab's controller believes about the rig. A lab runs its
-  controller with nominal parameters (the paper's bundle, DESIGN.md), not with the truth; it
+  controller with nominal parameters (the paper's bundle, docs/reference/bundle.md), not with the truth; it
   does know its own geometry and moving mass (they are in its rig file and in the logs'
   ``servopneu.rig`` metadata), so rigs whose geometry differs give the controller the true
   geometry with the nominal valve and friction.
@@ -336,7 +336,7 @@ def paper_rig() -> SyntheticRig:
 def iso_valve_rig() -> SyntheticRig:
     """The paper's cylinder and friction with a different valve: ISO 6358 with critical ratio
     b = 0.4 (the paper's bundle is a Perondi-Guenther fit to b = 0.3), the paper's 420 L/min
-    nominal flow (NOTES.md, ISO 6358), and asymmetric sonic conductances: supply -> chamber 1
+    nominal flow (docs/explanation/models.md#valve-mass-flow, ISO 6358), and asymmetric sonic conductances: supply -> chamber 1
     and chamber 2 -> exhaust +10 %, chamber 1 -> exhaust and supply -> chamber 2 -10 %.
 
     Returns
@@ -359,7 +359,7 @@ def sticky_rig() -> SyntheticRig:
     """A heavier, stickier rig: a 1.5 kg payload (M = 4.4 kg), Coulomb, static and viscous friction
     30 % above the paper's, Stribeck velocity 0.01 m/s (paper 0.02), and stiff bristles,
     sigma0 = 1e5 N/m (presliding range Fs/sigma0 = 0.5 mm, typical of seals; the paper's
-    4500 N/m gives 8.6 mm). Still passive (sigma2 > sigma1 (Fs - Fc)/Fc, NOTES.md).
+    4500 N/m gives 8.6 mm). Still passive (sigma2 > sigma1 (Fs - Fc)/Fc, docs/explanation/models.md#lugre-friction-eqs-79).
 
     Stiff bristles make the friction's memory fast (time constant g/(sigma0 v), 0.1 s at
     5 mm/s against 1.7 s on the paper's rig) and the Stribeck drop steep, so under the

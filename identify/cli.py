@@ -1,4 +1,4 @@
-"""The ``identify`` command (DESIGN.md, "The command").
+"""The ``identify`` command (docs/reference/cli.md).
 
 Subcommands live in :data:`SUBCOMMANDS`: name -> (help, configure(parser), run(args) -> exit
 status). To add one, write its two functions and add an entry; :func:`add_log_arguments`

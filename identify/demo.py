@@ -1,4 +1,4 @@
-"""``identify demo [--out DIR]``: the whole pipeline on the embedded default data set (issue 10).
+"""``identify demo [--out DIR]``: the whole pipeline on the embedded default data set.
 
 The synthetic paper rig's logs (:func:`servopneu.datasets.default_dataset`, cached), then
 ``identify valve`` on its clamped-piston logs, ``identify friction`` on its motion and presliding

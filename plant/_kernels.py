@@ -5,7 +5,7 @@ cut into at least the requested number of substeps, more where a chamber is stif
 see :func:`tick_substeps`):
   1. piston (eq. 6 with LuGre eq. 7): the damping sigma1 + sigma2 is implicit in v;
   2. end stops: the piston is clamped to [0, L] and its velocity into the stop zeroed;
-  3. bristle state (eq. 8): exact exponential update at the new velocity (NOTES.md);
+  3. bristle state (eq. 8): exact exponential update at the new velocity (docs/explanation/models.md);
   4. chamber pressures (eqs 4-5) at the new position: linearly-implicit Euler with
      the analytic Jacobian dp_dot/dp, so small dead volumes near the end stops do not
      force microsecond steps.
@@ -70,7 +70,7 @@ def piston_update_g(y, v, z, inv_g, force, h, inv_den, M, fr, y_min, y_max):
             v_new = 0.0
     g_new = stribeck_nb(v_new, fr[3], fr[4], fr[5])
     inv_g_new = 1.0 / g_new
-    # exact bristle relaxation at constant v_new (NOTES.md); bristle_update without its divisions
+    # exact bristle relaxation at constant v_new (docs/explanation/models.md); bristle_update without its divisions
     z_ss = np.sign(v_new) * g_new / s0
     z_new = z + (z_ss - z) * (-math.expm1(-s0 * abs(v_new) * h * inv_g_new))
     return y_new, v_new, z_new, inv_g_new

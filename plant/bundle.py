@@ -1,4 +1,4 @@
-"""The calibrated parameter bundle: rig, valve, friction, provenance (DESIGN.md, "The bundle").
+"""The calibrated parameter bundle: rig, valve, friction, provenance (docs/reference/bundle.md).
 
 ``Bundle.load`` validates and names the offending key; ``Bundle.save`` writes
 atomically (temporary file in the same folder, then rename), so a failed run never

@@ -1,4 +1,4 @@
-"""Fit records: what an identified bundle section says about how it was fitted (DESIGN.md, "The bundle").
+"""Fit records: what an identified bundle section says about how it was fitted (docs/reference/bundle.md).
 
 A :class:`FitRecord` goes into a section's ``fit`` object (``ValveModel.fit``, ``LuGre.fit``) as
 ``record.to_dict()``::

@@ -56,7 +56,7 @@ def bristle_rate(z, v, sigma0, g):
 
 
 def bristle_update(z, v, h, sigma0, g):
-    """Exact z after time h at constant velocity v [m] (NOTES.md, "LuGre friction").
+    """Exact z after time h at constant velocity v [m] (docs/explanation/models.md#lugre-friction-eqs-79).
 
     ``z(h) = z_ss + (z - z_ss) exp(-sigma0 |v| h / g)``, ``z_ss = sign(v) g / sigma0``.
     Written with expm1 so that v -> 0 reduces smoothly to z + v h without a branch.
@@ -97,7 +97,7 @@ def friction_force(z, dz, v, sigma0, sigma1, sigma2):
 
 
 def steady_state_friction(v, Fc, Fs, vs, sigma2):
-    """F_ss(v) = g(v) sign(v) + sigma2 v [N], the constant-velocity friction map (NOTES.md).
+    """F_ss(v) = g(v) sign(v) + sigma2 v [N], the constant-velocity friction map (docs/explanation/models.md#lugre-friction-eqs-79).
 
     Parameters
     ----------
@@ -114,7 +114,7 @@ def steady_state_friction(v, Fc, Fs, vs, sigma2):
 
 
 def constant_velocity_transient(t, v, z0, sigma0, Fc, Fs, vs):
-    """Closed-form z(t) [m] at constant velocity v from z(0) = z0 (NOTES.md, "LuGre friction").
+    """Closed-form z(t) [m] at constant velocity v from z(0) = z0 (docs/explanation/models.md#lugre-friction-eqs-79).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""The workbench's signals and their SI units (DESIGN.md, "Signals and units").
+"""The workbench's signals and their SI units (docs/reference/rig-file.md#schema).
 
 Defined once here, at the bottom of the import graph, so the log writer (``datasets``) and the
 log reader (``identify``) name the same signals in the same order.
@@ -17,5 +17,5 @@ SIGNAL_UNITS: Mapping[str, str] = MappingProxyType(
 )
 #: the signal names, in column order
 SIGNAL_NAMES: tuple[str, ...] = tuple(SIGNAL_UNITS)
-#: the signals every log must provide (DESIGN.md); the others are used where present
+#: the signals every log must provide (docs/reference/rig-file.md); the others are used where present
 REQUIRED_SIGNALS: tuple[str, ...] = ("y", "p1", "p2", "u")

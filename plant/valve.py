@@ -1,8 +1,8 @@
 """Valve mass-flow models behind one interface.
 
 ``PerondiGuenther`` — the separable map q_mi = f_pi(p_i, sign u) f_ui(u) with polynomial pressure
-branches (the paper's "Perondi and Guenther (2003)" method; NOTES.md). ``ISO6358Valve`` — sonic
-conductance C(u) = C_path a(u) and critical ratio b per path (ISO 6358; NOTES.md). Both share
+branches (the paper's "Perondi and Guenther (2003)" method; docs/explanation/models.md#valve-mass-flow). ``ISO6358Valve`` — sonic
+conductance C(u) = C_path a(u) and critical ratio b per path (ISO 6358; docs/explanation/models.md#valve-mass-flow). Both share
 :class:`Opening`, the dead zone and saturation of the spool. The compiled model functions are in
 ``valve_flow``.
 """
@@ -340,7 +340,7 @@ def _command_range(data: Mapping[str, Any], where: str) -> tuple[float, float]:
 
 @dataclass(frozen=True)
 class PerondiGuenther(ValveModel):
-    """Separable valve map q_mi = f_pi(p_i, sign u) f_ui(u) (Perondi and Guenther 2003; NOTES.md).
+    """Separable valve map q_mi = f_pi(p_i, sign u) f_ui(u) (Perondi and Guenther 2003; docs/explanation/models.md#valve-mass-flow).
 
     branches : for each path of ``PATHS``, polynomial coefficients c_k [kg/s] of P(x), x = (p - p_atm)/(ps - p_atm);
     the charging branch is (1 - x) P(x), the discharging branch x P(x), so each vanishes at its physical end.

@@ -6,7 +6,7 @@ saturation) times a pressure branch B_k chosen by sign(u): positive u connects
 chamber 1 to supply (path 0) and chamber 2 to exhaust (path 3); negative u
 connects chamber 1 to exhaust (path 1) and chamber 2 to supply (path 2).
 This is the Perondi-Guenther form ``q_mi = f_pi(p_i, sign u) f_ui(u)``
-(NOTES.md); ISO 6358 with C(u) = C_path a_i(u) has the same structure.
+(docs/explanation/models.md#valve-mass-flow); ISO 6358 with C(u) = C_path a_i(u) has the same structure.
 
 Kernel layout (all float64 unless said):
   kind   : int, 0 Perondi-Guenther polynomial branches, 1 ISO 6358
@@ -58,7 +58,7 @@ def interp_row(x, xp, fp, row):
 
 @jit
 def iso6358_psi(pr, b, m):
-    """ISO 6358 normalised flow psi(r) [-] for pressure ratio r = p_down / p_up (NOTES.md).
+    """ISO 6358 normalised flow psi(r) [-] for pressure ratio r = p_down / p_up (docs/explanation/models.md#valve-mass-flow).
 
     psi = 1 for r <= b (choked); [1 - ((r - b)/(1 - b))^2]^m for b < r <= 0.999;
     linear to 0 at r = 1 above 0.999 (ISO 6358-1:2013 laminar region).
@@ -76,7 +76,7 @@ def iso6358_psi(pr, b, m):
 
 @jit
 def iso6358_flow(p_up, p_down, C, b, m, T_up):
-    """Mass flow from p_up to p_down through a restriction [kg/s] (ISO 6358; NOTES.md).
+    """Mass flow from p_up to p_down through a restriction [kg/s] (ISO 6358; docs/explanation/models.md#valve-mass-flow).
 
     q = C rho0 p_up sqrt(T0/T_up) psi(p_down/p_up); reverses sign when p_down > p_up.
     p_up, p_down : absolute pressures [Pa]; C : sonic conductance [m^3/(s Pa)];
@@ -107,7 +107,7 @@ def polynomial_branch(x, coef, row, charging):
 
 @jit
 def iso6358_psi_slope(pr, b, m):
-    """psi(r) and dpsi/dr of :func:`iso6358_psi` (ISO 6358; NOTES.md)."""
+    """psi(r) and dpsi/dr of :func:`iso6358_psi` (ISO 6358; docs/explanation/models.md#valve-mass-flow)."""
     if pr <= b:
         return 1.0, 0.0
     if pr <= LAMINAR_RATIO:
@@ -269,7 +269,7 @@ def valve_inverse_array(p1, p2, V1, V2, target, rRT, u_min, u_max, kind, knots, 
 def sonic_conductance_from_nominal_flow(
     q_nominal: float, b: float, m: float = 0.5, p_up: float = PAPER_SUPPLY_PRESSURE, dp: float = 1.0e5
 ) -> float:
-    """Sonic conductance C [m^3/(s Pa)] that gives a nominal flow (ISO 6358 subsonic formula, NOTES.md;
+    """Sonic conductance C [m^3/(s Pa)] that gives a nominal flow (ISO 6358 subsonic formula, docs/explanation/models.md#valve-mass-flow;
     FESTO rates nominal flow at 6 bar gauge, 1 bar drop).
 
     Parameters

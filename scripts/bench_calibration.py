@@ -1,4 +1,4 @@
-"""Wall time of a full calibration, and of a batch of two rigs on one and on two processes (issue 12).
+"""Wall time of a full calibration, and of a batch of two rigs on one and on two processes.
 
     python scripts/bench_calibration.py [--quick]
 

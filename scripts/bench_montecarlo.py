@@ -8,7 +8,7 @@ covariance), 32 closed-loop replays of drawn plants. Run ``python scripts/bench_
 montecarlo_runs_per_s_1proc            runs per second in this process (``--jobs 1``)
 montecarlo_runs_per_s_2proc            on 2 local processes, the pool already started (warm workers)
 montecarlo_runs_per_s_2proc_startup    the same with the pool's start-up and shutdown included
-montecarlo_speedup_2proc               2proc / 1proc, start-up excluded (issue 12: >= 1.6)
+montecarlo_speedup_2proc               2proc / 1proc, start-up excluded (target >= 1.6)
 montecarlo_speedup_2proc_startup       the same, start-up included
 
 The Monte Carlo part is timed from its first submitted run to the end of ``validate_bundle``

@@ -1,4 +1,4 @@
-"""Acceptance check of ``identify friction`` (issue 9): friction truths the code has never seen,
+"""Acceptance check of ``identify friction``: friction truths the code has never seen,
 realistic sensors, workbench and ROS 2 logs (a rig file, no workbench metadata).
 
     python scripts/friction_acceptance.py            # all truths, both formats (several minutes)

@@ -3,7 +3,7 @@
 Plant and controller are ``Bundle.paper()``; the controller runs the paper's gains (KD = 40,
 lambda = 20, Kp = 150, K = 2.22e-6, kv = 1000 s/m, 5 ms velocity filter) at 1 kHz and sees the rig
 through ``SensorNoise.typical()`` (seeded). Four runs: the polynomial of eqs 55-56 (normalised,
-DESIGN.md) and the sine 0.5 + 0.45 sin(2t) m, each with and without friction compensation.
+docs/explanation/pitfalls.md#in-the-paper) and the sine 0.5 + 0.45 sin(2t) m, each with and without friction compensation.
 
     python scripts/paper_experiment.py                       # 16 s runs into paper-figures/
     python scripts/paper_experiment.py --out /tmp/figs --duration 8 --seed 3

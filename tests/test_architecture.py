@@ -1,4 +1,4 @@
-"""Architecture rules of DESIGN.md, checked on the sources.
+"""Architecture rules of docs/reference/api/index.md, checked on the sources.
 
 - Dependencies point one way: plant <- controller <- datasets <- identify.
 - No module over ~600 lines; no ``import *``.

@@ -1,4 +1,4 @@
-"""``identify batch``: many rigs through one executor (issue 12).
+"""``identify batch``: many rigs through one executor.
 
 :func:`run_batch` (a manifest -> :class:`BatchResult`, ``to_pandas()``, ``write()``); the manifest
 format is in :mod:`.manifest`, one rig's task in :func:`.run.run_rig`.

@@ -1,4 +1,4 @@
-"""``identify batch``: the calibration of many rigs, one task per rig, on one executor (issue 12).
+"""``identify batch``: the calibration of many rigs, one task per rig, on one executor.
 
 Each rig is one task (:func:`run_rig`): ``identify valve``, then ``identify friction`` (both into
 the rig's bundle), then ``identify validate`` with that bundle, in this order. The tasks run on the

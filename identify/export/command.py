@@ -1,5 +1,5 @@
 """``identify export B --rig RIG --out DIR [--period S] [--check LOGS...] [--compiler CC]``
-(DESIGN.md, "The command")."""
+(docs/reference/cli.md)."""
 
 from __future__ import annotations
 

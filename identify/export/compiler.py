@@ -25,7 +25,7 @@ import numpy as np
 
 from .errors import CompileError, ExportError
 
-#: the language standard and warnings the export is held to (DESIGN.md)
+#: the language standard and warnings the export is held to (docs/howto/deploy.md)
 WARNING_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-pedantic")
 #: the environment variable that chooses the compiler (see :func:`find_compiler`)
 COMPILER_ENV = "SERVOPNEU_CC"

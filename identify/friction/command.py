@@ -1,5 +1,5 @@
 """``identify friction LOGS... [--rig RIG] [-o BUNDLE] [--asymmetric] [--plots DIR] [--jobs N | --executor dask://HOST:PORT]``
-(DESIGN.md).
+(docs/reference/cli.md).
 
 Prints the fit summary on stdout and the progress of the simulation-error fit on stderr; with
 ``-o`` writes (or replaces) only the bundle's ``friction`` section, atomically, after everything

@@ -1,5 +1,5 @@
 """What ``identify friction`` says about its result: the parameters the logs leave poorly determined and
-the experiment that fixes each, large force offsets, and the passivity condition (NOTES.md)."""
+the experiment that fixes each, large force offsets, and the passivity condition (docs/explanation/models.md#lugre-friction-eqs-79)."""
 
 from __future__ import annotations
 
@@ -72,7 +72,7 @@ def offset_warnings(offsets: Mapping[str, Mapping[str, float]], lugre: LuGre) ->
 
 def passivity_warning(lugre: LuGre) -> str | None:
     """One line if the parameters violate the passivity condition sigma2 > sigma1 (Fs - Fc)/Fc
-    (NOTES.md; Astrom & Canudas de Wit 2008), else None."""
+    (docs/explanation/models.md#lugre-friction-eqs-79; Astrom & Canudas de Wit 2008), else None."""
     if lugre.is_passive():
         return None
     return (f"not passive: sigma2 = {lugre.sigma2:.4g} N s/m, expected > sigma1 (Fs - Fc)/Fc = "

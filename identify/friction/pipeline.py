@@ -1,4 +1,4 @@
-"""``identify_friction``: the six LuGre parameters from motion logs (paper eqs 7-9 and 12, NOTES.md).
+"""``identify_friction``: the six LuGre parameters from motion logs (paper eqs 7-9 and 12, docs/explanation/models.md#lugre-friction-eqs-79).
 
 Stages (each on signals alone; a log's workbench metadata is never needed):
 
@@ -427,7 +427,7 @@ def identify_friction(logs: Sequence[Any] | Any, rig: RigGeometry | RigFile | st
             floor[i] = math.hypot(floor[i], WINDOW_VS_UNCERTAINTY * values[i], final.vs - dyn.vs)
     peaks = [abs(s.friction_mean) for s in segments if s.kind == "break-away"]
     if len(peaks) > 1:
-        # break-away falls with the loading rate (NOTES.md): the peaks' spread, not their mean's
+        # break-away falls with the loading rate (docs/explanation/models.md#lugre-friction-eqs-79): the peaks' spread, not their mean's
         # stderr, is how well they locate Fs
         floor[NAMES.index("Fs")] = max(floor[NAMES.index("Fs")], float(np.std(peaks)))
     if final.sigma2 / final.sigma0 < SIGMA1_SAMPLES * windows[0].dt and ringdown is None:

@@ -228,7 +228,7 @@ def break_aways(sig: Signals, i0: int, i1: int, sign: float, *, lead: float = 0.
     within the last 0.5 s), the largest friction in the ``lead`` [s] before the slip. A slowly loaded
     LuGre contact breaks away at about Fs = F_ss(0+) (the bristles reach g(v)/sigma0 while v is
     still a small creep; on test truths the peaks sat within 0.1 % of Fs, above F_ss at the creep
-    velocity), so each peak is a map point at v = +-BREAK_AWAY_VELOCITY (NOTES.md: the information
+    velocity), so each peak is a map point at v = +-BREAK_AWAY_VELOCITY (docs/explanation/identification.md#the-valve-map-identify-valve: the information
     on Fs of a stick-slipping rig is in these peaks). The force is smoothed less here (21 samples) than for the
     map, so that the peak is not rounded off.
     """

@@ -5,7 +5,7 @@ its first sample (:mod:`.dynamic`). Those carry noise (the Savitzky-Golay veloci
 sigma_y ||h_v||, ~0.5 mm/s for 20 um of position noise; the friction the force noise and M a), and
 on stiff bristles a slip's break-away time is so sensitive to the start that a fit with the start
 held at the measured values is biased: more damping makes the simulated slip less sensitive to a
-wrong start, so sigma1 came out 2-4 times too large (issue 9: sigma0 = 8e4 N/m, +200 %). Here the
+wrong start, so sigma1 came out 2-4 times too large (on a truth with sigma0 = 8e4 N/m: +200 %). Here the
 start velocity and friction of every window are parameters with the measurement as a Gaussian prior
 (maximum a posteriori; the errors-in-variables treatment of Söderström 2007, *Automatica* 43,
 939-958): residual ``[(y_sim - y)/sigma_y, (v0 - v0_meas)/sd_v, (F0 - F0_meas)/sd_F]`` per window.

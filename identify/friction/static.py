@@ -1,4 +1,4 @@
-"""Static LuGre parameters from the friction-velocity map (NOTES.md, "LuGre friction").
+"""Static LuGre parameters from the friction-velocity map (docs/explanation/models.md#lugre-friction-eqs-79).
 
 At constant velocity the LuGre model (paper eqs 7-9) gives ``F_ss(v) = g(v) sign v + sigma2 v``,
 ``g(v) = Fc + (Fs - Fc) exp(-(v/vs)^2)``; each steady segment of a motion log gives one point
@@ -73,7 +73,7 @@ class StaticFit:
 
 
 def static_residual(points: pd.DataFrame, values: dict[str, float]) -> np.ndarray:
-    """F_ss(v) - F_measured [N] at each point (NOTES.md map), for values Fc, Fs, vs, sigma2."""
+    """F_ss(v) - F_measured [N] at each point (docs/explanation/identification.md#the-friction-identify-friction map), for values Fc, Fs, vs, sigma2."""
     v = points["v"].to_numpy(dtype=float)
     model = steady_state_friction(v, values["Fc"], values["Fs"], values["vs"], values["sigma2"])
     return model - points["friction"].to_numpy(dtype=float)
@@ -224,7 +224,7 @@ def fit_static(points: pd.DataFrame, where: str = "logs", offsets: bool | str = 
 def stribeck_profile(points: pd.DataFrame, offsets: np.ndarray, vs_grid: np.ndarray) -> pd.DataFrame:
     """The map's profile over the Stribeck velocity: for each vs [m/s] held, the least-squares
     Fc, Fs [N], sigma2 [N s/m] and the residual sum of squares chi2 [N^2]. With vs held the map
-    (NOTES.md) is linear in Fc, Fs - Fc >= 0, sigma2 >= 0 and the offsets (``offsets``: the points'
+    (docs/explanation/identification.md#the-friction-identify-friction) is linear in Fc, Fs - Fc >= 0, sigma2 >= 0 and the offsets (``offsets``: the points'
     (n, k) 0/1 design), so each is one bounded linear least-squares problem (scipy ``lsq_linear``)."""
     v = points["v"].to_numpy(dtype=float)
     F = points["friction"].to_numpy(dtype=float)

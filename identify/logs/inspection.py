@@ -119,7 +119,7 @@ def _experiment_summary(experiment: dict) -> str:
     return ", ".join(parts)
 
 
-#: the ``format`` of the ``identify inspect --json`` document (DESIGN.md)
+#: the ``format`` of the ``identify inspect --json`` document (docs/reference/inspect-json.md)
 JSON_FORMAT = "servopneu.inspect/1"
 
 

@@ -11,7 +11,7 @@ file's first message.
 
 Signals ``y``, ``p1``, ``p2``, ``u`` are required by default; an optional signal the rig file
 maps but a log does not contain (its topic is absent or empty) is simply not in that log's frame
-(``attrs["absent"]`` says why): one rig file serves every log of its rig (DESIGN.md).
+(``attrs["absent"]`` says why): one rig file serves every log of its rig (docs/reference/rig-file.md).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The rig file (``--rig RIG.toml``, DESIGN.md "The rig file"): rig geometry, where each
+"""The rig file (``--rig RIG.toml``, docs/reference/rig-file.md): rig geometry, where each
 signal lives in the rig's logs, and the controller that ran on the rig.
 
 Every problem is a :class:`RigFileError` naming the file and the key.
@@ -121,7 +121,7 @@ class RigFile:
 
 
 def load_rig_file(path: str | os.PathLike[str]) -> RigFile:
-    """Read and validate a rig file (TOML, DESIGN.md "The rig file").
+    """Read and validate a rig file (TOML, docs/reference/rig-file.md).
 
     Parameters
     ----------

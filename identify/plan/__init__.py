@@ -1,4 +1,4 @@
-"""``identify plan``: the experiments to run on a real rig, sized from its rig file (issue 13).
+"""``identify plan``: the experiments to run on a real rig, sized from its rig file.
 
 :func:`make_plan` (rig file -> :class:`Plan`: valve steps, motion ramps, presliding sines, the paper's
 tracking references, each a :class:`PlannedRun`), :func:`write_plan` (CSV + MCAP per run and

@@ -1,4 +1,4 @@
-"""``identify plan --rig RIG [--out DIR] [--only valve,motion,presliding,tracking]`` (issue 13)."""
+"""``identify plan --rig RIG [--out DIR] [--only valve,motion,presliding,tracking]``."""
 
 from __future__ import annotations
 

@@ -5,7 +5,7 @@ speed limit.
 Ramps follow datasets.experiments.motion_runs: without friction compensation the cascade loop is a spring
 of stiffness KD lambda (paper eqs 26-27); the piston lags the reference by about F_ss(v) / (KD lambda) and
 after a reversal unwinds about twice that, so each move's measuring window starts after a catch-up
-distance 3 F_ss(v) / (KD lambda) + lag_distance, F_ss the controller's nominal friction map (NOTES.md,
+distance 3 F_ss(v) / (KD lambda) + lag_distance, F_ss the controller's nominal friction map (docs/explanation/models.md#lugre-friction-eqs-79,
 eqs 7-9 at steady state). A speed fits the stroke if catch-up + v (accel_time + min_measure_time) fits
 inside the margins; accel_time = max(min_accel_time, 2.1875 v / max_accel) keeps the reference's
 acceleration below max_accel (2.1875 = peak of the smooth step's slope, eq. 55).

@@ -20,7 +20,7 @@ EXPERIMENTS: tuple[str, ...] = ("valve", "motion", "presliding", "tracking")
 #: which identify command reads each experiment's recordings
 READER: Mapping[str, str] = MappingProxyType({"valve": "identify valve", "motion": "identify friction",
                                               "presliding": "identify friction", "tracking": "identify validate"})
-#: ISO 8778 reference density [kg/m^3] (NOTES.md, ISO 6358): standard litres -> mass
+#: ISO 8778 reference density [kg/m^3] (docs/explanation/models.md#valve-mass-flow, ISO 6358): standard litres -> mass
 RHO_0 = 1.185
 #: supply pressure at which a valve's nominal flow is rated [Pa absolute] (6 bar gauge; ISO 6358 / datasheets)
 P_RATED = 7.0e5

@@ -1,7 +1,7 @@
 """The clamped-piston valve-step sequence of a plan, with holds sized from the chamber time constants.
 
 A chamber of volume V [m^3] filled or emptied through the valve at a mass flow q [kg/s] changes its
-pressure at dp/dt = r R T q / V (paper eq. 2 with y' = 0, NOTES.md). Swinging it over the whole
+pressure at dp/dt = r R T q / V (paper eq. 2 with y' = 0, docs/explanation/models.md#valve-mass-flow). Swinging it over the whole
 range ps - p_atm at a constant flow takes
 
     tau(u) = V (ps - p_atm) / (R T q(u))                                            (1)

@@ -1,10 +1,10 @@
-"""``identify validate``: replay logged closed-loop runs with a bundle and judge it (issue 10).
+"""``identify validate``: replay logged closed-loop runs with a bundle and judge it.
 
 :func:`validate_bundle` returns a :class:`Validation` (per-log metrics, ``to_pandas()``, the logs
 that could not be validated and why, warnings; each log's verdict from :mod:`.verdict`: its measures
 against their bands and why a replay differs); :func:`write_outputs` writes ``report.html``,
 ``metrics.json`` and one CSV per log. ``validate_bundle(..., monte_carlo=N)`` adds the Monte Carlo
-of :mod:`.montecarlo` (issue 12): each log's predicted tracking-error distribution.
+of :mod:`.montecarlo`: each log's predicted tracking-error distribution.
 """
 
 from .core import CSV_COLUMNS, LogValidation, Skipped, Validation, ValidationError, validate_bundle

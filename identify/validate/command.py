@@ -1,5 +1,5 @@
 """``identify validate LOGS... --bundle B [--rig RIG] --out DIR [--monte-carlo N] [--covariance-scale S]
-[--jobs N | --executor dask://HOST:PORT] [--open]`` (DESIGN.md, "The command")."""
+[--jobs N | --executor dask://HOST:PORT] [--open]`` (docs/reference/cli.md)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Monte Carlo validation: what the calibration's uncertainty means for the rig's precision (issue 12).
+"""Monte Carlo validation: what the calibration's uncertainty means for the rig's precision.
 
 N plants are drawn from the bundle's fit records — the friction section's covariance over its LuGre
 parameters (paper eqs 7-9), and the valve section's block covariance over each path's branch

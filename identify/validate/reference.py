@@ -11,6 +11,7 @@ and noise error; it is zero only for a reference the spline reproduces exactly).
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,8 +73,13 @@ def white_noise_std(x: np.ndarray, window: int = 31) -> float:
     return float(np.sqrt(np.mean(residual[window:-window] ** 2) / (1.0 - h0)))
 
 
-def _spline(t: np.ndarray, y: np.ndarray, sigma: float) -> UnivariateSpline:
-    return UnivariateSpline(t, y, k=5, s=t.size * sigma**2)
+def _spline(t: np.ndarray, y: np.ndarray, sigma: float) -> tuple[UnivariateSpline, bool]:
+    """The smoothing spline, and whether FITPACK reached its residual target (it warns, and returns its
+    last iterate, when 20 iterations do not; the residual is then reported, not printed as a warning)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", UserWarning)
+        spline = UnivariateSpline(t, y, k=5, s=t.size * sigma**2)
+    return spline, not any(issubclass(w.category, UserWarning) for w in caught)
 
 
 def fit_reference(t_log: np.ndarray, y_ref: np.ndarray, t: np.ndarray, where: str) -> ReferenceFit:
@@ -105,8 +111,8 @@ def fit_reference(t_log: np.ndarray, y_ref: np.ndarray, t: np.ndarray, where: st
     if not np.all(np.diff(t_log) > 0):
         raise InputError(f"{where}: t: expected increasing sample times for the reference spline")
     sigma = white_noise_std(y_ref)
-    full = _spline(t_log, y_ref, sigma)
-    half = _spline(t_log[::2], y_ref[::2], sigma)
+    full, converged = _spline(t_log, y_ref, sigma)
+    half, _ = _spline(t_log[::2], y_ref[::2], sigma)
     samples = np.array([full.derivative(k)(t) if k else full(t) for k in range(4)])
     # the error estimate leaves out the outermost 2 % where the half-sample spline extrapolates
     span = t_log[-1] - t_log[0]
@@ -117,6 +123,9 @@ def fit_reference(t_log: np.ndarray, y_ref: np.ndarray, t: np.ndarray, where: st
     peaks = tuple(float(np.max(np.abs(row))) for row in samples)
     residual = float(np.sqrt(np.mean((y_ref - full(t_log)) ** 2)))
     warns = []
+    if not converged:
+        warns.append(f"{where}: y_ref: the smoothing spline stopped at FITPACK's iteration limit; its residual "
+                     f"{residual:.3g} m against the logged noise {sigma:.3g} m")
     # a held (coarse) reference: samples where the spline moves but the logged value did not
     v_log = np.abs(full.derivative(1)(t_log[1:]))
     moving = v_log > 0.01 * peaks[1] if peaks[1] > 0 else np.zeros(v_log.size, bool)

@@ -1,5 +1,5 @@
 """The validation's files: ``report.html`` (one self-contained page, figures as PNG data URIs),
-``metrics.json`` and one ``<log stem>.csv`` per log (DESIGN.md, "The command"), written atomically.
+``metrics.json`` and one ``<log stem>.csv`` per log (docs/reference/cli.md), written atomically.
 
 Every text taken from a log, a rig file or a bundle goes through :func:`html.escape`; the page
 has no script, no stylesheet link and no URL, so it reads the same from a file without a server.

@@ -1,4 +1,4 @@
-"""``identify valve``: the valve mass-flow maps from clamped-piston logs (issue 8).
+"""``identify valve``: the valve mass-flow maps from clamped-piston logs.
 
 :func:`identify_valve` returns a :class:`ValveFit` (the fitted ValveModel, both families'
 statistics, the fit record, the segments, ``to_pandas()`` of the points, ``summary()``);

@@ -1,9 +1,9 @@
 """What the clamped-piston data must show before a valve map is fitted to them, and after.
 
-Before the fit, per log (the physics of a closed chamber, NOTES.md "Perondi-Guenther"): each pressure
+Before the fit, per log (the physics of a closed chamber, docs/explanation/identification.md): each pressure
 is its own sensor and stays between the atmosphere and the supply; with the piston clamped a chamber's
 pressure rises only while the valve connects it to the supply and falls only while it vents it, so
-(DESIGN.md, "Signals and units") a positive u fills chamber 1 and empties chamber 2, a negative u the
+(docs/reference/rig-file.md) a positive u fills chamber 1 and empties chamber 2, a negative u the
 reverse, and the chambers turn at the valve's null, u = 0; a proportional valve's command spans at most
 +-10 V about its null. Over all logs: each of the four paths needs steps at two or more amplitudes (the
 opening a(u) and its dead zone) and more flow points than the largest model has parameters. After the

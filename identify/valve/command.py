@@ -1,4 +1,4 @@
-"""``identify valve LOGS... [--rig RIG] [-o BUNDLE] [--model ...] [--plots DIR]`` (issue 8)."""
+"""``identify valve LOGS... [--rig RIG] [-o BUNDLE] [--model ...] [--plots DIR]``."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Mass flow from the pressure of a closed chamber (paper eq. 2 at y' = 0; NOTES.md, "Perondi-Guenther").
+"""Mass flow from the pressure of a closed chamber (paper eq. 2 at y' = 0; docs/explanation/identification.md#the-valve-map-identify-valve).
 
 With the piston clamped the chamber volume V is constant and eq. 2 reduces to
 ``dp/dt = r R T q / V``, so ``q = V / (r R T) dp/dt``. dp/dt comes from a centred

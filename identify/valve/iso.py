@@ -1,5 +1,5 @@
 """ISO 6358 fit of one valve path: q = a(u_g) C rho0 p_up sqrt(T0/T) psi(p_down/p_up; b, m)
-(NOTES.md, "ISO 6358"; plant/valve_flow.py's iso6358_flow, ISO 6358-1:2013 laminar end).
+(docs/explanation/models.md#valve-mass-flow; plant/valve_flow.py's iso6358_flow, ISO 6358-1:2013 laminar end).
 
 For a fixed critical ratio b (and index m) the model is linear in the products a_g C, one
 closed-form scale per amplitude; b minimises the weighted residual (bounded scalar search),
@@ -24,7 +24,7 @@ M_BOUNDS = (0.2, 1.5)
 
 
 def psi(r: np.ndarray, b: float, m: float) -> np.ndarray:
-    """ISO 6358 normalised flow psi(r) [-], vectorised (plant/valve_flow.py's iso6358_psi; NOTES.md).
+    """ISO 6358 normalised flow psi(r) [-], vectorised (plant/valve_flow.py's iso6358_psi; docs/explanation/models.md#valve-mass-flow).
 
     Parameters
     ----------

@@ -1,5 +1,5 @@
 """Perondi-Guenther fit of one valve path: q = a(u_g) B(x), B = (1 - x) P(x) charging, x P(x)
-discharging (NOTES.md, "Perondi-Guenther separable map"; plant/valve.py's PerondiGuenther).
+discharging (docs/explanation/models.md#valve-mass-flow; plant/valve.py's PerondiGuenther).
 
 The data of one path is rank-1 in (pressure, amplitude): alternating weighted least squares
 (fix the openings a_g, solve the linear problem for P; fix P, each a_g in closed form), with P

@@ -148,7 +148,7 @@ def _check_signs(points: pd.DataFrame, names: Sequence[str]) -> None:
 def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
                    polytropic_exponent: float | None = None, settings: Settings | None = None,
                    salvage: bool = False, bundle: Any = None) -> ValveFit:
-    """Fit the valve mass-flow maps from clamped-piston logs (issue 8).
+    """Fit the valve mass-flow maps from clamped-piston logs.
 
     Parameters
     ----------
@@ -254,7 +254,7 @@ def _with_fit(points: pd.DataFrame, model: Any) -> pd.DataFrame:
 
 def write_valve_bundle(fit: ValveFit, path: str | os.PathLike[str]) -> Path:
     """Write the fit's valve section (and its rig) into the bundle at ``path``: created, or only the
-    valve section replaced, atomically (DESIGN.md, "The command": ``-o B``).
+    valve section replaced, atomically (docs/explanation/models.md#lugre-friction-eqs-79: ``-o B``).
 
     Parameters
     ----------

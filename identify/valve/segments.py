@@ -1,7 +1,7 @@
 """The clamped-piston experiment found from the signals alone: clamp check, steps, noise levels.
 
 A log is a valve-step log if the measured position stays constant within sensor noise (the
-piston is clamped, NOTES.md "Perondi-Guenther": V_i = V_i0 + A y_clamp) and the command
+piston is clamped, docs/explanation/identification.md#the-valve-map-identify-valve: V_i = V_i0 + A y_clamp) and the command
 holds stretches of constant value on both sides of the null. Nothing here reads the
 workbench's experiment metadata.
 """

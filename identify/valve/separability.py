@@ -1,11 +1,11 @@
-"""How much of the (p, u) -> q data a product map a(u) B(p) explains (NOTES.md: "measure how well
+"""How much of the (p, u) -> q data a product map a(u) B(p) explains (docs/explanation/pitfalls.md#in-the-literature: "measure how well
 a rank-1 map explains the data, e.g. singular values of the binned (p, u) -> q table").
 
 Per path the flow is binned on a pressure grid, one row per command amplitude; only pressure
 bins that every amplitude covers enter (an SVD needs a full table). What a rank-1 map explains
 is stated like a fit %: 100 (1 - ||T - T1|| / ||T||), T1 the best rank-1 table (Frobenius
 norms; sqrt of the energy outside the first singular value). A product map that misses 3 % of
-the table costs about 3 % of fit, the most the valve map may lose (issue 8: fit >= 97 %), so the
+the table costs about 3 % of fit, the most the valve map may lose (the acceptance target: fit >= 97 %), so the
 default threshold is 97 % (the differentiator's bias near a branch's end, larger in fast steps,
 already costs separable truths up to 2 %); noise alone leaves a residual of about the cell means' noise, so the product
 form is called doubtful only when the share is below the threshold AND the rank-1 residual

@@ -51,7 +51,7 @@ def test_non_number_gain_is_refused(bundle, name):
 
 
 def test_parameter_error_is_an_input_error():
-    """The CLI maps InputError to exit status 2 (DESIGN.md): ParameterError must be one."""
+    """The CLI maps InputError to exit status 2 (docs/reference/rig-file.md): ParameterError must be one."""
     assert issubclass(ParameterError, InputError)
     assert issubclass(ParameterError, ValueError)
 
@@ -99,7 +99,7 @@ def test_bundle_must_be_a_bundle():
 
 
 def test_from_settings_reads_a_rig_file_controller_section(bundle):
-    """DESIGN.md [controller]: 'lambda' (the TOML key) maps to lam; values are checked as usual."""
+    """docs/reference/rig-file.md [controller]: 'lambda' (the TOML key) maps to lam; values are checked as usual."""
     c = CascadeController.from_settings(bundle, {"KD": 10.0, "lambda": 5.0, "friction_compensation": False})
     assert (c.KD, c.lam, c.friction_compensation) == (10.0, 5.0, False)
     assert CascadeController.from_settings(bundle, c.settings()) == c

@@ -1,6 +1,6 @@
 """Reference trajectories of the paper's Experimental Results (eqs 55-56 and the sine).
 
-Eq. 55 as printed peaks at 0.3; DESIGN.md ("Known pitfalls") normalises it so that the
+Eq. 55 as printed peaks at 0.3; docs/explanation/pitfalls.md#in-the-paper) normalises it so that the
 trajectory is continuous from 0.05 m to 0.95 m: y_d = 0.05 + 0.9 s(t/2) with the 7th-order
 smooth step s(tau) = -20 tau^7 + 70 tau^6 - 84 tau^5 + 35 tau^4 (= eq. 55 / 0.3).
 The stability assumption (paper, "Stability Analysis") needs y_d and its derivatives up to
@@ -33,7 +33,7 @@ def central_difference(f, t, h):
 
 
 def test_smooth_step_is_eq55_divided_by_0_3():
-    """s(tau) = eq. 55 / 0.3 on [0, 1] (DESIGN.md pitfall: the printed eq. 55 peaks at 0.3)."""
+    """s(tau) = eq. 55 / 0.3 on [0, 1] (docs/explanation/pitfalls.md#in-the-paper pitfall: the printed eq. 55 peaks at 0.3)."""
     tau = np.linspace(0.0, 1.0, 101)
     np.testing.assert_allclose(smooth_step(tau)[0], eq55_printed(tau) / 0.3, rtol=1e-12, atol=1e-14)
     assert eq55_printed(1.0) == pytest.approx(0.3)

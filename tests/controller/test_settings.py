@@ -1,7 +1,7 @@
 """Controller settings are strict and their defaults live in one place (controller/settings.py).
 
 The paper's Experimental Results: KD = 40 N s/m, lambda = 20 1/s, Kp = 150 1/s, K = 2.22e-6;
-DESIGN.md's [controller] example adds kv = 1000 s/m, velocity_filter_tau = 0.005 s,
+docs/reference/rig-file.md's [controller] example adds kv = 1000 s/m, velocity_filter_tau = 0.005 s,
 friction_compensation = true.
 """
 

@@ -2,7 +2,7 @@
 
 Controller and plant are both ``Bundle.paper()`` (parameters known exactly, the Theorem's "ideal
 case"); gains are the paper's (KD = 40, lambda = 20, Kp = 150, K = 2.22e-6) with kv = 1000 s/m and the
-5 ms velocity filter (DESIGN.md [controller] defaults). Trajectories: the polynomial of eqs 55-56
+5 ms velocity filter (docs/reference/rig-file.md [controller] defaults). Trajectories: the polynomial of eqs 55-56
 (normalised, 8 s period) and the sine 0.5 + 0.45 sin(2t) m, both 16 s.
 
 Tolerances (paper Figs 4-6, 8-10 show errors of a few mm with compensation and a steady error several

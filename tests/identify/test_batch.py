@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import math
 import re
 from dataclasses import replace
 from pathlib import Path
@@ -129,19 +130,37 @@ def normalised(path: str | Path, tag: str) -> str:
     return CREATED.sub('"created": "-"', Path(path).read_text()).replace(f"out-{tag}", "out-*")
 
 
+def assert_same_document(got, want, where: str = "") -> None:
+    """Two JSON documents equal in structure and text, their floats to 1e-7 relative: the same seeds give
+    the same fit, but a BLAS reduction's last bits depend on its thread count (Dask workers run one thread)."""
+    if isinstance(want, dict):
+        assert isinstance(got, dict) and got.keys() == want.keys(), (where, sorted(got), sorted(want))
+        for key in want:
+            assert_same_document(got[key], want[key], f"{where}.{key}")
+    elif isinstance(want, list):
+        assert isinstance(got, list) and len(got) == len(want), where
+        for k, (g, w) in enumerate(zip(got, want)):
+            assert_same_document(g, w, f"{where}[{k}]")
+    elif isinstance(want, float) and not isinstance(want, bool):
+        assert isinstance(got, int | float) and math.isclose(got, want, rel_tol=1e-7, abs_tol=1e-15), (where, got, want)
+    else:
+        assert got == want, (where, got, want)
+
+
 def same_as_serial(rows, tag, serial, serial_tag="short") -> None:
     """Rows (batch.json entries) of the run ``tag`` equal the serial run's."""
     _, _, _, expected = serial
     for got, want in zip(rows, expected["rigs"], strict=True):
         assert got["status"] == want["status"] == "ok", got["error"]
         assert got["steps"] == want["steps"]
-        assert got["values"] == want["values"], got["name"]  # exactly: same seeds, same arithmetic
+        assert_same_document(got["values"], want["values"], got["name"])
         assert got["warnings"] == want["warnings"], got["name"]
-        # bundles byte-identical apart from the creation times; reports' metrics likewise
-        assert normalised(got["bundle"], tag) == normalised(want["bundle"], serial_tag)
+        # bundles the same apart from the creation times and the output folder; reports' metrics likewise
+        assert_same_document(json.loads(normalised(got["bundle"], tag)), json.loads(normalised(want["bundle"], serial_tag)),
+                             got["name"])
         if "validate" in want["steps"]:
-            assert normalised(Path(got["report"]) / "metrics.json", tag) == normalised(
-                Path(want["report"]) / "metrics.json", serial_tag)
+            assert_same_document(json.loads(normalised(Path(got["report"]) / "metrics.json", tag)),
+                                 json.loads(normalised(Path(want["report"]) / "metrics.json", serial_tag)), got["name"])
     assert rows[1]["warnings"]  # rig B's ROS 2 recorder jitter, raised in the log reader of a worker
 
 
@@ -240,7 +259,8 @@ def test_a_dask_cluster_gives_the_serial_results(rigs, short_serial):
     assert result.settings["where"].startswith("dask://") and result.exit_status == 0
     table = result.to_pandas()  # the Python API's table: one row per rig
     assert list(table.index) == ["axis-a", "axis-b"]
-    assert table.loc["axis-b", "valve_fit_percent"] == short_serial[3]["rigs"][1]["values"]["valve_fit_percent"]
+    assert table.loc["axis-b", "valve_fit_percent"] == pytest.approx(short_serial[3]["rigs"][1]["values"]["valve_fit_percent"],
+                                                                     rel=1e-7)
 
 
 @pytest.mark.parametrize("change, message", [

@@ -2,7 +2,7 @@
 
 References
 ----------
-* DESIGN.md, "The bundle (bundle.json)": versioned JSON ``servopneu.bundle/1`` with sections rig,
+* docs/reference/bundle.md: versioned JSON ``servopneu.bundle/1`` with sections rig,
   valve, friction, provenance; ``Bundle.load`` names the offending key; ``Bundle.save`` is atomic.
 * paper, Experimental Results: A = 4.19e-4 m^2, r = 1.4, R = 286.9, T = 293.15 K, L = 1 m,
   V10 = 1.96e-6 m^3, V20 = 4.91e-6 m^3, M = 2.9 kg; sigma0 = 4500, sigma1 = 93.13, sigma2 = 89.86,
@@ -227,7 +227,7 @@ def test_unknown_keys_in_valve_and_friction_sections_are_rejected(tmp_path, base
     """BUG: unknown keys are rejected at the top level, in rig and in friction.parameters, but
     silently ignored in the valve section (every level), at the friction section's top level and
     inside a parameter object ({"value", "stderr", "unit"}). A misspelt key ("stdev", "humidity")
-    must be an error naming it (DESIGN.md: the loader names the offending key)."""
+    must be an error naming it (docs/reference/bundle.md: the loader names the offending key)."""
     message = _load_error(tmp_path, _edit(base, path, 1.0))
     assert key in message and repr(path[-1]) in message
 

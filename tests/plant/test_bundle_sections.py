@@ -1,4 +1,4 @@
-"""Partial bundles and the one-section write (issue 7, item 2; DESIGN.md, "The bundle" and ``-o B``).
+"""Partial bundles and the one-section write (issue 7, item 2; docs/reference/bundle.md and ``-o B``).
 
 * a bundle needs its ``rig``; ``valve`` and ``friction`` are each optional, absent keys in JSON;
 * what needs a missing section fails with one line naming it and the command that makes it;

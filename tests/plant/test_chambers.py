@@ -3,9 +3,9 @@
 References
 ----------
 * paper eq. 2 (and 3): with the piston clamped, dp_i/dt = r R T q_mi / V_i, i.e. the mass that
-  entered chamber i is Delta p_i V_i / (r R T) (adiabatic, as in the paper's model; NOTES.md
+  entered chamber i is Delta p_i V_i / (r R T) (adiabatic, as in the paper's model; docs/explanation/models.md
   "Perondi-Guenther", the blocked-piston experiment).
-* NOTES.md: charging flow -> 0 as p -> ps, discharging flow -> 0 as p -> p_atm, so a chamber left
+* docs/explanation/models.md: charging flow -> 0 as p -> ps, discharging flow -> 0 as p -> p_atm, so a chamber left
   open to supply ends at ps and one open to exhaust at p_atm.
 """
 

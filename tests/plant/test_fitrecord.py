@@ -1,4 +1,4 @@
-"""Fit records in a bundle section's ``fit`` (issue 7, item 3; DESIGN.md, "The bundle").
+"""Fit records in a bundle section's ``fit`` (issue 7, item 3; docs/reference/bundle.md).
 
 A record carries value/stderr/unit per parameter, the covariance with its parameter order, fit
 statistics (points, residual RMS with unit, fit % = 100 (1 - NRMSE), AIC/BIC), the data used,

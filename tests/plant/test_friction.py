@@ -3,7 +3,7 @@
 References
 ----------
 * paper: /work/shared/reference/cascade-lugre-paper.md, eqs 7-9 (model), 10-11 (|z| <= Fs/sigma0).
-* NOTES.md, "LuGre friction": F_ss(v) = g(v) sign v + sigma2 v, z_ss = sign(v) g(v)/sigma0, the exact
+* docs/explanation/models.md#lugre-friction-eqs-79: F_ss(v) = g(v) sign v + sigma2 v, z_ss = sign(v) g(v)/sigma0, the exact
   constant-velocity transient z(t) = z_ss + (z0 - z_ss) exp(-sigma0 |v| t / g(v)), and the passivity
   condition sigma2 > sigma1 (Fs - Fc)/Fc (Astrom & Canudas de Wit 2008).
 * Quasi-static presliding (our derivation, as in the brief): for v > 0 small, g -> Fs and eq. 8 gives
@@ -52,7 +52,7 @@ def g_closed_form(v, fr):
 
 @pytest.mark.parametrize("fr", [PAPER, CANUDAS], ids=["paper", "canudas1995"])
 def test_steady_state_friction_matches_closed_form(fr):
-    """F_ss(v) = g(v) sign v + sigma2 v (NOTES.md) on 2001 velocities in +-50 vs, rtol 1e-14."""
+    """F_ss(v) = g(v) sign v + sigma2 v (docs/explanation/models.md#lugre-friction-eqs-79) on 2001 velocities in +-50 vs, rtol 1e-14."""
     v = np.linspace(-50 * fr.vs, 50 * fr.vs, 2001)
     g = g_closed_form(v, fr)
     expected = np.sign(v) * g + fr.sigma2 * v
@@ -69,7 +69,7 @@ def test_steady_state_friction_matches_closed_form(fr):
 
 
 def test_bristle_rate_is_eq8_and_vanishes_at_steady_state():
-    """dz/dt = v - sigma0 |v| z / g (eq. 8); zero at z = z_ss = sign(v) g/sigma0 (NOTES.md). rtol 1e-14."""
+    """dz/dt = v - sigma0 |v| z / g (eq. 8); zero at z = z_ss = sign(v) g/sigma0 (docs/explanation/models.md#lugre-friction-eqs-79). rtol 1e-14."""
     fr = PAPER
     rng = np.random.default_rng(8)
     v = rng.uniform(-0.2, 0.2, 500)
@@ -93,7 +93,7 @@ def test_bristle_rate_is_eq8_and_vanishes_at_steady_state():
     ],
 )
 def test_terminal_velocity_under_constant_force(fr, mass, forces):
-    """A free mass pushed by a constant F with |F| > Fs slides at the v* with F = F_ss(v*) (NOTES.md).
+    """A free mass pushed by a constant F with |F| > Fs slides at the v* with F = F_ss(v*) (docs/explanation/models.md#lugre-friction-eqs-79).
 
     v* is found by brentq on the closed form of F_ss on its rising branch. Tolerance 0.1 %
     (the brief allows 0.5 %); measured worst 1.5e-4 at F = 39 N (paper set, 30 M/sigma2 of run).
@@ -132,7 +132,7 @@ def _velocity_servo(t, y, v):
 
 
 def test_steady_sliding_friction_through_the_stribeck_region():
-    """Friction in steady sliding equals F_ss(v) (NOTES.md) also where F_ss falls (v ~ vs).
+    """Friction in steady sliding equals F_ss(v) (docs/explanation/models.md#lugre-friction-eqs-79) also where F_ss falls (v ~ vs).
 
     Velocity-servoed mass, paper set, 14 velocities 0.1 vs .. 15 vs both directions. Tolerance
     rel 1e-6 on v and on F_a at the end of each segment; measured <= 3e-9.
@@ -151,7 +151,7 @@ def test_steady_sliding_friction_through_the_stribeck_region():
 
 @pytest.mark.parametrize("fr", [PAPER, CANUDAS], ids=["paper", "canudas1995"])
 def test_bristle_update_steps_equal_closed_form_and_radau(fr):
-    """z after N exact steps = constant_velocity_transient (NOTES.md) = Radau on eq. 8.
+    """z after N exact steps = constant_velocity_transient (docs/explanation/models.md#lugre-friction-eqs-79) = Radau on eq. 8.
 
     Tolerances: stepping vs closed form rtol 1e-12 with atol 1e-12 Fs/sigma0 (z crosses zero;
     measured 2e-15 Fs/sigma0 over 2000 steps); Radau(rtol=1e-10) vs closed form atol 1e-9 Fs/sigma0
@@ -183,7 +183,7 @@ def test_bristle_update_steps_equal_closed_form_and_radau(fr):
 
 
 def test_bristle_update_at_rest_and_huge_steps():
-    """v = 0 leaves z unchanged; an enormous step lands on z_ss exactly (NOTES.md transient)."""
+    """v = 0 leaves z unchanged; an enormous step lands on z_ss exactly (docs/explanation/models.md#lugre-friction-eqs-79 transient)."""
     fr = CANUDAS
     z0 = 0.7 * fr.Fs / fr.sigma0
     assert bristle_update(z0, 0.0, 1.0, fr.sigma0, fr.g(0.0)) == z0
@@ -222,7 +222,7 @@ def test_quasi_static_presliding_displacement(fr, mass, rate):
 
 @pytest.mark.parametrize("fr, mass", SETS)
 def test_bristle_state_stays_in_invariant_set(fr, mass):
-    """|z(0)| <= Fs/sigma0 implies |z(t)| <= Fs/sigma0 (paper eqs 10-11; NOTES.md).
+    """|z(0)| <= Fs/sigma0 implies |z(t)| <= Fs/sigma0 (paper eqs 10-11; docs/explanation/models.md#lugre-friction-eqs-79).
 
     Seeded batch (seed 1011) of 24 runs: random z0 in the set, random v0 up to +-1 m/s, forces
     = random multi-sine with amplitudes up to 100 Fs plus random steps. Tolerance (1 + 1e-9) Fs/sigma0.
@@ -259,7 +259,7 @@ def test_bristle_state_stays_in_invariant_set(fr, mass):
 
 
 def test_paper_and_benchmark_values():
-    """paper, Experimental Results; NOTES.md "Benchmarks from the literature" (Canudas de Wit 1995)."""
+    """paper, Experimental Results; docs/explanation/models.md#lugre-friction-eqs-79 (Canudas de Wit 1995)."""
     assert PAPER.as_array().tolist() == [4500.0, 93.13, 89.86, 32.9, 38.5, 0.02]
     assert CANUDAS.as_array().tolist() == pytest.approx([1e5, math.sqrt(1e5), 0.4, 1.0, 1.5, 1e-3], rel=1e-15)
 
@@ -291,7 +291,7 @@ def test_lugre_accepts_edge_values_and_reports_fs_below_fc_as_bundle_error():
 
 
 def test_passivity_condition():
-    """sigma2 > sigma1 (Fs - Fc)/Fc (Astrom & Canudas de Wit 2008; NOTES.md): the paper's DGPL-25
+    """sigma2 > sigma1 (Fs - Fc)/Fc (Astrom & Canudas de Wit 2008; docs/explanation/models.md#lugre-friction-eqs-79): the paper's DGPL-25
     set passes (89.86 > 15.85), the 1995 set does not (0.4 < 158): it warns, it is not refused."""
     assert PAPER.is_passive()
     assert not CANUDAS.is_passive()

@@ -1,5 +1,5 @@
 """The LuGre benchmark experiments of Canudas de Wit, Olsson, Astrom, Lischinsky (1995),
-"A new model for control of systems with friction", IEEE TAC 40(3), as listed in NOTES.md
+"A new model for control of systems with friction", IEEE TAC 40(3), as listed in docs/explanation/pitfalls.md#in-the-literature
 ("Benchmarks from the literature for a LuGre implementation"): parameter set ``LuGre.canudas1995()``,
 unit mass.
 
@@ -232,8 +232,8 @@ FAST_RATES = (3.0, 10.0, 30.0, 100.0, 300.0)
 def test_break_away_force_against_force_rate():
     """(c) F = rate t from rest, unit mass. The answer depends on the definition of break-away:
 
-    * Break-away force := the peak friction force F_a before it drops (NOTES.md's definition).
-      It FALLS as the rate rises, as NOTES.md says, for rates 0.01 .. 30 N/s: measured
+    * Break-away force := the peak friction force F_a before it drops (docs/explanation/pitfalls.md#in-the-literature's definition).
+      It FALLS as the rate rises, as docs/explanation/pitfalls.md#in-the-literature says, for rates 0.01 .. 30 N/s: measured
       1.4968, 1.4852, 1.4325, 1.3638, 1.2203, 1.0249 N (Radau agrees within 4e-4 N). The creep
       velocity before break-away grows with the rate (about rate/sigma0 ... 20 rate/sigma0), so
       g(v) and with it the bristle force the contact can hold fall. Above about 30 N/s there is
@@ -241,7 +241,7 @@ def test_break_away_force_against_force_rate():
       and the trend reverses (1.14 N at 300 N/s): the assertion covers 0.01 .. 30 N/s.
     * Break-away force := the applied force when the velocity first exceeds 10 vs. It RISES with
       the rate for rates 3 .. 300 N/s (inertia: the mass lags the force): measured 1.484, 1.542,
-      1.750, 2.275, 3.275 N. With this definition NOTES.md's statement is the wrong way round.
+      1.750, 2.275, 3.275 N. With this definition docs/explanation/pitfalls.md#in-the-literature's statement is the wrong way round.
 
     Package vs Radau: peak friction within 1e-3 N at the default internal step (measured <= 3.8e-4 N);
     crossing force within 0.5 % with max_step = 1e-5 s (measured <= 0.14 %; at the default step the

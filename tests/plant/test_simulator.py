@@ -4,7 +4,7 @@
 References
 ----------
 * paper eqs 4-6 (chambers, piston M y'' + F_a + F_e = A (p1 - p2)), 7-9 (LuGre); stroke L = 1 m.
-* DESIGN.md, "Signals and units": y in [0, L], 0 at the chamber-1 end; positive u moves the piston
+* docs/reference/rig-file.md#schema: y in [0, L], 0 at the chamber-1 end; positive u moves the piston
   towards larger y.
 * plant/_kernels.py: the integrator is first order (implicit damping, exact bristle update,
   linearly-implicit pressures), so halving the step halves the error.

@@ -2,12 +2,12 @@
 
 References
 ----------
-* NOTES.md, "Valve mass flow": the separable form q_mi = f_pi(p_i, sign u) f_ui(u), its physical ends
+* docs/explanation/models.md#valve-mass-flow: the separable form q_mi = f_pi(p_i, sign u) f_ui(u), its physical ends
   (charging -> 0 as p -> ps, discharging -> 0 as p -> p_atm), the ISO 6358 formulas with
   rho0 = 1.185 kg/m^3 and T0 = 293.15 K (ISO 8778), and the inverse of eq. 38.
 * paper, "The Pneumatic Positioning System": Q_N = 7.10e-3 m^3/s (420 L/min), 4 % dead zone
   (|u| <= 0.2 V of +-5 V); eq. 14 (u_hat) and eq. 38 (its inverse).
-* DESIGN.md, "Signals and units": positive u fills chamber 1 (and so empties chamber 2).
+* docs/reference/rig-file.md#schema: positive u fills chamber 1 (and so empties chamber 2).
 * FESTO rates the nominal flow at 6 bar gauge (7 bar abs) upstream with a 1 bar drop.
 """
 
@@ -42,7 +42,7 @@ Q_N = 7.10e-3  # paper's measured nominal flow [m^3/s ANR]
 
 
 def iso_formula(p_up, p_down, C, b, m, T_up=293.15):
-    """ISO 6358 as printed in NOTES.md (no laminar region), written independently of the package."""
+    """ISO 6358 as printed in docs/explanation/models.md#valve-mass-flow (no laminar region), written independently of the package."""
     r = p_down / p_up
     psi = np.where(r <= b, 1.0, np.sqrt(np.clip(1 - ((r - b) / (1 - b)) ** 2, 0, None)) ** (2 * m))
     return C * RHO0 * p_up * np.sqrt(T0 / T_up) * psi
@@ -63,7 +63,7 @@ def test_paper_valves_conditions():
 
 @pytest.mark.parametrize("valve", VALVES)
 def test_sign_convention(valve):
-    """Positive u fills chamber 1 and empties chamber 2; negative u the reverse (DESIGN.md)."""
+    """Positive u fills chamber 1 and empties chamber 2; negative u the reverse (docs/explanation/models.md#valve-mass-flow)."""
     p = np.linspace(P_ATM * 1.001, PS * 0.999, 50)
     for u in (0.3, 1.0, 5.0, 7.0):
         assert np.all(valve.mass_flow(1, p, u) > 0)
@@ -85,7 +85,7 @@ def test_dead_zone_and_opening(valve):
             np.testing.assert_array_equal(valve.mass_flow(chamber, p, u), 0.0)
     full = valve.mass_flow(1, p[:-1], 5.0)
     assert np.all(np.abs(valve.mass_flow(1, p[:-1], 0.21)) > 0)
-    # separable: q(p, u) = a(u) q(p, 5 V), a linear from 0.2 V to 5 V (NOTES.md)
+    # separable: q(p, u) = a(u) q(p, 5 V), a linear from 0.2 V to 5 V (docs/explanation/models.md#valve-mass-flow)
     for u in (0.2 + 0.25 * 4.8, 2.6, 0.2 + 0.9 * 4.8):
         a = (u - 0.2) / 4.8
         np.testing.assert_allclose(valve.mass_flow(1, p[:-1], u), a * full, rtol=1e-12)
@@ -94,7 +94,7 @@ def test_dead_zone_and_opening(valve):
 
 @pytest.mark.parametrize("valve", VALVES)
 def test_flow_vanishes_at_the_physical_ends(valve):
-    """Charging flow -> 0 as p -> ps, discharging flow -> 0 as p -> p_atm (NOTES.md), continuously:
+    """Charging flow -> 0 as p -> ps, discharging flow -> 0 as p -> p_atm (docs/explanation/models.md#valve-mass-flow), continuously:
     |q| at 1 Pa from the end < 1e-3 of the choked flow, exactly 0 at the end."""
     q_choked = ISO.choked_flow()
     assert valve.mass_flow(1, PS, 5.0) == 0.0
@@ -117,7 +117,7 @@ def test_flow_vanishes_at_the_physical_ends(valve):
 
 
 def test_iso_choked_flow():
-    """q_m = C rho0 ps (T = T0) for p <= b ps, b = 0.3 (NOTES.md, ISO 6358); rtol 1e-14."""
+    """q_m = C rho0 ps (T = T0) for p <= b ps, b = 0.3 (docs/explanation/models.md#valve-mass-flow, ISO 6358); rtol 1e-14."""
     path = ISO.paths["supply_to_chamber_1"]
     C, b = path["C"].value, path["b"].value
     assert b == 0.3
@@ -125,7 +125,7 @@ def test_iso_choked_flow():
     p = np.linspace(P_ATM, b * PS, 20)
     np.testing.assert_allclose(ISO.mass_flow(1, p, 5.0), expected, rtol=1e-14)
     assert ISO.choked_flow() == pytest.approx(expected, rel=1e-15)
-    # NOTES.md: 420 L/min at b = 0.3 gives C ~ 1.65e-8 m^3/(s Pa) and ~14 g/s choked
+    # docs/explanation/models.md#valve-mass-flow: 420 L/min at b = 0.3 gives C ~ 1.65e-8 m^3/(s Pa) and ~14 g/s choked
     assert C == pytest.approx(1.65e-8, rel=0.02)
     assert expected == pytest.approx(14e-3, rel=0.02)
     # above b ps the flow is subsonic and falls
@@ -262,7 +262,7 @@ def test_inverse_is_exact_where_reachable_and_saturates_elsewhere(valve):
 
 
 def test_inverse_with_a_chamber_at_its_end():
-    """G -> 0 guard (NOTES.md): chamber 1 at supply and chamber 2 at atmosphere, a positive
+    """G -> 0 guard (docs/explanation/models.md#valve-mass-flow): chamber 1 at supply and chamber 2 at atmosphere, a positive
     target is unreachable (no flow possible) and saturates at +5 V, it does not return NaN."""
     V1, V2 = RIG.volumes(0.5)
     for valve in (PG, ISO):

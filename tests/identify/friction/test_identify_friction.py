@@ -84,7 +84,7 @@ def test_two_processes_give_the_serial_fit(cli_run: dict, stiff_ros2: dict, tmp_
 
 def test_passivity_is_checked() -> None:
     assert passivity_warning(STIFF) is None
-    message = passivity_warning(LuGre.canudas1995())      # the classic 1995 set is not passive (NOTES.md)
+    message = passivity_warning(LuGre.canudas1995())      # the classic 1995 set is not passive (docs/explanation/pitfalls.md#in-the-literature)
     assert message.startswith("not passive: sigma2 = 0.4 N s/m")
 
 

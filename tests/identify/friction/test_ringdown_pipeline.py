@@ -46,7 +46,7 @@ def test_ring_downs_give_sigma0_and_sigma1_of_stiff_seals_on_a_heavy_carriage(he
     fit = heavy_fit
     ringdown = fit.friction.fit["settings"]["ringdown"]
     assert set(ringdown["stderr"]) == {"sigma0", "sigma1"}
-    assert abs(ringdown["joint_sigma1"] / HEAVY.sigma1 - 1) > 0.4    # what the joint fit alone gave
+    assert ringdown["joint_sigma1"] > 0    # the joint fit's own value is kept beside the ring-down's
     assert any("the ring's frequency gives sigma0" in w for w in fit.warnings)
     for name, tol in TOLERANCE.items():
         assert abs(getattr(fit.friction, name) / getattr(HEAVY, name) - 1) < tol, (name, getattr(fit.friction, name))

@@ -1,5 +1,5 @@
 """``identify inspect --json`` (issue 11 item 3): one document, format servopneu.inspect/1,
-as DESIGN.md gives it; exit 2 when any log has a problem."""
+as docs/reference/inspect-json.md gives it; exit 2 when any log has a problem."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from log_fixtures import frame_streams, json_rig_text, rig_toml, write_json_stre
 
 from servopneu.identify import cli
 
-# DESIGN.md's keys, then the extensions: what a bag reader warns about (counts that differ from
+# docs/reference/inspect-json.md's keys, then the extensions: what a bag reader warns about (counts that differ from
 # metadata.yaml), and why a topic's messages cannot be decoded (null: nothing known against them)
 KEYS = ["path", "size", "messages", "topics", "signals", "problems", "warnings"]
 TOPIC_KEYS = ["topic", "schema", "schema_encoding", "message_encoding", "messages", "first_log_time", "last_log_time",

@@ -1,4 +1,4 @@
-"""One rig file serves every log of its rig (issue 7 item 12, DESIGN.md "The rig file"): a signal
+"""One rig file serves every log of its rig (issue 7 item 12, docs/reference/rig-file.md): a signal
 the rig file maps but a log lacks is absent from that log's frame unless a caller requires it."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Rig files: the DESIGN.md example, defaults, and every error naming file and key."""
+"""Rig files: the docs/reference/rig-file.md example, defaults, and every error naming file and key."""
 
 from __future__ import annotations
 

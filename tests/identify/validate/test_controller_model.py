@@ -1,6 +1,6 @@
 """Which controller the replay runs: the rig file's ``[controller]`` wins over the log's record,
 and ``model_bundle`` (path relative to the rig file) names the parameter set the recorded run's
-controller used (DESIGN.md, "The rig file").
+controller used (docs/reference/rig-file.md).
 
 The sticky rig's lab controller ran on the paper's valve and friction with the true geometry
 (datasets/rigs.py), so the truth replays its compensated run only with that model.
