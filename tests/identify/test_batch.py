@@ -96,6 +96,10 @@ def short_manifest(root: Path, tag: str, truths: dict) -> Path:
     seeded = root / f"out-{tag}" / "b" / "bundle.json"
     seeded.parent.mkdir(parents=True, exist_ok=True)
     truths["axis-b"].save(seeded)
+    # rig B's rig file states a nominal supply 2 % above its regulator's: a warning raised in the worker
+    rig_text = (root / "b" / "tracking-paper-sine-comp.rig.toml").read_text()
+    assert "supply_pressure = 700000.0" in rig_text
+    (root / "rig-b-nominal.toml").write_text(rig_text.replace("supply_pressure = 700000.0", "supply_pressure = 714000.0"))
     path = root / f"rigs-{tag}.toml"
     path.write_text(f"""
 [[rig]]
@@ -105,7 +109,7 @@ bundle = "out-{tag}/a/bundle.json"
 
 [[rig]]
 name = "axis-b"
-rig = "b/tracking-paper-sine-comp.rig.toml"
+rig = "rig-b-nominal.toml"
 valve = "b/valve-*.mcap"
 validate = ["b/tracking-paper-sine-comp.mcap"]
 bundle = "out-{tag}/b/bundle.json"
@@ -161,7 +165,8 @@ def same_as_serial(rows, tag, serial, serial_tag="short") -> None:
         if "validate" in want["steps"]:
             assert_same_document(json.loads(normalised(Path(got["report"]) / "metrics.json", tag)),
                                  json.loads(normalised(Path(want["report"]) / "metrics.json", serial_tag)), got["name"])
-    assert rows[1]["warnings"]  # rig B's ROS 2 recorder jitter, raised in the log reader of a worker
+    # rig B's nominal supply against its logged one, raised where the rig was resolved (a worker's)
+    assert any("714000" in w or "7.14" in w for w in rows[1]["warnings"]), rows[1]["warnings"]
 
 
 def test_short_serial_batch_runs_the_steps_given_logs(rigs, short_serial):
