@@ -1,4 +1,4 @@
-"""``identify plan --rig RIG [--out DIR] [--only valve,motion,presliding,tracking]``."""
+"""``identify plan --rig RIG [--out DIR] [--only valve,motion,presliding,tracking] [--quick]``."""
 
 from __future__ import annotations
 
@@ -23,6 +23,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--force", action="store_true",
                         help="remove an older plan's runs in DIR that this plan does not have (without it: refused)")
     parser.add_argument("--only", metavar="LIST", help="comma-separated subset of valve,motion,presliding,tracking")
+    parser.add_argument("--quick", action="store_true",
+                        help="a short session: 7 ramp speeds from 5 mm/s, 2 s windows, fewer presliding runs, "
+                             "8 s tracking runs (default: the full plan)")
     parser.add_argument("--dead-zone", type=float, metavar="V", help="the valve's dead zone as known [V] (default 0.2)")
     parser.add_argument("--max-speed", type=float, metavar="M_S", help="no reference faster [m/s] (default 1)")
     parser.add_argument("--u-max", type=float, metavar="V", help="command range +-V about the null (default 5)")
@@ -36,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
 
     Parameters
     ----------
-    args : the parsed arguments (rig, out, only, dead_zone, max_speed, u_max, nominal_flow, stroke_margin)
+    args : the parsed arguments (rig, out, only, quick, dead_zone, max_speed, u_max, nominal_flow, stroke_margin)
 
     Returns
     -------
@@ -51,7 +54,8 @@ def run(args: argparse.Namespace) -> int:
     from .write import write_plan
 
     plan = make_plan(args.rig, only=args.only, dead_zone_guess=args.dead_zone, max_speed=args.max_speed,
-                     u_max=args.u_max, nominal_flow=args.nominal_flow, stroke_margin=args.stroke_margin)
+                     u_max=args.u_max, nominal_flow=args.nominal_flow, stroke_margin=args.stroke_margin,
+                     quick=args.quick)
     lines, remove = plan_replacement(args.out, [r.name for r in plan.runs], force=args.force)
     for path in remove:
         path.unlink()

@@ -23,7 +23,7 @@ from servopneu.datasets.experiments import SAMPLE_PERIOD
 from servopneu.plant import Bundle
 
 from . import motion, valve
-from .settings import EXPERIMENTS, READER, PlanError, PlanSettings
+from .settings import EXPERIMENTS, QUICK, READER, PlanError, PlanSettings
 
 REFERENCE_COLUMNS = ("t", "y_ref", "v_ref", "a_ref", "j_ref")
 _KIND = MappingProxyType({"valve": "valve-step", "motion": "motion", "presliding": "presliding", "tracking": "tracking"})
@@ -147,6 +147,7 @@ def make_plan(
     dead_zone_guess: float | None = None,
     max_speed: float | None = None,
     nominal: Bundle | None = None,
+    quick: bool = False,
     **options: Any,
 ) -> Plan:
     """The experiments to run on the rig a rig file describes.
@@ -159,6 +160,7 @@ def make_plan(
     max_speed : no reference is faster [m/s] (default 1 m/s)
     nominal : the controller's nominal model for the catch-up distances (default: [controller]
         model_bundle, else the paper's bundle)
+    quick : a short session: :data:`~.settings.QUICK`'s settings where ``options`` do not give them
     **options : any other :class:`PlanSettings` field (u_max, nominal_flow, stroke_margin, ...)
 
     Returns
@@ -172,7 +174,9 @@ def make_plan(
     """
     rig_file = _load(rig_file)
     experiments = _only(only)
-    settings = PlanSettings.from_options({"dead_zone_guess": dead_zone_guess, "max_speed": max_speed, **options})
+    given = {k: v for k, v in {"dead_zone_guess": dead_zone_guess, "max_speed": max_speed, **options}.items()
+             if v is not None}
+    settings = PlanSettings.from_options({**(QUICK if quick else {}), **given})
     from servopneu.identify.logs.rig_resolution import resolve_rig
 
     resolved = resolve_rig(rig_file, purpose="identify plan (the clamp volumes, the forces and the speeds)")

@@ -26,6 +26,14 @@ RHO_0 = 1.185
 P_RATED = 7.0e5
 
 
+#: a short session (``identify plan --quick``): 7 ramp speeds from 5 mm/s with 2 s measuring windows, two
+#: presliding sines at 0.25 Hz and one train of 0.3 mm steps, 8 s tracking runs; the valve runs as in the full
+#: plan. About a third of the full plan's recording, for a first calibration or a check of the workflow.
+QUICK: Mapping[str, Any] = MappingProxyType({
+    "motion_speeds": 7, "min_speed": 0.005, "cruise_time": 2.0, "presliding_amplitudes": (5e-4, 3e-3),
+    "presliding_frequencies": (0.25,), "presliding_step_amplitudes": (3e-4,), "tracking_duration": 8.0})
+
+
 class PlanError(InputError):
     """A rig file or setting that cannot give a plan: names the key and what to change."""
 

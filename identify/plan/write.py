@@ -25,6 +25,8 @@ from .float64mcap import write_float64_topics
 from .plan import Plan, PlannedRun
 from .settings import EXPERIMENTS, READER
 
+#: experiments whose logs one command reads together, named after the first of them in plan.md
+_READ_TOGETHER = MappingProxyType({"motion": ("motion", "presliding")})
 _CHECKS = MappingProxyType({
     "valve": ("piston clamped at the run's clamp position (measure it; the log's y must not move)",
               "supply regulated at [rig] supply_pressure, the regulator's gauge steady",
@@ -150,6 +152,7 @@ def plan_markdown(plan: Plan) -> str:
                                                    "y, p1, p2, u (and ps, y_ref) — the rig file maps no [signals]") + ".",
               "Name each recording after its run (`<run>.mcap`).", "", "## Runs, in order", ""]
     t_total, k = 0.0, 0
+    experiments = {r.experiment for r in plan.runs}
     for experiment in EXPERIMENTS:
         runs = [r for r in plan.runs if r.experiment == experiment]
         if not runs:
@@ -171,17 +174,17 @@ def plan_markdown(plan: Plan) -> str:
             setup = ", ".join(f"{key} = {_fmt(v)}" for key, v in r.setup.items())
             lines.append(f"| {k} | `{r.name}` | {r.duration:.1f} | {setup} | {t_total / 60:.1f} |")
             t_total += r.duration
-        logs = " ".join(r.name + ".mcap" for r in runs[:2]) + (" ..." if len(runs) > 2 else "")
+        if experiment == "presliding" and "motion" in experiments:
+            lines += ["", "Then: give these logs to `identify friction` together with the motion logs.", ""]
+            continue
+        # every log the command reads, by name (a shell pattern would also take an older plan's recordings)
+        read = [r for r in plan.runs if r.experiment in _READ_TOGETHER.get(experiment, (experiment,))]
+        logs = " ".join(r.name + ".mcap" for r in read)
         rig = plan.rig_file.path or "RIG"
         tail = ("--bundle bundle.json --out validation  # each log's <run>.rig.toml beside it"
                 if experiment == "tracking" else f"--rig {rig} -o bundle.json")
-        if experiment == "presliding":
-            lines += ["", "Then: give these logs to `identify friction` together with the motion logs.", ""]
-        else:
-            when = " (after the presliding runs)" if experiment == "motion" and "presliding" in {
-                r.experiment for r in plan.runs} else ""
-            lines += ["", f"Then{when}: `{READER[experiment]} {logs}"
-                      f"{' presliding-*.mcap' if when else ''} {tail}`", ""]
+        when = " (after the presliding runs)" if experiment == "motion" and "presliding" in experiments else ""
+        lines += ["", f"Then{when}: `{READER[experiment]} {logs} {tail}`", ""]
     return "\n".join(lines)
 
 
