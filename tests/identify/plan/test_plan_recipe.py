@@ -96,7 +96,8 @@ def _walk(rig: SyntheticRig, root: Path) -> dict:
     plan_md = Path("plan/plan.md").read_text()
     commands = _commands(plan_md)
     assert list(commands) == ["valve", "friction", "validate"], plan_md
-    plan = make_plan("rig.toml", quick=True)
+    plan = make_plan("rig.toml", quick=True)  # the plan the command wrote: the runs plan.json lists
+    assert [r.name for r in plan.runs] == [r["name"] for r in json.loads(Path("plan/plan.json").read_text())["runs"]]
     logs = rehearse(plan, rig, root / "recordings", seed=11, only=("valve", "motion", "presliding"))
     recorded = {p.name: p for paths in logs.values() for p in paths}
     outputs = {"valve": run(commands["valve"]), "friction": run(commands["friction"])}
@@ -164,7 +165,8 @@ def test_the_bundle_holds_the_regulated_supply_and_the_nominal_one_is_named(reci
     bundle = recipe["bundle"]
     assert bundle.rig.supply_pressure == pytest.approx(REGULATED, rel=2e-3)
     assert bundle.valve.supply_pressure == pytest.approx(REGULATED, rel=2e-3)
-    (warning,) = [line for line in recipe["outputs"]["valve"].splitlines() if "supply_pressure" in line]
+    (warning,) = [line for line in recipe["outputs"]["valve"].splitlines()
+                  if line.startswith("warning:") and "supply_pressure" in line]
     assert "7.0000 bar" in warning and "6.8500 bar" in warning and "the logged value is used" in warning
 
 
