@@ -13,9 +13,8 @@ from .dynamic import Window
 from .result import NAMES
 from .segments import Segment
 from .static import StaticFit
+from .uncertainty_policy import POORLY_IDENTIFIABLE, SIGMA1_SAMPLES, STRONG_CORRELATION
 
-#: below sigma2/sigma0 of this many samples sigma1 is declared not identifiable (identifiability)
-SIGMA1_SAMPLES = 3.0
 #: a per-log force offset beyond this fraction of Fc is reported as a warning (offset_warnings)
 OFFSET_WARNING = 0.01
 
@@ -31,14 +30,14 @@ def identifiability(lugre: LuGre, stderr: dict[str, float], cov: np.ndarray, sta
            "vs": "constant-velocity runs from vs/2 to a few vs"}
     for name in NAMES:
         value = getattr(lugre, name)
-        if value > 0 and stderr[name] > 0.3 * value:
+        if value > 0 and stderr[name] > POORLY_IDENTIFIABLE * value:
             out.append(f"{name} is poorly identifiable from these logs (stderr {100 * stderr[name] / value:.0f} % of "
                        f"its value); add {fix[name]}")
     sd = np.sqrt(np.diag(cov))
     i, j = NAMES.index("Fs"), NAMES.index("vs")
     if sd[i] > 0 and sd[j] > 0:
         rho = cov[i, j] / (sd[i] * sd[j])
-        if abs(rho) > 0.9:
+        if abs(rho) > STRONG_CORRELATION:
             out.append(f"Fs and vs are strongly correlated ({rho:+.2f}): the Stribeck bump is seen only below "
                        f"~2 vs; add {fix['vs']}")
     dt = windows[0].dt if windows else 1e-3

@@ -15,7 +15,7 @@ quarter period of the bristle mode (the mode is excited; slow sines and the moti
 reversals change it 10 times slower). sigma0 (the ring's frequency) and sigma1 (its decay) are then fitted
 on them, Fc, Fs, vs, sigma2 held at the joint fit's values, every window's start state estimated
 (:mod:`.startstate`). The identification takes both from the ring-downs where the samples resolve the
-ring (a period of at least RINGDOWN_MIN_SAMPLES samples), else it keeps the joint fit's sigma0 (static
+ring (a period of at least :data:`~.uncertainty_policy.RINGDOWN_MIN_SAMPLES` samples), else it keeps the joint fit's sigma0 (static
 deflections) and refits sigma1 alone with it: on a heavy stiff-bristle truth (8 kg, sigma0 4e4 N/m, an
 11 Hz mode, 89 samples per period) the joint fit put sigma0 18-33 % high and sigma1 fitted with it came out
 +61 ... +221 %, both fitted on the ring-downs -1.3 and -2.3 %; on a light very stiff one (1.5 kg, 3e5 N/m,
@@ -49,14 +49,6 @@ EXCITED_SWING = 0.15
 EXCITED_NOISE = 20.0
 #: sigma1 is taken from the ring-downs only with at least this many windows
 MIN_EXCITED_WINDOWS = 8
-#: Type B (systematic) relative uncertainty of the ring-down estimates [-], added in quadrature to their
-#: cluster-robust stderr (which sees only the scatter within one data set): three stiff truths, 0.1 and
-#: 0.3 mm steps, the other four known, sigma0 -3.7 ... +0.8 % with stderr ~1 %; sigma1 -6.4 ... +12.5 % and
-#: on the sticky plan rehearsals (four seeds) -12.6 ... +8.3 %
-RINGDOWN_UNCERTAINTY = {"sigma0": 0.03, "sigma1": 0.15}
-#: sigma0 is taken from the ring-downs only where the bristle period 2 pi sqrt(M/sigma0) spans at least this
-#: many samples (module docstring: -7.8 % at 14 samples, -3.7 % at 27)
-RINGDOWN_MIN_SAMPLES = 20.0
 #: the fit starts from the joint sigma1 and from this fraction of it (its cost has local minima)
 START_FRACTIONS = (1.0, 0.3)
 
@@ -65,7 +57,7 @@ START_FRACTIONS = (1.0, 0.3)
 class RingdownFit:
     """sigma0 [N/m] and sigma1 [N s/m] fitted on ``windows`` ring-down windows with their cluster-robust
     ``stderr`` (clusters = windows; ``{"sigma0": ..., "sigma1": ...}``, sigma1 only where sigma0 was held;
-    RINGDOWN_UNCERTAINTY not included), the other four held; ``starts`` the windows' estimated start states."""
+    :data:`~.uncertainty_policy.RINGDOWN_UNCERTAINTY` not included), the other four held; ``starts`` the windows' estimated start states."""
 
     sigma0: float
     sigma1: float

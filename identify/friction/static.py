@@ -26,11 +26,9 @@ from servopneu.plant.friction import steady_state_friction
 
 from ..fitting import FitResult, fit_least_squares
 from .segments import Segment
+from .uncertainty_policy import MIN_MAP_DOF, UNDETERMINED_STDERR
 
 STATIC_NAMES = ("Fc", "Fs_excess", "vs", "sigma2")
-#: degrees of freedom the map keeps at least: with fewer, the per-log force offsets are pooled into one
-#: common offset (a map fitted exactly, residual zero, would claim zero noise and no standard errors)
-MIN_MAP_DOF = 2
 #: Stribeck velocities of the profile likelihood, per decade
 PROFILE_PER_DECADE = 24
 #: coverage of a one-standard-error interval
@@ -211,9 +209,9 @@ def fit_static(points: pd.DataFrame, where: str = "logs", offsets: bool | str = 
         warnings.append(f"vs and Fs are not determined by the map: any vs {span} fits its {len(points)} points "
                         f"within one standard error (profile likelihood; {fs}); record constant-velocity runs "
                         f"below the slowest ({1e3 * slowest:.3g} mm/s), down to about a fifth of it")
-        # not determined on a side: at least 100 % (the convention of a non-identifiable parameter here)
-        spread["vs"] = max(spread["vs"], values["vs"])
-        spread["Fs"] = values["Fs"] if free_fs else spread["Fs"]
+        # not determined on a side: at least UNDETERMINED_STDERR of its value
+        spread["vs"] = max(spread["vs"], UNDETERMINED_STDERR * values["vs"])
+        spread["Fs"] = UNDETERMINED_STDERR * values["Fs"] if free_fs else spread["Fs"]
     found = {log: float(result[names[index[log]]].value) for log in logs}
     found_se = {log: float(result[names[index[log]]].stderr or 0.0) for log in logs}
     half = {n: spread[n] for n in ("Fc", "Fs", "vs", "sigma2")} if spread else {}

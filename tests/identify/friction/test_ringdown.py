@@ -18,8 +18,9 @@ import pytest
 
 from servopneu.datasets import SensorModel, SyntheticRig, presliding_runs, sticky_rig
 from servopneu.identify.friction.dynamic import find_windows, fixed_substeps
-from servopneu.identify.friction.ringdown import EXCITED_FRICTION, RINGDOWN_UNCERTAINTY, excited_windows, fit_ringdown
+from servopneu.identify.friction.ringdown import EXCITED_FRICTION, excited_windows, fit_ringdown
 from servopneu.identify.friction.segments import signals_from_frame
+from servopneu.identify.friction.uncertainty_policy import RINGDOWN_UNCERTAINTY
 from servopneu.plant import Bundle, LuGre, RigGeometry
 
 
