@@ -1,4 +1,4 @@
-"""``identify_friction``: the six LuGre parameters from motion logs (paper eqs 7-9 and 12, NOTES.md).
+"""``identify_friction``: the six LuGre parameters from motion logs (paper eqs 7-9 and 12, docs/explanation/models.md#lugre-friction-eqs-79).
 
 Stages (each on signals alone; a log's workbench metadata is never needed), each a function:
 

@@ -84,7 +84,8 @@ MIN_MAP_DOF = 2
 #: convention (two values are no spread)
 MIN_JACKKNIFE_REPLICATES = 3
 #: the break-away peaks' spread floors Fs's stderr only with at least this many peaks (break-away falls with
-#: the loading rate, so their spread, not their mean's stderr, is how well they locate Fs). A convention
+#: the loading rate, docs/explanation/models.md#lugre-friction-eqs-79, so their spread, not their mean's stderr,
+#: is how well they locate Fs). A convention
 MIN_BREAKAWAY_PEAKS = 2
 #: the map's parameters (their floors come from the map), in the LuGre order
 MAP_PARAMETERS = ("sigma2", "Fc", "Fs", "vs")
