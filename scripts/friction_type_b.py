@@ -64,8 +64,8 @@ def draw_truth(rng: np.random.Generator) -> tuple[LuGre, float]:
 
 
 def fit_one(truth: LuGre, mass: float, seed: int) -> dict[str, float | bool]:
-    """Relative errors ``e_NAME`` and statistical relative stderr ``s_NAME`` of one fit, and where each
-    parameter came from."""
+    """Relative errors ``e_NAME`` and statistical stderr ``s_NAME`` of one fit (both relative to the truth,
+    so that ``e^2 - s^2`` compares like with like), and where each parameter came from."""
     paper = Bundle.paper()
     geometry = RigGeometry(**{**paper.rig.to_dict(), "moving_mass": mass})
     rig = SyntheticRig("type-b", paper.replace(rig=geometry, friction=truth), SensorModel.typical(geometry.stroke),
@@ -90,7 +90,7 @@ def fit_one(truth: LuGre, mass: float, seed: int) -> dict[str, float | bool]:
     for n in fit.names:
         value, true = getattr(fit.friction, n), getattr(truth, n)
         out[f"e_{n}"] = value / true - 1
-        out[f"s_{n}"] = fit.friction.stderr[n] / value if value else math.inf
+        out[f"s_{n}"] = fit.friction.stderr[n] / true
     return out
 
 

@@ -17,9 +17,11 @@ the data know less (:func:`friction_covariance`):
    correlation with the others.
 
 Each constant says where its value comes from: a measurement (which truths, what scatter) or a
-convention. The Type B terms are measured by ``scripts/friction_type_b.py`` on synthetic truths drawn at
-random (seeded), none of which a test uses; the relative error ``e`` of an estimate and its statistical
-stderr ``s`` (without Type B) give the Type B term as the root of the mean excess ``e^2 - s^2``.
+convention. ``scripts/friction_type_b.py`` measures the Type B terms on synthetic truths drawn at random
+(seeded), none of which a test uses: the relative error ``e`` of an estimate and its statistical stderr
+``s`` (the fit run with every Type B term zero) give the term as the root of the mean excess
+``e^2 - s^2``. Only :data:`METHOD_UNCERTAINTY` has been measured so (six truths); the other Type B
+terms come from the cases their comments name, some of which the tests use.
 """
 
 from __future__ import annotations
@@ -40,11 +42,17 @@ from .uncertainty import cluster_covariance, raised_to
 #: (``identify_friction(calibration=...)`` takes the rig's own)
 CALIBRATION = 1e-3
 #: Type B (systematic) relative uncertainty of the simulation-error method itself [-], added in quadrature:
-#: on synthetic truths (tests, scripts/friction_acceptance.py) sigma0 came out up to ~1 % off and sigma1
-#: up to 22 % (the stiff truth, sigma2/sigma0 = 4.7 samples: +22 % in both log formats) with cluster-robust
-#: stderr of 7-8 %: an error common to all logs (the start-state priors, the left-out chaotic windows, the
-#: force's linear interpolation between samples), so no scatter between logs can reveal it
-METHOD_UNCERTAINTY: Mapping[str, float] = MappingProxyType({"sigma0": 0.01, "sigma1": 0.15})
+#: an error common to all logs (the start-state priors, the left-out chaotic windows, the force's linear
+#: interpolation between samples), so no scatter between logs can reveal it. First set from the tests' own
+#: truths and scripts/friction_acceptance.py: sigma0 up to ~1 % off, sigma1 up to 22 % (the stiff truth,
+#: sigma2/sigma0 = 4.7 samples: +22 % in both log formats) with cluster-robust stderr of 7-8 %. Measured by
+#: scripts/friction_type_b.py (seed 2026, six random truths no test uses, M 2.3-5.8 kg, sigma0 7.4e3-3.6e4
+#: N/m; the five whose bristles are not stiff count): sigma0 errors -0.3 ... +8.4 % (RMS 3.8 %) against a
+#: median statistical stderr of 0.6 %, a Type B term of 3.1 %: sigma0 is set to 3 %. sigma1 errors
+#: -30.8 ... +7.9 % on four, their mean square below that of their statistical stderr (no excess measured;
+#: two of the four were off by 1.3 and 2.6 stderr), and on the fifth sigma1 fell to zero (truth 97 N s/m),
+#: a failure no Type B term describes; sigma1 keeps the 15 % set from the stiff test truth
+METHOD_UNCERTAINTY: Mapping[str, float] = MappingProxyType({"sigma0": 0.03, "sigma1": 0.15})
 #: Type B relative uncertainty of vs where the windows' stick-slip fitted it (the map leaving it free) [-]:
 #: the plan rehearsed on the sticky rig with seeds 3-6 gave vs -6.8, +6.9, -4.5, +3.6 % with cluster-robust
 #: stderr of 0.7-1 %: the scatter between data sets, which no scatter within one shows
