@@ -13,8 +13,18 @@ from servopneu._lazy import lazy_namespace
 
 if TYPE_CHECKING:  # static checkers and IDEs see the eager imports
     from .cascade import PAPER_GAINS, CascadeController, StabilityReport, smoothing_m  # noqa: F401
-    from .loop import SensorNoise, closed_loop, controller_commands, tracking_error  # noqa: F401
-    from .references import CallableReference, PaperPolynomial, PaperSine, Reference, StepTrain, make_reference, smooth_step  # noqa: F401
+    from .loop import SensorNoise, closed_loop, controller_commands, stream_seed, tracking_error  # noqa: F401
+    from .references import (  # noqa: F401
+        CallableReference,
+        PaperPolynomial,
+        PaperSine,
+        RampReference,
+        Reference,
+        SlowSine,
+        StepTrain,
+        make_reference,
+        smooth_step,
+    )
     from .settings import ControllerSettings  # noqa: F401
 
 # public name -> module (relative to this package) that defines it
@@ -26,11 +36,14 @@ _LAZY = MappingProxyType({
     "SensorNoise": ".loop",
     "closed_loop": ".loop",
     "controller_commands": ".loop",
+    "stream_seed": ".loop",
     "tracking_error": ".loop",
     "CallableReference": ".references",
     "PaperPolynomial": ".references",
     "PaperSine": ".references",
+    "RampReference": ".references",
     "Reference": ".references",
+    "SlowSine": ".references",
     "StepTrain": ".references",
     "make_reference": ".references",
     "smooth_step": ".references",

@@ -8,6 +8,7 @@ the controller works from its own (nominal) bundle.
 
 from __future__ import annotations
 
+import hashlib
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -79,6 +80,56 @@ class SensorNoise:
         SensorNoise
         """
         return cls(position_std=2e-5, pressure_std=300.0, position_lsb=stroke / 2**16, pressure_lsb=1e6 / 2**16)
+
+
+def stream_seed(seed: int, name: str) -> np.random.SeedSequence:
+    """The seed sequence of the random stream ``name`` under the master seed ``seed``.
+
+    The one rule for every named random draw (a synthetic run's sensor noise, a log's timestamp
+    jitter, a Monte Carlo run's noise and its parameter draws): ``SeedSequence([seed, h])`` with
+    ``h`` the first 8 bytes (little-endian) of the BLAKE2b digest of the UTF-8 name. A run's stream
+    is named by its log name (``"motion-0050p00mm_s"``), the ROS 2 timestamp jitter of a log by
+    ``"<log name>.mcap jitter"``; so a stream depends only on the seed and its own name, and adding
+    an experiment, a speed or a run shifts no other stream (a list position would).
+
+    Parameters
+    ----------
+    seed : master seed, a non-negative integer
+    name : the stream's name, unique within a data set
+
+    Returns
+    -------
+    numpy.random.SeedSequence
+
+    Raises
+    ------
+    InputError : seed not a non-negative integer, or name not a non-empty string.
+    """
+    seed = check_seed(seed)
+    if not isinstance(name, str) or not name:
+        raise InputError(f"random stream name: expected a non-empty string, found {name!r}")
+    digest = hashlib.blake2b(name.encode("utf-8"), digest_size=8).digest()
+    return np.random.SeedSequence([seed, int.from_bytes(digest, "little")])
+
+
+def check_seed(seed: Any) -> int:
+    """A master seed, checked.
+
+    Parameters
+    ----------
+    seed : a non-negative integer (bool refused)
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    InputError : anything else.
+    """
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"seed: expected a non-negative integer, found {seed!r}")
+    return int(seed)
 
 
 def closed_loop(

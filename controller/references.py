@@ -7,10 +7,15 @@ the step is scaled by 0.9 m here (DESIGN.md, "Known pitfalls in the paper").
 Each 2 s transition uses tau = (t - t0)/2 s, then a 2 s hold; the cycle repeats every 8 s.
 
 ``paper-sine``: y_d = y_mid + 0.45 sin(2 t) m about mid-stroke (paper, "Experimental Results").
+
+The experiments' references: :class:`RampReference` (constant-velocity moves, for the
+friction-velocity map), :class:`SlowSine` and :class:`StepTrain` (presliding), used alike by the
+plan for a real rig and by the synthetic data sets.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -199,6 +204,116 @@ class StepTrain(Reference):
             sign = 1.0 if k % 2 == 0 else -1.0
             out += sign * self.amplitude * scale * smooth_step((t - t0) / self.rise)
         return out
+
+
+def _smooth_step_integral(x: np.ndarray) -> np.ndarray:
+    """S(x) = int_0^x s, s the 7th-order smooth step 35x^4 - 84x^5 + 70x^6 - 20x^7: S(1) = 1/2."""
+    x = np.clip(x, 0.0, 1.0)
+    return x**5 * (7.0 + x * (-14.0 + x * (10.0 - 2.5 * x)))
+
+
+@dataclass(frozen=True)
+class RampReference(Reference):
+    """Constant-velocity moves between waypoints [m] at ``speed`` [m/s], with smooth acceleration.
+
+    The velocity of each move rises as speed * s(tau), s the 7th-order smooth step of eq. 55
+    (C3: velocity, acceleration and jerk continuous, so y_d has three continuous derivatives),
+    over ``accel_time`` [s], cruises, and falls the same way; then holds ``hold`` [s]. The first
+    move starts after ``lead`` [s] at rest. Each move needs a distance >= speed * accel_time.
+    """
+
+    waypoints: tuple[float, ...]
+    speed: float
+    accel_time: float
+    hold: float = 1.0
+    lead: float = 0.5
+
+    name = "ramp"
+
+    def __post_init__(self) -> None:
+        if len(self.waypoints) < 2:
+            raise InputError(f"ramp reference: expected at least 2 waypoints [m], found {self.waypoints!r}")
+        object.__setattr__(self, "waypoints", tuple(float(w) for w in self.waypoints))
+        check_number("ramp reference speed", self.speed, "m/s", lower=0.0, lower_open=True)
+        check_number("ramp reference accel_time", self.accel_time, "s", lower=0.0, lower_open=True)
+        for a, b in zip(self.waypoints, self.waypoints[1:]):
+            if abs(b - a) < self.speed * self.accel_time * (1 - 1e-12):
+                raise InputError(f"ramp reference: the move {a:g} m -> {b:g} m is shorter than speed * accel_time "
+                                 f"= {self.speed * self.accel_time:g} m")
+
+    def segments(self) -> list[dict[str, float]]:
+        """The timing of each move.
+
+        Returns
+        -------
+        list of dict : per move, direction (+1/-1), speed [m/s], y_from, y_to [m], t_start, t_cruise_start,
+            t_cruise_end, t_end [s] (the constant-velocity part is [t_cruise_start, t_cruise_end])
+        """
+        out, t = [], self.lead
+        V, Ta = self.speed, self.accel_time
+        for a, b in zip(self.waypoints, self.waypoints[1:]):
+            cruise = abs(b - a) / V - Ta
+            out.append({"direction": 1.0 if b > a else -1.0, "speed": V, "y_from": a, "y_to": b, "t_start": t,
+                        "t_cruise_start": t + Ta, "t_cruise_end": t + Ta + cruise, "t_end": t + 2 * Ta + cruise})
+            t += 2 * Ta + cruise + self.hold
+        return out
+
+    @property
+    def duration(self) -> float:
+        """Time to the end of the last hold [s]."""
+        return self.segments()[-1]["t_end"] + self.hold
+
+    def evaluate(self, t: Any) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        out = np.zeros((4, t.size))
+        out[0] = self.waypoints[0]
+        V, Ta = self.speed, self.accel_time
+        for seg in self.segments():
+            d = seg["direction"]
+            cruise = seg["t_cruise_end"] - seg["t_cruise_start"]
+            tau = t - seg["t_start"]
+            after = tau >= 0
+            x = np.where(after, abs(seg["y_to"] - seg["y_from"]), 0.0)
+            vel, acc, jerk = (np.zeros(t.size) for _ in range(3))
+            up = (tau >= 0) & (tau < Ta)
+            s = smooth_step(tau[up] / Ta)
+            x[up] = V * Ta * _smooth_step_integral(tau[up] / Ta)
+            vel[up], acc[up], jerk[up] = V * s[0], V * s[1] / Ta, V * s[2] / Ta**2
+            flat = (tau >= Ta) & (tau < Ta + cruise)
+            x[flat] = V * Ta / 2 + V * (tau[flat] - Ta)
+            vel[flat] = V
+            down = (tau >= Ta + cruise) & (tau < 2 * Ta + cruise)
+            sig = (tau[down] - Ta - cruise) / Ta
+            s = smooth_step(sig)
+            x[down] = V * Ta / 2 + V * cruise + V * Ta * (sig - _smooth_step_integral(sig))
+            vel[down], acc[down], jerk[down] = V * (1 - s[0]), -V * s[1] / Ta, -V * s[2] / Ta**2
+            active = after & (tau < 2 * Ta + cruise)
+            out[0] = np.where(after, seg["y_from"] + d * x, out[0])
+            out[1:] += d * np.array([vel, acc, jerk]) * active
+        return out
+
+
+@dataclass(frozen=True)
+class SlowSine(Reference):
+    """y_d = centre - amplitude cos(2 pi f (t - lead)) for t >= lead, centre - amplitude before:
+    a sine of ``amplitude`` [m] at ``frequency`` [Hz] about ``centre`` [m] that starts at rest at
+    its lower turning point (the acceleration steps by amplitude (2 pi f)^2 at t = lead)."""
+
+    centre: float
+    amplitude: float
+    frequency: float
+    lead: float = 1.0
+
+    name = "slow-sine"
+
+    def evaluate(self, t: Any) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        w = 2 * math.pi * self.frequency
+        ph = w * np.maximum(t - self.lead, 0.0)
+        on = (t >= self.lead).astype(float)
+        a = self.amplitude
+        return np.array([self.centre - a * np.cos(ph), on * a * w * np.sin(ph), on * a * w**2 * np.cos(ph),
+                         -on * a * w**3 * np.sin(ph)])
 
 
 @dataclass(frozen=True)

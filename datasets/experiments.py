@@ -17,14 +17,13 @@ needed to check identification later), and the true signals before the sensors (
 - :func:`tracking_runs` — the paper's polynomial (eqs 55-56) and sine references, with and
   without friction compensation, with the controller settings for validation to replay.
 
-Every run is seeded by its name: :func:`stream_seed` (``seed``, the run's log name), so a run's noise
+Every run is seeded by its name: :func:`~servopneu.controller.loop.stream_seed` (``seed``, the run's log name), so a run's noise
 depends only on the master seed and what the run is, not on which other runs or experiments
 are made beside it.
 """
 
 from __future__ import annotations
 
-import hashlib
 import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
@@ -34,16 +33,16 @@ import numpy as np
 import pandas as pd
 
 from servopneu.controller import CascadeController, Reference, closed_loop
-from servopneu.controller.references import StepTrain, make_reference, smooth_step
+from servopneu.controller.loop import check_seed, stream_seed
+from servopneu.controller.references import RampReference, SlowSine, StepTrain, make_reference
 from servopneu.plant import simulate
 from servopneu.plant.errors import InputError
 from servopneu.plant.parameters import check_number
+from servopneu.plant.signals import SAMPLE_PERIOD
 from servopneu.plant.simulator import DEFAULT_MAX_STEP
 
 from .rigs import SyntheticRig, get_rig
 
-#: sample period of every log [s] (a 1 kHz recorder)
-SAMPLE_PERIOD = 1e-3
 #: 12 speeds log-spaced from 2 mm/s to 0.5 m/s [m/s]
 DEFAULT_SPEEDS: tuple[float, ...] = tuple(float(v) for v in np.round(np.geomspace(0.002, 0.5, 12), 6))
 DEFAULT_VALVE_AMPLITUDES: tuple[float, ...] = (0.4, 0.7, 1.2, 2.0, 3.2, 5.0)
@@ -73,41 +72,6 @@ class Run:
         return float(self.frame["t"].iloc[-1] + SAMPLE_PERIOD) if len(self.frame) else 0.0
 
 
-def stream_seed(seed: int, name: str) -> np.random.SeedSequence:
-    """The seed sequence of the random stream ``name`` under the master seed ``seed``.
-
-    The one rule for every random draw of a data set: ``SeedSequence([seed, h])`` with ``h`` the
-    first 8 bytes (little-endian) of the BLAKE2b digest of the UTF-8 name. A run's stream is named
-    by its log name (``"motion-0050p00mm_s"``), the ROS 2 timestamp jitter of a log by
-    ``"<log name>.mcap jitter"``; so a stream depends only on the seed and its own name, and adding
-    an experiment, a speed or a run shifts no other stream (a list position would).
-
-    Parameters
-    ----------
-    seed : master seed, a non-negative integer
-    name : the stream's name, unique within a data set
-
-    Returns
-    -------
-    numpy.random.SeedSequence
-
-    Raises
-    ------
-    InputError : seed not a non-negative integer, or name not a non-empty string.
-    """
-    seed = _check_seed(seed)
-    if not isinstance(name, str) or not name:
-        raise InputError(f"random stream name: expected a non-empty string, found {name!r}")
-    digest = hashlib.blake2b(name.encode("utf-8"), digest_size=8).digest()
-    return np.random.SeedSequence([seed, int.from_bytes(digest, "little")])
-
-
-def _check_seed(seed: Any) -> int:
-    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise InputError(f"seed: expected a non-negative integer, found {seed!r}")
-    return int(seed)
-
-
 def _distinct_names(runs: list[Run], where: str) -> list[Run]:
     """The runs, if their names (log names and seed streams) are distinct."""
     seen: set[str] = set()
@@ -134,118 +98,6 @@ def _record(rig: SyntheticRig, kind: str, seed: int, run_index: int, **parameter
 
 def _positive(name: str, value: Any, unit: str) -> float:
     return check_number(name, value, unit, lower=0.0, lower_open=True)
-
-
-# --- references ---------------------------------------------------------------------------------
-
-def _smooth_step_integral(x: np.ndarray) -> np.ndarray:
-    """S(x) = int_0^x s, s the 7th-order smooth step 35x^4 - 84x^5 + 70x^6 - 20x^7: S(1) = 1/2."""
-    x = np.clip(x, 0.0, 1.0)
-    return x**5 * (7.0 + x * (-14.0 + x * (10.0 - 2.5 * x)))
-
-
-@dataclass(frozen=True)
-class RampReference(Reference):
-    """Constant-velocity moves between waypoints [m] at ``speed`` [m/s], with smooth acceleration.
-
-    The velocity of each move rises as speed * s(tau), s the 7th-order smooth step of eq. 55
-    (C3: velocity, acceleration and jerk continuous, so y_d has three continuous derivatives),
-    over ``accel_time`` [s], cruises, and falls the same way; then holds ``hold`` [s]. The first
-    move starts after ``lead`` [s] at rest. Each move needs a distance >= speed * accel_time.
-    """
-
-    waypoints: tuple[float, ...]
-    speed: float
-    accel_time: float
-    hold: float = 1.0
-    lead: float = 0.5
-
-    name = "ramp"
-
-    def __post_init__(self) -> None:
-        if len(self.waypoints) < 2:
-            raise InputError(f"ramp reference: expected at least 2 waypoints [m], found {self.waypoints!r}")
-        object.__setattr__(self, "waypoints", tuple(float(w) for w in self.waypoints))
-        _positive("ramp reference speed", self.speed, "m/s")
-        _positive("ramp reference accel_time", self.accel_time, "s")
-        for a, b in zip(self.waypoints, self.waypoints[1:]):
-            if abs(b - a) < self.speed * self.accel_time * (1 - 1e-12):
-                raise InputError(f"ramp reference: the move {a:g} m -> {b:g} m is shorter than speed * accel_time "
-                                 f"= {self.speed * self.accel_time:g} m")
-
-    def segments(self) -> list[dict[str, float]]:
-        """The timing of each move.
-
-        Returns
-        -------
-        list of dict : per move, direction (+1/-1), speed [m/s], y_from, y_to [m], t_start, t_cruise_start,
-            t_cruise_end, t_end [s] (the constant-velocity part is [t_cruise_start, t_cruise_end])
-        """
-        out, t = [], self.lead
-        V, Ta = self.speed, self.accel_time
-        for a, b in zip(self.waypoints, self.waypoints[1:]):
-            cruise = abs(b - a) / V - Ta
-            out.append({"direction": 1.0 if b > a else -1.0, "speed": V, "y_from": a, "y_to": b, "t_start": t,
-                        "t_cruise_start": t + Ta, "t_cruise_end": t + Ta + cruise, "t_end": t + 2 * Ta + cruise})
-            t += 2 * Ta + cruise + self.hold
-        return out
-
-    @property
-    def duration(self) -> float:
-        """Time to the end of the last hold [s]."""
-        return self.segments()[-1]["t_end"] + self.hold
-
-    def evaluate(self, t: Any) -> np.ndarray:
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        out = np.zeros((4, t.size))
-        out[0] = self.waypoints[0]
-        V, Ta = self.speed, self.accel_time
-        for seg in self.segments():
-            d = seg["direction"]
-            cruise = seg["t_cruise_end"] - seg["t_cruise_start"]
-            tau = t - seg["t_start"]
-            after = tau >= 0
-            x = np.where(after, abs(seg["y_to"] - seg["y_from"]), 0.0)
-            vel, acc, jerk = (np.zeros(t.size) for _ in range(3))
-            up = (tau >= 0) & (tau < Ta)
-            s = smooth_step(tau[up] / Ta)
-            x[up] = V * Ta * _smooth_step_integral(tau[up] / Ta)
-            vel[up], acc[up], jerk[up] = V * s[0], V * s[1] / Ta, V * s[2] / Ta**2
-            flat = (tau >= Ta) & (tau < Ta + cruise)
-            x[flat] = V * Ta / 2 + V * (tau[flat] - Ta)
-            vel[flat] = V
-            down = (tau >= Ta + cruise) & (tau < 2 * Ta + cruise)
-            sig = (tau[down] - Ta - cruise) / Ta
-            s = smooth_step(sig)
-            x[down] = V * Ta / 2 + V * cruise + V * Ta * (sig - _smooth_step_integral(sig))
-            vel[down], acc[down], jerk[down] = V * (1 - s[0]), -V * s[1] / Ta, -V * s[2] / Ta**2
-            active = after & (tau < 2 * Ta + cruise)
-            out[0] = np.where(after, seg["y_from"] + d * x, out[0])
-            out[1:] += d * np.array([vel, acc, jerk]) * active
-        return out
-
-
-@dataclass(frozen=True)
-class SlowSine(Reference):
-    """y_d = centre - amplitude cos(2 pi f (t - lead)) for t >= lead, centre - amplitude before:
-    a sine of ``amplitude`` [m] at ``frequency`` [Hz] about ``centre`` [m] that starts at rest at
-    its lower turning point (the acceleration steps by amplitude (2 pi f)^2 at t = lead)."""
-
-    centre: float
-    amplitude: float
-    frequency: float
-    lead: float = 1.0
-
-    name = "slow-sine"
-
-    def evaluate(self, t: Any) -> np.ndarray:
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        w = 2 * math.pi * self.frequency
-        ph = w * np.maximum(t - self.lead, 0.0)
-        on = (t >= self.lead).astype(float)
-        a = self.amplitude
-        return np.array([self.centre - a * np.cos(ph), on * a * w * np.sin(ph), on * a * w**2 * np.cos(ph),
-                         -on * a * w**3 * np.sin(ph)])
 
 
 # --- valve steps ----------------------------------------------------------------------------------
@@ -308,7 +160,7 @@ def valve_steps(
         that give the same log name.
     """
     rig = get_rig(rig)
-    _check_seed(seed)
+    check_seed(seed)
     truth = rig.truth
     geo = truth.rig
     ps, pa = geo.supply_pressure, geo.atmospheric_pressure
@@ -443,7 +295,7 @@ def motion_runs(
         or two speeds that give the same log name.
     """
     rig = get_rig(rig)
-    _check_seed(seed)
+    check_seed(seed)
     lo, hi = (float(s) for s in span)
     if not 0.0 <= lo < hi <= rig.truth.rig.stroke:
         raise InputError(f"span: expected 0 <= low < high <= {rig.truth.rig.stroke:g} m, found {span!r}")
@@ -521,7 +373,7 @@ def presliding_runs(
         log name.
     """
     rig = get_rig(rig)
-    _check_seed(seed)
+    check_seed(seed)
     pairs = [(_positive("amplitude", a, "m"), _positive("frequency", f, "Hz")) for a in amplitudes for f in frequencies]
     runs = []
     for index, (amp, freq) in enumerate(pairs):
@@ -569,7 +421,7 @@ def tracking_runs(
     InputError : an unknown rig or reference, a bad seed or duration, or a repeated combination.
     """
     rig = get_rig(rig)
-    _check_seed(seed)
+    check_seed(seed)
     duration = _positive("duration", duration, "s")
     combos = [(r, bool(c)) for r in references for c in compensation]
     runs = []

@@ -1,35 +1,13 @@
-"""The workbench's MCAP log layout, and writers for it and for ROS 2 style rig logs.
+"""Writers of the workbench's MCAP logs: the workbench layout and ROS 2 style rig logs.
 
-Workbench layout (``servopneu.log`` version 1), what :func:`write_log` produces:
+:func:`write_log` writes the workbench layout (``servopneu.log`` version 1: its topics, fields and
+metadata records are specified in :mod:`servopneu.identify.logs.layout`, which the log reader
+reads); :func:`write_ros2_log` writes what a ROS 2 rig records instead (CDR, one topic per sensor,
+each with its own slightly jittered timestamps, no workbench metadata), and :func:`ros2_rig_toml`
+the rig file that maps it. The layout's names (``LAYOUT_FORMAT``, ``METADATA_*``,
+``ROS2_SIGNALS``, ``MSGDEFS``, ...) are importable from here too.
 
-- JSON message encoding with ``jsonschema`` schemas (Foxglove shows them natively),
-  zstd-compressed chunks, ``log_time`` in ns;
-- one topic per sensor group, each message carrying its time as
-  ``"timestamp": {"sec", "nsec"}`` (Foxglove's time convention) next to the values in SI:
-
-  ======================  ==========================  ======================================
-  topic                   schema                      fields
-  ======================  ==========================  ======================================
-  ``/servopneu/position``   ``servopneu.Position``      ``y`` [m]
-  ``/servopneu/pressures``  ``servopneu.Pressures``     ``p1``, ``p2``, ``ps`` [Pa absolute]
-  ``/servopneu/valve``      ``servopneu.Valve``         ``u`` [V, relative to the null]
-  ``/servopneu/reference``  ``servopneu.Reference``     ``y_ref`` [m]
-  ``/servopneu/temperature`` ``servopneu.Temperature``  ``T`` [K]
-  ======================  ==========================  ======================================
-
-- MCAP metadata records (values are str -> str, so every value is JSON-encoded):
-  ``servopneu.layout`` (``format``, ``version``, ``signals``: signal -> [topic, field]),
-  ``servopneu.rig`` (the :class:`~servopneu.plant.rig.RigGeometry` fields) and
-  ``servopneu.experiment`` (what was run: ``kind`` such as ``"valve-step"``, ``"motion"``,
-  ``"presliding"``, ``"tracking"``, plus the settings a reader needs, e.g. a clamp position,
-  a segment's measuring window or the controller's settings). Never the truth: a synthetic
-  data set keeps it beside its logs in ``truth.json``, out of reach of code reading a log.
-
-:func:`write_ros2_log` writes what a ROS 2 rig records instead (CDR, one topic per sensor,
-each with its own slightly jittered timestamps, no workbench metadata), and
-:func:`ros2_rig_toml` the rig file that maps it.
-
-This module lives in ``datasets`` because the data sets write logs; ``identify`` reads them.
+The data sets write logs with these; ``identify`` reads them.
 """
 
 from __future__ import annotations
@@ -37,7 +15,6 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -47,22 +24,27 @@ import pandas as pd
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
+# the layout's names, importable from here as well
+from servopneu.identify.logs.layout import (  # noqa: F401
+    DEFAULT_START_NS,
+    LAYOUT_FORMAT,
+    LAYOUT_TOPICS,
+    LAYOUT_VERSION,
+    METADATA_EXPERIMENT,
+    METADATA_LAYOUT,
+    METADATA_RIG,
+    MSGDEFS,
+    ROS2_DEFAULT_UNITS,
+    ROS2_SIGNALS,
+    LayoutTopic,
+    Ros2Signal,
+    decode_metadata,
+)
 from servopneu.plant.errors import InputError
 from servopneu.plant.files import atomic_write
 from servopneu.plant.parameters import check_number
 from servopneu.plant.rig import RigGeometry
 from servopneu.plant.signals import SIGNAL_UNITS
-
-LAYOUT_FORMAT = "servopneu.log"
-LAYOUT_VERSION = 1
-METADATA_LAYOUT = "servopneu.layout"
-METADATA_RIG = "servopneu.rig"
-METADATA_EXPERIMENT = "servopneu.experiment"
-
-
-#: a fixed epoch for written logs [ns since the Unix epoch], so that the same frame gives
-#: byte-identical files (stable checksums in bundle provenance)
-DEFAULT_START_NS = 1_700_000_000_000_000_000
 
 _DESCRIPTIONS = MappingProxyType(
     {
@@ -77,26 +59,9 @@ _DESCRIPTIONS = MappingProxyType(
 )
 
 
-@dataclass(frozen=True)
-class LayoutTopic:
-    """One topic of the workbench layout: its schema name and the signals it carries."""
-
-    topic: str
-    schema_name: str
-    signals: tuple[str, ...]
-
-
-LAYOUT_TOPICS: tuple[LayoutTopic, ...] = (
-    LayoutTopic("/servopneu/position", "servopneu.Position", ("y",)),
-    LayoutTopic("/servopneu/pressures", "servopneu.Pressures", ("p1", "p2", "ps")),
-    LayoutTopic("/servopneu/valve", "servopneu.Valve", ("u",)),
-    LayoutTopic("/servopneu/reference", "servopneu.Reference", ("y_ref",)),
-    LayoutTopic("/servopneu/temperature", "servopneu.Temperature", ("T",)),
-)
-
-
 def encode_metadata(values: Mapping[str, Any], where: str) -> dict[str, str]:
-    """JSON-encode each value of a mapping (MCAP metadata holds str -> str only)."""
+    """JSON-encode each value of a mapping (MCAP metadata holds str -> str only; the inverse is
+    :func:`~servopneu.identify.logs.layout.decode_metadata`)."""
     if not isinstance(values, Mapping):
         raise InputError(f"{where}: expected a mapping, found {type(values).__name__}")
     out: dict[str, str] = {}
@@ -107,17 +72,6 @@ def encode_metadata(values: Mapping[str, Any], where: str) -> dict[str, str]:
             out[key] = json.dumps(value, default=_json_default, allow_nan=False, sort_keys=True)
         except (TypeError, ValueError) as exc:
             raise InputError(f"{where}.{key}: expected a JSON-serialisable finite value, found {value!r} ({exc})") from None
-    return out
-
-
-def decode_metadata(values: Mapping[str, str], where: str) -> dict[str, Any]:
-    """Inverse of :func:`encode_metadata`; a value that is not JSON is an :class:`InputError`."""
-    out: dict[str, Any] = {}
-    for key, text in values.items():
-        try:
-            out[key] = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise InputError(f"{where}.{key}: expected a JSON value, found {text[:60]!r} ({exc.msg})") from None
     return out
 
 
@@ -260,68 +214,6 @@ def write_log(
 
 
 # --- ROS 2 style rig logs -------------------------------------------------------------------
-
-_TIME_MSGDEF = """================================================================================
-MSG: builtin_interfaces/Time
-# Time indicates a specific point in time, relative to a clock's 0 point.
-int32 sec
-uint32 nanosec
-"""
-
-_HEADER_MSGDEF = """================================================================================
-MSG: std_msgs/Header
-# Standard metadata for higher-level stamped data types.
-builtin_interfaces/Time stamp
-string frame_id
-""" + _TIME_MSGDEF
-
-#: ROS 2 message definitions (the concatenated ``ros2msg`` text rosbag2 stores as MCAP schema)
-MSGDEFS: Mapping[str, str] = MappingProxyType(
-    {
-        "sensor_msgs/msg/JointState": (
-            "# This is a message that holds data to describe the state of a set of joints.\n"
-            "std_msgs/Header header\n\n"
-            "string[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n\n"
-        ) + _HEADER_MSGDEF,
-        "sensor_msgs/msg/FluidPressure": (
-            "# Single pressure reading for fluids (air, water, etc); absolute pressure in Pa.\n"
-            "std_msgs/Header header\n\nfloat64 fluid_pressure\nfloat64 variance\n\n"
-        ) + _HEADER_MSGDEF,
-        "sensor_msgs/msg/Temperature": (
-            "# Single temperature reading, in degrees Celsius.\n"
-            "std_msgs/Header header\n\nfloat64 temperature\nfloat64 variance\n\n"
-        ) + _HEADER_MSGDEF,
-        "std_msgs/msg/Float64": "float64 data\n",
-    }
-)
-
-
-@dataclass(frozen=True)
-class Ros2Signal:
-    """Where a ROS 2 rig log puts a signal: default topic, message type, field path, frame id."""
-
-    topic: str
-    datatype: str
-    field: str
-    frame_id: str = ""
-
-
-ROS2_SIGNALS: Mapping[str, Ros2Signal] = MappingProxyType(
-    {
-        "y": Ros2Signal("/rig/cylinder/joint_states", "sensor_msgs/msg/JointState", "position[0]", "cylinder"),
-        "p1": Ros2Signal("/rig/chamber1/pressure", "sensor_msgs/msg/FluidPressure", "fluid_pressure", "chamber1"),
-        "p2": Ros2Signal("/rig/chamber2/pressure", "sensor_msgs/msg/FluidPressure", "fluid_pressure", "chamber2"),
-        "ps": Ros2Signal("/rig/supply/pressure", "sensor_msgs/msg/FluidPressure", "fluid_pressure", "supply"),
-        "u": Ros2Signal("/rig/valve/command", "std_msgs/msg/Float64", "data"),
-        "y_ref": Ros2Signal("/rig/reference/position", "std_msgs/msg/Float64", "data"),
-        "T": Ros2Signal("/rig/supply/temperature", "sensor_msgs/msg/Temperature", "temperature", "supply"),
-    }
-)
-
-#: raw units a ROS 2 log uses by default, as (scale, offset) with SI = raw * scale + offset:
-#: sensor_msgs/Temperature is in degrees Celsius
-ROS2_DEFAULT_UNITS: Mapping[str, tuple[float, float]] = MappingProxyType({"T": (1.0, 273.15)})
-
 
 def _ros2_units(units: Mapping[str, tuple[float, float]] | None, where: str) -> dict[str, tuple[float, float]]:
     merged = dict(ROS2_DEFAULT_UNITS)

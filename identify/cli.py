@@ -1,9 +1,12 @@
 """The ``identify`` command (DESIGN.md, "The command").
 
 Subcommands live in :data:`SUBCOMMANDS`: name -> (help, configure(parser), run(args) -> exit
-status). To add one, write its two functions and add an entry; :func:`add_log_arguments`
-gives the usual ``LOGS... [--rig RIG] [--salvage]``. A subcommand parses its arguments and
-calls one library function that does the work (and is usable from Python).
+status), most of them a module with those two functions named by its full name (``simulate`` and
+``demo`` run on synthetic data and live in ``servopneu.datasets``: this table is the one place
+that names both sides). To add one, write its two functions and add an entry;
+:func:`~.arguments.add_log_arguments` gives the usual ``LOGS... [--rig RIG] [--salvage]``. A
+subcommand parses its arguments and calls one library function that does the work (and is usable
+from Python).
 
 Only the chosen subcommand is configured, and what a subcommand needs is imported when it
 runs: ``identify --help`` imports neither pandas nor the plant (numba).
@@ -19,32 +22,18 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import os
 import sys
 import traceback
 import warnings
 from collections.abc import Callable, Collection, Mapping, Sequence
 from types import MappingProxyType
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
-PROG = "identify"
-#: the names the program is installed under (pyproject [project.scripts])
-PROGRAM_NAMES = ("identify", "servopneu")
+# the shared arguments and the program's name, importable from here as well
+from .arguments import PROG, PROGRAM_NAMES, add_executor_arguments, add_log_arguments, program_name  # noqa: F401
+
 #: exit status of a run stopped by Ctrl-C (128 + SIGINT, as a shell reports it)
 INTERRUPTED = 130
-
-
-def program_name() -> str:
-    """The name the user ran the program by: ``identify`` or ``servopneu`` (``identify`` otherwise,
-    e.g. for ``python -m servopneu.identify``).
-
-    Returns
-    -------
-    str
-    """
-    name = os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else PROG
-    name = name.removesuffix(".exe").removesuffix("-script.py")
-    return name if name in PROGRAM_NAMES else PROG
 
 
 class _Parser(argparse.ArgumentParser):
@@ -59,41 +48,6 @@ class Subcommand(NamedTuple):
     help: str
     configure: Callable[[argparse.ArgumentParser], None]
     run: Callable[[argparse.Namespace], int]
-
-
-def add_log_arguments(parser: argparse.ArgumentParser, *, rig_required: bool = False) -> None:
-    """Add ``LOGS...``, ``--rig RIG`` and ``--salvage``, shared by the subcommands that read logs.
-
-    Parameters
-    ----------
-    parser : the subcommand's parser.
-    rig_required : whether ``--rig`` must be given.
-    """
-    parser.add_argument("logs", nargs="+", metavar="LOGS",
-                        help="MCAP log files, ROS 2 bag folders (metadata.yaml + .mcap or .db3 splits), ROS 1 .bag files, "
-                             "or folders of them")
-    parser.add_argument("--rig", metavar="RIG", required=rig_required,
-                        help="rig file (TOML): rig geometry and where each signal lives in the logs")
-    parser.add_argument("--salvage", action="store_true",
-                        help="use the readable part of damaged logs (with a warning) instead of failing")
-
-
-def add_executor_arguments(parser: argparse.ArgumentParser, what: str) -> None:
-    """Add ``--jobs N | --executor dask://HOST:PORT``, shared by the subcommands with batch work.
-
-    Parameters
-    ----------
-    parser : the subcommand's parser.
-    what : what runs in parallel, for the help ("the Monte Carlo runs").
-    """
-    from .executor import executor_argument, jobs_argument
-
-    where = parser.add_mutually_exclusive_group()
-    where.add_argument("--jobs", type=jobs_argument, default=1, metavar="N",
-                       help=f"local processes for {what} (default 1: this process)")
-    where.add_argument("--executor", type=executor_argument, default=None, metavar="dask://HOST:PORT",
-                       help=f"run {what} on a Dask scheduler (pip install -e '.[dask]'); checked to answer "
-                            f"before the work starts")
 
 
 def _configure_inspect(parser: argparse.ArgumentParser) -> None:
@@ -122,73 +76,29 @@ def _run_inspect(args: argparse.Namespace) -> int:
     return 0
 
 
-def _configure_simulate(parser: argparse.ArgumentParser) -> None:
-    from servopneu.datasets import EXPERIMENTS, FORMATS, RIGS
-
-    parser.add_argument("--synthetic-rig", default="paper", choices=sorted(RIGS), metavar="NAME",
-                        help=f"synthetic rig: {', '.join(sorted(RIGS))} (default paper)")
-    from .outputs import output_folder
-
-    parser.add_argument("--out", default="servopneu-data", type=output_folder, metavar="DIR",
-                        help="output directory (default servopneu-data)")
-    parser.add_argument("--force", action="store_true",
-                        help="replace another data set in DIR (its truth, manifest and logs); without it that is refused")
-    parser.add_argument("--experiments", default=",".join(EXPERIMENTS), metavar="LIST",
-                        help=f"comma-separated subset of {','.join(EXPERIMENTS)} (default all)")
-    parser.add_argument("--format", dest="fmt", default="workbench", choices=FORMATS,
-                        help="workbench (default: MCAP with embedded rig) or ros2 (CDR logs + rig files)")
-    parser.add_argument("--full", action="store_true",
-                        help="full settings (more speeds, longer holds) instead of the quick default data set")
-    parser.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
-
-
-def _run_simulate(args: argparse.Namespace) -> int:
-    from servopneu.datasets import EXPERIMENTS
-
-    from .outputs import dataset_replacement
-    from .simulate import format_simulation, simulate_dataset
-
-    names = tuple(e.strip() for e in args.experiments.split(",") if e.strip())
-    if all(n in EXPERIMENTS for n in names):   # (unknown names: the generator's own error)
-        lines, remove = dataset_replacement(args.out, rig=args.synthetic_rig, seed=args.seed, experiments=names,
-                                            fmt=args.fmt, quick=not args.full, force=args.force)
-        for path in remove:
-            path.unlink()
-        for line in lines:
-            print(line)
-    simulation = simulate_dataset(args.synthetic_rig, args.out, args.experiments, seed=args.seed, fmt=args.fmt,
-                                  quick=not args.full, progress=lambda line: print(f"  wrote {line}"))
-    for line in format_simulation(simulation):
-        print(line)
-    return 0
-
-
-def _pipeline(name: str, path: str | None = None
-              ) -> tuple[Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]]:
-    """configure and run of a pipeline's ``command`` module (or of ``path``), imported when the
-    subcommand is used (keeps ``identify --help`` fast)."""
-    def module() -> Any:
-        return importlib.import_module(path or f"servopneu.identify.{name}.command")
-
-    return (lambda parser: module().configure(parser)), (lambda args: module().run(args))
+def _pipeline(module: str) -> tuple[Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]]:
+    """configure and run of the subcommand module ``module`` (its ``configure(parser)`` and ``run(args)``),
+    imported when the subcommand is used (keeps ``identify --help`` fast)."""
+    return ((lambda parser: importlib.import_module(module).configure(parser)),
+            (lambda args: importlib.import_module(module).run(args)))
 
 
 SUBCOMMANDS: Mapping[str, Subcommand] = MappingProxyType({
     "inspect": Subcommand("what is in the logs, and which signals map", _configure_inspect, _run_inspect),
     "simulate": Subcommand("write a synthetic data set (known truth) and summarise its runs",
-                           _configure_simulate, _run_simulate),
-    "valve": Subcommand("fit the valve maps from clamped-piston logs", *_pipeline("valve")),
-    "friction": Subcommand("fit the six LuGre parameters (with stderr) from motion logs", *_pipeline("friction")),
+                           *_pipeline("servopneu.datasets.simulate")),
+    "valve": Subcommand("fit the valve maps from clamped-piston logs", *_pipeline("servopneu.identify.valve.command")),
+    "friction": Subcommand("fit the six LuGre parameters (with stderr) from motion logs", *_pipeline("servopneu.identify.friction.command")),
     "plan": Subcommand("the experiments to run on a rig, sized from its rig file (CSV, MCAP, plan.md)",
-                       *_pipeline("plan")),
+                       *_pipeline("servopneu.identify.plan.command")),
     "validate": Subcommand("replay logged closed-loop runs with a bundle: report.html, metrics.json, CSVs",
-                           *_pipeline("validate")),
+                           *_pipeline("servopneu.identify.validate.command")),
     "batch": Subcommand("calibrate many rigs from a manifest (RIGS.toml), one task per rig: valve, friction, validate",
-                        *_pipeline("batch")),
+                        *_pipeline("servopneu.identify.batch.command")),
     "export": Subcommand("the calibrated controller as C99 for the rig's real-time target (--check: against the workbench)",
-                         *_pipeline("export")),
+                         *_pipeline("servopneu.identify.export.command")),
     "demo": Subcommand("the whole pipeline on the embedded default: valve, friction, validate, true vs identified",
-                       *_pipeline("demo", "servopneu.identify.demo")),
+                       *_pipeline("servopneu.datasets.demo")),
 })
 
 

@@ -4,13 +4,9 @@ Before the work (argparse ``type=`` functions, so that a bad path is refused in 
 not after a fit): ``-o BUNDLE`` must be a file that is a bundle, or a new file in a folder that can
 be written; ``--out DIR`` must be a folder, or a new one whose nearest existing parent can be written.
 
-What a command replaces (:func:`dataset_replacement`, :func:`demo_replacement`,
-:func:`plan_replacement`), decided per command:
+What a command replaces (:func:`demo_replacement`, :func:`plan_replacement`; ``identify simulate``'s
+is ``servopneu.datasets.simulate.dataset_replacement``), decided per command:
 
-- ``identify simulate --out DIR``: a data set of the same synthetic rig, seed, format and
-  experiments is regenerated over itself (said in one line); another data set's ``truth.json`` and
-  ``manifest.json`` are refused without ``--force``, and with it the old data set's listed files
-  are removed first, so that no log of the other truth stays beside the new ones.
 - ``identify demo --out DIR``: a ``bundle.json`` of the demo's own rig (a previous demo) is
   replaced (said); another rig's bundle, or a file that is not a bundle, is refused without
   ``--force``.
@@ -111,49 +107,6 @@ def output_folder(value: str) -> str:
 
 # ---------------------------------------------------------------------------------------------
 # what a command replaces
-
-
-def dataset_replacement(out: str | os.PathLike[str], *, rig: str, seed: int, experiments: Sequence[str], fmt: str,
-                        quick: bool, force: bool) -> tuple[list[str], list[Path]]:
-    """What ``identify simulate`` replaces in ``out``: (lines to print, files to remove first).
-
-    Parameters
-    ----------
-    out : the data set folder
-    rig, seed, experiments, fmt, quick : the new data set (synthetic rig name, master seed, experiment
-        names, log format, quick settings)
-    force : replace another data set
-
-    Returns
-    -------
-    (list of str, list of Path) : what is replaced, and the other data set's files to remove
-
-    Raises
-    ------
-    OutputError : ``out`` holds another data set (or a ``truth.json`` without manifest) and not ``force``.
-    """
-    from servopneu.datasets import DatasetManifest
-
-    out = Path(out)
-    manifest_path, truth_path = out / "manifest.json", out / "truth.json"
-    if not manifest_path.exists() and not truth_path.exists():
-        return [], []
-    try:
-        old = DatasetManifest.load(out)
-    except InputError:
-        old = None
-    if old is not None and (old.rig, old.seed, tuple(old.experiments), old.log_format, old.quick) == (
-            rig, int(seed), tuple(experiments), fmt, bool(quick)):
-        return [f"replacing the data set in {out} (same rig, seed and settings)"], []
-    what = ("a truth.json that no manifest describes" if old is None else
-            f"another data set (synthetic rig '{old.rig}', seed {old.seed}, {old.log_format}, "
-            f"{'quick' if old.quick else 'full'} settings, {len(old.files)} logs)")
-    if not force:
-        raise OutputError(f"{out}: holds {what}; its truth.json and manifest.json would be replaced and its logs "
-                          f"mixed with the new ones: give another --out, or --force to replace it")
-    listed = [] if old is None else [out / rel for f in old.files for rel in [f.path, *[p for p, _ in f.sidecars()]]]
-    remove = [p for p in listed if p.is_file()]
-    return [f"replacing {what} in {out}: its {len(remove)} files removed"], remove
 
 
 def demo_replacement(out: str | os.PathLike[str], rig: Any, *, force: bool) -> list[str]:

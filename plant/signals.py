@@ -1,7 +1,7 @@
 """The workbench's signals and their SI units (DESIGN.md, "Signals and units").
 
-Defined once here, at the bottom of the import graph, so the log writer (``datasets``) and the
-log reader (``identify``) name the same signals in the same order.
+Defined once here, at the bottom of the import graph, so the log writer (``datasets``), the log
+reader and the plan (``identify``) name the same signals in the same order and sample at one rate.
 """
 
 from __future__ import annotations
@@ -19,3 +19,6 @@ SIGNAL_UNITS: Mapping[str, str] = MappingProxyType(
 SIGNAL_NAMES: tuple[str, ...] = tuple(SIGNAL_UNITS)
 #: the signals every log must provide (DESIGN.md); the others are used where present
 REQUIRED_SIGNALS: tuple[str, ...] = ("y", "p1", "p2", "u")
+#: sample period of the logs and planned commands the workbench writes [s] (a 1 kHz recorder and
+#: controller): the synthetic data sets, the plan's command files and its rehearsal
+SAMPLE_PERIOD = 1e-3

@@ -17,8 +17,9 @@ def lazy_namespace(package: str, exports: Mapping[str, str]) -> tuple[Callable[[
 
     Parameters
     ----------
-    package : the package's ``__name__``
-    exports : public name -> module (relative to the package, ``".bundle"``) that defines it
+    package : the package's (or module's) ``__name__``
+    exports : public name -> module that defines it: relative to the package (``".bundle"``), or
+        absolute for a name kept where users import it though another package defines it
 
     Returns
     -------

@@ -28,7 +28,7 @@ MODULES = (
     "servopneu.identify.metrics",
     "servopneu.identify.valve",
     "servopneu.identify.friction",
-    "servopneu.identify.demo",
+    "servopneu.datasets.demo",
     "servopneu.identify.plan",
     "servopneu.identify.validate",
 )

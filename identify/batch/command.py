@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..cli import add_executor_arguments, program_name
+from ..arguments import add_executor_arguments, program_name
 from ..outputs import output_folder
 
 

@@ -7,11 +7,49 @@ gains, model and valve map as constants. :func:`check_export` compiles the expor
 runs through it and the workbench's controller.
 """
 
-from .check import CHECK_TOLERANCE, LogCheck, check_export, compare, replay_inputs
-from .compiler import CompiledController, build, compile_library, find_compiler, run_compiler
-from .errors import CompileError, ExportError
-from .generate import DEFAULT_PERIOD, FAMILIES, Export, SourceFile, export_controller, render, resolve_controller
+from __future__ import annotations
 
-__all__ = ["CHECK_TOLERANCE", "DEFAULT_PERIOD", "FAMILIES", "CompileError", "CompiledController", "Export", "ExportError",
-           "LogCheck", "SourceFile", "build", "check_export", "compare", "compile_library", "export_controller",
-           "find_compiler", "render", "replay_inputs", "resolve_controller", "run_compiler"]
+from types import MappingProxyType
+from typing import TYPE_CHECKING
+
+from servopneu._lazy import lazy_namespace
+
+if TYPE_CHECKING:  # static checkers and IDEs see the eager imports
+    from .check import CHECK_TOLERANCE, LogCheck, check_export, compare, replay_inputs  # noqa: F401
+    from .compiler import CompiledController, build, compile_library, find_compiler, run_compiler  # noqa: F401
+    from .errors import CompileError, ExportError  # noqa: F401
+    from .generate import (  # noqa: F401
+        DEFAULT_PERIOD,
+        FAMILIES,
+        Export,
+        SourceFile,
+        export_controller,
+        render,
+        resolve_controller,
+    )
+
+# public name -> module (relative to this package) that defines it
+_LAZY = MappingProxyType({
+    "CHECK_TOLERANCE": ".check",
+    "LogCheck": ".check",
+    "check_export": ".check",
+    "compare": ".check",
+    "replay_inputs": ".check",
+    "CompiledController": ".compiler",
+    "build": ".compiler",
+    "compile_library": ".compiler",
+    "find_compiler": ".compiler",
+    "run_compiler": ".compiler",
+    "CompileError": ".errors",
+    "ExportError": ".errors",
+    "DEFAULT_PERIOD": ".generate",
+    "FAMILIES": ".generate",
+    "Export": ".generate",
+    "SourceFile": ".generate",
+    "export_controller": ".generate",
+    "render": ".generate",
+    "resolve_controller": ".generate",
+})
+
+__all__ = sorted(_LAZY)
+__getattr__, __dir__ = lazy_namespace(__name__, _LAZY)

@@ -5,7 +5,22 @@ the signal processing in :mod:`.segments`, the friction-velocity map in :mod:`.s
 simulation error in :mod:`.dynamic`, the standard errors in :mod:`.uncertainty`.
 """
 
-from .pipeline import identify_friction
-from .result import FrictionFit
+from __future__ import annotations
 
-__all__ = ["FrictionFit", "identify_friction"]
+from types import MappingProxyType
+from typing import TYPE_CHECKING
+
+from servopneu._lazy import lazy_namespace
+
+if TYPE_CHECKING:  # static checkers and IDEs see the eager imports
+    from .pipeline import identify_friction  # noqa: F401
+    from .result import FrictionFit  # noqa: F401
+
+# public name -> module (relative to this package) that defines it
+_LAZY = MappingProxyType({
+    "identify_friction": ".pipeline",
+    "FrictionFit": ".result",
+})
+
+__all__ = sorted(_LAZY)
+__getattr__, __dir__ = lazy_namespace(__name__, _LAZY)

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from servopneu.plant import write_bundle_section
 
-from ..cli import add_executor_arguments, add_log_arguments
+from ..arguments import add_executor_arguments, add_log_arguments
 from ..outputs import bundle_output
 
 

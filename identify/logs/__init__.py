@@ -20,25 +20,37 @@ The data flow, one module per step:
 Errors are :class:`LogError` / :class:`RigFileError` (bad input: exit status 2 in the command).
 """
 
-from .errors import LogError, LogWarning, RigFileError
-from .inspection import Report, inspect_log, inspect_logs
-from .reader import read_log, read_log_set, read_logs
-from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, ControllerSettings, RigFile, SignalSpec, load_rig_file
+from __future__ import annotations
 
-__all__ = [
-    "REQUIRED_SIGNALS",
-    "SIGNAL_NAMES",
-    "ControllerSettings",
-    "LogError",
-    "LogWarning",
-    "Report",
-    "RigFile",
-    "RigFileError",
-    "SignalSpec",
-    "inspect_log",
-    "inspect_logs",
-    "load_rig_file",
-    "read_log",
-    "read_log_set",
-    "read_logs",
-]
+from types import MappingProxyType
+from typing import TYPE_CHECKING
+
+from servopneu._lazy import lazy_namespace
+
+if TYPE_CHECKING:  # static checkers and IDEs see the eager imports
+    from .errors import LogError, LogWarning, RigFileError  # noqa: F401
+    from .inspection import Report, inspect_log, inspect_logs  # noqa: F401
+    from .reader import read_log, read_log_set, read_logs  # noqa: F401
+    from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, ControllerSettings, RigFile, SignalSpec, load_rig_file  # noqa: F401
+
+# public name -> module (relative to this package) that defines it
+_LAZY = MappingProxyType({
+    "LogError": ".errors",
+    "LogWarning": ".errors",
+    "RigFileError": ".errors",
+    "Report": ".inspection",
+    "inspect_log": ".inspection",
+    "inspect_logs": ".inspection",
+    "read_log": ".reader",
+    "read_log_set": ".reader",
+    "read_logs": ".reader",
+    "REQUIRED_SIGNALS": ".rigfile",
+    "SIGNAL_NAMES": ".rigfile",
+    "ControllerSettings": ".rigfile",
+    "RigFile": ".rigfile",
+    "SignalSpec": ".rigfile",
+    "load_rig_file": ".rigfile",
+})
+
+__all__ = sorted(_LAZY)
+__getattr__, __dir__ = lazy_namespace(__name__, _LAZY)

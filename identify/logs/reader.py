@@ -2,7 +2,7 @@
 
 Signals come from a rig file's ``[signals.*]`` mapping, or, for logs the workbench wrote
 itself, from the layout embedded in the file (``servopneu.layout`` metadata, see
-:mod:`servopneu.datasets.logformat`). Each signal is decoded (fast paths for the fixed
+:mod:`.layout`). Each signal is decoded (fast paths for the fixed
 layouts, generic decoders otherwise), converted to SI (raw * scale + offset), checked
 (time stamps, finiteness, plausibility of the unit), and all are put on one time base
 (:mod:`.align`). Every problem is a :class:`LogError` naming the file, the signal and
@@ -19,7 +19,6 @@ from __future__ import annotations
 import os
 import warnings
 from collections.abc import Callable, Collection, Sequence
-from types import ModuleType
 from typing import Any, overload
 
 import numpy as np
@@ -36,6 +35,7 @@ from .chunked import Fallback, FieldRequest, IndexedLog, open_indexed, read_fiel
 from .container import McapData
 from .decode import ChannelDecoder
 from .errors import LogError, LogWarning, escape_control
+from .layout import LAYOUT_FORMAT, LAYOUT_VERSION, METADATA_EXPERIMENT, METADATA_LAYOUT, METADATA_RIG, decode_metadata
 from .rigfile import REQUIRED_SIGNALS, SIGNAL_NAMES, RigFile, SignalSpec, load_rig_file
 from .sources import log_path, log_sources, read_source
 
@@ -139,14 +139,6 @@ def _channel_list(data: McapData | IndexedLog) -> str:
     return escape_control(", ".join(items)) if items else "none"
 
 
-def _logformat() -> ModuleType:
-    # the layout spec lives in datasets.logformat, whose package pulls in the controller and
-    # numba: imported when a log is read, not when servopneu.identify is
-    from servopneu.datasets import logformat
-
-    return logformat
-
-
 def embedded_layout(metadata: dict[str, dict[str, str]], where: str) -> tuple[dict[str, SignalSpec], dict | None, dict | None] | None:
     """The workbench layout embedded in a log's metadata.
 
@@ -166,8 +158,7 @@ def embedded_layout(metadata: dict[str, dict[str, str]], where: str) -> tuple[di
     LogError
         The layout metadata is malformed or newer than this reader.
     """
-    logformat = _logformat()
-    if logformat.METADATA_LAYOUT not in metadata:
+    if METADATA_LAYOUT not in metadata:
         return None
     try:
         return _embedded_layout(metadata, where)
@@ -176,25 +167,24 @@ def embedded_layout(metadata: dict[str, dict[str, str]], where: str) -> tuple[di
 
 
 def _embedded_layout(metadata: dict[str, dict[str, str]], where: str) -> tuple[dict[str, SignalSpec], dict | None, dict | None]:
-    logformat = _logformat()
-    layout = logformat.decode_metadata(metadata[logformat.METADATA_LAYOUT], f"{where}: metadata {logformat.METADATA_LAYOUT}")
-    if layout.get("format") != logformat.LAYOUT_FORMAT or not isinstance(layout.get("version"), int):
-        raise LogError(f"{where}: metadata {logformat.METADATA_LAYOUT}: expected format {logformat.LAYOUT_FORMAT!r} "
+    layout = decode_metadata(metadata[METADATA_LAYOUT], f"{where}: metadata {METADATA_LAYOUT}")
+    if layout.get("format") != LAYOUT_FORMAT or not isinstance(layout.get("version"), int):
+        raise LogError(f"{where}: metadata {METADATA_LAYOUT}: expected format {LAYOUT_FORMAT!r} "
                        f"with an integer version, found {layout}")
-    if layout["version"] > logformat.LAYOUT_VERSION:
+    if layout["version"] > LAYOUT_VERSION:
         raise LogError(f"{where}: layout version {layout['version']} is newer than this reader "
-                       f"(version {logformat.LAYOUT_VERSION}); update servopneu")
+                       f"(version {LAYOUT_VERSION}); update servopneu")
     signals = {}
     for name, pair in dict(layout.get("signals", {})).items():
         if name not in SIGNAL_NAMES or not (isinstance(pair, list) and len(pair) == 2):
-            raise LogError(f"{where}: metadata {logformat.METADATA_LAYOUT}: bad signal entry {name!r}: {pair!r}")
+            raise LogError(f"{where}: metadata {METADATA_LAYOUT}: bad signal entry {name!r}: {pair!r}")
         signals[name] = SignalSpec(pair[0], pair[1])
     rig = experiment = None
-    if logformat.METADATA_RIG in metadata:
-        rig = logformat.decode_metadata(metadata[logformat.METADATA_RIG], f"{where}: metadata {logformat.METADATA_RIG}")
-    if logformat.METADATA_EXPERIMENT in metadata:
-        experiment = logformat.decode_metadata(metadata[logformat.METADATA_EXPERIMENT],
-                                               f"{where}: metadata {logformat.METADATA_EXPERIMENT}")
+    if METADATA_RIG in metadata:
+        rig = decode_metadata(metadata[METADATA_RIG], f"{where}: metadata {METADATA_RIG}")
+    if METADATA_EXPERIMENT in metadata:
+        experiment = decode_metadata(metadata[METADATA_EXPERIMENT],
+                                               f"{where}: metadata {METADATA_EXPERIMENT}")
     return signals, rig, experiment
 
 
@@ -220,24 +210,23 @@ def signal_mapping(data: McapData | IndexedLog, rigfile: RigFile | None, where: 
     LogError
         No mapping (neither a rig file with ``[signals]`` nor embedded layout), or bad metadata.
     """
-    logformat = _logformat()
     embedded = embedded_layout(data.metadata, where)
     experiment = embedded[2] if embedded else None
     values: dict[str, float] = {}
     sources: dict[str, str] = {}
     if embedded is not None:
         values = embedded_rig(embedded[1], where)
-        sources = dict.fromkeys(values, f"{where}: metadata {logformat.METADATA_RIG}")
+        sources = dict.fromkeys(values, f"{where}: metadata {METADATA_RIG}")
     if rigfile is not None:
         values.update(rigfile.rig_values)
         sources.update(dict.fromkeys(rigfile.rig_values, f"rig file {rigfile.path}"))
     if rigfile is not None and rigfile.signals:
         return dict(rigfile.signals), values, sources, experiment, f"rig file {rigfile.path}"
     if embedded is None:
-        raise LogError(f"{where}: no signal mapping: the log has no {logformat.METADATA_LAYOUT} metadata (it was not "
+        raise LogError(f"{where}: no signal mapping: the log has no {METADATA_LAYOUT} metadata (it was not "
                        f"written by the workbench) and no rig file with [signals.*] was given; pass --rig RIG.toml. "
                        f"Topics in the file: {_channel_list(data)}")
-    return embedded[0], values, sources, experiment, f"layout {logformat.LAYOUT_FORMAT}/{logformat.LAYOUT_VERSION}"
+    return embedded[0], values, sources, experiment, f"layout {LAYOUT_FORMAT}/{LAYOUT_VERSION}"
 
 
 def embedded_rig(rig_dict: dict | None, where: str) -> dict[str, float]:
@@ -259,7 +248,7 @@ def embedded_rig(rig_dict: dict | None, where: str) -> dict[str, float]:
         A key or value of the metadata is not valid.
     """
     try:
-        return check_rig_values(rig_dict or {}, f"{where}: metadata {_logformat().METADATA_RIG}", LogError)
+        return check_rig_values(rig_dict or {}, f"{where}: metadata {METADATA_RIG}", LogError)
     except InputError as exc:
         raise LogError(str(exc)) from None
 

@@ -19,7 +19,7 @@ from typing import Any
 from servopneu.controller.settings import ControllerSettings
 from servopneu.plant.errors import InputError
 from servopneu.plant.parameters import did_you_mean
-from servopneu.plant.rig import RigGeometry, check_rig_values
+from servopneu.plant.rig import check_rig_values
 from servopneu.plant.signals import REQUIRED_SIGNALS, SIGNAL_NAMES
 
 from .errors import RigFileError, read_input_file
@@ -101,23 +101,6 @@ class RigFile:
     def rig_keys(self) -> frozenset[str]:
         """The keys the file's ``[rig]`` gives."""
         return frozenset(self.rig_values)
-
-    @property
-    def rig(self) -> RigGeometry:
-        """The rig this file gives on its own (no logs, no bundle; the temperature assumed where
-        it states none, as :func:`~servopneu.identify.logs.rig_resolution.resolve_rig` does).
-
-        Returns
-        -------
-        RigGeometry
-
-        Raises
-        ------
-        RigFileError : ``[rig]`` lacks a key a rig needs (named, with what it is).
-        """
-        from .rig_resolution import resolve_rig
-
-        return resolve_rig(self, purpose="the rig file's rig").geometry
 
 
 def load_rig_file(path: str | os.PathLike[str]) -> RigFile:

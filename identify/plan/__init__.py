@@ -1,27 +1,37 @@
-"""``identify plan``: the experiments to run on a real rig, sized from its rig file (issue 13).
+"""``identify plan``: the experiments to run on a real rig, sized from its rig file.
 
 :func:`make_plan` (rig file -> :class:`Plan`: valve steps, motion ramps, presliding sines, the paper's
 tracking references, each a :class:`PlannedRun`), :func:`write_plan` (CSV + MCAP per run and
-``plan.md``), :func:`rehearse` (run a plan on a synthetic rig and record it as ROS 2 logs, to check
-that the plan identifies the rig). Modules: settings, valve (holds from chamber time constants),
-motion (references), plan, write, rehearsal, command.
+``plan.md``). Modules: settings, valve (holds from chamber time constants), motion (references), plan,
+write, float64mcap (the command files' writer), command.
+
+:func:`rehearse` (run a plan on a synthetic rig and record it as ROS 2 logs, to check that the plan
+identifies the rig) runs on synthetic data and lives in :mod:`servopneu.datasets.rehearsal`; it is
+importable here too, and loads from there on first use.
 """
 
 from __future__ import annotations
 
 from types import MappingProxyType
-from typing import Any
+from typing import TYPE_CHECKING
 
-__all__ = ["Plan", "PlanError", "PlanSettings", "PlannedRun", "make_plan", "rehearse", "write_plan"]
+from servopneu._lazy import lazy_namespace
 
-_WHERE = MappingProxyType({"make_plan": "plan", "Plan": "plan", "PlannedRun": "plan", "write_plan": "write",
-                           "rehearse": "rehearsal", "PlanSettings": "settings", "PlanError": "settings"})
+if TYPE_CHECKING:  # static checkers and IDEs see the eager imports
+    from .plan import Plan, PlannedRun, make_plan  # noqa: F401
+    from .settings import PlanError, PlanSettings  # noqa: F401
+    from .write import write_plan  # noqa: F401
 
+# public name -> module (relative to this package, or absolute) that defines it
+_LAZY = MappingProxyType({
+    "Plan": ".plan",
+    "PlannedRun": ".plan",
+    "make_plan": ".plan",
+    "PlanError": ".settings",
+    "PlanSettings": ".settings",
+    "write_plan": ".write",
+    "rehearse": "servopneu.datasets.rehearsal",
+})
 
-def __getattr__(name: str) -> Any:
-    # lazy, like identify.valve: the ``identify`` command imports this package to build its parser
-    if name in _WHERE:
-        from importlib import import_module
-
-        return getattr(import_module(f"{__name__}.{_WHERE[name]}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__all__ = sorted(_LAZY)
+__getattr__, __dir__ = lazy_namespace(__name__, _LAZY)

@@ -36,10 +36,11 @@ from mcap.records import (
 )
 from mcap.writer import MCAP0_MAGIC
 
+from servopneu.identify.logs.layout import MSGDEFS
 from servopneu.plant.files import atomic_write
 
 #: the ros2msg definition of std_msgs/msg/Float64
-FLOAT64_MSGDEF = "float64 data\n"
+FLOAT64_MSGDEF = MSGDEFS["std_msgs/msg/Float64"]
 #: a Message record of one Float64: opcode, record length, channel, sequence, log and publish time,
 #: then the CDR payload (encapsulation header 00 01 00 00: little-endian plain CDR; the double)
 MESSAGE = np.dtype([("opcode", "u1"), ("length", "<u8"), ("channel", "<u2"), ("sequence", "<u4"),

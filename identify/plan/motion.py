@@ -2,13 +2,13 @@
 (presliding) and the paper's tracking references (validation), all inside the stroke margin and below the
 speed limit.
 
-Ramps follow datasets.experiments.motion_runs: without friction compensation the cascade loop is a spring
-of stiffness KD lambda (paper eqs 26-27); the piston lags the reference by about F_ss(v) / (KD lambda) and
-after a reversal unwinds about twice that, so each move's measuring window starts after a catch-up
-distance 3 F_ss(v) / (KD lambda) + lag_distance, F_ss the controller's nominal friction map (NOTES.md,
-eqs 7-9 at steady state). A speed fits the stroke if catch-up + v (accel_time + min_measure_time) fits
-inside the margins; accel_time = max(min_accel_time, 2.1875 v / max_accel) keeps the reference's
-acceleration below max_accel (2.1875 = peak of the smooth step's slope, eq. 55).
+Ramps are sized as the synthetic data sets' motion runs: without friction compensation the cascade
+loop is a spring of stiffness KD lambda (paper eqs 26-27); the piston lags the reference by about
+F_ss(v) / (KD lambda) and after a reversal unwinds about twice that, so each move's measuring window
+starts after a catch-up distance 3 F_ss(v) / (KD lambda) + lag_distance, F_ss the controller's nominal
+friction map (NOTES.md, eqs 7-9 at steady state). A speed fits the stroke if catch-up + v (accel_time +
+min_measure_time) fits inside the margins; accel_time = max(min_accel_time, 2.1875 v / max_accel) keeps
+the reference's acceleration below max_accel (2.1875 = peak of the smooth step's slope, eq. 55).
 """
 
 from __future__ import annotations
@@ -19,8 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from servopneu.controller.references import PaperPolynomial, PaperSine, Reference, StepTrain
-from servopneu.datasets.experiments import RampReference, SlowSine
+from servopneu.controller.references import PaperPolynomial, PaperSine, RampReference, Reference, SlowSine, StepTrain
 
 from .settings import PlanError, PlanSettings
 

@@ -19,8 +19,9 @@ import pandas as pd
 
 from servopneu.controller.references import Reference
 from servopneu.controller.settings import ControllerSettings
-from servopneu.datasets.experiments import SAMPLE_PERIOD
 from servopneu.plant import Bundle
+from servopneu.plant.rig import RigGeometry
+from servopneu.plant.signals import SAMPLE_PERIOD
 
 from . import motion, valve
 from .settings import EXPERIMENTS, READER, PlanError, PlanSettings
@@ -66,10 +67,12 @@ class PlannedRun:
 @dataclass(frozen=True, eq=False)
 class Plan:
     """The experiments for one rig: ``runs`` in the order to run them, the ``rig_file`` they were sized
-    for, the ``settings``, the ``limits`` checked (y_min, y_max [m], u_min, u_max [V], max_speed [m/s]),
-    the ``controller`` settings assumed and ``notes`` on what the sizing decided."""
+    for and the ``rig`` it gives (:class:`~servopneu.plant.rig.RigGeometry`, resolved as every command
+    resolves it), the ``settings``, the ``limits`` checked (y_min, y_max [m], u_min, u_max [V], max_speed
+    [m/s]), the ``controller`` settings assumed and ``notes`` on what the sizing decided."""
 
     rig_file: Any
+    rig: RigGeometry
     settings: PlanSettings
     runs: tuple[PlannedRun, ...]
     limits: dict[str, float]
@@ -248,7 +251,7 @@ def make_plan(
 
     limits = {"y_min": lo, "y_max": hi, "u_min": -settings.u_max, "u_max": settings.u_max,
               "max_speed": settings.max_speed, "stroke_margin": margin}
-    plan = Plan(rig_file, settings, tuple(runs), limits, controller, tuple(notes))
+    plan = Plan(rig_file, rig, settings, tuple(runs), limits, controller, tuple(notes))
     check_limits(plan)
     return plan
 

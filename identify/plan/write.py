@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from servopneu.datasets.logformat import DEFAULT_START_NS, ROS2_SIGNALS, write_ros2_log
+from servopneu.identify.logs.layout import DEFAULT_START_NS, ROS2_SIGNALS
 from servopneu.plant.files import atomic_write_text
 
 from .float64mcap import write_float64_topics
@@ -77,20 +77,19 @@ def write_run(plan: Plan, run: PlannedRun, out_dir: str | os.PathLike[str]) -> l
     csv = atomic_write_text(out / f"{run.name}.csv", run.frame.to_csv(index=False, float_format="%.9g"))
     name = _signal(plan, run)
     topic, scale, offset, _ = _topic(plan, name)
-    if name == "u":
-        mcap = write_ros2_log(out / f"{run.name}.mcap", run.frame[["t", name]], topics={name: topic},
-                              units={name: (scale, offset)}, jitter_s=0.0)
-    else:
-        mcap = _write_reference_mcap(out / f"{run.name}.mcap", run.frame, topic, scale, offset)
-    return [csv, mcap]
+    return [csv, _write_command_mcap(out / f"{run.name}.mcap", run.frame, name, topic, scale, offset)]
 
 
-def _write_reference_mcap(path: Path, frame: Any, topic: str, scale: float, offset: float) -> Path:
-    """y_ref on ``topic`` in the rig's raw unit, and v_ref, a_ref, j_ref [SI] on ``topic/v_ref`` etc., all
-    std_msgs/msg/Float64 at log time = sample time (a feed-forward controller needs the derivatives)."""
+def _write_command_mcap(path: Path, frame: Any, name: str, topic: str, scale: float, offset: float) -> Path:
+    """The command ``name`` on ``topic`` in the rig's raw unit, as std_msgs/msg/Float64 at log time = sample
+    time; for y_ref also v_ref, a_ref, j_ref [SI] on ``topic/v_ref`` etc. (a feed-forward controller needs
+    the derivatives)."""
     t_ns = DEFAULT_START_NS + np.round(frame["t"].to_numpy() * 1e9).astype(np.int64)
-    columns = [(frame["y_ref"].to_numpy() - offset) / scale] + [frame[c].to_numpy() for c in ("v_ref", "a_ref", "j_ref")]
-    topics = [topic, f"{topic}/v_ref", f"{topic}/a_ref", f"{topic}/j_ref"]
+    columns = [(frame[name].to_numpy() - offset) / scale]
+    topics = [topic]
+    if name == "y_ref":
+        columns += [frame[c].to_numpy() for c in ("v_ref", "a_ref", "j_ref")]
+        topics += [f"{topic}/v_ref", f"{topic}/a_ref", f"{topic}/j_ref"]
     return write_float64_topics(path, t_ns, topics, columns)
 
 
@@ -105,7 +104,7 @@ def plan_markdown(plan: Plan) -> str:
     -------
     str : Markdown
     """
-    rig, lim, s = plan.rig_file.rig, plan.limits, plan.settings
+    rig, lim, s = plan.rig, plan.limits, plan.settings
     lines = [f"# Experiment plan for {plan.rig_file.path or 'the rig'}", "",
              f"{len(plan.runs)} runs, {plan.duration / 60:.1f} min of recording (plus setup between runs).", "",
              "## Rig and limits", "",
@@ -232,7 +231,7 @@ def plan_record(plan: Plan) -> dict[str, Any]:
     dict
     """
     return {"format": "servopneu.plan/1", "rig_file": str(plan.rig_file.path) if plan.rig_file.path else None,
-            "rig": plan.rig_file.rig.to_dict(), "settings": plan.settings.to_dict(), "limits": plan.limits,
+            "rig": plan.rig.to_dict(), "settings": plan.settings.to_dict(), "limits": plan.limits,
             "notes": list(plan.notes),
             "runs": [{"name": r.name, "experiment": r.experiment, "kind": r.kind, "reads": r.reads,
                       "duration": r.duration, "setup": r.setup, "record": r.record} for r in plan.runs]}

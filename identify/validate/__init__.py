@@ -7,9 +7,32 @@ against their bands and why a replay differs); :func:`write_outputs` writes ``re
 of :mod:`.montecarlo` (issue 12): each log's predicted tracking-error distribution.
 """
 
-from .core import CSV_COLUMNS, LogValidation, Skipped, Validation, ValidationError, validate_bundle
-from .montecarlo import MonteCarloError, PlantDraws, draw_plants
-from .report import render_html, write_outputs
+from __future__ import annotations
 
-__all__ = ["CSV_COLUMNS", "LogValidation", "MonteCarloError", "PlantDraws", "Skipped", "Validation", "ValidationError",
-           "draw_plants", "render_html", "validate_bundle", "write_outputs"]
+from types import MappingProxyType
+from typing import TYPE_CHECKING
+
+from servopneu._lazy import lazy_namespace
+
+if TYPE_CHECKING:  # static checkers and IDEs see the eager imports
+    from .core import CSV_COLUMNS, LogValidation, Skipped, Validation, ValidationError, validate_bundle  # noqa: F401
+    from .montecarlo import MonteCarloError, PlantDraws, draw_plants  # noqa: F401
+    from .report import render_html, write_outputs  # noqa: F401
+
+# public name -> module (relative to this package) that defines it
+_LAZY = MappingProxyType({
+    "CSV_COLUMNS": ".core",
+    "LogValidation": ".core",
+    "Skipped": ".core",
+    "Validation": ".core",
+    "ValidationError": ".core",
+    "validate_bundle": ".core",
+    "MonteCarloError": ".montecarlo",
+    "PlantDraws": ".montecarlo",
+    "draw_plants": ".montecarlo",
+    "render_html": ".report",
+    "write_outputs": ".report",
+})
+
+__all__ = sorted(_LAZY)
+__getattr__, __dir__ = lazy_namespace(__name__, _LAZY)

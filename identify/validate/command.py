@@ -14,7 +14,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser : argparse.ArgumentParser
         The subcommand's parser.
     """
-    from ..cli import add_executor_arguments, add_log_arguments
+    from ..arguments import add_executor_arguments, add_log_arguments
 
     add_log_arguments(parser)
     parser.add_argument("--bundle", required=True, metavar="B", help="the bundle to validate (needs valve and friction)")

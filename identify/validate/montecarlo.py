@@ -30,8 +30,8 @@ from typing import Any
 import numpy as np
 
 from servopneu.controller import SensorNoise
+from servopneu.controller.loop import stream_seed
 from servopneu.controller.settings import ControllerSettings
-from servopneu.datasets.experiments import stream_seed
 from servopneu.plant import Bundle
 from servopneu.plant.errors import BundleError, InputError
 from servopneu.plant.fitrecord import FitRecord, is_record

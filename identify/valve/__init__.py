@@ -10,19 +10,24 @@ families (both families through the fitting adapter), separability, report, plot
 from __future__ import annotations
 
 from types import MappingProxyType
-from typing import Any
+from typing import TYPE_CHECKING
 
-__all__ = ["Settings", "ValveDataError", "ValveFit", "ValveWarning", "identify_valve", "write_valve_bundle"]
+from servopneu._lazy import lazy_namespace
 
-_WHERE = MappingProxyType({"identify_valve": "pipeline", "write_valve_bundle": "pipeline", "ValveFit": "pipeline",
-          "Settings": "data", "ValveWarning": "data", "ValveDataError": "segments"})
+if TYPE_CHECKING:  # static checkers and IDEs see the eager imports
+    from .data import Settings, ValveWarning  # noqa: F401
+    from .pipeline import ValveFit, identify_valve, write_valve_bundle  # noqa: F401
+    from .segments import ValveDataError  # noqa: F401
 
+# public name -> module (relative to this package) that defines it
+_LAZY = MappingProxyType({
+    "ValveFit": ".pipeline",
+    "identify_valve": ".pipeline",
+    "write_valve_bundle": ".pipeline",
+    "Settings": ".data",
+    "ValveWarning": ".data",
+    "ValveDataError": ".segments",
+})
 
-def __getattr__(name: str) -> Any:
-    # lazy: the ``identify`` command imports this package to build its parser; numpy/scipy/pandas
-    # load only when a valve fit runs
-    if name in _WHERE:
-        from importlib import import_module
-
-        return getattr(import_module(f"{__name__}.{_WHERE[name]}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__all__ = sorted(_LAZY)
+__getattr__, __dir__ = lazy_namespace(__name__, _LAZY)

@@ -16,7 +16,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     -------
     None
     """
-    from servopneu.identify.cli import add_log_arguments
+    from servopneu.identify.arguments import add_log_arguments
     from servopneu.identify.outputs import bundle_output
 
     add_log_arguments(parser)

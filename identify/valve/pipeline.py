@@ -21,6 +21,7 @@ import pandas as pd
 
 from servopneu.plant.errors import InputError
 from servopneu.plant.rig import RigGeometry
+from servopneu.plant.valve import PATHS
 
 from .checks import check_frame, check_log, check_paths, fit_failure, log_agreement, settled_levels
 from .data import LogData, Settings, ValveWarning, extract_log, path_data, supply_pressure
@@ -74,9 +75,43 @@ class ValveFit:
             Logs and steps used, the differentiator, the supply, both families' statistics, per path
             fit %, dead zone and rank-1 %, and the opening knots.
         """
-        from .report import summary_text
-
-        return summary_text(self)
+        rec = self.record
+        used = sum(1 for s in self.segments if s["used"])
+        lines = [f"valve map from {len(self.logs)} clamped-piston log(s): {used} of {len(self.segments)} steps used, "
+                 f"{len(self.points)} flow points"]
+        for d in rec["settings"]["logs"]:
+            lines.append(f"  {d['path']}: clamp at {d['clamp_position_m'] * 1e3:.1f} mm, pressure noise "
+                         f"{d['pressure_noise_Pa']['p1']:.0f}/{d['pressure_noise_Pa']['p2']:.0f} Pa")
+        det = rec["settings"]
+        diff = det["differentiator"]
+        lines.append(f"  dp/dt: Savitzky-Golay, window {diff['window_samples']} samples ({diff['window_s'] * 1e3:.3g} ms), "
+                     f"order {diff['polyorder']}, no lag, noise gain {diff['noise_gain_per_s']:.4g} /s")
+        lines.append(f"  supply pressure {det['supply_pressure']['value_Pa'] / 1e5:.4f} bar ({det['supply_pressure']['source']})")
+        lines.append("family              fit %          AIC          BIC  params")
+        for name, st in rec["families"].items():
+            mark = "  <- chosen" if name == self.family else ""
+            lines.append(f"  {name:<16}{st['fit_percent']:>7.2f}  {st['aic']:>11.1f}  {st['bic']:>11.1f}  "
+                         f"{self.families[name].k:>6}{mark}")
+        lines.append("path                    fit %     dead zone [V]  rank-1 %   model")
+        for name in PATHS:
+            sep = self.separability.get(name, {}).get("share_percent")
+            pd_ = det["paths"][name]
+            if self.family == "perondi-guenther":
+                what = f"P of degree {pd_['degree']}"
+            else:
+                what = f"C = {pd_['C']:.3e} m^3/(s Pa), b = {pd_['b']:.3f}"
+            fp = pd_["fit_percent_vs_measured"]
+            se = pd_.get("dead_zone_stderr_V")
+            dz = f"{det['dead_zone_V'][name]:.3f}" + ("" if se is None else f" +- {se:.3f}")
+            lines.append(f"  {name:<21}{'-' if fp is None else f'{fp:6.2f}':>7}   {dz:>14}  "
+                         f"{'-' if sep is None else f'{sep:8.3f}':>8}   {what}")
+        lines.append("  (fit % = 100 (1 - NRMSE) against the measured, noisy flow; rank-1 % = what a product map "
+                     "a(u) B(p) explains of the binned flow)")
+        op = self.model.opening
+        lines.append(f"opening knots [V]: {', '.join(f'{u:g}' for u in op.u)}")
+        for w in self.warnings:
+            lines.append(f"warning: {w}")
+        return "\n".join(lines)
 
 
 def _frames(logs: Sequence[Any], rig: Any, salvage: bool) -> tuple[list[pd.DataFrame], list[dict[str, Any]]]:

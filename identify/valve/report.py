@@ -1,4 +1,4 @@
-"""The valve fit's record (the bundle's ``valve.fit``) and its one-screen summary."""
+"""The valve fit's record (the bundle's ``valve.fit``)."""
 
 from __future__ import annotations
 
@@ -18,7 +18,6 @@ from .paths import PATH_OF
 if TYPE_CHECKING:  # pragma: no cover
     from .data import LogData, Settings
     from .families import FamilyFit
-    from .pipeline import ValveFit
 
 _PATH_KEY = MappingProxyType({PATHS[i]: key for key, i in PATH_OF.items()})
 
@@ -183,54 +182,3 @@ def fit_record(fam: FamilyFit, families: Mapping[str, FamilyFit], logs: Sequence
                        covariance=_clean(covariance), statistics=_clean(stats[fam.family]), data=tuple(_clean(data)),
                        families=_clean(stats), warnings=tuple(notes))
     return record.to_dict()
-
-
-def summary_text(fit: ValveFit) -> str:
-    """The one-screen summary: logs and steps, differentiator, supply, both families' fit and
-    criteria, per-path fit, dead zone, separability and branch, the knots, the warnings.
-
-    Parameters
-    ----------
-    fit : the result of :func:`identify_valve`
-
-    Returns
-    -------
-    str
-    """
-    rec = fit.record
-    used = sum(1 for s in fit.segments if s["used"])
-    lines = [f"valve map from {len(fit.logs)} clamped-piston log(s): {used} of {len(fit.segments)} steps used, "
-             f"{len(fit.points)} flow points"]
-    for d in rec["settings"]["logs"]:
-        lines.append(f"  {d['path']}: clamp at {d['clamp_position_m'] * 1e3:.1f} mm, pressure noise "
-                     f"{d['pressure_noise_Pa']['p1']:.0f}/{d['pressure_noise_Pa']['p2']:.0f} Pa")
-    det = rec["settings"]
-    diff = det["differentiator"]
-    lines.append(f"  dp/dt: Savitzky-Golay, window {diff['window_samples']} samples ({diff['window_s'] * 1e3:.3g} ms), "
-                 f"order {diff['polyorder']}, no lag, noise gain {diff['noise_gain_per_s']:.4g} /s")
-    lines.append(f"  supply pressure {det['supply_pressure']['value_Pa'] / 1e5:.4f} bar ({det['supply_pressure']['source']})")
-    lines.append("family              fit %          AIC          BIC  params")
-    for name, st in rec["families"].items():
-        mark = "  <- chosen" if name == fit.family else ""
-        lines.append(f"  {name:<16}{st['fit_percent']:>7.2f}  {st['aic']:>11.1f}  {st['bic']:>11.1f}  "
-                     f"{fit.families[name].k:>6}{mark}")
-    lines.append("path                    fit %     dead zone [V]  rank-1 %   model")
-    for name in PATHS:
-        sep = fit.separability.get(name, {}).get("share_percent")
-        pd_ = det["paths"][name]
-        if fit.family == "perondi-guenther":
-            what = f"P of degree {pd_['degree']}"
-        else:
-            what = f"C = {pd_['C']:.3e} m^3/(s Pa), b = {pd_['b']:.3f}"
-        fp = pd_["fit_percent_vs_measured"]
-        se = pd_.get("dead_zone_stderr_V")
-        dz = f"{det['dead_zone_V'][name]:.3f}" + ("" if se is None else f" +- {se:.3f}")
-        lines.append(f"  {name:<21}{'-' if fp is None else f'{fp:6.2f}':>7}   {dz:>14}  "
-                     f"{'-' if sep is None else f'{sep:8.3f}':>8}   {what}")
-    lines.append("  (fit % = 100 (1 - NRMSE) against the measured, noisy flow; rank-1 % = what a product map "
-                 "a(u) B(p) explains of the binned flow)")
-    op = fit.model.opening
-    lines.append(f"opening knots [V]: {', '.join(f'{u:g}' for u in op.u)}")
-    for w in fit.warnings:
-        lines.append(f"warning: {w}")
-    return "\n".join(lines)

@@ -13,10 +13,10 @@ import pytest
 
 from servopneu.datasets import DatasetFile, DatasetManifest
 from servopneu.datasets.logformat import ros2_rig_toml
+from servopneu.datasets.simulate import dataset_replacement
 from servopneu.identify.cli import main
 from servopneu.identify.outputs import (
     OutputError,
-    dataset_replacement,
     demo_replacement,
     interrupted_state,
     plan_replacement,

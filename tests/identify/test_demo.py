@@ -7,8 +7,8 @@ import json
 
 import pytest
 
+from servopneu.datasets.demo import run_demo
 from servopneu.identify.cli import main
-from servopneu.identify.demo import run_demo
 from servopneu.plant import Bundle
 
 # issue 9's tolerances on the LuGre parameters (relative)

@@ -81,7 +81,7 @@ def test_simulate_rig_option_is_synthetic_rig(capsys, tmp_path):
 
 def test_simulation_as_data_and_text(simulated):
     """The command prints format_simulation(simulate_dataset(...)): the same numbers from Python."""
-    from servopneu.identify.simulate import TrackingResult, tracking_results
+    from servopneu.datasets.simulate import TrackingResult, tracking_results
 
     _, out, text = simulated
     paths = sorted(out.glob("tracking-*.mcap"))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from servopneu.identify import ControllerSettings, RigFileError, load_rig_file
+from servopneu.identify import ControllerSettings, RigFileError, load_rig_file, resolve_rig
 from servopneu.identify.logs.rigfile import SignalSpec
 from servopneu.plant.errors import InputError
 from servopneu.plant.rig import RigGeometry
@@ -78,7 +78,7 @@ def error(tmp_path, text) -> str:
 
 def test_design_example(tmp_path):
     rf = load(tmp_path, DESIGN_EXAMPLE)
-    assert rf.rig == RigGeometry(piston_area=4.19e-4, stroke=1.0, dead_volume_1=1.96e-6, dead_volume_2=4.91e-6,
+    assert resolve_rig(rf, purpose="the test").geometry == RigGeometry(piston_area=4.19e-4, stroke=1.0, dead_volume_1=1.96e-6, dead_volume_2=4.91e-6,
                                  moving_mass=2.9, supply_pressure=7.0e5, temperature=293.15)
     assert set(rf.signals) == {"y", "p1", "p2", "u"}
     y = rf.signals["y"]
@@ -102,7 +102,7 @@ def test_empty_file_gives_no_rig_and_no_mapping(tmp_path):
     rf = load(tmp_path, "# nothing\n")
     assert rf.rig_values == {} and rf.signals == {} and rf.controller is None
     with pytest.raises(RigFileError, match=r"rig\.toml: \[rig\] has no piston_area"):
-        _ = rf.rig  # nothing filled in from the paper's rig
+        resolve_rig(rf, purpose="the test")  # nothing filled in from the paper's rig
 
 
 def test_controller_settings_match_the_cascade_controller(tmp_path):
@@ -117,7 +117,7 @@ def test_a_partial_rig_is_what_it_states_and_the_controller_takes_its_defaults(t
     rf = load(tmp_path, "[rig]\nstroke = 0.5\n[controller]\nKD = 55\nfriction_compensation = false\n")
     assert dict(rf.rig_values) == {"stroke": 0.5}
     with pytest.raises(RigFileError, match=r"\[rig\] has no piston_area: the piston area A \[m\^2\]"):
-        _ = rf.rig
+        resolve_rig(rf, purpose="the test")
     assert rf.controller.KD == 55.0 and rf.controller.Kp == 150.0 and rf.controller.friction_compensation is False
 
 

@@ -3,7 +3,7 @@ that the plan identifies the rig before a lab spends a day on it.
 
 Valve steps run open loop with the piston clamped (``plant.simulate(clamp=True)``); motion, presliding
 and tracking runs under the cascade controller with the rig file's [controller] gains on the synthetic
-rig's nominal model (``SyntheticRig.controller_bundle``), as datasets.experiments does. The logs carry the
+rig's nominal model (``SyntheticRig.controller_bundle``), as :mod:`.experiments` does. The logs carry the
 signals the plan's rig file maps, on its topics and in its raw units, so ``identify ... --rig RIG`` reads
 them with the same rig file the plan was made from.
 """
@@ -20,14 +20,15 @@ import numpy as np
 import pandas as pd
 
 from servopneu.controller import CascadeController, closed_loop
-from servopneu.datasets import SyntheticRig
-from servopneu.datasets.experiments import SAMPLE_PERIOD, stream_seed
-from servopneu.datasets.logformat import ROS2_SIGNALS, write_ros2_log
+from servopneu.controller.loop import stream_seed
+from servopneu.identify.plan.plan import Plan, PlannedRun
+from servopneu.identify.plan.settings import EXPERIMENTS, PlanError
 from servopneu.plant import simulate
 from servopneu.plant.files import atomic_write_text
+from servopneu.plant.signals import SAMPLE_PERIOD
 
-from .plan import Plan, PlannedRun
-from .settings import EXPERIMENTS, PlanError
+from .logformat import ROS2_SIGNALS, write_ros2_log
+from .rigs import SyntheticRig
 
 
 def _int_seed(seq: np.random.SeedSequence) -> int:
@@ -36,7 +37,7 @@ def _int_seed(seq: np.random.SeedSequence) -> int:
 
 def rehearse_run(plan: Plan, run: PlannedRun, rig: SyntheticRig, seed: int = 0) -> pd.DataFrame:
     """One planned run on the synthetic rig: the logged frame (t [s], y [m], p1, p2, ps [Pa], u [V], and y_ref [m]
-    for closed-loop runs), noise from the stream named by the run (datasets.experiments.stream_seed).
+    for closed-loop runs), noise from the stream named by the run (:func:`~servopneu.controller.loop.stream_seed`).
 
     Parameters
     ----------
@@ -80,8 +81,8 @@ def run_rig_file(plan: Plan, run: PlannedRun) -> str:
     str : TOML
     """
     rf = plan.rig_file
-    lines = ["# rig file of one rehearsed run (servopneu.identify.plan.rehearsal)", "", "[rig]"]
-    lines += [f"{key} = {float(value)!r}" for key, value in rf.rig.to_dict().items()]
+    lines = ["# rig file of one rehearsed run (servopneu.datasets.rehearsal)", "", "[rig]"]
+    lines += [f"{key} = {float(value)!r}" for key, value in plan.rig.to_dict().items()]
     for name, spec in rf.signals.items():
         lines += ["", f"[signals.{name}]", f"topic = {json.dumps(spec.topic)}", f"field = {json.dumps(spec.field)}",
                   f"scale = {spec.scale!r}", f"offset = {spec.offset!r}", f"time = {json.dumps(spec.time)}"]
@@ -102,7 +103,7 @@ def rehearse(plan: Plan, rig: SyntheticRig, out_dir: str | os.PathLike[str], *, 
 
     Parameters
     ----------
-    plan : the plan (made from a rig file whose signals use the fields of datasets.logformat.ROS2_SIGNALS)
+    plan : the plan (made from a rig file whose signals use the fields of :data:`~servopneu.identify.logs.layout.ROS2_SIGNALS`)
     rig : the synthetic rig to run it on; out_dir : where the logs go (created)
     seed : master seed; only : experiments to run (default all the plan has)
 
@@ -120,7 +121,7 @@ def rehearse(plan: Plan, rig: SyntheticRig, out_dir: str | os.PathLike[str], *, 
     for name, spec in signals.items():
         if spec.field != ROS2_SIGNALS[name].field or spec.time != "log_time":
             raise PlanError(f"rehearse: [signals.{name}] field {spec.field!r} / time {spec.time!r}: expected field "
-                            f"{ROS2_SIGNALS[name].field!r} and log_time (the messages datasets.logformat writes)")
+                            f"{ROS2_SIGNALS[name].field!r} and log_time (the fields the rehearsal's ROS 2 logs carry)")
     wanted = EXPERIMENTS if only is None else tuple(only)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,175 @@
+"""``identify demo [--out DIR]``: the whole pipeline on the embedded default data set (issue 10).
+
+The synthetic paper rig's logs (:func:`~.dataset.default_dataset`, cached), then
+``identify valve`` on its clamped-piston logs, ``identify friction`` on its motion and presliding
+logs, both written into ``DIR/bundle.json``, then ``identify validate`` on its tracking logs into
+``DIR``; it prints the true against the identified parameters and the report's path.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: where the valve maps are compared: (chamber, pressure [Pa], command [V])
+VALVE_POINTS = ((1, 2.0e5, 5.0), (1, 5.0e5, 1.0), (1, 5.0e5, -5.0), (2, 2.0e5, -5.0), (2, 5.0e5, -1.0),
+                (2, 5.0e5, 5.0))
+
+
+def parameter_table(truth: Any, identified: Any) -> list[tuple[str, float, float, float | None, float | None, str]]:
+    """True against identified values: the six LuGre parameters and the valve's net mass flow at
+    :data:`VALVE_POINTS` (the maps are compared by what they predict, their families may differ).
+
+    Parameters
+    ----------
+    truth, identified : Bundle
+        The data set's truth and the identified bundle (valve and friction sections).
+
+    Returns
+    -------
+    list of tuple
+        (name, true, identified, error [%], stderr or None, unit).
+    """
+    rows = []
+    for name, p in identified.friction.parameters().items():
+        true = float(getattr(truth.friction, name))
+        rows.append((name, true, p.value, 100.0 * (p.value - true) / true if true else None, p.stderr, p.unit))
+    for chamber, p, u in VALVE_POINTS:
+        true = float(truth.valve.mass_flow(chamber, p, u))
+        found = float(identified.valve.mass_flow(chamber, p, u))
+        rows.append((f"q{chamber}(p={p / 1e5:g} bar, u={u:+g} V)", 1e3 * true, 1e3 * found,
+                     100.0 * (found - true) / abs(true) if true else None, None, "g/s"))
+    return rows
+
+
+def format_table(rows: list[tuple[str, float, float, float | None, float | None, str]]) -> list[str]:
+    """The table as text lines.
+
+    Parameters
+    ----------
+    rows : list of tuple
+        From :func:`parameter_table`.
+
+    Returns
+    -------
+    list of str
+        A header and one aligned line per row (error in %, stderr or '–').
+    """
+    lines = [f"{'parameter':28s} {'true':>11s} {'identified':>11s} {'error':>8s} {'± stderr':>10s}  unit"]
+    for name, true, found, err, se, unit in rows:
+        err_s = f"{err:+.1f} %" if err is not None and np.isfinite(err) else "–"
+        se_s = f"{se:.3g}" if se is not None and np.isfinite(se) else "–"
+        lines.append(f"{name:28s} {true:11.4g} {found:11.4g} {err_s:>8s} {se_s:>10s}  {unit}")
+    return lines
+
+
+def run_demo(out_dir: str | Path = "servopneu-demo", progress: Callable[[str], None] = print, *,
+             force: bool = False) -> dict[str, Any]:
+    """Run the embedded default end to end.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Folder for ``bundle.json`` and the validation's files.
+    progress : callable
+        Called with one line per stage.
+    force : bool
+        Replace a ``bundle.json`` of another rig in ``out_dir`` (refused otherwise, before any work).
+
+    Returns
+    -------
+    dict
+        ``bundle`` (path), ``truth`` (the data set's truth.json), ``validation``
+        (:class:`~servopneu.identify.validate.Validation`), ``table`` (rows of :func:`parameter_table`),
+        ``written`` (the validation's files).
+    """
+    from servopneu.identify.friction import identify_friction
+    from servopneu.identify.outputs import demo_replacement
+    from servopneu.identify.validate import validate_bundle, write_outputs
+    from servopneu.identify.valve import identify_valve, write_valve_bundle
+    from servopneu.plant import Bundle, write_bundle_section
+
+    from .dataset import default_dataset
+    from .rigs import get_rig
+
+    out = Path(out_dir)
+    for line in demo_replacement(out, get_rig("paper").truth.rig, force=force):
+        progress(line)
+    out.mkdir(parents=True, exist_ok=True)
+    clock = time.perf_counter()
+
+    def say(line: str) -> None:
+        progress(f"[{time.perf_counter() - clock:5.1f} s] {line}")
+
+    say("default data set (the paper's rig, synthetic; cached after the first run)")
+    manifest = default_dataset()
+    bundle_path = out / "bundle.json"
+    # a fresh bundle each run, built beside the old one and renamed over it only when both sections are in
+    building = out / f".bundle.json.{os.getpid()}.partial"
+    building.unlink(missing_ok=True)
+    try:
+        say(f"identify valve: {len(manifest.paths('valve-step'))} clamped-piston logs")
+        valve = identify_valve(manifest.paths("valve-step"))
+        write_valve_bundle(valve, building)
+        motion = manifest.paths("motion") + manifest.paths("presliding")
+        say(f"identify friction: {len(motion)} motion and presliding logs")
+        friction = identify_friction(motion, bundle=building)
+        write_bundle_section(building, "friction", friction.friction, rig=friction.rig, source="identify friction",
+                             logs=[e for e in friction.logs if e.get("sha256")])
+        os.replace(building, bundle_path)
+    finally:
+        building.unlink(missing_ok=True)
+    say(f"identify validate: {len(manifest.paths('tracking'))} tracking logs")
+    validation = validate_bundle(manifest.paths("tracking"), bundle_path)
+    written = write_outputs(validation, out)
+    table = parameter_table(Bundle.load(manifest.truth_path), Bundle.load(bundle_path))
+    say("done")
+    return {"bundle": bundle_path, "truth": manifest.truth_path, "validation": validation, "table": table,
+            "written": written}
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    """Add the demo's arguments.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The ``demo`` subcommand's parser: ``--out DIR``.
+    """
+    from servopneu.identify.outputs import output_folder
+
+    parser.add_argument("--out", default="servopneu-demo", metavar="DIR", type=output_folder,
+                        help="folder for bundle.json and the validation report (default servopneu-demo)")
+    parser.add_argument("--force", action="store_true",
+                        help="replace a bundle.json of another rig in DIR (without it: refused)")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the demo and print the table and the report's path.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed ``--out``.
+
+    Returns
+    -------
+    int
+        Exit status 0 (bad input raises an InputError, which the command turns into status 2).
+    """
+    result = run_demo(args.out, force=args.force)
+    print()
+    for line in format_table(result["table"]):
+        print(line)
+    print()
+    for line in result["validation"].summary():
+        print(line)
+    print(f"bundle: {result['bundle']}")
+    print(f"report: {result['written']['report']}")
+    return 0
