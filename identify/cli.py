@@ -1,4 +1,4 @@
-"""The ``identify`` command (DESIGN.md, "The command").
+"""The ``identify`` command (docs/reference/cli.md).
 
 Subcommands live in :data:`SUBCOMMANDS`: name -> (help, configure(parser), run(args) -> exit
 status), most of them a module with those two functions named by its full name (``simulate`` and

@@ -1,4 +1,4 @@
-"""Architecture rules of DESIGN.md, checked on the sources.
+"""Architecture rules of docs/reference/api/index.md, checked on the sources.
 
 - Dependencies point one way: plant <- controller <- identify, and datasets (the synthetic rigs and
   what runs on them: ``identify simulate``, ``identify demo``, a plan's rehearsal) on top of all
