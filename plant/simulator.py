@@ -25,9 +25,6 @@ if TYPE_CHECKING:
 #: Default internal step of the full plant [s]; see the step-halving test in tests/plant/test_simulate.py.
 DEFAULT_MAX_STEP = 5e-4
 
-PLANT_COLUMNS = ("t", "y", "v", "p1", "p2", "z", "u")
-MECHANICS_COLUMNS = ("t", "y", "v", "z", "friction")
-
 
 def _positive(name: str, value: Any, unit: str) -> float:
     return check_number(name, value, unit, lower=0.0, lower_open=True)

@@ -35,8 +35,6 @@ if TYPE_CHECKING:
 #: the LuGre parameters of a row, with the unit of their column
 FRICTION_COLUMNS = (("sigma0", "N/m"), ("sigma1", "N s/m"), ("sigma2", "N s/m"), ("Fc", "N"), ("Fs", "N"),
                     ("vs", "m/s"))
-#: status of a rig: every step it had logs for done; bad input (exit 2); a bug (exit 1)
-STATUSES = ("ok", "failed", "error")
 BATCH_FORMAT = "servopneu.batch/1"
 _QUIET = (DeprecationWarning, PendingDeprecationWarning, ResourceWarning)
 

@@ -112,10 +112,6 @@ class Export:
         """The C file."""
         return self.directory / SOURCE
 
-    def raw_command(self, u: float) -> float:
-        """u [V] in the rig file's raw command units: (u - offset) / scale, as the C computes it."""
-        return (u - self.raw_offset) / self.raw_scale
-
 
 def c_double(value: float, name: str) -> str:
     """A C double literal that reads back as ``value`` exactly (Python's shortest round-trip repr).

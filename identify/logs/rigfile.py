@@ -97,11 +97,6 @@ class RigFile:
     path: Path | None = None
     sections: frozenset[str] = frozenset()
 
-    @property
-    def rig_keys(self) -> frozenset[str]:
-        """The keys the file's ``[rig]`` gives."""
-        return frozenset(self.rig_values)
-
 
 def load_rig_file(path: str | os.PathLike[str]) -> RigFile:
     """Read and validate a rig file (TOML, docs/reference/rig-file.md).

@@ -26,7 +26,6 @@ from servopneu.plant.signals import SAMPLE_PERIOD
 from . import motion, valve
 from .settings import EXPERIMENTS, READER, PlanError, PlanSettings
 
-REFERENCE_COLUMNS = ("t", "y_ref", "v_ref", "a_ref", "j_ref")
 _KIND = MappingProxyType({"valve": "valve-step", "motion": "motion", "presliding": "presliding", "tracking": "tracking"})
 
 

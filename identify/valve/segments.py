@@ -12,7 +12,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from servopneu.plant.errors import InputError
 
@@ -218,18 +217,3 @@ def active_range(dp_dt_smooth: np.ndarray, start: int, stop: int, threshold: flo
         return None
     last = int(np.flatnonzero(seg)[-1])
     return start, start + last + 1
-
-
-def steps_table(steps: list[Step], names: list[str]) -> pd.DataFrame:
-    """One row per step.
-
-    Parameters
-    ----------
-    steps : the steps; names : log names by index
-
-    Returns
-    -------
-    DataFrame : log, t0, t1 [s], u [V], used, reason
-    """
-    return pd.DataFrame([{"log": names[s.log], "t0": s.t0, "t1": s.t1, "u": s.u, "used": s.used, "reason": s.reason}
-                         for s in steps])
