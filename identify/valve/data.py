@@ -34,7 +34,7 @@ class Settings:
 
     window : differentiator window [s]; polyorder : its polynomial degree; response : time skipped
     after each command change for the valve's response [s]; settle_factor : a chamber counts as
-    settled when its smoothed |dp/dt| falls below this many times the dp/dt noise;
+    settled when its smoothed ``|dp/dt|`` falls below this many times the dp/dt noise;
     polytropic_exponent : r of q = V/(r R T) dp/dt (None: the rig's heat capacity ratio, the
     paper's adiabatic r); degrees : candidate degrees of the pressure polynomial; iso_m : the ISO
     subsonic index m (held unless fit_iso_m); pressure_spacing : points of a step are taken evenly
