@@ -33,6 +33,7 @@ import numpy as np
 from servopneu.plant.bundle import software_version
 from servopneu.plant.errors import InputError
 from servopneu.plant.files import atomic_write_text, sha256_file
+from servopneu.plant.json_values import json_ready
 
 from . import logformat
 from .experiments import Run, motion_runs, presliding_runs, stream_seed, tracking_runs, valve_steps
@@ -63,16 +64,6 @@ QUICK_SETTINGS: Mapping[str, Mapping[str, Any]] = MappingProxyType({
     "presliding": MappingProxyType({"amplitudes": (0.01,), "frequencies": (0.5,), "cycles": 2.0, "lead": 0.5}),
     "tracking": MappingProxyType({"duration": 8.0}),
 })
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, Mapping):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
 
 
 @dataclass(frozen=True)
@@ -145,7 +136,7 @@ class DatasetManifest:
     def __post_init__(self) -> None:
         object.__setattr__(self, "directory", Path(self.directory))
         object.__setattr__(self, "experiments", tuple(self.experiments))
-        object.__setattr__(self, "settings", _jsonable(self.settings))  # as JSON has it: lists, not tuples
+        object.__setattr__(self, "settings", json_ready(self.settings, "settings"))  # as JSON has it: lists, not tuples
         object.__setattr__(self, "files", tuple(self.files))
 
     def paths(self, kind: str | None = None) -> list[Path]:
@@ -183,7 +174,7 @@ class DatasetManifest:
         """
         return {"format": MANIFEST_FORMAT, "software": self.software, "generator": self.generator, "rig": self.rig,
                 "seed": self.seed, "experiments": list(self.experiments), "log_format": self.log_format,
-                "quick": self.quick, "settings": _jsonable(self.settings)}
+                "quick": self.quick, "settings": json_ready(self.settings, "settings")}
 
     def to_dict(self) -> dict[str, Any]:
         """The content of ``manifest.json``.
@@ -288,7 +279,7 @@ def _write_run(run: Run, directory: Path, log_format: str, seed: int, rig_geomet
         atomic_write_text(rig_path, logformat.ros2_rig_toml(signals, rig=rig_geometry,
                                                             controller=run.experiment.get("controller")))
         exp_path = directory / f"{run.name}.experiment.json"
-        atomic_write_text(exp_path, json.dumps(_jsonable(run.experiment), indent=1, allow_nan=False) + "\n")
+        atomic_write_text(exp_path, json.dumps(json_ready(run.experiment, f"{run.name}: experiment"), indent=1, allow_nan=False) + "\n")
         sidecars = [rig_path.name, sha256_file(rig_path), exp_path.name, sha256_file(exp_path)]
     return DatasetFile(path.name, run.experiment["kind"], sha256_file(path), path.stat().st_size,
                        round(run.duration, 9), len(run.frame), *sidecars)

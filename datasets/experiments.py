@@ -37,6 +37,7 @@ from servopneu.controller import CascadeController, Reference, closed_loop
 from servopneu.controller.references import StepTrain, make_reference, smooth_step
 from servopneu.plant import simulate
 from servopneu.plant.errors import InputError
+from servopneu.plant.json_values import json_ready
 from servopneu.plant.parameters import check_number
 from servopneu.plant.simulator import DEFAULT_MAX_STEP
 
@@ -355,11 +356,6 @@ def valve_steps(
 
 # --- closed-loop experiments ----------------------------------------------------------------------
 
-def _finite(record: dict[str, Any]) -> dict[str, Any]:
-    """Non-finite floats -> None (the log's JSON metadata refuses NaN and infinity)."""
-    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in record.items()}
-
-
 def _closed_loop_run(rig: SyntheticRig, name: str, kind: str, reference: Reference, t_end: float,
                      compensation: bool, seed: int, index: int, y0: float | None = None,
                      max_step: float = DEFAULT_MAX_STEP, **parameters: Any) -> Run:
@@ -383,7 +379,7 @@ def _closed_loop_run(rig: SyntheticRig, name: str, kind: str, reference: Referen
     model.pop("provenance", None)
     experiment = _record(rig, kind, seed, index, reference=reference.name, duration=float(t_end), **parameters,
                          controller=controller.settings(), controller_model=model,
-                         stability=_finite(asdict(controller.stability(v_max))))
+                         stability=json_ready(asdict(controller.stability(v_max)), "stability"))
     truth = result[["t", "y", "v", "p1", "p2", "z", "u", "friction", "y_ref", "v_ref", "F_hat"]].copy()
     return Run(name, logged, experiment, truth)
 

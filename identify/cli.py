@@ -111,7 +111,7 @@ def _run_inspect(args: argparse.Namespace) -> int:
 
     # --json: every log gets an entry, a log that cannot be read one with its error as problem
     report = inspect_logs(args.logs, args.rig, salvage=args.salvage, check=args.check, keep_going=args.json)
-    print(json.dumps(report.document(), indent=2) if args.json else report)
+    print(json.dumps(report.document(), indent=2, allow_nan=False) if args.json else report)
     if report.problems:
         # the report is on stdout; the exit status lets scripts stop on an unusable log
         from .logs.errors import escape_control

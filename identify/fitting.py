@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from servopneu.plant.errors import InputError
+from servopneu.plant.json_values import json_ready
 from servopneu.plant.parameters import Bounds, Parameter, check_number, unknown_key_message
 
 from .covariance import CENTRAL_STEP, RESOLVED_RTOL, STEP_FACTORS, Jacobian, least_squares_covariance, resolved_jacobian
@@ -168,14 +169,10 @@ class FitResult:
             "covariance": cov,
             "statistics": {"points": int(self.ndata), "residual_rms": self.residual_rms,
                            "residual_unit": residual_unit, "fit_percent": fit_percent,
-                           "aic": _finite_or_none(self.aic), "bic": _finite_or_none(self.bic)},
+                           "aic": json_ready(self.aic), "bic": json_ready(self.bic)},
             "data": list(data),
             "warnings": list(self.warnings),
         }
-
-
-def _finite_or_none(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
 
 
 def _check_parameters(parameters: Sequence[Parameter], fixed: Sequence[str],

@@ -40,6 +40,7 @@ if TYPE_CHECKING:  # static checkers and IDEs see the eager imports
         steady_state_friction,
         stribeck,
     )
+    from .json_values import json_ready  # noqa: F401
     from .parameters import Bounds, Parameter  # noqa: F401
     from .rig import P_ATM, RHO0, T0, RigGeometry  # noqa: F401
     from .simulator import DEFAULT_MAX_STEP, simulate, simulate_mechanics  # noqa: F401
@@ -55,6 +56,7 @@ _LAZY = MappingProxyType({
     "atomic_write_text": ".files",
     "sha256_file": ".files",
     "FitRecord": ".fitrecord",
+    "json_ready": ".json_values",
     "pressure_rates": ".chambers",
     "AccuracyWarning": ".errors",
     "BundleError": ".errors",

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from servopneu.plant.errors import InputError
+from servopneu.plant.json_values import json_ready
 
 from ..errors import UsageError
 from .manifest import STEPS, Manifest, RigEntry, load_manifest
@@ -102,14 +103,6 @@ class RigResult:
                 "report": self.report, "seconds": self.seconds}
 
 
-def _finite(x: Any) -> float | None:
-    try:
-        value = float(x)
-    except (TypeError, ValueError):
-        return None
-    return value if math.isfinite(value) else None
-
-
 def _one_line(exc: BaseException) -> str:
     if isinstance(exc, OSError):
         where = f"{exc.filename}: " if exc.filename else ""
@@ -121,13 +114,13 @@ def _validation_values(validation: Any) -> dict[str, Any]:
     logs = [log.metrics for log in validation.logs]
 
     def quadratic_mean(key: str) -> float | None:
-        values = [_finite(m["tracking"][key]["rms_m"]) for m in logs]
+        values = [json_ready(m["tracking"][key]["rms_m"]) for m in logs]
         values = [v for v in values if v is not None]
         return math.sqrt(sum(v * v for v in values) / len(values)) if values else None
 
     out: dict[str, Any] = {"tracking_rms_log": quadratic_mean("logged"), "tracking_rms_sim": quadratic_mean("simulated")}
     for s in ("y", "p1", "p2"):
-        values = [v for m in logs if (v := _finite(m["signals"][s]["fit_percent"])) is not None]
+        values = [v for m in logs if (v := json_ready(m["signals"][s]["fit_percent"])) is not None]
         out[f"fit_{s}"] = sum(values) / len(values) if values else None
     out.update(validated_logs=len(logs), skipped_logs=len(validation.skipped))
     return out
@@ -163,7 +156,7 @@ def _calibrate(task: RigTask, done: list[str], values: dict[str, Any], extra: li
             valve = identify_valve(list(rig.logs["valve"]), rig.rig, bundle=building)
             write_valve_bundle(valve, building)
             values.update(valve_family=valve.family,
-                          valve_fit_percent=_finite(valve.record.get("statistics", {}).get("fit_percent")))
+                          valve_fit_percent=json_ready(valve.record.get("statistics", {}).get("fit_percent")))
             extra += valve.warnings
             done.append("valve")
         if "friction" in steps:
@@ -171,8 +164,8 @@ def _calibrate(task: RigTask, done: list[str], values: dict[str, Any], extra: li
             write_bundle_section(building, "friction", fit.friction, rig=fit.rig, source="identify friction",
                                  logs=[dict(e) for e in fit.logs if e.get("sha256")])
             for name, _ in FRICTION_COLUMNS:
-                values[name] = _finite(getattr(fit.friction, name))
-                values[f"{name}_stderr"] = _finite(fit.friction.stderr.get(name))
+                values[name] = json_ready(getattr(fit.friction, name))
+                values[f"{name}_stderr"] = json_ready(fit.friction.stderr.get(name))
             extra += fit.warnings
             done.append("friction")
         validation = None
@@ -294,8 +287,8 @@ class BatchResult:
         dict
             ``format`` (``servopneu.batch/1``), ``manifest``, ``settings``, ``rigs`` ([RigResult.to_dict()]).
         """
-        return {"format": BATCH_FORMAT, "manifest": self.manifest, "settings": dict(self.settings),
-                "rigs": [r.to_dict() for r in self.rigs]}
+        return json_ready({"format": BATCH_FORMAT, "manifest": self.manifest, "settings": dict(self.settings),
+                           "rigs": [r.to_dict() for r in self.rigs]}, "batch")
 
     def summary(self) -> list[str]:
         """The terminal table, then per rig its failure and warnings.

@@ -18,6 +18,7 @@ from types import MappingProxyType
 from typing import Any
 
 from servopneu.plant.errors import InputError
+from servopneu.plant.json_values import json_ready
 
 from .decode import DECODER_ERRORS, make_decoder, stamp_ns
 from .errors import LogError, LogWarning, escape_control
@@ -151,9 +152,10 @@ class Report(str):
             ``schema`` is None (null) for a schemaless channel, ``path`` as given; one entry
             per topic (its channels counted together); ``undecodable`` says why a topic's
             messages cannot be decoded (None: nothing known against them); ``warnings`` what
-            the reader found amiss (a count that differs from a bag's metadata.yaml).
+            the reader found amiss (a count that differs from a bag's metadata.yaml); JSON values
+            only (:func:`~servopneu.plant.json_values.json_ready`).
         """
-        return {"format": JSON_FORMAT, "logs": [dict(log) for log in self.logs]}
+        return json_ready({"format": JSON_FORMAT, "logs": [dict(log) for log in self.logs]}, "inspect")
 
 
 def _topics_json(overview: Overview) -> list[dict[str, Any]]:

@@ -20,6 +20,7 @@ import numpy as np
 
 from servopneu.datasets.logformat import DEFAULT_START_NS, ROS2_SIGNALS, write_ros2_log
 from servopneu.plant.files import atomic_write_text
+from servopneu.plant.json_values import json_ready
 
 from .float64mcap import write_float64_topics
 from .plan import Plan, PlannedRun
@@ -213,7 +214,7 @@ def write_plan(plan: Plan, out_dir: str | os.PathLike[str]) -> list[Path]:
     paths: list[Path] = []
     for run in plan.runs:
         paths += write_run(plan, run, out)
-    paths.append(atomic_write_text(out / "plan.json", json.dumps(plan_record(plan), indent=1, allow_nan=False) + "\n"))
+    paths.append(atomic_write_text(out / "plan.json", json.dumps(json_ready(plan_record(plan), "plan"), indent=1, allow_nan=False) + "\n"))
     paths.append(atomic_write_text(out / "plan.md", plan_markdown(plan) + "\n"))
     return paths
 

@@ -26,6 +26,7 @@ from servopneu.controller.settings import ControllerSettings
 from servopneu.plant import Bundle
 from servopneu.plant.errors import InputError
 from servopneu.plant.files import sha256_file
+from servopneu.plant.json_values import json_ready
 from servopneu.plant.parameters import check_number
 
 from .. import metrics
@@ -191,15 +192,17 @@ class Validation:
             change: [{replay, tracking_rms_m}]), noise (position_m, pressure_pa, command_v,
             command_replayed_v), verdict ({status, measures, reasons}: :func:`.verdict.judge`), warnings; ``monte_carlo``
             with a Monte Carlo, :func:`.montecarlo.summarise`),
-            ``skipped`` ([{path, reason}]), ``warnings``.
+            ``skipped`` ([{path, reason}]), ``warnings``; JSON values only
+            (:func:`~servopneu.plant.json_values.json_ready`: a number not computed is None).
         """
-        return {"format": "servopneu.validate/1",
-                "bundle": {"source": self.bundle_source, "provenance": dict(self.bundle.provenance),
-                           "valve_model": self.bundle.valve.to_dict().get("model") if self.bundle.valve else None},
-                "settings": dict(self.settings),
-                "logs": [dict(log.metrics, warnings=list(log.warnings)) for log in self.logs],
-                "skipped": [{"path": s.path, "reason": s.reason} for s in self.skipped],
-                "warnings": list(self.warnings)}
+        return json_ready({
+            "format": "servopneu.validate/1",
+            "bundle": {"source": self.bundle_source, "provenance": dict(self.bundle.provenance),
+                       "valve_model": self.bundle.valve.to_dict().get("model") if self.bundle.valve else None},
+            "settings": dict(self.settings),
+            "logs": [dict(log.metrics, warnings=list(log.warnings)) for log in self.logs],
+            "skipped": [{"path": s.path, "reason": s.reason} for s in self.skipped],
+            "warnings": list(self.warnings)}, "metrics")
 
     def summary(self) -> list[str]:
         """What the command prints: one line per log, then the skipped logs and the warnings.

@@ -22,6 +22,7 @@ import numpy as np
 from servopneu.plant import Bundle
 from servopneu.plant.files import atomic_write_text
 from servopneu.plant.fitrecord import FitRecord, is_record
+from servopneu.plant.json_values import json_ready
 
 from . import verdict as vd
 from .core import LogValidation, Validation, ValidationError
@@ -38,23 +39,6 @@ code{background:#f5f5f5}.scroll{overflow-x:auto;max-width:100%}details{margin:.6
 .verdict{border:1px solid #ccc;border-radius:4px;padding:.2em 1em;margin:1em 0}.verdict h3{margin:.4em 0}
 td.n,th.n{white-space:nowrap}
 """
-
-def _jsonable(value: Any) -> Any:
-    """Plain JSON values: numpy scalars to Python, non-finite floats to None (JSON has no NaN)."""
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, (np.bool_, bool)):
-        return bool(value)
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return float(value) if math.isfinite(float(value)) else None
-    if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
-    return value
-
 
 def _png(fig: Any) -> str:
     """An <img> with the figure as a PNG data URI (the figure is closed)."""
@@ -320,7 +304,7 @@ def _bundle_section(bundle: Bundle, source: str) -> str:
             parts.append(f"<p>{section}: no fit record (not identified from logs; no uncertainties).</p>")
             continue
         if not is_record(fit):
-            parts.append(f"<p>{section}: note: <code>{_e(json.dumps(_jsonable(dict(fit)))[:400])}</code></p>")
+            parts.append(f"<p>{section}: note: <code>{_e(json.dumps(json_ready(dict(fit)))[:400])}</code></p>")
             continue
         record = FitRecord.from_dict(fit, f"{section}.fit")
         if section == "valve":
@@ -508,6 +492,6 @@ def write_outputs(validation: Validation, out_dir: str | os.PathLike[str]) -> di
         written[log.name] = atomic_write_text(out / f"{log.name}.csv",
                                               log.series.to_csv(index=False, float_format="%.9g", lineterminator="\n"))
     written["metrics"] = atomic_write_text(out / "metrics.json",
-                                           json.dumps(_jsonable(validation.to_dict()), indent=1, allow_nan=False) + "\n")
+                                           json.dumps(validation.to_dict(), indent=1, allow_nan=False) + "\n")
     written["report"] = atomic_write_text(out / "report.html", page)
     return written

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
+from servopneu.plant.json_values import json_ready
 from servopneu.plant.valve import PATHS
 
 from ..metrics import fit_percent
@@ -21,23 +22,6 @@ if TYPE_CHECKING:  # pragma: no cover
     from .pipeline import ValveFit
 
 _PATH_KEY = MappingProxyType({PATHS[i]: key for key, i in PATH_OF.items()})
-
-
-def _clean(obj: Any) -> Any:
-    """JSON-ready: numpy scalars to Python, non-finite floats to None, tuples to lists."""
-    if isinstance(obj, Mapping):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return [_clean(v) for v in obj.tolist()]
-    if isinstance(obj, (np.floating, float)):
-        return float(obj) if math.isfinite(float(obj)) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
 
 
 def path_fit_percent(points: pd.DataFrame) -> dict[str, float | None]:
@@ -179,9 +163,12 @@ def fit_record(fam: FamilyFit, families: Mapping[str, FamilyFit], logs: Sequence
     }
     if not data:  # frames given directly: no files to hash; keep the segments with the settings
         details["segments"] = [dict(s) for s in segments]
-    record = FitRecord(method=method, settings=_clean(details), parameters=_clean(parameters),
-                       covariance=_clean(covariance), statistics=_clean(stats[fam.family]), data=tuple(_clean(data)),
-                       families=_clean(stats), warnings=tuple(notes))
+    record = FitRecord(method=method, settings=json_ready(details, "valve.fit.settings"),
+                       parameters=json_ready(parameters, "valve.fit.parameters"),
+                       covariance=json_ready(covariance, "valve.fit.covariance"),
+                       statistics=json_ready(stats[fam.family], "valve.fit.statistics"),
+                       data=tuple(json_ready(data, "valve.fit.data")), families=json_ready(stats, "valve.fit.families"),
+                       warnings=tuple(notes))
     return record.to_dict()
 
 
