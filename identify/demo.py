@@ -89,9 +89,9 @@ def run_demo(out_dir: str | Path = "servopneu-demo", progress: Callable[[str], N
         :func:`parameter_table`), ``written`` (the validation's files).
     """
     from servopneu.datasets import default_dataset, get_rig
-    from servopneu.identify.friction import identify_friction
-    from servopneu.identify.valve import identify_valve, write_valve_bundle
-    from servopneu.plant import Bundle, write_bundle_section
+    from servopneu.identify.friction import identify_friction, write_friction
+    from servopneu.identify.valve import identify_valve, write_valve
+    from servopneu.plant import Bundle
 
     from .outputs import demo_replacement
     from .validate import validate_bundle, write_outputs
@@ -114,12 +114,11 @@ def run_demo(out_dir: str | Path = "servopneu-demo", progress: Callable[[str], N
     try:
         say(f"identify valve: {len(manifest.paths('valve-step'))} clamped-piston logs")
         valve = identify_valve(manifest.paths("valve-step"))
-        write_valve_bundle(valve, building)
+        write_valve(valve, building)
         motion = manifest.paths("motion") + manifest.paths("presliding")
         say(f"identify friction: {len(motion)} motion and presliding logs")
         friction = identify_friction(motion, bundle=building)
-        write_bundle_section(building, "friction", friction.friction, rig=friction.rig, source="identify friction",
-                             logs=[e for e in friction.logs if e.get("sha256")])
+        write_friction(friction, building)
         os.replace(building, bundle_path)
     finally:
         building.unlink(missing_ok=True)

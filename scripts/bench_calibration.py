@@ -37,18 +37,16 @@ def _manifest(folder: Path, logs: dict[str, list[Path]], rigs: int, tag: str) ->
 
 def _calibrate(logs: dict[str, list[Path]], out: Path) -> None:
     """The three pipelines in order, as ``identify demo`` runs them."""
-    from servopneu.identify.friction import identify_friction
+    from servopneu.identify.friction import identify_friction, write_friction
     from servopneu.identify.validate import validate_bundle, write_outputs
-    from servopneu.identify.valve import identify_valve, write_valve_bundle
-    from servopneu.plant import write_bundle_section
+    from servopneu.identify.valve import identify_valve, write_valve
 
     out.mkdir(parents=True, exist_ok=True)
     bundle = out / "bundle.json"
     bundle.unlink(missing_ok=True)
-    write_valve_bundle(identify_valve(logs["valve"]), bundle)
+    write_valve(identify_valve(logs["valve"]), bundle)
     friction = identify_friction(logs["friction"])
-    write_bundle_section(bundle, "friction", friction.friction, rig=friction.rig, source="identify friction",
-                         logs=[e for e in friction.logs if e.get("sha256")])
+    write_friction(friction, bundle)
     write_outputs(validate_bundle(logs["validate"], bundle), out)
 
 

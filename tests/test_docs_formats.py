@@ -211,16 +211,13 @@ def test_bundle_example_is_a_bundle_the_loader_reads(tmp_path):
 def identified_bundle(tmp_path_factory) -> Path:
     """The default data set's bundle as identify valve and identify friction write it (slow to make)."""
     from servopneu.datasets import default_dataset
-    from servopneu.identify.friction import identify_friction
-    from servopneu.identify.valve import identify_valve, write_valve_bundle
-    from servopneu.plant import write_bundle_section
+    from servopneu.identify.friction import identify_friction, write_friction
+    from servopneu.identify.valve import identify_valve, write_valve
 
     data = default_dataset()
     out = tmp_path_factory.mktemp("identified") / "bundle.json"
-    write_valve_bundle(identify_valve(data.paths("valve-step")), out)
-    fit = identify_friction(data.paths("motion") + data.paths("presliding"))
-    write_bundle_section(out, "friction", fit.friction, rig=fit.rig, source="identify friction",
-                         logs=[e for e in fit.logs if e.get("sha256")])
+    write_valve(identify_valve(data.paths("valve-step")), out)
+    write_friction(identify_friction(data.paths("motion") + data.paths("presliding")), out)
     return out
 
 

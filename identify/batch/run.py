@@ -133,11 +133,9 @@ def _copy_of(bundle: Path) -> Path:
 
 def _calibrate(task: RigTask, done: list[str], values: dict[str, Any], extra: list[str]) -> None:
     """Run the rig's steps; appends each finished step to ``done`` (the caller names the failing one)."""
-    from servopneu.plant import write_bundle_section
-
-    from ..friction import identify_friction
+    from ..friction import identify_friction, write_friction
     from ..validate import validate_bundle, write_outputs
-    from ..valve import identify_valve, write_valve_bundle
+    from ..valve import identify_valve, write_valve
 
     rig = task.rig
     steps = [s for s in task.steps if s in rig.logs]
@@ -154,15 +152,14 @@ def _calibrate(task: RigTask, done: list[str], values: dict[str, Any], extra: li
                 shutil.copymode(bundle, building)
         if "valve" in steps:
             valve = identify_valve(list(rig.logs["valve"]), rig.rig, bundle=building)
-            write_valve_bundle(valve, building)
+            write_valve(valve, building)
             values.update(valve_family=valve.family,
                           valve_fit_percent=json_ready(valve.record.get("statistics", {}).get("fit_percent")))
             extra += valve.warnings
             done.append("valve")
         if "friction" in steps:
             fit = identify_friction(list(rig.logs["friction"]), rig.rig, bundle=building)
-            write_bundle_section(building, "friction", fit.friction, rig=fit.rig, source="identify friction",
-                                 logs=[dict(e) for e in fit.logs if e.get("sha256")])
+            write_friction(fit, building)
             for name, _ in FRICTION_COLUMNS:
                 values[name] = json_ready(getattr(fit.friction, name))
                 values[f"{name}_stderr"] = json_ready(fit.friction.stderr.get(name))

@@ -13,8 +13,6 @@ import sys
 import warnings
 from pathlib import Path
 
-from servopneu.plant import write_bundle_section
-
 from ..cli import add_executor_arguments, add_log_arguments
 from ..outputs import bundle_output
 
@@ -38,6 +36,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run ``identify friction``; returns the exit status (InputError propagates: exit 2)."""
     from .pipeline import identify_friction
+    from .result import write_friction
 
     progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     fit = identify_friction(list(args.logs), args.rig, asymmetric=args.asymmetric, salvage=args.salvage,
@@ -51,7 +50,6 @@ def run(args: argparse.Namespace) -> int:
     if args.output:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # passivity is in the summary already
-            write_bundle_section(args.output, "friction", fit.friction, rig=fit.rig,
-                                 logs=[dict(r) for r in fit.logs if "sha256" in r], source="identify friction")
+            write_friction(fit, args.output)
         print(f"bundle: {args.output} (friction section)")
     return 0

@@ -35,7 +35,6 @@ import os
 import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Executor
-from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
@@ -44,12 +43,12 @@ import pandas as pd
 
 from servopneu.plant import LuGre, RigGeometry
 from servopneu.plant.errors import InputError
-from servopneu.plant.files import sha256_file
 from servopneu.plant.parameters import check_number
 
 from ..executor import map_tasks, open_executor
 from ..fitting import fit_least_squares
-from ..logs.reader import read_logs, split_rig
+from ..logs.provenance import load_logs
+from ..logs.reader import split_rig
 from ..logs.rig_resolution import ResolvedRig, resolve_rig
 from ..logs.rigfile import RigFile
 from .checks import check_motion_logs
@@ -106,24 +105,9 @@ def _quiet(_: str) -> None:
 def _load(logs: Sequence[Any], rig: Any, salvage: bool, bundle: Any
           ) -> tuple[list[tuple[str, pd.DataFrame, RigGeometry, dict[str, Any]]], ResolvedRig]:
     """(name, frame, geometry, log record) per log, and the resolved rig (one for all logs); paths are read
-    with :func:`read_logs`."""
-    if isinstance(logs, (str, os.PathLike, pd.DataFrame)):
-        logs = [logs]
-    if not logs:
-        raise InputError("logs: expected one or more motion logs, found none")
+    with :func:`~servopneu.identify.logs.provenance.load_logs`."""
     rigfile, geometry = split_rig(rig)
-    read = []
-    for k, item in enumerate(logs):
-        if isinstance(item, pd.DataFrame):
-            name = str(item.attrs.get("source", f"log[{k}]"))
-            frame, record = item, {"path": name}
-        elif isinstance(item, (str, os.PathLike)):
-            frame = read_logs(item, rigfile, salvage=salvage)
-            name = str(item)
-            record = {"path": name, "sha256": sha256_file(item)} if Path(item).is_file() else {"path": name}
-        else:
-            raise InputError(f"logs[{k}]: expected a log path or a DataFrame, found {type(item).__name__}")
-        read.append((name, frame, record))
+    read = [(e.name, e.frame, e.record) for e in load_logs(logs, rigfile, salvage=salvage, what="motion logs")]
     resolved = resolve_rig(geometry if geometry is not None else rigfile, [frame for _, frame, _ in read], bundle,
                            purpose="identify friction (F_a = A (p1 - p2) - M y'', eq. 12, and the bundle's rig)")
     return [(name, frame, resolved.geometry, record) for name, frame, record in read], resolved

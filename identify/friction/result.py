@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -133,6 +135,46 @@ class FrictionFit:
         for w in self.warnings:
             lines.append(f"  warning: {w}")
         return "\n".join(lines)
+
+    def write(self, path: str | os.PathLike[str]) -> Path:
+        """Write the friction section into the bundle at ``path`` (:func:`write_friction`).
+
+        Parameters
+        ----------
+        path : the bundle file
+
+        Returns
+        -------
+        Path : the bundle written
+        """
+        return write_friction(self, path)
+
+
+def write_friction(fit: FrictionFit, path: str | os.PathLike[str]) -> Path:
+    """Write the fit's friction section (and its rig) into the bundle at ``path``: created, or only the
+    friction section replaced, atomically and under the bundle's lock
+    (:func:`~servopneu.plant.bundle_section.write_bundle_section`); the logs read from files are its
+    provenance.
+
+    Parameters
+    ----------
+    fit : the result of :func:`~servopneu.identify.friction.identify_friction`
+    path : the bundle file
+
+    Returns
+    -------
+    Path : the bundle written
+
+    Raises
+    ------
+    BundleError
+        An existing bundle that cannot be read, or whose rig disagrees with the fit's.
+    """
+    from servopneu.plant import write_bundle_section
+
+    logs = [{"path": e["path"], "sha256": e["sha256"]} for e in fit.logs if e.get("sha256")]
+    return Path(write_bundle_section(path, "friction", fit.friction, rig=fit.rig, logs=logs,
+                                     source="identify friction"))
 
 
 def units_of(names: tuple[str, ...]) -> dict[str, str]:

@@ -25,12 +25,12 @@ import pandas as pd
 from servopneu.controller.settings import ControllerSettings
 from servopneu.plant import Bundle
 from servopneu.plant.errors import InputError
-from servopneu.plant.files import sha256_file
 from servopneu.plant.json_values import json_ready
 from servopneu.plant.parameters import check_number
 
 from .. import metrics
 from ..executor import check_jobs, dask_address, map_tasks, open_executor
+from ..logs.provenance import log_record
 from ..logs.reader import as_rig_file, read_log
 from ..logs.rig_resolution import resolve_rig
 from ..logs.rigfile import REQUIRED_SIGNALS, RigFile, load_rig_file
@@ -413,7 +413,7 @@ def _validate_one(path: Path, shown: str, frame: pd.DataFrame, bundle: Bundle, r
                            "p1_sim": simulated["p1"], "p2_log": s["p2"], "p2_sim": simulated["p2"], "u_log": s["u"],
                            "u_sim": simulated["u"]}, columns=list(CSV_COLUMNS))
     experiment = frame.attrs.get("experiment") or {}
-    record = {"path": shown, "name": path.stem, "sha256": sha256_file(path) if path.is_file() else None,
+    record = {**log_record(path, shown), "name": path.stem,
               "kind": experiment.get("kind"), "duration_s": float(t[-1] + dt),
               "dt_s": dt, "seed": seed, "reference": {"name": experiment.get("reference") or "logged y_ref",
                                                       **ref.as_dict()},

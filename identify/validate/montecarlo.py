@@ -35,11 +35,10 @@ from servopneu.datasets.experiments import stream_seed
 from servopneu.plant import Bundle
 from servopneu.plant.errors import BundleError, InputError
 from servopneu.plant.fitrecord import FitRecord, is_record
-from servopneu.plant.valve import PATHS, ISO6358Valve, PerondiGuenther, ValveModel
+from servopneu.plant.valve import ValveModel
+from servopneu.plant.valve_record import record_parameters, valve_from_record
 
 from .. import metrics
-from ..valve.paths import PATH_OF, build_opening
-from ..valve.perondi import bernstein_to_power
 from . import replay as rp
 
 #: accepted draws needed per attempt: more rejections than this many per run is an error
@@ -50,7 +49,6 @@ _PSD_RTOL = 1e-9
 BAND = (5.0, 95.0)
 #: stream of the parameter draws (one set of N plants for every log)
 PARAMETER_STREAM = "mc-parameters"
-_PATH_KEYS = {index: key for key, index in PATH_OF.items()}   # path index -> (chamber, sign)
 
 
 class MonteCarloError(InputError):
@@ -114,81 +112,6 @@ def _friction_section(bundle: Bundle) -> _Section:
     return _Section(names, nominal, _factor(matrix, "friction.fit.covariance"))
 
 
-def _valve_nominal(valve: ValveModel, record: FitRecord) -> dict[str, float]:
-    """The record's covariance names -> the values the section's map is built from (the path
-    details: the joint fit's values unless it fell back to the alternating solution)."""
-    paths = record.settings.get("paths") or {}
-    values: dict[str, float] = {}
-    for name in PATHS:
-        det = paths[name]
-        for u, a in zip(det["amplitudes_V"], det["openings"]):
-            values[f"{name}.opening_at_{u:g}V"] = float(a)
-        if valve.model == "perondi-guenther":
-            for j, c in enumerate(det["bernstein_coefficients"]):
-                values[f"{name}.bernstein_{j}"] = float(c)
-        else:
-            values.update({f"{name}.{k}": float(det[k]) for k in ("C", "b", "m")})
-    return values
-
-
-def _raw_dead_zone(amplitudes: np.ndarray, openings: np.ndarray) -> float | None:
-    """The line through the two smallest amplitudes' openings at zero opening [V] (unclipped;
-    ``identify.valve.paths.dead_zone_from_openings`` before its clip), None with one amplitude."""
-    if amplitudes.size < 2 or openings[1] <= openings[0]:
-        return None
-    return float(amplitudes[0] - openings[0] * (amplitudes[1] - amplitudes[0]) / (openings[1] - openings[0]))
-
-
-def build_valve(valve: ValveModel, record: FitRecord, values: Mapping[str, float]) -> ValveModel:
-    """The valve map of ``valve``'s family rebuilt from path parameters (as ``identify valve`` builds it).
-
-    Parameters
-    ----------
-    valve : ValveModel
-        The nominal section (family, conditions, command range).
-    record : FitRecord
-        Its fit record (per-path amplitudes, degrees).
-    values : mapping
-        ``<path>.bernstein_<j>`` [kg/s] or ``<path>.C`` [m^3/(s Pa)], ``.b``, ``.m`` [1], and
-        ``<path>.opening_at_<u>V`` [1].
-
-    Returns
-    -------
-    ValveModel
-
-    Raises
-    ------
-    BundleError
-        Values outside the physical bounds: an opening outside [0, 1] or not increasing with the
-        amplitude, a dead zone outside [0, smallest amplitude), a negative Bernstein coefficient
-        where the fit constrained them, a negative flow branch, an ISO parameter out of range.
-    """
-    paths = record.settings["paths"]
-    sides, branches, iso_paths = {}, [], {}
-    for index, name in enumerate(PATHS):
-        det = paths[name]
-        amps = np.array(det["amplitudes_V"], dtype=float)
-        openings = np.array([values[f"{name}.opening_at_{u:g}V"] for u in det["amplitudes_V"]])
-        if np.any(openings < 0.0) or np.any(openings > 1.0) or np.any(np.diff(openings) <= 0.0):
-            raise BundleError(f"valve.{name}: openings {openings.tolist()} not increasing within [0, 1]")
-        dz = _raw_dead_zone(amps, openings)
-        if dz is None or not 0.0 <= dz < amps[0]:
-            raise BundleError(f"valve.{name}: dead zone {dz} V outside [0, {amps[0]:g}) V")
-        sides[_PATH_KEYS[index]] = (dz, amps, openings)
-        if valve.model == "perondi-guenther":
-            coef = np.array([values[f"{name}.bernstein_{j}"] for j in range(len(det["bernstein_coefficients"]))])
-            if det.get("nonnegative_bernstein_constraint") and np.any(coef < 0.0):
-                raise BundleError(f"valve.{name}: negative Bernstein coefficient")
-            branches.append(tuple(float(c) for c in bernstein_to_power(coef)))
-        else:
-            iso_paths[name] = {k: float(values[f"{name}.{k}"]) for k in ("C", "b", "m")}
-    common = (build_opening(sides), valve.supply_pressure, valve.atmospheric_pressure, valve.supply_temperature,
-              valve.command_range)
-    if valve.model == "perondi-guenther":
-        return PerondiGuenther(*common, branches=tuple(branches))
-    return ISO6358Valve(*common, paths=iso_paths)
-
-
 def _same_map(a: ValveModel, b: ValveModel) -> bool:
     p = np.linspace(a.atmospheric_pressure, a.supply_pressure, 41)
     u = np.linspace(*a.command_range, 81)
@@ -205,9 +128,9 @@ def _valve_section(bundle: Bundle) -> tuple[_Section | None, FitRecord | None, s
     if record is None or record.covariance is None:
         return None, None, "the valve section has no fit covariance (not identified from logs): held at its values"
     try:
-        nominal = _valve_nominal(valve, record)
+        nominal = record_parameters(valve)
         names = tuple(record.covariance["parameters"])
-        rebuilt = build_valve(valve, record, nominal)
+        rebuilt = valve_from_record(valve)
     except (KeyError, TypeError, BundleError) as exc:
         return None, None, f"the valve record does not rebuild its map ({exc}): held at its values"
     if not _same_map(rebuilt, valve):
@@ -286,7 +209,6 @@ def draw_plants(bundle: Bundle, runs: int, covariance_scale: float, seed: int) -
     rng = np.random.default_rng(stream_seed(seed, PARAMETER_STREAM))
     root = np.sqrt(covariance_scale)
     base = light(bundle)
-    valve_nominal = _valve_nominal(bundle.valve, record) if record is not None else {}
     plants: list[Bundle] = []
     rejected = 0
     # scale 0 draws nothing: every plant is the bundle itself (bit for bit, not a rebuilt map)
@@ -305,9 +227,8 @@ def draw_plants(bundle: Bundle, runs: int, covariance_scale: float, seed: int) -
             fr = dataclasses.replace(base.friction, **values)
             plant = base.replace(friction=fr)
             if valve is not None and record is not None and z_v is not None:
-                nominal = dict(valve_nominal)
-                nominal.update(zip(valve.names, valve.nominal + root * (valve.factor @ z_v)))
-                plant = plant.replace(valve=build_valve(bundle.valve, record, nominal))
+                drawn = dict(zip(valve.names, valve.nominal + root * (valve.factor @ z_v)))
+                plant = plant.replace(valve=valve_from_record(bundle.valve, drawn))
         except BundleError:
             rejected += 1
             continue

@@ -2,7 +2,7 @@
 
 :func:`identify_valve` returns a :class:`ValveFit` (the fitted ValveModel, both families'
 statistics, the fit record, the segments, ``to_pandas()`` of the points, ``summary()``);
-:func:`write_valve_bundle` writes its section. Modules: segments (clamp, steps, noise), flow
+:func:`write_valve` writes its section (``write_valve_bundle``: the same). Modules: segments (clamp, steps, noise), flow
 (Savitzky-Golay dp/dt, q = V/(r R T) dp/dt), data (logs -> points), perondi / iso (per-path fits),
 families (both families through the fitting adapter), separability, report, plots, command.
 """
@@ -12,9 +12,11 @@ from __future__ import annotations
 from types import MappingProxyType
 from typing import Any
 
-__all__ = ["Settings", "ValveDataError", "ValveFit", "ValveWarning", "identify_valve", "write_valve_bundle"]
+__all__ = ["Settings", "ValveDataError", "ValveFit", "ValveWarning", "identify_valve", "write_valve",
+           "write_valve_bundle"]
 
-_WHERE = MappingProxyType({"identify_valve": "pipeline", "write_valve_bundle": "pipeline", "ValveFit": "pipeline",
+_WHERE = MappingProxyType({"identify_valve": "pipeline", "write_valve": "pipeline", "write_valve_bundle": "pipeline",
+          "ValveFit": "pipeline",
           "Settings": "data", "ValveWarning": "data", "ValveDataError": "segments"})
 
 

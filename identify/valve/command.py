@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     from servopneu.plant.errors import InputError
 
     from .data import ValveWarning
-    from .pipeline import identify_valve, write_valve_bundle
+    from .pipeline import identify_valve, write_valve
 
     with warnings.catch_warnings():
         # the summary lists them; do not print them twice
@@ -64,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"figure: {path}")
     if args.output:
         try:
-            path = write_valve_bundle(fit, args.output)
+            path = write_valve(fit, args.output)
         except OSError as exc:
             raise InputError(f"{args.output}: cannot write the bundle ({exc.strerror or exc})") from None
         print(f"valve section written to {path}")

@@ -17,11 +17,12 @@ from typing import Any
 import numpy as np
 
 from servopneu.plant.parameters import Bounds, Parameter
-from servopneu.plant.valve import PATHS, ISO6358Valve, PerondiGuenther, ValveModel
+from servopneu.plant.valve import PATHS, ValveModel
+from servopneu.plant.valve_record import valve_from_paths
 
 from ..fitting import FitResult, fit_least_squares
 from . import iso, perondi
-from .paths import PATH_OF, PathData, build_opening, dead_zone_from_openings, dead_zone_stderr, opening_curvature
+from .paths import PATH_OF, PathData, dead_zone_from_openings, dead_zone_stderr, opening_curvature
 
 FAMILIES = ("perondi-guenther", "iso6358")
 
@@ -164,15 +165,13 @@ def fit_families(paths: Mapping[tuple[int, int], PathData], conditions: Mapping[
     out = {}
     ordered = _path_order(paths)
     if "perondi-guenther" in families:
-        results, details, branches, sides, dzs = {}, {}, [], {}, {}
+        results, details, dzs = {}, {}, {}
         rss = n = k = 0
         for name, d in ordered:
             start = perondi.fit_path(d, degrees)
             res, coef, openings, scale = refine_pg(d, start)
             results[name] = res
-            branches.append(tuple(float(c) for c in perondi.bernstein_to_power(coef)))
             dz = dead_zone_from_openings(d.amplitudes, openings)
-            sides[(d.chamber, d.sign)] = (dz, d.amplitudes, openings)
             dzs[name] = dz
             r = float(np.sum(res.residual ** 2))
             rss, n, k = rss + r, n + res.ndata, k + res.nvarys
@@ -186,11 +185,10 @@ def fit_families(paths: Mapping[tuple[int, int], PathData], conditions: Mapping[
                              "openings": [float(a) for a in openings], "dead_zone_V": dz,
                              "dead_zone_stderr_V": dead_zone_stderr(d.amplitudes, openings, res.names, res.covariance),
                              "opening_curvature_percent": opening_curvature(d.amplitudes, openings)}
-        model = PerondiGuenther(build_opening(sides), conditions["supply_pressure"], conditions["atmospheric_pressure"],
-                                conditions["supply_temperature"], command_range, branches=tuple(branches))
+        model = valve_from_paths("perondi-guenther", details, conditions, command_range)
         out["perondi-guenther"] = FamilyFit("perondi-guenther", model, results, details, rss, n, k, dzs)
     if "iso6358" in families:
-        results, details, sides, dzs, iso_paths = {}, {}, {}, {}, {}
+        results, details, dzs, iso_paths = {}, {}, {}, {}
         rss = n = k = 0
         for name, d in ordered:
             start = iso.fit_path(d, m=iso_m, fit_m=fit_iso_m)
@@ -202,7 +200,6 @@ def fit_families(paths: Mapping[tuple[int, int], PathData], conditions: Mapping[
                                "b": Parameter(f"valve.paths.{name}.b", b, "1", stderr=se.get("b")),
                                "m": Parameter(f"valve.paths.{name}.m", m, "1", stderr=se.get("m"))}
             dz = dead_zone_from_openings(d.amplitudes, openings)
-            sides[(d.chamber, d.sign)] = (dz, d.amplitudes, openings)
             dzs[name] = dz
             r = float(np.sum(res.residual ** 2))
             rss, n, k = rss + r, n + res.ndata, k + res.nvarys
@@ -210,8 +207,9 @@ def fit_families(paths: Mapping[tuple[int, int], PathData], conditions: Mapping[
                              "openings": [float(a) for a in openings], "dead_zone_V": dz,
                              "dead_zone_stderr_V": dead_zone_stderr(d.amplitudes, openings, res.names, res.covariance),
                              "opening_curvature_percent": opening_curvature(d.amplitudes, openings)}
-        model = ISO6358Valve(build_opening(sides), conditions["supply_pressure"], conditions["atmospheric_pressure"],
-                             conditions["supply_temperature"], command_range, paths=iso_paths)
+        # the map's C, b, m carry their stderr (Parameters); the record keeps the values
+        model = valve_from_paths("iso6358", {name: {**details[name], **iso_paths[name]} for name in details},
+                                 conditions, command_range)
         out["iso6358"] = FamilyFit("iso6358", model, results, details, rss, n, k, dzs)
     return out
 

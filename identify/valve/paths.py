@@ -14,7 +14,8 @@ from types import MappingProxyType
 
 import numpy as np
 
-from servopneu.plant.valve import PATHS, Opening
+from servopneu.plant.valve import PATHS
+from servopneu.plant.valve_record import build_opening  # noqa: F401  (the opening of per-path dead zones and openings)
 
 #: path index of (chamber, sign of u), plant/valve_flow.py's chamber_path
 PATH_OF: Mapping[tuple[int, int], int] = MappingProxyType({(1, 1): 0, (1, -1): 1, (2, -1): 2, (2, 1): 3})
@@ -175,42 +176,3 @@ def dead_zone_stderr(amplitudes: np.ndarray, openings: np.ndarray, names: Sequen
     g = np.array([grad.get(n, 0.0) for n in names])
     var = float(g @ np.asarray(covariance) @ g)
     return float(np.sqrt(var)) if var >= 0 else None
-
-
-def build_opening(sides: dict[tuple[int, int], tuple[float, np.ndarray, np.ndarray]]) -> Opening:
-    """The plant's :class:`Opening` from per-path dead zones and openings.
-
-    One knot vector: +-dead zones and +-amplitudes of every path; each chamber's opening at a knot
-    is its own piecewise-linear curve through (dead zone, 0) and (amplitude, opening), made
-    monotone in |u| (a running maximum) and clipped to [0, 1].
-
-    Parameters
-    ----------
-    sides : (chamber, sign) -> (dead zone [V], amplitudes [V], openings [-])
-
-    Returns
-    -------
-    Opening
-    """
-    knots = {0.0}
-    for (_, sign), (dz, amps, _) in sides.items():
-        knots.update(sign * float(v) for v in (dz, *amps) if v > 0)
-    u = np.array(sorted(knots))
-    values = {}
-    for chamber in (1, 2):
-        a = np.zeros(u.size)
-        for sign in (1, -1):
-            if (chamber, sign) not in sides:
-                continue
-            dz, amps, op = sides[(chamber, sign)]
-            xs = np.concatenate([[dz], amps])
-            ys = np.clip(np.concatenate([[0.0], op]), 0.0, 1.0)
-            side = (u * sign) > 0
-            mag = np.abs(u[side])
-            a[side] = np.interp(mag, xs, ys, left=0.0)
-            # monotone away from the null (the bundle's rule); ascending |u| order on each side
-            idx = np.flatnonzero(side)
-            idx = idx[np.argsort(mag)]
-            a[idx] = np.maximum.accumulate(a[idx])
-        values[chamber] = a
-    return Opening(tuple(u), tuple(values[1]), tuple(values[2]))

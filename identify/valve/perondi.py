@@ -18,6 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import nnls
 
+from servopneu.plant.valve_record import bernstein_to_power
+
 from .paths import PathData
 
 _GRID = np.linspace(0.0, 1.0, 201)  # the plant's non-negativity grid (valve.py)
@@ -39,26 +41,6 @@ def bernstein(x: np.ndarray, degree: int) -> np.ndarray:
     j = np.arange(degree + 1)
     binom = np.array([math.comb(degree, k) for k in j], dtype=float)
     return binom * xc[:, None] ** j * (1.0 - xc[:, None]) ** (degree - j)
-
-
-def bernstein_to_power(b: Sequence[float]) -> np.ndarray:
-    """Power-basis coefficients of sum_j b_j b_{j,d}(x) (exact conversion).
-
-    Parameters
-    ----------
-    b : Bernstein coefficients [kg/s]
-
-    Returns
-    -------
-    ndarray : ascending power coefficients [kg/s] (the plant's PerondiGuenther layout)
-    """
-    d = len(b) - 1
-    out = np.zeros(d + 1)
-    P = np.polynomial.polynomial
-    for j, bj in enumerate(b):
-        term = math.comb(d, j) * P.polymul(P.polypow([0.0, 1.0], j), P.polypow([1.0, -1.0], d - j))
-        out[: term.size] += bj * term
-    return out
 
 
 def branch_design(x: np.ndarray, degree: int, is_charging: bool) -> np.ndarray:

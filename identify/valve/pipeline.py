@@ -78,25 +78,26 @@ class ValveFit:
 
         return summary_text(self)
 
+    def write(self, path: str | os.PathLike[str]) -> Path:
+        """Write the valve section into the bundle at ``path`` (:func:`write_valve`).
 
-def _frames(logs: Sequence[Any], rig: Any, salvage: bool) -> tuple[list[pd.DataFrame], list[dict[str, Any]]]:
-    from servopneu.identify import read_log
+        Parameters
+        ----------
+        path : the bundle file
+
+        Returns
+        -------
+        Path : the bundle written
+        """
+        return write_valve(self, path)
+
+
+def _frames(logs: Any, rig: Any, salvage: bool) -> tuple[list[pd.DataFrame], list[dict[str, Any]]]:
+    from servopneu.identify.logs.provenance import load_logs
     from servopneu.identify.logs.reader import split_rig
-    from servopneu.plant.files import sha256_file
 
-    frames, info = [], []
-    rigfile, _ = split_rig(rig)
-    for i, item in enumerate(logs):
-        if isinstance(item, pd.DataFrame):
-            frame = item
-            info.append({"path": str(frame.attrs.get("source", f"frame {i}")), "sha256": None})
-        elif isinstance(item, (str, os.PathLike)):
-            frame = read_log(item, rigfile, salvage=salvage)
-            info.append({"path": str(item), "sha256": sha256_file(item)})
-        else:
-            raise InputError(f"logs[{i}]: expected a log path or a DataFrame, found {type(item).__name__}")
-        frames.append(frame)
-    return frames, info
+    loaded = load_logs(logs, split_rig(rig)[0], salvage=salvage, what="clamped-piston logs")
+    return [entry.frame for entry in loaded], [entry.record for entry in loaded]
 
 
 def _geometry(frames: Sequence[pd.DataFrame], rig: Any, bundle: Any) -> tuple[RigGeometry, list[str]]:
@@ -184,7 +185,7 @@ def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
         settings = replace(settings, polytropic_exponent=polytropic_exponent)  # checked by Settings
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        frames, info = _frames(list(logs), rig, salvage)
+        frames, info = _frames(logs, rig, salvage)
     read_warnings = [str(w.message) for w in caught]
     geo, rig_notes = _geometry(frames, rig, bundle)
     names = [e["path"] for e in info]
@@ -252,13 +253,16 @@ def _with_fit(points: pd.DataFrame, model: Any) -> pd.DataFrame:
     return out[["t", "log", "step", "chamber", "sign", "p", "u", "q_measured", "q_fit", "sigma_q"]]
 
 
-def write_valve_bundle(fit: ValveFit, path: str | os.PathLike[str]) -> Path:
+def write_valve(fit: ValveFit, path: str | os.PathLike[str]) -> Path:
     """Write the fit's valve section (and its rig) into the bundle at ``path``: created, or only the
-    valve section replaced, atomically (DESIGN.md, "The command": ``-o B``).
+    valve section replaced, atomically and under the bundle's lock
+    (:func:`~servopneu.plant.bundle_section.write_bundle_section`); the logs read from files are its
+    provenance.
 
     Parameters
     ----------
-    fit : the result of :func:`identify_valve`; path : the bundle file
+    fit : the result of :func:`identify_valve`
+    path : the bundle file
 
     Returns
     -------
@@ -266,10 +270,14 @@ def write_valve_bundle(fit: ValveFit, path: str | os.PathLike[str]) -> Path:
 
     Raises
     ------
-    BundleError : an existing bundle that cannot be read, or whose rig disagrees with the logs' rig
+    BundleError
+        An existing bundle that cannot be read, or whose rig disagrees with the logs' rig.
     """
-    logs = [{"path": e["path"], "sha256": e["sha256"]} for e in fit.logs]
     from servopneu.plant import write_bundle_section
 
-    return Path(write_bundle_section(path, "valve", fit.model, rig=fit.rig, logs=[e for e in logs if e["sha256"]],
-                                     source="identify valve"))
+    logs = [{"path": e["path"], "sha256": e["sha256"]} for e in fit.logs if e.get("sha256")]
+    return Path(write_bundle_section(path, "valve", fit.model, rig=fit.rig, logs=logs, source="identify valve"))
+
+
+#: the former name of :func:`write_valve`
+write_valve_bundle = write_valve

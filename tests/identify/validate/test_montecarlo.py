@@ -18,22 +18,19 @@ import pytest
 
 from servopneu.datasets import default_dataset, generate
 from servopneu.identify import cli
-from servopneu.identify.friction import identify_friction
+from servopneu.identify.friction import identify_friction, write_friction
 from servopneu.identify.validate import validate_bundle, write_outputs
 from servopneu.identify.validate.montecarlo import MonteCarloError, draw_plants
-from servopneu.identify.valve import identify_valve, write_valve_bundle
-from servopneu.plant import Bundle, FitRecord, write_bundle_section
+from servopneu.identify.valve import identify_valve, write_valve
+from servopneu.plant import Bundle, FitRecord
 
 RUNS = 12
 
 
 def _identified(manifest, path):
     """The bundle identify valve + identify friction make from a data set's own logs."""
-    valve = identify_valve(manifest.paths("valve-step"))
-    write_valve_bundle(valve, path)
-    friction = identify_friction(manifest.paths("motion") + manifest.paths("presliding"))
-    write_bundle_section(path, "friction", friction.friction, rig=friction.rig, source="identify friction",
-                         logs=[e for e in friction.logs if e.get("sha256")])
+    write_valve(identify_valve(manifest.paths("valve-step")), path)
+    write_friction(identify_friction(manifest.paths("motion") + manifest.paths("presliding")), path)
     return path
 
 
