@@ -149,7 +149,7 @@ def _check_signs(points: pd.DataFrame, names: Sequence[str]) -> None:
 def identify_valve(logs: Sequence[Any], rig: Any = None, *, model: str = "auto",
                    polytropic_exponent: float | None = None, settings: Settings | None = None,
                    salvage: bool = False, bundle: Any = None) -> ValveFit:
-    """Fit the valve mass-flow maps from clamped-piston logs (issue 8).
+    """Fit the valve mass-flow maps from clamped-piston logs.
 
     Parameters
     ----------
