@@ -24,6 +24,15 @@ _LAZY = MappingProxyType({
     "REQUIRED_SIGNALS": ".logs.rigfile", "SIGNAL_NAMES": ".logs.rigfile", "ControllerSettings": ".logs.rigfile",
     "RigFile": ".logs.rigfile", "SignalSpec": ".logs.rigfile", "load_rig_file": ".logs.rigfile",
     "ResolvedRig": ".logs.rig_resolution", "resolve_rig": ".logs.rig_resolution",
+    "load_logs": ".logs.provenance",
+    # the pipelines and their results (PipelineResult: summary, to_pandas, to_dict, write)
+    "PipelineResult": ".results",
+    "identify_valve": ".valve.pipeline", "write_valve": ".valve.pipeline", "ValveFit": ".valve.pipeline",
+    "identify_friction": ".friction.pipeline", "write_friction": ".friction.result", "FrictionFit": ".friction.result",
+    "validate_bundle": ".validate.core", "Validation": ".validate.core",
+    "run_batch": ".batch.run", "BatchResult": ".batch.run",
+    "run_demo": ".demo", "DemoResult": ".demo",
+    "make_plan": ".plan", "write_plan": ".plan",
 })
 
 __all__ = sorted(_LAZY)

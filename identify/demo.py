@@ -11,7 +11,8 @@ from __future__ import annotations
 import argparse
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -69,8 +70,103 @@ def format_table(rows: list[tuple[str, float, float, float | None, float | None,
     return lines
 
 
+#: the columns of :meth:`DemoResult.to_pandas` (the rows of :func:`parameter_table`)
+TABLE_COLUMNS = ("parameter", "true", "identified", "error_percent", "stderr", "unit")
+
+
+@dataclass(frozen=True)
+class DemoResult(Mapping[str, Any]):
+    """What :func:`run_demo` made; also a read-only mapping of its fields (``result["bundle"]``).
+
+    Attributes
+    ----------
+    bundle : Path
+        The identified ``bundle.json``.
+    truth : Path
+        The data set's ``truth.json``.
+    validation : Validation
+        The bundle validated against the data set's tracking logs.
+    table : list of tuple
+        True against identified (:func:`parameter_table`).
+    written : dict
+        The validation's files (``report``, ``metrics``, one CSV per log).
+    """
+
+    bundle: Path
+    truth: Path
+    validation: Any
+    table: list[tuple[str, float, float, float | None, float | None, str]]
+    written: dict[str, Path]
+
+    def __getitem__(self, key: str) -> Any:
+        if key not in self._names():
+            raise KeyError(key)
+        return getattr(self, key)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._names())
+
+    def __len__(self) -> int:
+        return len(self._names())
+
+    @staticmethod
+    def _names() -> tuple[str, ...]:
+        return tuple(f.name for f in fields(DemoResult))
+
+    def summary(self) -> str:
+        """What ``identify demo`` prints: the table, the validation's summary, the bundle and report paths.
+
+        Returns
+        -------
+        str
+        """
+        return "\n".join([*format_table(self.table), "", self.validation.summary(), f"bundle: {self.bundle}",
+                          f"report: {self.written['report']}"])
+
+    def to_pandas(self) -> Any:
+        """The table, one row per parameter (index: parameter).
+
+        Returns
+        -------
+        pandas.DataFrame
+            true, identified, error_percent [%], stderr (None where not estimated), unit.
+        """
+        import pandas as pd
+
+        return pd.DataFrame(self.table, columns=list(TABLE_COLUMNS)).set_index("parameter")
+
+    def to_dict(self) -> dict[str, Any]:
+        """The result as JSON values.
+
+        Returns
+        -------
+        dict
+            ``bundle``, ``truth`` (paths), ``table`` ([{parameter, true, identified, error_percent,
+            stderr, unit}]), ``validation`` (its ``metrics.json`` document), ``written`` (paths).
+        """
+        from servopneu.plant.json_values import json_ready
+
+        return json_ready({"bundle": self.bundle, "truth": self.truth,
+                           "table": [dict(zip(TABLE_COLUMNS, row)) for row in self.table],
+                           "validation": self.validation.to_dict(), "written": dict(self.written)}, "demo")
+
+    def write(self, path: str | os.PathLike[str]) -> dict[str, Path]:
+        """Write the validation's files into ``path`` (the bundle is written by :func:`run_demo`).
+
+        Parameters
+        ----------
+        path : the folder
+
+        Returns
+        -------
+        dict
+            ``report``, ``metrics`` and each log's stem -> the path written.
+        """
+        return self.validation.write(path)
+
+
 def run_demo(out_dir: str | Path = "servopneu-demo", progress: Callable[[str], None] = print, *,
-             force: bool = False) -> dict[str, Any]:
+             force: bool = False) -> DemoResult:
     """Run the embedded default end to end.
 
     Parameters
@@ -84,9 +180,9 @@ def run_demo(out_dir: str | Path = "servopneu-demo", progress: Callable[[str], N
 
     Returns
     -------
-    dict
-        ``bundle`` (path), ``truth`` (the data set's truth.json), ``validation`` (:class:`~.core.Validation`), ``table`` (rows of
-        :func:`parameter_table`), ``written`` (the validation's files).
+    DemoResult
+        ``bundle`` (path), ``truth`` (the data set's truth.json), ``validation`` (:class:`~.validate.core.Validation`),
+        ``table`` (rows of :func:`parameter_table`), ``written`` (the validation's files); a mapping of these too.
     """
     from servopneu.datasets import default_dataset, get_rig
     from servopneu.identify.friction import identify_friction, write_friction
@@ -127,8 +223,7 @@ def run_demo(out_dir: str | Path = "servopneu-demo", progress: Callable[[str], N
     written = write_outputs(validation, out)
     table = parameter_table(Bundle.load(manifest.truth_path), Bundle.load(bundle_path))
     say("done")
-    return {"bundle": bundle_path, "truth": manifest.truth_path, "validation": validation, "table": table,
-            "written": written}
+    return DemoResult(bundle_path, manifest.truth_path, validation, table, written)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -162,11 +257,5 @@ def run(args: argparse.Namespace) -> int:
     """
     result = run_demo(args.out, force=args.force)
     print()
-    for line in format_table(result["table"]):
-        print(line)
-    print()
-    for line in result["validation"].summary():
-        print(line)
-    print(f"bundle: {result['bundle']}")
-    print(f"report: {result['written']['report']}")
+    print(result.summary())
     return 0

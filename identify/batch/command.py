@@ -42,8 +42,7 @@ def run(args: argparse.Namespace) -> int:
 
     progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     result = run_batch(args.manifest, args.jobs, args.executor, only=args.only, seed=args.seed, progress=progress)
-    for line in result.summary():
-        print(line)
+    print(result.summary())
     written = result.write(args.out)
     print(f"results: {written['json']}, {written['csv']}")
     status = result.exit_status

@@ -287,7 +287,16 @@ class BatchResult:
         return json_ready({"format": BATCH_FORMAT, "manifest": self.manifest, "settings": dict(self.settings),
                            "rigs": [r.to_dict() for r in self.rigs]}, "batch")
 
-    def summary(self) -> list[str]:
+    def summary(self) -> str:
+        """What the command prints (:meth:`summary_lines`, joined by newlines).
+
+        Returns
+        -------
+        str
+        """
+        return "\n".join(self.summary_lines())
+
+    def summary_lines(self) -> list[str]:
         """The terminal table, then per rig its failure and warnings.
 
         Returns

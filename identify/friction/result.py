@@ -136,6 +136,36 @@ class FrictionFit:
             lines.append(f"  warning: {w}")
         return "\n".join(lines)
 
+    def to_pandas(self) -> pd.DataFrame:
+        """The six LuGre parameters (index: name, paper eqs 7-9).
+
+        Returns
+        -------
+        pandas.DataFrame
+            value, stderr (cluster-robust; NaN where not estimated), unit (SI).
+        """
+        return pd.DataFrame([{"parameter": n, "value": float(getattr(self.friction, n)),
+                              "stderr": float(self.friction.stderr.get(n, math.nan)), "unit": UNITS[n]}
+                             for n in NAMES]).set_index("parameter")
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fit as JSON values.
+
+        Returns
+        -------
+        dict
+            ``friction`` (the bundle's friction section, its fit record included), ``covariance``
+            ({parameters, matrix}), ``static`` (the map-only estimates), ``offsets``, ``windows``,
+            ``logs`` ({path, sha256}), ``warnings``.
+        """
+        from servopneu.plant.json_values import json_ready
+
+        return json_ready({"friction": self.friction.to_dict(),
+                           "covariance": {"parameters": list(self.names), "matrix": np.asarray(self.covariance)},
+                           "static": dict(self.static), "offsets": dict(self.offsets),
+                           "windows": [dict(w) for w in self.windows], "logs": [dict(e) for e in self.logs],
+                           "warnings": list(self.warnings)}, "friction_fit")
+
     def write(self, path: str | os.PathLike[str]) -> Path:
         """Write the friction section into the bundle at ``path`` (:func:`write_friction`).
 

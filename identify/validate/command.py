@@ -51,8 +51,7 @@ def run(args: argparse.Namespace) -> int:
                                  monte_carlo=args.monte_carlo, covariance_scale=args.covariance_scale, jobs=args.jobs,
                                  executor=args.executor)
     written = write_outputs(validation, args.out)
-    for line in validation.summary():
-        print(line)
+    print(validation.summary())
     print(f"metrics: {written['metrics']}")
     print(f"report: {written['report']}")
     if args.open:

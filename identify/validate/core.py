@@ -204,7 +204,33 @@ class Validation:
             "skipped": [{"path": s.path, "reason": s.reason} for s in self.skipped],
             "warnings": list(self.warnings)}, "metrics")
 
-    def summary(self) -> list[str]:
+    def summary(self) -> str:
+        """What the command prints (:meth:`summary_lines`, joined by newlines).
+
+        Returns
+        -------
+        str
+        """
+        return "\n".join(self.summary_lines())
+
+    def write(self, out_dir: str | os.PathLike[str]) -> dict[str, Path]:
+        """Write ``report.html``, ``metrics.json`` and one CSV per log into ``out_dir``
+        (:func:`~.report.write_outputs`).
+
+        Parameters
+        ----------
+        out_dir : the folder (created if needed)
+
+        Returns
+        -------
+        dict
+            ``report``, ``metrics`` and each log's stem -> the path written.
+        """
+        from .report import write_outputs
+
+        return write_outputs(self, out_dir)
+
+    def summary_lines(self) -> list[str]:
         """What the command prints: one line per log, then the skipped logs and the warnings.
 
         Returns

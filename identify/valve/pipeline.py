@@ -78,6 +78,20 @@ class ValveFit:
 
         return summary_text(self)
 
+    def to_dict(self) -> dict[str, Any]:
+        """The fit as JSON values.
+
+        Returns
+        -------
+        dict
+            ``family``, ``valve`` (the bundle's valve section, its fit record included), ``logs``
+            ({path, sha256}), ``dead_zones_V`` (per path [V]), ``warnings``.
+        """
+        from servopneu.plant.json_values import json_ready
+
+        return json_ready({"family": self.family, "valve": self.model.to_dict(), "logs": [dict(e) for e in self.logs],
+                           "dead_zones_V": dict(self.dead_zones), "warnings": list(self.warnings)}, "valve_fit")
+
     def write(self, path: str | os.PathLike[str]) -> Path:
         """Write the valve section into the bundle at ``path`` (:func:`write_valve`).
 

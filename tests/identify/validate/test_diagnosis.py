@@ -85,7 +85,7 @@ def test_the_gains_the_runs_ran_with_reproduce_them(paper_ros2):
     validation = validate_bundle(logs, Bundle.load(paper_ros2.truth_path))
     assert [log.metrics["verdict"]["status"] for log in validation.logs] == [REPRODUCED, REPRODUCED]
     assert not any(CONTROLLER_DIFFERS in w or "looks recorded with" in w for w in validation.warnings)
-    assert all(line.endswith("(8 measures in their bands)") for line in validation.summary() if "verdict" in line)
+    assert all(line.endswith("(8 measures in their bands)") for line in validation.summary_lines() if "verdict" in line)
 
 
 @pytest.mark.parametrize("setting", [True, False])
@@ -145,7 +145,7 @@ def test_a_command_logged_with_the_other_sign_is_named(paper_ros2, tmp_path):
     command = _measure(result, "u fit")
     assert command["passed"] is False and command["value"] < -90
     assert result.metrics["verdict"]["status"] == NOT_REPRODUCED
-    assert any(line.startswith("verdict tracking-paper-sine-comp: not reproduced: u fit -1") for line in validation.summary())
+    assert any(line.startswith("verdict tracking-paper-sine-comp: not reproduced: u fit -1") for line in validation.summary_lines())
     said = [w for w in validation.warnings if "the logged u is the replayed one x -1" in w]
     assert len(said) == 1 and said[0].startswith(f"log {log}: the command:") and "[signals.u]" in said[0]
     assert any(w.startswith(f"log {log}: the replayed command u fits -1") for w in validation.warnings)

@@ -117,7 +117,7 @@ def test_outputs_carry_the_distribution(paper_mc, tmp_path):
         assert m["draws"]["covariance_scale"] == 1.0 and m["draws"]["rejected"] == 0
     page = written["report"].read_text()
     assert "Monte Carlo: the calibration" in page and "logged inside 5-95 %" in page
-    lines = paper_mc.summary()
+    lines = paper_mc.summary_lines()
     assert sum("Monte Carlo 12 runs" in line for line in lines) == len(paper_mc.logs)
     frame = paper_mc.to_pandas()
     assert frame["mc_rms_inside"].all() and (frame["mc_runs"] == RUNS).all()

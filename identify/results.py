@@ -1,0 +1,38 @@
+"""What every pipeline's result offers: :class:`PipelineResult`.
+
+``identify_valve`` -> :class:`~.valve.pipeline.ValveFit`, ``identify_friction`` ->
+:class:`~.friction.result.FrictionFit`, ``validate_bundle`` -> :class:`~.validate.core.Validation`,
+``run_batch`` -> :class:`~.batch.run.BatchResult`, ``run_demo`` -> :class:`~.demo.DemoResult`: each
+prints as its command does (``summary()``), gives its table (``to_pandas()``) and its JSON document
+(``to_dict()``: JSON values only, :func:`~servopneu.plant.json_values.json_ready`), and writes
+itself (``write(path)``: a bundle section, or an output folder).
+"""
+
+from __future__ import annotations
+
+import os
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+
+@runtime_checkable
+class PipelineResult(Protocol):
+    """The protocol of a pipeline's result."""
+
+    def summary(self) -> str:
+        """The text the pipeline's command prints (lines joined by newlines)."""
+        ...
+
+    def to_pandas(self) -> pd.DataFrame:
+        """The result's main table."""
+        ...
+
+    def to_dict(self) -> dict[str, Any]:
+        """The result as JSON values (what ``json.dumps(..., allow_nan=False)`` takes)."""
+        ...
+
+    def write(self, path: str | os.PathLike[str]) -> Any:
+        """Write the result where the pipeline's command writes it (a bundle, or an output folder)."""
+        ...
