@@ -24,7 +24,6 @@ are made beside it.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -37,6 +36,7 @@ from servopneu.controller.loop import check_seed, stream_seed
 from servopneu.controller.references import RampReference, SlowSine, StepTrain, make_reference
 from servopneu.plant import simulate
 from servopneu.plant.errors import InputError
+from servopneu.plant.json_values import json_ready
 from servopneu.plant.parameters import check_number
 from servopneu.plant.signals import SAMPLE_PERIOD
 from servopneu.plant.simulator import DEFAULT_MAX_STEP
@@ -207,11 +207,6 @@ def valve_steps(
 
 # --- closed-loop experiments ----------------------------------------------------------------------
 
-def _finite(record: dict[str, Any]) -> dict[str, Any]:
-    """Non-finite floats -> None (the log's JSON metadata refuses NaN and infinity)."""
-    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in record.items()}
-
-
 def _closed_loop_run(rig: SyntheticRig, name: str, kind: str, reference: Reference, t_end: float,
                      compensation: bool, seed: int, index: int, y0: float | None = None,
                      max_step: float = DEFAULT_MAX_STEP, **parameters: Any) -> Run:
@@ -235,7 +230,7 @@ def _closed_loop_run(rig: SyntheticRig, name: str, kind: str, reference: Referen
     model.pop("provenance", None)
     experiment = _record(rig, kind, seed, index, reference=reference.name, duration=float(t_end), **parameters,
                          controller=controller.settings(), controller_model=model,
-                         stability=_finite(asdict(controller.stability(v_max))))
+                         stability=json_ready(asdict(controller.stability(v_max)), "stability"))
     truth = result[["t", "y", "v", "p1", "p2", "z", "u", "friction", "y_ref", "v_ref", "F_hat"]].copy()
     return Run(name, logged, experiment, truth)
 

@@ -177,18 +177,16 @@ class SharedData:
                   "rig_file": _sha256(Path(rig_file)) if rig_file is not None else None}
 
         def build(directory: Path) -> None:
-            from servopneu.identify.friction import identify_friction
-            from servopneu.identify.valve import identify_valve, write_valve_bundle
-            from servopneu.plant import write_bundle_section
+            from servopneu.identify.friction import identify_friction, write_friction
+            from servopneu.identify.valve import identify_valve, write_valve
 
             path = directory / "bundle.json"
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)
                 valve = identify_valve(manifest.paths("valve-step"), rig_file)
-                write_valve_bundle(valve, path)
+                write_valve(valve, path)
                 friction = identify_friction(manifest.paths("motion") + manifest.paths("presliding"), rig_file)
-            write_bundle_section(path, "friction", friction.friction, rig=friction.rig, source="identify friction",
-                                 logs=[e for e in friction.logs if e.get("sha256")])
+            write_friction(friction, path)
 
         return self.built("identified", inputs, build) / "bundle.json"
 

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from servopneu.plant.errors import InputError
+from servopneu.plant.json_values import json_ready
 
 from ..errors import UsageError
 from .manifest import STEPS, Manifest, RigEntry, load_manifest
@@ -100,14 +101,6 @@ class RigResult:
                 "report": self.report, "seconds": self.seconds}
 
 
-def _finite(x: Any) -> float | None:
-    try:
-        value = float(x)
-    except (TypeError, ValueError):
-        return None
-    return value if math.isfinite(value) else None
-
-
 def _one_line(exc: BaseException) -> str:
     if isinstance(exc, OSError):
         where = f"{exc.filename}: " if exc.filename else ""
@@ -119,13 +112,13 @@ def _validation_values(validation: Any) -> dict[str, Any]:
     logs = [log.metrics for log in validation.logs]
 
     def quadratic_mean(key: str) -> float | None:
-        values = [_finite(m["tracking"][key]["rms_m"]) for m in logs]
+        values = [json_ready(m["tracking"][key]["rms_m"]) for m in logs]
         values = [v for v in values if v is not None]
         return math.sqrt(sum(v * v for v in values) / len(values)) if values else None
 
     out: dict[str, Any] = {"tracking_rms_log": quadratic_mean("logged"), "tracking_rms_sim": quadratic_mean("simulated")}
     for s in ("y", "p1", "p2"):
-        values = [v for m in logs if (v := _finite(m["signals"][s]["fit_percent"])) is not None]
+        values = [v for m in logs if (v := json_ready(m["signals"][s]["fit_percent"])) is not None]
         out[f"fit_{s}"] = sum(values) / len(values) if values else None
     out.update(validated_logs=len(logs), skipped_logs=len(validation.skipped))
     return out
@@ -138,11 +131,9 @@ def _copy_of(bundle: Path) -> Path:
 
 def _calibrate(task: RigTask, done: list[str], values: dict[str, Any], extra: list[str]) -> None:
     """Run the rig's steps; appends each finished step to ``done`` (the caller names the failing one)."""
-    from servopneu.plant import write_bundle_section
-
-    from ..friction import identify_friction
+    from ..friction import identify_friction, write_friction
     from ..validate import validate_bundle, write_outputs
-    from ..valve import identify_valve, write_valve_bundle
+    from ..valve import identify_valve, write_valve
 
     rig = task.rig
     steps = [s for s in task.steps if s in rig.logs]
@@ -159,18 +150,17 @@ def _calibrate(task: RigTask, done: list[str], values: dict[str, Any], extra: li
                 shutil.copymode(bundle, building)
         if "valve" in steps:
             valve = identify_valve(list(rig.logs["valve"]), rig.rig, bundle=building)
-            write_valve_bundle(valve, building)
+            write_valve(valve, building)
             values.update(valve_family=valve.family,
-                          valve_fit_percent=_finite(valve.record.get("statistics", {}).get("fit_percent")))
+                          valve_fit_percent=json_ready(valve.record.get("statistics", {}).get("fit_percent")))
             extra += valve.warnings
             done.append("valve")
         if "friction" in steps:
             fit = identify_friction(list(rig.logs["friction"]), rig.rig, bundle=building)
-            write_bundle_section(building, "friction", fit.friction, rig=fit.rig, source="identify friction",
-                                 logs=[dict(e) for e in fit.logs if e.get("sha256")])
+            write_friction(fit, building)
             for name, _ in FRICTION_COLUMNS:
-                values[name] = _finite(getattr(fit.friction, name))
-                values[f"{name}_stderr"] = _finite(fit.friction.stderr.get(name))
+                values[name] = json_ready(getattr(fit.friction, name))
+                values[f"{name}_stderr"] = json_ready(fit.friction.stderr.get(name))
             extra += fit.warnings
             done.append("friction")
         validation = None
@@ -292,10 +282,19 @@ class BatchResult:
         dict
             ``format`` (``servopneu.batch/1``), ``manifest``, ``settings``, ``rigs`` ([RigResult.to_dict()]).
         """
-        return {"format": BATCH_FORMAT, "manifest": self.manifest, "settings": dict(self.settings),
-                "rigs": [r.to_dict() for r in self.rigs]}
+        return json_ready({"format": BATCH_FORMAT, "manifest": self.manifest, "settings": dict(self.settings),
+                           "rigs": [r.to_dict() for r in self.rigs]}, "batch")
 
-    def summary(self) -> list[str]:
+    def summary(self) -> str:
+        """What the command prints (:meth:`summary_lines`, joined by newlines).
+
+        Returns
+        -------
+        str
+        """
+        return "\n".join(self.summary_lines())
+
+    def summary_lines(self) -> list[str]:
         """The terminal table, then per rig its failure and warnings.
 
         Returns

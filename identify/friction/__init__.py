@@ -1,6 +1,6 @@
 """Friction identification: the six LuGre parameters (paper eqs 7-9) from motion logs.
 
-:func:`identify_friction` (logs -> :class:`FrictionFit`); the stages are in :mod:`.pipeline`,
+:func:`identify_friction` (logs -> :class:`FrictionFit`, written by :func:`write_friction`); the stages are in :mod:`.pipeline`,
 the signal processing in :mod:`.segments`, the friction-velocity map in :mod:`.static`, the
 simulation error in :mod:`.dynamic`, the standard errors in :mod:`.uncertainty`.
 """
@@ -14,12 +14,13 @@ from servopneu._lazy import lazy_namespace
 
 if TYPE_CHECKING:  # static checkers and IDEs see the eager imports
     from .pipeline import identify_friction  # noqa: F401
-    from .result import FrictionFit  # noqa: F401
+    from .result import FrictionFit, write_friction  # noqa: F401
 
 # public name -> module (relative to this package) that defines it
 _LAZY = MappingProxyType({
     "identify_friction": ".pipeline",
     "FrictionFit": ".result",
+    "write_friction": ".result",
 })
 
 __all__ = sorted(_LAZY)

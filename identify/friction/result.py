@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -133,6 +135,76 @@ class FrictionFit:
         for w in self.warnings:
             lines.append(f"  warning: {w}")
         return "\n".join(lines)
+
+    def to_pandas(self) -> pd.DataFrame:
+        """The six LuGre parameters (index: name, paper eqs 7-9).
+
+        Returns
+        -------
+        pandas.DataFrame
+            value, stderr (cluster-robust; NaN where not estimated), unit (SI).
+        """
+        return pd.DataFrame([{"parameter": n, "value": float(getattr(self.friction, n)),
+                              "stderr": float(self.friction.stderr.get(n, math.nan)), "unit": UNITS[n]}
+                             for n in NAMES]).set_index("parameter")
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fit as JSON values.
+
+        Returns
+        -------
+        dict
+            ``friction`` (the bundle's friction section, its fit record included), ``covariance``
+            ({parameters, matrix}), ``static`` (the map-only estimates), ``offsets``, ``windows``,
+            ``logs`` ({path, sha256}), ``warnings``.
+        """
+        from servopneu.plant.json_values import json_ready
+
+        return json_ready({"friction": self.friction.to_dict(),
+                           "covariance": {"parameters": list(self.names), "matrix": np.asarray(self.covariance)},
+                           "static": dict(self.static), "offsets": dict(self.offsets),
+                           "windows": [dict(w) for w in self.windows], "logs": [dict(e) for e in self.logs],
+                           "warnings": list(self.warnings)}, "friction_fit")
+
+    def write(self, path: str | os.PathLike[str]) -> Path:
+        """Write the friction section into the bundle at ``path`` (:func:`write_friction`).
+
+        Parameters
+        ----------
+        path : the bundle file
+
+        Returns
+        -------
+        Path : the bundle written
+        """
+        return write_friction(self, path)
+
+
+def write_friction(fit: FrictionFit, path: str | os.PathLike[str]) -> Path:
+    """Write the fit's friction section (and its rig) into the bundle at ``path``: created, or only the
+    friction section replaced, atomically and under the bundle's lock
+    (:func:`~servopneu.plant.bundle_section.write_bundle_section`); the logs read from files are its
+    provenance.
+
+    Parameters
+    ----------
+    fit : the result of :func:`~servopneu.identify.friction.identify_friction`
+    path : the bundle file
+
+    Returns
+    -------
+    Path : the bundle written
+
+    Raises
+    ------
+    BundleError
+        An existing bundle that cannot be read, or whose rig disagrees with the fit's.
+    """
+    from servopneu.plant import write_bundle_section
+
+    logs = [{"path": e["path"], "sha256": e["sha256"]} for e in fit.logs if e.get("sha256")]
+    return Path(write_bundle_section(path, "friction", fit.friction, rig=fit.rig, logs=logs,
+                                     source="identify friction"))
 
 
 def units_of(names: tuple[str, ...]) -> dict[str, str]:

@@ -25,11 +25,12 @@ import pandas as pd
 from servopneu.controller.settings import ControllerSettings
 from servopneu.plant import Bundle
 from servopneu.plant.errors import InputError
-from servopneu.plant.files import sha256_file
+from servopneu.plant.json_values import json_ready
 from servopneu.plant.parameters import check_number
 
 from .. import metrics
 from ..executor import check_jobs, dask_address, map_tasks, open_executor
+from ..logs.provenance import log_record
 from ..logs.reader import as_rig_file, read_log
 from ..logs.rig_resolution import resolve_rig
 from ..logs.rigfile import REQUIRED_SIGNALS, RigFile, load_rig_file
@@ -191,17 +192,45 @@ class Validation:
             change: [{replay, tracking_rms_m}]), noise (position_m, pressure_pa, command_v,
             command_replayed_v), verdict ({status, measures, reasons}: :func:`.verdict.judge`), warnings; ``monte_carlo``
             with a Monte Carlo, :func:`.montecarlo.summarise`),
-            ``skipped`` ([{path, reason}]), ``warnings``.
+            ``skipped`` ([{path, reason}]), ``warnings``; JSON values only
+            (:func:`~servopneu.plant.json_values.json_ready`: a number not computed is None).
         """
-        return {"format": "servopneu.validate/1",
-                "bundle": {"source": self.bundle_source, "provenance": dict(self.bundle.provenance),
-                           "valve_model": self.bundle.valve.to_dict().get("model") if self.bundle.valve else None},
-                "settings": dict(self.settings),
-                "logs": [dict(log.metrics, warnings=list(log.warnings)) for log in self.logs],
-                "skipped": [{"path": s.path, "reason": s.reason} for s in self.skipped],
-                "warnings": list(self.warnings)}
+        return json_ready({
+            "format": "servopneu.validate/1",
+            "bundle": {"source": self.bundle_source, "provenance": dict(self.bundle.provenance),
+                       "valve_model": self.bundle.valve.to_dict().get("model") if self.bundle.valve else None},
+            "settings": dict(self.settings),
+            "logs": [dict(log.metrics, warnings=list(log.warnings)) for log in self.logs],
+            "skipped": [{"path": s.path, "reason": s.reason} for s in self.skipped],
+            "warnings": list(self.warnings)}, "metrics")
 
-    def summary(self) -> list[str]:
+    def summary(self) -> str:
+        """What the command prints (:meth:`summary_lines`, joined by newlines).
+
+        Returns
+        -------
+        str
+        """
+        return "\n".join(self.summary_lines())
+
+    def write(self, out_dir: str | os.PathLike[str]) -> dict[str, Path]:
+        """Write ``report.html``, ``metrics.json`` and one CSV per log into ``out_dir``
+        (:func:`~.report.write_outputs`).
+
+        Parameters
+        ----------
+        out_dir : the folder (created if needed)
+
+        Returns
+        -------
+        dict
+            ``report``, ``metrics`` and each log's stem -> the path written.
+        """
+        from .report import write_outputs
+
+        return write_outputs(self, out_dir)
+
+    def summary_lines(self) -> list[str]:
         """What the command prints: one line per log, then the skipped logs and the warnings.
 
         Returns
@@ -410,7 +439,7 @@ def _validate_one(path: Path, shown: str, frame: pd.DataFrame, bundle: Bundle, r
                            "p1_sim": simulated["p1"], "p2_log": s["p2"], "p2_sim": simulated["p2"], "u_log": s["u"],
                            "u_sim": simulated["u"]}, columns=list(CSV_COLUMNS))
     experiment = frame.attrs.get("experiment") or {}
-    record = {"path": shown, "name": path.stem, "sha256": sha256_file(path) if path.is_file() else None,
+    record = {**log_record(path, shown), "name": path.stem,
               "kind": experiment.get("kind"), "duration_s": float(t[-1] + dt),
               "dt_s": dt, "seed": seed, "reference": {"name": experiment.get("reference") or "logged y_ref",
                                                       **ref.as_dict()},
