@@ -12,7 +12,7 @@ from types import MappingProxyType
 from servopneu._lazy import lazy_namespace
 
 # public name -> module that defines it
-_LAZY = MappingProxyType(dict.fromkeys(("VALVE_POINTS", "format_table", "parameter_table", "run_demo"),
+_LAZY = MappingProxyType(dict.fromkeys(("VALVE_POINTS", "DemoResult", "format_table", "parameter_table", "run_demo"),
                                        "servopneu.datasets.demo"))
 
 __all__ = sorted(_LAZY)

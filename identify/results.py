@@ -22,17 +22,46 @@ class PipelineResult(Protocol):
     """The protocol of a pipeline's result."""
 
     def summary(self) -> str:
-        """The text the pipeline's command prints (lines joined by newlines)."""
+        """The text the pipeline's command prints.
+
+        Returns
+        -------
+        str
+            Its lines joined by newlines.
+        """
         ...
 
     def to_pandas(self) -> pd.DataFrame:
-        """The result's main table."""
+        """The result's main table.
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per parameter, log or rig, labelled, SI units named in the columns.
+        """
         ...
 
     def to_dict(self) -> dict[str, Any]:
-        """The result as JSON values (what ``json.dumps(..., allow_nan=False)`` takes)."""
+        """The result as JSON values.
+
+        Returns
+        -------
+        dict
+            What ``json.dumps(..., allow_nan=False)`` takes (non-finite numbers as null).
+        """
         ...
 
     def write(self, path: str | os.PathLike[str]) -> Any:
-        """Write the result where the pipeline's command writes it (a bundle, or an output folder)."""
+        """Write the result where the pipeline's command writes it.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The bundle file (valve, friction) or the output folder (validation, batch, demo).
+
+        Returns
+        -------
+        object
+            The path written, or the files written by name.
+        """
         ...

@@ -45,17 +45,32 @@ def _all_modules() -> dict[str, tuple[Path, bool]]:
     return {name: (path, package) for path in paths for name, package in [_module_name(path)]}
 
 
-def _imports(path: Path, package: bool, modules: Collection[str] = ()) -> set[str]:
-    return _imports_in(path.read_text(encoding="utf-8"), _module_name(path)[0], package, modules)
+def _imports(path: Path, package: bool, modules: Collection[str] = (), *, runtime: bool = False) -> set[str]:
+    return _imports_in(path.read_text(encoding="utf-8"), _module_name(path)[0], package, modules, runtime=runtime)
 
 
-def _imports_in(source: str, name: str, package: bool, modules: Collection[str] = ()) -> set[str]:
+def _type_checking_nodes(tree: ast.AST) -> set[int]:
+    """ids of the nodes inside ``if TYPE_CHECKING:`` blocks (never executed)."""
+    inside: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING":
+            for stmt in node.body:
+                inside.update(id(n) for n in ast.walk(stmt))
+    return inside
+
+
+def _imports_in(source: str, name: str, package: bool, modules: Collection[str] = (), *,
+                runtime: bool = False) -> set[str]:
     """Every module name an import statement anywhere in ``source`` (module ``name``) names
-    (functions and TYPE_CHECKING included), relative imports resolved; ``from X import y`` names
-    ``X.y`` if that is one of ``modules``, else ``X``."""
+    (functions included; TYPE_CHECKING blocks too unless ``runtime``), relative imports resolved;
+    ``from X import y`` names ``X.y`` if that is one of ``modules``, else ``X``."""
     here = name.split(".") if package else name.split(".")[:-1]
     found: set[str] = set()
-    for node in ast.walk(ast.parse(source)):
+    tree = ast.parse(source)
+    skip = _type_checking_nodes(tree) if runtime else set()
+    for node in ast.walk(tree):
+        if id(node) in skip:
+            continue
         if isinstance(node, ast.Import):
             found.update(a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom):
@@ -73,9 +88,12 @@ def _layer(module: str) -> str | None:
 
 
 def _graph() -> dict[str, set[str]]:
-    """module -> the project modules it imports (a package's ``__init__`` counts as the package)."""
+    """module -> the project modules it imports when it runs, at module level or in a function (a
+    package's ``__init__`` counts as the package; annotations-only imports under TYPE_CHECKING are
+    not edges: they never execute)."""
     modules = _all_modules()
-    return {name: (_imports(path, package, modules) & modules.keys()) - {name} for name, (path, package) in modules.items()}
+    return {name: (_imports(path, package, modules, runtime=True) & modules.keys()) - {name}
+            for name, (path, package) in modules.items()}
 
 
 @pytest.mark.parametrize("layer", LAYERS)
@@ -111,6 +129,10 @@ def test_the_scan_sees_every_import() -> None:
                         modules={"servopneu.identify.logs.layout", "servopneu.identify.valve.pipeline"})
     assert {"servopneu.identify.logs.layout", "servopneu.identify.valve.pipeline", "servopneu.datasets.rigs"} <= found
     assert _layer("servopneu.datasets.rigs") == "datasets"
+    # the cycle check counts what runs: the annotations-only import is not an edge there
+    ran = _imports_in(source, "servopneu.identify.logs.probe", package=False,
+                      modules={"servopneu.identify.logs.layout", "servopneu.identify.valve.pipeline"}, runtime=True)
+    assert "servopneu.identify.valve.pipeline" not in ran and "servopneu.datasets.rigs" in ran
 
 
 def test_no_import_cycles() -> None:

@@ -41,6 +41,23 @@ def log_record(path: str | os.PathLike[str], shown: str | None = None) -> dict[s
     return {"path": str(path) if shown is None else shown, "sha256": sha256_file(p) if p.exists() else None}
 
 
+def file_provenance(records: Any) -> list[dict[str, Any]]:
+    """The records of logs read from files (a frame given directly has no digest), as a bundle section's
+    provenance lists them.
+
+    Parameters
+    ----------
+    records : iterable of dict
+        Log records (:func:`log_record`, or a fit's ``logs``).
+
+    Returns
+    -------
+    list of dict
+        ``{"path", "sha256"}`` per record with a digest.
+    """
+    return [{"path": e["path"], "sha256": e["sha256"]} for e in records if e.get("sha256")]
+
+
 @dataclass(frozen=True)
 class LoadedLog:
     """One log read for a pipeline.

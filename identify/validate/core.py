@@ -24,7 +24,6 @@ import pandas as pd
 
 from servopneu.controller.settings import ControllerSettings
 from servopneu.plant import Bundle
-from servopneu.plant.errors import InputError
 from servopneu.plant.json_values import json_ready
 from servopneu.plant.parameters import check_number
 
@@ -37,6 +36,7 @@ from ..logs.rigfile import REQUIRED_SIGNALS, RigFile, load_rig_file
 from . import montecarlo as mc
 from . import replay as rp
 from . import verdict as vd
+from .errors import ValidationError
 from .reference import fit_reference, white_noise_std
 
 #: shortest log that is validated [s]
@@ -44,10 +44,6 @@ MIN_DURATION = 1.0
 #: what validation needs a bundle section for (completes "needed to ...")
 PURPOSE = "validate the bundle (closed-loop replay of the logs)"
 CSV_COLUMNS = ("t", "y_ref", "y_log", "y_sim", "p1_log", "p1_sim", "p2_log", "p2_sim", "u_log", "u_sim")
-
-
-class ValidationError(InputError):
-    """Input validation cannot work with: names the log, file or argument."""
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ import math
 import os
 from collections.abc import Iterable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -25,7 +25,10 @@ from servopneu.plant.fitrecord import FitRecord, is_record
 from servopneu.plant.json_values import json_ready
 
 from . import verdict as vd
-from .core import LogValidation, Validation, ValidationError
+from .errors import ValidationError
+
+if TYPE_CHECKING:  # annotations only: core's Validation.write calls this module's write_outputs
+    from .core import LogValidation, Validation
 
 _STYLE = """
 body{font-family:system-ui,sans-serif;margin:2em auto;padding:0 1em;max-width:1100px;color:#222;line-height:1.4;

@@ -324,7 +324,9 @@ def write_valve(fit: ValveFit, path: str | os.PathLike[str]) -> Path:
     """
     from servopneu.plant import write_bundle_section
 
-    logs = [{"path": e["path"], "sha256": e["sha256"]} for e in fit.logs if e.get("sha256")]
+    from ..logs.provenance import file_provenance
+
+    logs = file_provenance(fit.logs)
     return Path(write_bundle_section(path, "valve", fit.model, rig=fit.rig, logs=logs, source="identify valve"))
 
 
