@@ -135,18 +135,19 @@ def _flip_a_byte(path):
     path.write_bytes(bytes(data))
 
 
-def test_default_dataset_is_regenerated_when_damaged(default_copy, tmp_path):
-    """A cached copy with one flipped byte in a log is regenerated, and then verifies."""
-    first, _ = default_copy
+def test_a_damaged_cached_copy_is_regenerated(tmp_path):
+    """A cached copy with one flipped byte in a log is regenerated, and then verifies (the same reuse
+    rule as the default data set's, on its valve runs only)."""
+    first = gen.cached_dataset("paper", tmp_path / "first", experiments=("valve",), quick=True)
     copy = tmp_path / "copy"
     shutil.copytree(first.directory, copy)
     victim = copy / first.files[-1].path
     _flip_a_byte(victim)
-    again = default_dataset(copy)
+    again = gen.cached_dataset("paper", copy, experiments=("valve",), quick=True)
     assert again.elapsed is not None  # generated, not loaded
     assert again.verify() == []
     assert sha256_file(victim) == first.files[-1].sha256
-    assert again == replace(first, directory=copy)
+    assert again == replace(first, directory=copy, elapsed=again.elapsed)
 
 
 def test_damaged_copy_fails_verification(default_copy, tmp_path):

@@ -67,10 +67,10 @@ def test_asymmetric_maps_each_direction(cli_run: dict) -> None:
         assert static[direction]["sigma2"]["value"] == pytest.approx(STIFF.sigma2, rel=TOLERANCE["sigma2"])
 
 
-@pytest.mark.slow
+@pytest.mark.acceptance
 def test_two_processes_give_the_serial_fit(cli_run: dict, stiff_ros2: dict, tmp_path: Path) -> None:
     """The sigma1 starts on 2 local processes (issue 12): the same numbers. A second full identification
-    (about 25 s of CPU): the slow tier; the executors themselves are compared on small tasks in
+    (about 25 s of CPU): the acceptance tier; the executors themselves are compared on small tasks in
     test_executor.py, test_batch.py and validate/test_montecarlo.py."""
     bundle = tmp_path / "bundle.json"
     args = ["friction", *map(str, stiff_ros2["logs"]), "--rig", str(stiff_ros2["rig"]), "-o", str(bundle),

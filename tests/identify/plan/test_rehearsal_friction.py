@@ -2,8 +2,8 @@
 on that synthetic rig under the lab's cascade controller with its nominal compensation, recorded as ROS 2
 logs and fed to identify friction with the rig file, give the rig's LuGre truth within issue 9's
 tolerances — on the paper, iso-valve, sticky rigs, the rig made in plan_rigs.py and a soft-bristle truth.
-Acceptance runs (a rehearsal and a friction identification per rig, 25-80 s of CPU each): the slow tier
-(``pytest -m slow``); the plan's valve runs are rehearsed in the default tier (test_rehearsal.py).
+Acceptance runs (a rehearsal and a friction identification per rig, 25-80 s of CPU each): the acceptance
+tier (``pytest -m acceptance``); the plan's valve runs are rehearsed in the default tier (test_rehearsal.py).
 (Split from test_rehearsal.py so that pytest-xdist's --dist loadfile runs the two on different workers.)"""
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from servopneu.identify.plan import make_plan, rehearse
 from servopneu.plant import Bundle, LuGre
 
 # a minute or more of one worker: handed out first (tests/conftest.py)
-pytestmark = [pytest.mark.slow, pytest.mark.heavy]
+pytestmark = [pytest.mark.acceptance, pytest.mark.heavy]
 
 
 def _rehearse_motion(root, rig: SyntheticRig) -> tuple:
