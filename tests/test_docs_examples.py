@@ -315,8 +315,20 @@ def test_every_page_is_found_and_the_readme_has_examples():
     assert len(pages()) > 10
 
 
-@pytest.mark.parametrize("example", [_param(e) for e in EXAMPLES])
+def is_tutorial(example: Example) -> bool:
+    """A tutorial's example: run by tests/test_docs_tutorials.py, a module of its own so that pytest-xdist
+    (one module per worker) runs the tutorials beside the other pages."""
+    return example.page.parent.name == "tutorials"
+
+
+@pytest.mark.parametrize("example", [_param(e) for e in EXAMPLES if not is_tutorial(e)])
 def test_example_prints_what_the_page_shows(example, sessions, tmp_path_factory, monkeypatch):
+    check_example(example, sessions, tmp_path_factory, monkeypatch)
+
+
+def check_example(example: Example, sessions: dict, tmp_path_factory, monkeypatch) -> None:
+    """Run ``example`` in its page's session (the page's earlier examples first when it runs alone) and
+    compare what it printed with what the page shows."""
     if example.session not in sessions:
         sessions[example.session] = (tmp_path_factory.mktemp("example"), {"__name__": "__docs_example__"})
         monkeypatch.chdir(sessions[example.session][0])

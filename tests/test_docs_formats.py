@@ -272,7 +272,9 @@ def test_metrics_json_reference_monte_carlo(identified_bundle, tmp_path):
     shown = example("metrics-json.md")
     shown["skipped"] = written["skipped"]         # as above
     assert written["logs"][0]["holds"] == []      # the same sine run as the example's: it never rests
-    assert_documented("metrics-json.md", written, opaque=METRICS_OPAQUE, shown=shown)
+    # a hold's fields are checked on the polynomial run (test_metrics_json_reference)
+    table = {p for p in schema_rows("metrics-json.md") if not p.startswith("logs[].holds[].")}
+    assert_documented("metrics-json.md", written, opaque=METRICS_OPAQUE, table=table, shown=shown)
 
 
 # --- plan.json --------------------------------------------------------------------------------------
