@@ -11,7 +11,7 @@ from servopneu.identify.demo import parameter_table
 from servopneu.plant import Bundle
 
 # a minute or more of one worker: handed out first (tests/conftest.py)
-pytestmark = pytest.mark.heavy
+pytestmark = [pytest.mark.slow, pytest.mark.heavy]
 
 # issue 9's tolerances on the LuGre parameters (relative)
 FRICTION_TOLERANCE = {"sigma0": 0.20, "sigma1": 0.40, "sigma2": 0.05, "Fc": 0.03, "Fs": 0.05, "vs": 0.15}

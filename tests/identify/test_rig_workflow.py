@@ -24,6 +24,9 @@ from servopneu.datasets.logformat import ros2_rig_toml, write_ros2_log
 from servopneu.identify.cli import main
 from servopneu.plant import Bundle, LuGre, Opening, PerondiGuenther, RigGeometry
 
+# the README's workflow end to end, valve then friction then validate: the slow tier
+pytestmark = pytest.mark.slow
+
 SUPPLY = 6.5e5
 GEOMETRY = {"piston_area": 3.5e-4, "stroke": 0.7, "dead_volume_1": 2.2e-6, "dead_volume_2": 4.0e-6, "moving_mass": 3.6}
 #: issue 9's tolerances of the friction values this quick set determines

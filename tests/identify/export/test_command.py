@@ -55,6 +55,7 @@ def _one_line_error(capsys, status: int, *words: str) -> str:
     return lines[0]
 
 
+@pytest.mark.slow
 def test_a_new_user_exports_and_checks_a_rig_file_with_own_gains(tmp_path, iso_tracking, capsys):
     rig = _user_rig(tmp_path, iso_tracking)
     out = tmp_path / "target"

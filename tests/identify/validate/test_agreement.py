@@ -98,6 +98,7 @@ _VALVE = importlib.util.find_spec("servopneu.identify.valve") is not None
 
 
 @pytest.mark.skipif(not _VALVE, reason="identify valve not merged (branch valve)")
+@pytest.mark.slow
 def test_identified_valve_with_true_friction_reproduces_the_logged_runs(iso_valve, shared_data):
     """Half of issue 10's identified-bundle test: the valve map identified from the ISO 6358 rig's
     clamped-piston logs (a family the paper's bundle does not use), with the true friction, predicts
