@@ -4,7 +4,7 @@ sine; ROS 2 logs with rig files, no workbench metadata) leaves vs and Fs free in
 8 steady points fitted 4 map parameters and 4 per-log offsets exactly; the joint stage then reported
 Fs -13 % +- 0.1 % and vs +448 % +- 0.1 %.
 
-A pipeline acceptance run (a friction identification, about 40 s of CPU): the acceptance tier (pytest -m acceptance). The map's
+A pipeline acceptance run (a friction identification, about 40 s of CPU): the slow tier. The map's
 statement itself is tested on map points in test_map_uncertainty.py."""
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from servopneu.identify.friction import identify_friction
 from servopneu.plant import Bundle
 
 # a minute or more of one worker: handed out first (tests/conftest.py)
-pytestmark = [pytest.mark.acceptance, pytest.mark.heavy]
+pytestmark = [pytest.mark.slow, pytest.mark.heavy]
 
 NAMES = ("sigma0", "sigma1", "sigma2", "Fc", "Fs", "vs")
 

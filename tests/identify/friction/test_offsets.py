@@ -1,7 +1,7 @@
 """Pressure-sensor offsets (the ``sticky`` rig's fault): a force offset per log is estimated with the
 symmetric map, removed, reported, and the six parameters stay within the issue's tolerances.
 
-A pipeline acceptance run (a friction identification, about 40 s of CPU): the acceptance tier (pytest -m acceptance). The map's
+A pipeline acceptance run (a friction identification, about 40 s of CPU): the slow tier. The map's
 offset estimate itself is tested on map points in test_components.py and test_map_uncertainty.py."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from friction_data import STIFF, TOLERANCE, stiff_rig, stiff_runs  # noqa: F401 
 from servopneu.identify.friction import identify_friction
 
 # a minute or more of one worker: handed out first (tests/conftest.py)
-pytestmark = [pytest.mark.acceptance, pytest.mark.heavy]
+pytestmark = [pytest.mark.slow, pytest.mark.heavy]
 
 
 @pytest.fixture(scope="session")

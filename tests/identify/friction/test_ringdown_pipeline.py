@@ -6,7 +6,7 @@ the plan's rehearsal of this truth); the step trains' ring-downs (89 samples per
 frequency is sqrt(sigma0/M)) give sigma0 and sigma1 (identify/friction/ringdown.py) and the other four are
 refitted: sigma0, sigma1, sigma2, Fc within issue 9's tolerances and every value within 3 reported stderr.
 
-An acceptance truth (one identification of 25 s of logs, about 90 s of CPU): the acceptance tier (pytest -m acceptance). The ring-down
+An acceptance truth (one identification of 25 s of logs, about 90 s of CPU): the slow tier. The ring-down
 fits themselves are tested on their own windows in test_ringdown.py."""
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from servopneu.plant import Bundle, LuGre, RigGeometry
 HEAVY = LuGre(sigma0=4.0e4, sigma1=40.0, sigma2=90.0, Fc=30.0, Fs=40.0, vs=0.012)
 TOLERANCE = {"sigma0": 0.20, "sigma1": 0.40, "sigma2": 0.05, "Fc": 0.03}    # issue 9
 
-pytestmark = pytest.mark.acceptance
+pytestmark = [pytest.mark.slow, pytest.mark.heavy]
 
 
 @pytest.fixture(scope="module")
