@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from mcap.records import Channel, Schema
 from mcap.well_known import MessageEncoding, SchemaEncoding
-from mcap.writer import CompressionType, Writer
 
 # the layout's names, importable from here as well
 from servopneu.identify.logs.layout import (  # noqa: F401
@@ -40,11 +40,13 @@ from servopneu.identify.logs.layout import (  # noqa: F401
     Ros2Signal,
     decode_metadata,
 )
+from servopneu.identify.logs.mcapwrite import Messages, write_mcap
 from servopneu.plant.errors import InputError
-from servopneu.plant.files import atomic_write
 from servopneu.plant.parameters import check_number
 from servopneu.plant.rig import RigGeometry
 from servopneu.plant.signals import SIGNAL_UNITS
+
+from .ros2cdr import encode_messages, message_layout
 
 _DESCRIPTIONS = MappingProxyType(
     {
@@ -177,7 +179,6 @@ def write_log(
     ns = _times_ns(t, start_ns, where)
     sec = (ns // 1_000_000_000).tolist()
     nsec = (ns % 1_000_000_000).tolist()
-    ns_list = ns.tolist()
     columns = {name: frame[name].to_numpy(dtype=float).tolist() for name in signals}
 
     topics = [(lt, tuple(s for s in lt.signals if s in columns)) for lt in LAYOUT_TOPICS]
@@ -188,29 +189,29 @@ def write_log(
         "signals": {s: [lt.topic, s] for lt, sigs in topics for s in sigs},
     }
 
-    def write(fh: Any) -> None:
-        writer = Writer(fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
-        writer.start(profile="", library=f"servopneu {LAYOUT_FORMAT}/{LAYOUT_VERSION}")
-        channel_ids = []
-        for lt, sigs in topics:
-            schema_id = writer.register_schema(lt.schema_name, SchemaEncoding.JSONSchema, json_schema(lt, sigs))
-            channel_ids.append(writer.register_channel(lt.topic, MessageEncoding.JSON, schema_id))
-        # Interleave topics sample by sample, as a recorder would; dumps of a dict keeps
-        # the float repr, so values round-trip exactly.
-        dumps = json.JSONEncoder(allow_nan=False, separators=(",", ":")).encode
-        for k in range(len(ns_list)):
-            stamp = {"sec": sec[k], "nsec": nsec[k]}
-            for (_, sigs), channel_id in zip(topics, channel_ids):
-                message = {"timestamp": stamp}
-                for s in sigs:
-                    message[s] = columns[s][k]
-                writer.add_message(channel_id, ns_list[k], dumps(message).encode(), ns_list[k], sequence=k)
-        writer.add_metadata(METADATA_LAYOUT, encode_metadata(layout, where))
-        writer.add_metadata(METADATA_RIG, encode_metadata(rig.to_dict(), f"{where}: rig"))
-        writer.add_metadata(METADATA_EXPERIMENT, experiment_meta)
-        writer.finish()
-
-    return atomic_write(Path(path), write, binary=True)
+    schemas = [Schema(id=j + 1, name=lt.schema_name, encoding=SchemaEncoding.JSONSchema, data=json_schema(lt, sigs))
+               for j, (lt, sigs) in enumerate(topics)]
+    channels = [Channel(id=j + 1, topic=lt.topic, message_encoding=MessageEncoding.JSON, schema_id=j + 1, metadata={})
+                for j, (lt, _) in enumerate(topics)]
+    # Interleave topics sample by sample, as a recorder would; dumps of a dict keeps
+    # the float repr, so values round-trip exactly.
+    dumps = json.JSONEncoder(allow_nan=False, separators=(",", ":")).encode
+    payloads = []
+    for k in range(len(ns)):
+        stamp = {"sec": sec[k], "nsec": nsec[k]}
+        for _, sigs in topics:
+            message = {"timestamp": stamp}
+            for s in sigs:
+                message[s] = columns[s][k]
+            payloads.append(dumps(message).encode())
+    m = len(topics)
+    messages = Messages.from_payloads(np.tile(np.arange(1, m + 1), len(ns)), payloads, np.repeat(ns, m),
+                                      np.repeat(np.arange(len(ns)), m))
+    metadata = [(METADATA_LAYOUT, encode_metadata(layout, where)),
+                (METADATA_RIG, encode_metadata(rig.to_dict(), f"{where}: rig")),
+                (METADATA_EXPERIMENT, experiment_meta)]
+    return write_mcap(path, messages, schemas=schemas, channels=channels, profile="",
+                      library=f"servopneu {LAYOUT_FORMAT}/{LAYOUT_VERSION}", metadata=metadata, chunk_size=chunk_size)
 
 
 # --- ROS 2 style rig logs -------------------------------------------------------------------
@@ -268,17 +269,6 @@ def _ros2_kept(dropped: Mapping[str, Sequence[int]] | None, signals: list[str], 
     return out
 
 
-def _ros2_message(spec: Ros2Signal, sec: int, nanosec: int, value: float) -> dict[str, Any]:
-    header = {"stamp": {"sec": sec, "nanosec": nanosec}, "frame_id": spec.frame_id}
-    if spec.datatype == "sensor_msgs/msg/JointState":
-        return {"header": header, "name": ["piston"], "position": [value], "velocity": [], "effort": []}
-    if spec.datatype == "sensor_msgs/msg/FluidPressure":
-        return {"header": header, "fluid_pressure": value, "variance": 0.0}
-    if spec.datatype == "sensor_msgs/msg/Temperature":
-        return {"header": header, "temperature": value, "variance": 0.0}
-    return {"data": value}
-
-
 def write_ros2_log(
     path: str | os.PathLike[str],
     frame: pd.DataFrame,
@@ -293,7 +283,7 @@ def write_ros2_log(
     offsets_s: Mapping[str, float] | None = None,
     dropped: Mapping[str, Sequence[int]] | None = None,
 ) -> Path:
-    """Write ``frame`` as a ROS 2 rig would record it (CDR via ``mcap_ros2``), atomically.
+    """Write ``frame`` as a ROS 2 rig would record it (CDR, the bytes ``mcap_ros2`` encodes), atomically.
 
     Each signal goes to its own topic (:data:`ROS2_SIGNALS`; ``topics`` overrides names):
     ``y`` as ``sensor_msgs/msg/JointState`` ``position[0]``, pressures as
@@ -311,8 +301,6 @@ def write_ros2_log(
     dropped : per signal the sample indices (rows of ``frame``) whose messages are not written,
         as a recorder that lost them (the jitter of the other messages stays as without).
     """
-    from mcap_ros2.writer import Writer as Ros2Writer
-
     where = f"log {os.fspath(path)}"
     t, signals = _check_frame(frame, where, allow_nan=allow_nan)
     topic_names = _ros2_topics(topics, where)
@@ -334,35 +322,25 @@ def write_ros2_log(
         order_k.append(k)
     all_t = np.concatenate(order_t)
     order = np.argsort(all_t, kind="stable")  # a recorder writes in arrival order
-    sig_idx = np.concatenate(order_sig)[order].tolist()
-    k_idx = np.concatenate(order_k)[order].tolist()
-    log_ns = all_t[order].tolist()
-    sec = (stamp_ns // 1_000_000_000).tolist()
-    nsec = (stamp_ns % 1_000_000_000).tolist()
-    raw = {}
+    # a topic's sequence counts its own messages as written
+    sequence = np.concatenate([np.arange(len(k), dtype=np.int64) for k in order_k])[order]
+    sec, nsec = stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000
+    blocks = []
     for name in signals:
         scale, offset = unit_map.get(name, (1.0, 0.0))
         si = frame[name].to_numpy(dtype=float)
-        raw[name] = (si if (scale, offset) == (1.0, 0.0) else (si - offset) / scale).tolist()
-
-    def write(fh: Any) -> None:
-        writer = Ros2Writer(fh, chunk_size=chunk_size)
-        schemas = {}
-        for datatype in sorted({ROS2_SIGNALS[name].datatype for name in signals}):
-            schemas[datatype] = writer.register_msgdef(datatype, MSGDEFS[datatype])
-        specs = [ROS2_SIGNALS[name] for name in signals]
-        topic_list = [topic_names[name] for name in signals]
-        raw_list = [raw[name] for name in signals]
-        sequence = [0] * len(signals)
-        for s, k, lt in zip(sig_idx, k_idx, log_ns):
-            spec = specs[s]
-            message = _ros2_message(spec, sec[k], nsec[k], raw_list[s][k])
-            writer.write_message(topic_list[s], schemas[spec.datatype], message, log_time=lt,
-                                 publish_time=lt, sequence=sequence[s])
-            sequence[s] += 1
-        writer.finish()
-
-    return atomic_write(Path(path), write, binary=True)
+        blocks.append(encode_messages(message_layout(name), sec, nsec, si if (scale, offset) == (1.0, 0.0)
+                                      else (si - offset) / scale))
+    messages = Messages.from_blocks(range(1, len(signals) + 1), blocks, np.concatenate(order_sig)[order],
+                                    np.concatenate(order_k)[order], all_t[order], sequence=sequence)
+    datatypes = sorted({ROS2_SIGNALS[name].datatype for name in signals})
+    schemas = [Schema(id=j + 1, name=d, encoding=SchemaEncoding.ROS2, data=MSGDEFS[d].encode())
+               for j, d in enumerate(datatypes)]
+    channels = [Channel(id=i + 1, topic=topic_names[name], message_encoding=MessageEncoding.CDR,
+                        schema_id=datatypes.index(ROS2_SIGNALS[name].datatype) + 1, metadata={})
+                for i, name in enumerate(signals)]
+    return write_mcap(path, messages, schemas=schemas, channels=channels, profile="ros2",
+                      library="servopneu datasets (ROS 2 rig log)", chunk_size=chunk_size)
 
 
 def _toml_value(value: Any) -> str:

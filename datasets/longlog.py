@@ -4,8 +4,7 @@
 writes (same topics, message types, schemas and rig file, :func:`long_log_rig_toml`), but for
 any duration: an hour at 1 kHz on six topics is 21.6 million messages, which the frame-based
 writer would need in memory (and in Python lists) at once. Here a piece of ``piece_s`` seconds
-is synthesised, CDR-encoded with numpy (every message of a topic has the same layout: only
-the stamp and the value change) and handed to the ``mcap`` writer, then dropped.
+is synthesised, CDR-encoded with numpy (:mod:`.ros2cdr`) and handed to the ``mcap`` writer, then dropped.
 
 The signals are plausible, not simulated (no plant): a 0.5 Hz sine trajectory with a small
 tracking error, chamber pressures in antiphase, a supply pressure, a valve command, and
@@ -17,7 +16,6 @@ receiving several publishers would; messages are written in log-time order.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -29,65 +27,12 @@ from servopneu.plant.files import atomic_write
 from servopneu.plant.parameters import check_number
 
 from .logformat import DEFAULT_START_NS, MSGDEFS, ROS2_SIGNALS, ros2_rig_toml
+from .ros2cdr import encode_messages, message_layout
 
 #: the six signals (and topics) of a long log, in writing order
 LONG_LOG_SIGNALS: tuple[str, ...] = ("y", "p1", "p2", "ps", "u", "y_ref")
 
 _COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
-
-
-@dataclass(frozen=True)
-class _Layout:
-    """A topic's CDR message: the template bytes and where the stamp and the value go [byte]."""
-
-    template: np.ndarray  # uint8, one message
-    stamp: int | None  # offset of header.stamp.sec (nanosec follows), None: no header
-    value: int  # offset of the float64 value
-
-
-def _cdr_string(text: str) -> bytes:
-    raw = text.encode() + b"\0"
-    return len(raw).to_bytes(4, "little") + raw
-
-
-def _pad(buf: bytearray, n: int) -> None:
-    # CDR aligns a field to its size, counted from after the 4-byte encapsulation header
-    while (len(buf) - 4) % n:
-        buf.append(0)
-
-
-def _layout(name: str) -> _Layout:
-    """The CDR (little-endian) layout of a signal's message type (ROS 2 ``ros2msg`` schemas of
-    :data:`~servopneu.datasets.logformat.MSGDEFS`)."""
-    spec = ROS2_SIGNALS[name]
-    buf = bytearray(b"\x00\x01\x00\x00")
-    if spec.datatype == "std_msgs/msg/Float64":
-        buf += bytes(8)
-        return _Layout(np.frombuffer(bytes(buf), np.uint8), None, 4)
-    buf += bytes(8) + _cdr_string(spec.frame_id)  # header: stamp {sec, nanosec}, frame_id
-    if spec.datatype == "sensor_msgs/msg/JointState":
-        _pad(buf, 4)
-        buf += (1).to_bytes(4, "little") + _cdr_string("piston")  # name: ["piston"]
-        _pad(buf, 4)
-        buf += (1).to_bytes(4, "little")  # position: one value
-        _pad(buf, 8)
-        value = len(buf)
-        buf += bytes(8) + bytes(4) + bytes(4)  # the value, empty velocity and effort
-        return _Layout(np.frombuffer(bytes(buf), np.uint8), 4, value)
-    _pad(buf, 8)  # FluidPressure: value, variance (0)
-    value = len(buf)
-    buf += bytes(16)
-    return _Layout(np.frombuffer(bytes(buf), np.uint8), 4, value)
-
-
-def _encode(layout: _Layout, sec: np.ndarray, nanosec: np.ndarray, values: np.ndarray) -> np.ndarray:
-    """One message per row: (n, message size) uint8."""
-    block = np.tile(layout.template, (len(values), 1))
-    if layout.stamp is not None:
-        block[:, layout.stamp:layout.stamp + 4].view("<i4")[:, 0] = sec
-        block[:, layout.stamp + 4:layout.stamp + 8].view("<u4")[:, 0] = nanosec
-    block[:, layout.value:layout.value + 8].view("<f8")[:, 0] = values
-    return block
 
 
 def long_log_signals(t: np.ndarray, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -163,7 +108,7 @@ def write_long_ros2_log(
         raise InputError(f"{where}: compression: expected one of {', '.join(_COMPRESSIONS)}, found {compression!r}")
     total = int(round(duration_s * rate_hz))
     per_piece = max(1, int(round(piece_s * rate_hz)))
-    layouts = {name: _layout(name) for name in LONG_LOG_SIGNALS}
+    layouts = {name: message_layout(name) for name in LONG_LOG_SIGNALS}
     period_ns = 1e9 / rate_hz
 
     def write(fh: Any) -> None:
@@ -184,7 +129,7 @@ def write_long_ros2_log(
             log_ns, payloads = [], []
             for name in LONG_LOG_SIGNALS:
                 log_ns.append(stamp_ns + np.floor(rng.uniform(0.0, jitter_s * 1e9, len(k))).astype(np.int64))
-                block = _encode(layouts[name], sec, nanosec, values[name])
+                block = encode_messages(layouts[name], sec, nanosec, values[name])
                 size = block.shape[1]
                 raw = block.tobytes()
                 payloads.append([raw[i:i + size] for i in range(0, len(raw), size)])

@@ -222,6 +222,10 @@ def mechanics_kernel(force, dt, nsub, y0, v0, z0, M, fr):
     out = np.empty((n, 4))
     y, v, z = y0, v0, z0
     h = dt / nsub
+    # 1/g(v) carried from substep to substep and the implicit damping's factor hoisted: the same
+    # arithmetic as piston_update, one Stribeck evaluation per substep instead of two
+    inv_den = 1.0 / (M + h * (fr[1] + fr[2]))
+    inv_g = 1.0 / stribeck_nb(v, fr[3], fr[4], fr[5])
     for k in range(n):
         out[k, 0] = y
         out[k, 1] = v
@@ -232,7 +236,7 @@ def mechanics_kernel(force, dt, nsub, y0, v0, z0, M, fr):
         for j in range(nsub):
             frac = j / nsub
             f = force[k] + (force[k + 1] - force[k]) * frac
-            y, v, z = piston_update(y, v, z, f, h, M, fr, -np.inf, np.inf)
+            y, v, z, inv_g = piston_update_g(y, v, z, inv_g, f, h, inv_den, M, fr, -np.inf, np.inf)
     return out
 
 
@@ -245,17 +249,19 @@ def mechanics_windows_kernel(force, offsets, dt, nsub, y0, v0, z0, M, fr):
     """
     out = np.empty(force.shape[0])
     h = dt / nsub
+    inv_den = 1.0 / (M + h * (fr[1] + fr[2]))     # as in mechanics_kernel
     for w in range(offsets.shape[0] - 1):
         a = offsets[w]
         b = offsets[w + 1]
         y, v, z = y0[w], v0[w], z0[w]
+        inv_g = 1.0 / stribeck_nb(v, fr[3], fr[4], fr[5])
         for k in range(a, b):
             out[k] = y
             if k == b - 1:
                 break
             for j in range(nsub):
                 f = force[k] + (force[k + 1] - force[k]) * (j / nsub)
-                y, v, z = piston_update(y, v, z, f, h, M, fr, -np.inf, np.inf)
+                y, v, z, inv_g = piston_update_g(y, v, z, inv_g, f, h, inv_den, M, fr, -np.inf, np.inf)
     return out
 
 

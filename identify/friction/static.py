@@ -156,8 +156,11 @@ def fit_static(points: pd.DataFrame, where: str = "logs", offsets: bool | str = 
     which = np.array([index.get(str(log), -1) for log in points["log"]]) if logs else np.zeros(0, int)
     names = [f"offset_{k}" for k in range(len(set(index.values())))]
 
+    v_points, f_points = points["v"].to_numpy(dtype=float), points["friction"].to_numpy(dtype=float)
+
     def residual(p: dict[str, float]) -> np.ndarray:
-        r = static_residual(points, p)
+        # static_residual without the column look-ups: hundreds of calls per start
+        r = steady_state_friction(v_points, p["Fc"], p["Fs"], p["vs"], p["sigma2"]) - f_points
         if names:
             b = np.array([p[n] for n in names] + [0.0])
             r = r + b[which]

@@ -137,7 +137,7 @@ def test_atomic_replace_keeps_the_old_file_on_failure(tmp_path, frame, monkeypat
     def boom(*args, **kwargs):
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr("servopneu.datasets.logformat.Writer.add_metadata", boom)
+    monkeypatch.setattr("servopneu.identify.logs.mcapwrite.MetadataIndex", boom)  # after the chunks
     with pytest.raises(RuntimeError, match="disk full"):
         write_log(path, frame.assign(y=frame["y"] + 0.01), RigGeometry.paper(), {"kind": "motion"})
     assert path.read_bytes() == before

@@ -7,20 +7,26 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2._dynamic import serialize_dynamic
 
-from servopneu.datasets.logformat import DEFAULT_START_NS, MSGDEFS, ROS2_SIGNALS, _ros2_message
-from servopneu.datasets.longlog import (
-    LONG_LOG_SIGNALS,
-    _encode,
-    _layout,
-    long_log_rig_toml,
-    long_log_signals,
-    write_long_ros2_log,
-)
+from servopneu.datasets.logformat import DEFAULT_START_NS, MSGDEFS, ROS2_SIGNALS
+from servopneu.datasets.longlog import LONG_LOG_SIGNALS, long_log_rig_toml, long_log_signals, write_long_ros2_log
+from servopneu.datasets.ros2cdr import encode_messages, message_layout
 from servopneu.identify import read_logs
 from servopneu.plant.errors import InputError
 
 
-@pytest.mark.parametrize("name", LONG_LOG_SIGNALS)
+def ros2_message(spec, sec: int, nanosec: int, value: float) -> dict:
+    """The message as a ROS 2 node fills it in (the dict mcap_ros2's encoder takes)."""
+    header = {"stamp": {"sec": sec, "nanosec": nanosec}, "frame_id": spec.frame_id}
+    if spec.datatype == "sensor_msgs/msg/JointState":
+        return {"header": header, "name": ["piston"], "position": [value], "velocity": [], "effort": []}
+    if spec.datatype == "sensor_msgs/msg/FluidPressure":
+        return {"header": header, "fluid_pressure": value, "variance": 0.0}
+    if spec.datatype == "sensor_msgs/msg/Temperature":
+        return {"header": header, "temperature": value, "variance": 0.0}
+    return {"data": value}
+
+
+@pytest.mark.parametrize("name", [*LONG_LOG_SIGNALS, "T"])
 def test_cdr_bytes_are_what_mcap_ros2_encodes(name):
     """The numpy-encoded messages equal mcap_ros2's own encoding of the same message, byte for byte."""
     spec = ROS2_SIGNALS[name]
@@ -28,9 +34,9 @@ def test_cdr_bytes_are_what_mcap_ros2_encodes(name):
     sec = np.array([1_700_000_000, 1_700_000_001], np.int64)
     nanosec = np.array([0, 999_999_999], np.int64)
     values = np.array([0.123456789, -4.5e5])
-    block = _encode(_layout(name), sec, nanosec, values)
+    block = encode_messages(message_layout(name), sec, nanosec, values)
     for k in range(2):
-        expected = encode(_ros2_message(spec, int(sec[k]), int(nanosec[k]), float(values[k])))
+        expected = encode(ros2_message(spec, int(sec[k]), int(nanosec[k]), float(values[k])))
         assert block[k].tobytes() == bytes(expected)
 
 

@@ -151,6 +151,26 @@ def test_simulate_mechanics_output_frame():
     np.testing.assert_allclose(a.y, b.y, rtol=1e-12, atol=1e-18)
 
 
+def test_compiled_mechanics_is_the_substep_update_applied_in_turn():
+    """mechanics_samples (one compiled loop that carries 1/g(v) between substeps) gives, bit for bit,
+    what piston_update gives applied substep by substep with the force interpolated linearly (eq. 12)."""
+    from servopneu.plant import _kernels
+    from servopneu.plant.simulator import mechanics_samples
+
+    rng = np.random.default_rng(7)
+    fr = LuGre(sigma0=2.0e4, sigma1=90.0, sigma2=60.0, Fc=35.0, Fs=48.0, vs=0.011)
+    force = np.ascontiguousarray(40.0 * np.sin(np.linspace(0.0, 9.0, 400)) + rng.normal(0.0, 3.0, 400))
+    dt, nsub, mass = 1e-3, 6, 3.1
+    out = mechanics_samples(fr, mass, force, dt, nsub, 0.2, 0.004, 1.0e-4)
+    y, v, z, h, arr = 0.2, 0.004, 1.0e-4, dt / nsub, fr.as_array()
+    for k in range(force.size - 1):
+        assert (out[k, 0], out[k, 1], out[k, 2]) == (y, v, z), k
+        for j in range(nsub):
+            f = force[k] + (force[k + 1] - force[k]) * (j / nsub)
+            y, v, z = _kernels.piston_update(y, v, z, f, h, mass, arr, -np.inf, np.inf)
+    assert (out[-1, 0], out[-1, 1], out[-1, 2]) == (y, v, z)
+
+
 # ---------------------------------------------------------------------------------------------
 # input validation
 

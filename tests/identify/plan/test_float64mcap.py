@@ -12,9 +12,13 @@ from mcap.reader import NonSeekingReader, SeekingReader
 from mcap_ros2.decoder import DecoderFactory
 from mcap_ros2.writer import Writer as Ros2Writer
 
-from servopneu.identify.plan.float64mcap import CHUNK_SAMPLES, FLOAT64_MSGDEF, write_float64_topics
+from servopneu.identify.plan.float64mcap import FLOAT64_MSGDEF, write_float64_topics
 
 TOPICS = ["/lab/reference", "/lab/reference/v_ref", "/lab/reference/a_ref", "/lab/reference/j_ref"]
+#: messages in one 1 MiB chunk: a Float64 Message record is 31 + 12 bytes; a chunk ends with the record that fills it
+CHUNK_MESSAGES = -(-2**20 // 43)
+CHUNK_SAMPLES = CHUNK_MESSAGES // len(TOPICS)
+
 
 
 def _inputs(n, seed):
@@ -55,7 +59,7 @@ def test_bulk_writer_decodes_as_mcap_ros2s_writer(tmp_path, n, seed):
     assert len(found) == len(expected) == n * len(TOPICS)
     assert found == expected
     stats = summary.statistics
-    assert stats.message_count == n * len(TOPICS) and stats.chunk_count == -(-n // CHUNK_SAMPLES)
+    assert stats.message_count == n * len(TOPICS) and stats.chunk_count == len(summary.chunk_indexes) == -(-n * len(TOPICS) // CHUNK_MESSAGES)
     assert sorted(stats.channel_message_counts.values()) == [n] * len(TOPICS)
     assert (stats.message_start_time, stats.message_end_time) == (int(t[0]), int(t[-1]))
     # record by record, as a recorder's stream: the message indexes and every record parse
