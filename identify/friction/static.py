@@ -125,19 +125,6 @@ def fit_static(points: pd.DataFrame, where: str = "logs", offsets: bool | str = 
         raise InputError(f"{where}: expected steady constant-velocity motion at 3 or more speeds (5 or more "
                          f"segments) for the friction-velocity map, found {len(points)} segments at "
                          f"{distinct.size} speeds")
-    F = np.abs(points["friction"].to_numpy(dtype=float))
-    # initial values: a line through the faster half of the map (sigma2, Fc), Fs from the slowest points
-    order = np.argsort(speeds)
-    fast = order[len(order) // 2:]
-    if np.ptp(speeds[fast]) > 0:
-        sigma2, Fc = np.polyfit(speeds[fast], F[fast], 1)
-    else:
-        sigma2, Fc = 0.0, float(F.mean())
-    sigma2 = max(float(sigma2), 0.0)
-    Fc = max(float(Fc), 1e-3)
-    slow = order[:2]
-    Fs_excess = max(float(F[slow].mean() - Fc - sigma2 * speeds[slow].mean()), 0.05 * Fc)
-    result = None
     logs = offset_logs(points) if offsets else []
     index = {log: k for k, log in enumerate(logs)}
     mode = offsets if isinstance(offsets, str) else "per-log" if logs else "none"
@@ -165,19 +152,30 @@ def fit_static(points: pd.DataFrame, where: str = "logs", offsets: bool | str = 
             b = np.array([p[n] for n in names] + [0.0])
             r = r + b[which]
         return r
-    # the map is not convex in vs: start from several Stribeck velocities across the measured speeds
+    design = np.zeros((len(points), len(names)))
+    if names:
+        rows = np.flatnonzero(which >= 0)
+        design[rows, which[rows]] = 1.0
+    # below a third of the slowest speed the Stribeck term is < 1e-4 of Fs - Fc at every point (Fs free),
+    # beyond three times the fastest it is flat over them (Fs - Fc merges with Fc): the grid ends there
     moving = speeds[speeds > 1e-4]          # break-away points sit at v ~ 0: not a speed scale
     lo_v = float(moving.min()) if moving.size else 1e-3
-    for vs in np.geomspace(lo_v / 4, max(float(np.median(moving)) if moving.size else 1e-2, lo_v), 6):
-        with warnings_module.catch_warnings():
-            # lmfit's sqrt of a degenerate covariance at an exploratory start: the kept fit reports it
-            warnings_module.simplefilter("ignore", RuntimeWarning)
-            trial = fit_least_squares(residual, static_parameters(Fc, Fs_excess, float(vs), sigma2)
-                                      + [Parameter(n, 0.0, "N") for n in names],
-                                      expressions={"Fs": "Fc + Fs_excess"}, x_scale="jac",
-                                      linear={n: (which == k).astype(float) for k, n in enumerate(names)})
-        if result is None or trial.chisqr < result.chisqr:
-            result = trial
+    hi_v = float(moving.max()) if moving.size else 1.0
+    grid = np.geomspace(max(1e-5, lo_v / 3), min(10.0, 3 * hi_v), PROFILE_PER_DECADE * 2 + 1)
+    # the map is not convex in vs, but linear in the others with vs held: the least-squares start is the
+    # best point of its profile over vs (one bounded linear problem per grid point), polished jointly
+    profile = stribeck_profile(points, design, grid, with_offsets=True)
+    best = profile.iloc[int(np.argmin(profile["chi2"].to_numpy()))]
+    start_offsets = [float(best[f"offset_{k}"]) for k in range(len(names))]
+    with warnings_module.catch_warnings():
+        # lmfit's sqrt of a degenerate covariance: reported through the fit's warnings
+        warnings_module.simplefilter("ignore", RuntimeWarning)
+        result = fit_least_squares(residual, static_parameters(max(float(best["Fc"]), 1e-3),
+                                                               max(float(best["Fs"] - best["Fc"]), 1e-9),
+                                                               float(best["vs"]), max(float(best["sigma2"]), 0.0))
+                                   + [Parameter(n, b, "N") for n, b in zip(names, start_offsets)],
+                                   expressions={"Fs": "Fc + Fs_excess"}, x_scale="jac",
+                                   linear={n: (which == k).astype(float) for k, n in enumerate(names)})
     warnings += [f"static map: {w}" for w in result.warnings]
     values = {k: result[k].value for k in ("Fc", "Fs", "vs", "sigma2")}
     slowest = float(speeds[speeds > 1e-4].min()) if (speeds > 1e-4).any() else math.inf
@@ -192,14 +190,6 @@ def fit_static(points: pd.DataFrame, where: str = "logs", offsets: bool | str = 
         warnings.append(f"vs and Fs are poorly determined by the map: no steady segment below 2 vs = "
                         f"{2e3 * values['vs']:.3g} mm/s (slowest {1e3 * slowest:.3g} mm/s); record "
                         f"constant-velocity runs down to about vs/2")
-    design = np.zeros((len(points), len(names)))
-    if names:
-        rows = np.flatnonzero(which >= 0)
-        design[rows, which[rows]] = 1.0
-    # below a third of the slowest speed the Stribeck term is < 1e-4 of Fs - Fc at every point (Fs free),
-    # beyond three times the fastest it is flat over them (Fs - Fc merges with Fc): the grid ends there
-    hi_v = float(moving.max()) if moving.size else 1.0
-    grid = np.geomspace(max(1e-5, lo_v / 3), min(10.0, 3 * hi_v), PROFILE_PER_DECADE * 2 + 1)
     spread, bounded = profile_halfwidths(points, design, values, grid, len(points) - 4 - len(names))
     if spread and not all(bounded):
         lo, hi = spread["vs_range"]
@@ -222,7 +212,8 @@ def fit_static(points: pd.DataFrame, where: str = "logs", offsets: bool | str = 
                      MappingProxyType(half), mode if logs else "none", not spread or all(bounded))
 
 
-def stribeck_profile(points: pd.DataFrame, offsets: np.ndarray, vs_grid: np.ndarray) -> pd.DataFrame:
+def stribeck_profile(points: pd.DataFrame, offsets: np.ndarray, vs_grid: np.ndarray,
+                     with_offsets: bool = False) -> pd.DataFrame:
     """The map's profile over the Stribeck velocity: for each vs [m/s] held, the least-squares
     Fc, Fs [N], sigma2 [N s/m] and the residual sum of squares chi2 [N^2]. With vs held the map
     (docs/explanation/identification.md#the-friction-identify-friction) is linear in Fc, Fs - Fc >= 0, sigma2 >= 0 and the offsets (``offsets``: the points'
@@ -236,8 +227,11 @@ def stribeck_profile(points: pd.DataFrame, offsets: np.ndarray, vs_grid: np.ndar
         # measured = model + b (fit_static's residual is model + b - measured)
         A = np.column_stack([sign, sign * np.exp(-(v / vs) ** 2), v, offsets])
         sol = lsq_linear(A, F, bounds=(lower, np.inf))
-        rows.append({"vs": vs, "chi2": float(np.sum((A @ sol.x - F) ** 2)), "Fc": sol.x[0],
-                     "Fs": sol.x[0] + sol.x[1], "sigma2": sol.x[2]})
+        row = {"vs": vs, "chi2": float(np.sum((A @ sol.x - F) ** 2)), "Fc": sol.x[0], "Fs": sol.x[0] + sol.x[1],
+               "sigma2": sol.x[2]}
+        if with_offsets:
+            row.update({f"offset_{k}": b for k, b in enumerate(sol.x[3:])})
+        rows.append(row)
     return pd.DataFrame(rows)
 
 

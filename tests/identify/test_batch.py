@@ -182,7 +182,7 @@ def test_short_serial_batch_runs_the_steps_given_logs(rigs, short_serial):
     assert b["values"]["validated_logs"] == 1 and (Path(b["report"]) / "report.html").exists()
 
 
-@pytest.mark.acceptance
+@pytest.mark.slow
 def test_serial_batch_recovers_each_rigs_own_truth(rigs, serial):
     _, truths = rigs
     status, stdout, _, document = serial
@@ -207,7 +207,7 @@ def test_serial_batch_recovers_each_rigs_own_truth(rigs, serial):
     assert re.search(r"^axis-b: warning: static map: ", stdout, flags=re.M)  # raised in the worker
 
 
-@pytest.mark.parametrize("run", ["short", pytest.param("serial", marks=pytest.mark.acceptance)])
+@pytest.mark.parametrize("run", ["short", pytest.param("serial", marks=pytest.mark.slow)])
 def test_batch_csv_matches_the_json(rigs, request, run):
     import pandas as pd
 

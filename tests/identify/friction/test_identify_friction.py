@@ -7,6 +7,7 @@ The full acceptance (three truths, one stick-slipping, both log formats, more da
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 
@@ -28,16 +29,23 @@ pytestmark = pytest.mark.heavy
 
 
 @pytest.fixture(scope="session")
-def cli_run(stiff_ros2: dict, stiff_rig, tmp_path_factory: pytest.TempPathFactory) -> dict:
-    """One CLI run on all the stiff rig's ROS 2 logs into a bundle that already has a valve section."""
-    out = tmp_path_factory.mktemp("friction-cli")
-    bundle = out / "bundle.json"
-    Bundle(stiff_rig.truth.rig, valve=Bundle.paper().valve).save(bundle)
-    before = json.loads(bundle.read_text())
-    plots = out / "plots"
-    args = ["friction", *map(str, stiff_ros2["logs"]), "--rig", str(stiff_ros2["rig"]), "-o", str(bundle),
-            "--plots", str(plots), "--asymmetric", "--quiet"]
-    return {"status": main(args), "bundle": bundle, "before": before, "plots": plots}
+def cli_run(stiff_ros2: dict, stiff_rig, shared_data) -> dict:
+    """One CLI run on all the stiff rig's ROS 2 logs into a bundle that already has a valve section
+    (shared by the session's workers and, with SERVOPNEU_TEST_DATA, by the slow tier: the logs are
+    seeded, so the same bytes every session)."""
+    def build(out: Path) -> None:
+        bundle = out / "bundle.json"
+        Bundle(stiff_rig.truth.rig, valve=Bundle.paper().valve).save(bundle)
+        (out / "before.json").write_bytes(bundle.read_bytes())
+        args = ["friction", *map(str, stiff_ros2["logs"]), "--rig", str(stiff_ros2["rig"]), "-o", str(bundle),
+                "--plots", str(out / "plots"), "--asymmetric", "--quiet"]
+        (out / "status.txt").write_text(str(main(args)))
+
+    inputs = {"logs": [hashlib.sha256(p.read_bytes()).hexdigest() for p in [*stiff_ros2["logs"], stiff_ros2["rig"]]],
+              "command": "friction --plots --asymmetric --quiet"}
+    out = shared_data.built("friction-cli-stiff", inputs, build)
+    return {"status": int((out / "status.txt").read_text()), "bundle": out / "bundle.json",
+            "before": json.loads((out / "before.json").read_text()), "plots": out / "plots"}
 
 
 def test_cli_recovers_the_truth_within_the_issue_tolerances(cli_run: dict, capsys) -> None:
@@ -67,10 +75,10 @@ def test_asymmetric_maps_each_direction(cli_run: dict) -> None:
         assert static[direction]["sigma2"]["value"] == pytest.approx(STIFF.sigma2, rel=TOLERANCE["sigma2"])
 
 
-@pytest.mark.acceptance
+@pytest.mark.slow
 def test_two_processes_give_the_serial_fit(cli_run: dict, stiff_ros2: dict, tmp_path: Path) -> None:
     """The sigma1 starts on 2 local processes (issue 12): the same numbers. A second full identification
-    (about 25 s of CPU): the acceptance tier; the executors themselves are compared on small tasks in
+    (about 25 s of CPU): the slow tier; the executors themselves are compared on small tasks in
     test_executor.py, test_batch.py and validate/test_montecarlo.py."""
     bundle = tmp_path / "bundle.json"
     args = ["friction", *map(str, stiff_ros2["logs"]), "--rig", str(stiff_ros2["rig"]), "-o", str(bundle),

@@ -1,6 +1,7 @@
 """The rigs and the lab's rig file of the rehearsal tests (no test here: a helper): the synthetic rigs and one
 made here (RIGS: name -> (factory, dead-zone guess [V])); the rig file has ROS 2 topics that are not the
-writer's defaults, a command in [0, 10] V read as u = v - 5, and the lab's cascade gains."""
+writer's defaults, a command in [0, 10] V read as u = v - 5, and the lab's cascade gains. Also the motion
+plan the friction rehearsals run and the check of a friction fit against its truth."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from pathlib import Path
 
 from servopneu.datasets import SensorModel, SyntheticRig, get_rig
 from servopneu.datasets.logformat import ros2_rig_toml
+from servopneu.identify.plan import make_plan, rehearse
 from servopneu.plant import Bundle, LuGre, Opening, PerondiGuenther, RigGeometry
 
 TOPICS = {"y": "/lab/axis/joint_states", "u": "/lab/mpye/command"}  # not the writer's defaults
@@ -36,3 +38,24 @@ def made_here() -> SyntheticRig:
 
 RIGS = {"paper": (lambda: get_rig("paper"), 0.2), "iso-valve": (lambda: get_rig("iso-valve"), 0.2),
         "sticky": (lambda: get_rig("sticky"), 0.2), "made-here": (made_here, 0.25)}
+
+
+def rehearse_motion(root, rig: SyntheticRig) -> tuple:
+    """The rig's motion and presliding plan (7 speeds 5 mm/s - 0.32 m/s, 2 s cruise, one train of 0.3 mm
+    presliding steps: a lab's short session), rehearsed as ROS 2 logs under the lab's cascade controller with
+    its nominal compensation."""
+    rig_file_path = rig_file(root, rig)
+    plan = make_plan(rig_file_path, only="motion,presliding", motion_speeds=7, min_speed=0.005, max_ramp_speed=0.32,
+                     cruise_time=2.0, presliding_amplitudes=(5e-4, 3e-3), presliding_frequencies=(0.25,),
+                     presliding_step_amplitudes=(3e-4,))
+    return rig, rig_file_path, plan, rehearse(plan, rig, root / "logs", seed=3)
+
+
+FRICTION_TOLERANCE = {"sigma0": 0.20, "sigma1": 0.40, "sigma2": 0.05, "Fc": 0.03, "Fs": 0.05, "vs": 0.15}  # issue 9
+
+
+def check_friction(rig: SyntheticRig, fit, names=tuple(FRICTION_TOLERANCE)) -> None:
+    truth = rig.truth.friction
+    for name in names:
+        value, true = getattr(fit.friction, name), getattr(truth, name)
+        assert abs(value / true - 1) < FRICTION_TOLERANCE[name], f"{rig.name}: {name} = {value:g}, truth {true:g}"

@@ -29,9 +29,7 @@ def _true_dead_zone(opening: Opening, chamber: int, sign: int) -> float:
     return float(np.max(np.abs(u[((u * sign) >= 0) & (a == 0.0)])))
 
 
-# the paper's rig and the one made here in the default tier, the other synthetic rigs in the acceptance tier
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.acceptance) if n in ("iso-valve", "sticky") else n
-                                  for n in RIGS])
+@pytest.mark.parametrize("name", list(RIGS))
 def test_valve_plan_identifies_the_valve(name, tmp_path):
     make, guess = RIGS[name]
     rig = make()
