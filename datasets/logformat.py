@@ -390,24 +390,40 @@ def ros2_rig_toml(
     return "\n".join(lines)
 
 
+def example_signals(t: np.ndarray, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """Plausible signals at sample times ``t`` [s] (not a simulation): a 0.5 Hz sine trajectory with a
+    small tracking error, chamber pressures in antiphase, a supply pressure, a valve command, and
+    seeded Gaussian noise from ``rng``.
+
+    Parameters
+    ----------
+    t : sample times [s].
+    rng : the noise generator (seeded by the caller).
+
+    Returns
+    -------
+    dict
+        y, p1, p2, ps, u, y_ref (SI: m, Pa absolute, V) -> float64 arrays like ``t``.
+    """
+    n = len(t)
+    phase = 2 * np.pi * 0.5 * t
+    y_ref = 0.5 + 0.3 * np.sin(phase)
+    return {
+        "y": y_ref - 0.002 * np.cos(phase) + rng.normal(0.0, 1e-5, n),
+        "p1": 4.0e5 + 1.5e5 * np.sin(phase + 0.3) + rng.normal(0.0, 300.0, n),
+        "p2": 4.0e5 - 1.5e5 * np.sin(phase + 0.3) + rng.normal(0.0, 300.0, n),
+        "ps": 7.0e5 + rng.normal(0.0, 500.0, n),
+        "u": 2.0 * np.cos(phase) + rng.normal(0.0, 0.01, n),
+        "y_ref": y_ref,
+    }
+
+
 def example_frame(duration_s: float = 2.0, rate_hz: float = 1000.0, seed: int = 0) -> pd.DataFrame:
-    """A plausible-looking signal frame for format tests and benchmarks (not a simulation).
+    """A plausible-looking signal frame for format tests and benchmarks (:func:`example_signals`).
 
     Columns t [s], y, y_ref [m], p1, p2, ps [Pa absolute], u [V]; seeded noise.
     """
     rng = np.random.default_rng(seed)
     n = int(round(duration_s * rate_hz))
     t = np.arange(n) / rate_hz
-    phase = 2 * np.pi * 0.5 * t
-    y_ref = 0.5 + 0.3 * np.sin(phase)
-    return pd.DataFrame(
-        {
-            "t": t,
-            "y": y_ref - 0.002 * np.cos(phase) + rng.normal(0.0, 1e-5, n),
-            "p1": 4.0e5 + 1.5e5 * np.sin(phase + 0.3) + rng.normal(0.0, 300.0, n),
-            "p2": 4.0e5 - 1.5e5 * np.sin(phase + 0.3) + rng.normal(0.0, 300.0, n),
-            "ps": 7.0e5 + rng.normal(0.0, 500.0, n),
-            "u": 2.0 * np.cos(phase) + rng.normal(0.0, 0.01, n),
-            "y_ref": y_ref,
-        }
-    )
+    return pd.DataFrame({"t": t, **example_signals(t, rng)})

@@ -26,7 +26,7 @@ from servopneu.plant.errors import InputError
 from servopneu.plant.files import atomic_write
 from servopneu.plant.parameters import check_number
 
-from .logformat import DEFAULT_START_NS, MSGDEFS, ROS2_SIGNALS, ros2_rig_toml
+from .logformat import DEFAULT_START_NS, MSGDEFS, ROS2_SIGNALS, example_signals, ros2_rig_toml
 from .ros2cdr import encode_messages, message_layout
 
 #: the six signals (and topics) of a long log, in writing order
@@ -36,7 +36,7 @@ _COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none
 
 
 def long_log_signals(t: np.ndarray, rng: np.random.Generator) -> dict[str, np.ndarray]:
-    """The synthetic signals at sample times ``t`` [s] (SI: m, Pa absolute, V), with noise from ``rng``.
+    """The synthetic signals at sample times ``t`` [s] (:func:`~servopneu.datasets.logformat.example_signals`).
 
     Parameters
     ----------
@@ -48,17 +48,7 @@ def long_log_signals(t: np.ndarray, rng: np.random.Generator) -> dict[str, np.nd
     dict
         Signal name (:data:`LONG_LOG_SIGNALS`) -> float64 array like ``t``.
     """
-    n = len(t)
-    phase = 2 * np.pi * 0.5 * t
-    y_ref = 0.5 + 0.3 * np.sin(phase)
-    return {
-        "y": y_ref - 0.002 * np.cos(phase) + rng.normal(0.0, 1e-5, n),
-        "p1": 4.0e5 + 1.5e5 * np.sin(phase + 0.3) + rng.normal(0.0, 300.0, n),
-        "p2": 4.0e5 - 1.5e5 * np.sin(phase + 0.3) + rng.normal(0.0, 300.0, n),
-        "ps": 7.0e5 + rng.normal(0.0, 500.0, n),
-        "u": 2.0 * np.cos(phase) + rng.normal(0.0, 0.01, n),
-        "y_ref": y_ref,
-    }
+    return example_signals(t, rng)
 
 
 def write_long_ros2_log(

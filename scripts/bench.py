@@ -158,10 +158,11 @@ def bench_closed_loop(quick: bool) -> list[tuple[str, float]]:
 def bench_logs(quick: bool) -> list[tuple[str, float]]:
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     try:
-        from bench_logs import bench_log_reading, bench_long_log
+        from bench_logs import bench_log_reading, bench_log_writing, bench_long_log
     except ImportError:
         return []
-    return bench_log_reading(duration_s=20.0 if quick else 100.0) + bench_long_log(600.0 if quick else 3600.0)
+    return (bench_log_reading(duration_s=20.0 if quick else 100.0) + bench_log_writing(20.0 if quick else 100.0)
+            + bench_long_log(600.0 if quick else 3600.0))
 
 
 def bench_montecarlo(quick: bool) -> list[tuple[str, float]]:

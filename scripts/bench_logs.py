@@ -1,4 +1,4 @@
-"""Benchmark: reading a 100 s, 1 kHz, six-topic ROS 2 rig log (600k messages), and a long one.
+"""Benchmark: reading a 100 s, 1 kHz, six-topic ROS 2 rig log (600k messages), and a long one; writing one.
 
 Compares :func:`servopneu.identify.read_logs` (decode, map, check, align: the whole job)
 with only looping over ``mcap``'s ``iter_decoded_messages`` with the ``mcap_ros2`` decoder,
@@ -91,6 +91,53 @@ def bench_log_reading(duration_s: float = 100.0) -> list[tuple[str, float]]:
             ("log_read_db3_bag_seconds", t_db3), ("log_read_ros1_bag_seconds", t_ros1)]
 
 
+def _ros2_log_by_mcap_ros2(path: Path, frame, seed: int) -> None:
+    """The frame written message by message through ``mcap_ros2``'s writer (the baseline): the messages
+    :func:`write_ros2_log` writes (topics, types, stamps; log times in time order), encoded one by one."""
+    import numpy as np
+    from mcap_ros2.writer import Writer as Ros2Writer
+
+    from servopneu.datasets.logformat import DEFAULT_START_NS, MSGDEFS, ROS2_SIGNALS
+
+    rng = np.random.default_rng(seed)
+    stamp = np.round(frame["t"].to_numpy() * 1e9).astype(np.int64) + DEFAULT_START_NS
+    order = []
+    for i in range(len(SIGNALS)):
+        log_ns = stamp + np.floor(rng.uniform(0.0, 3e5, len(stamp))).astype(np.int64)
+        order += [(int(t), i, k) for k, t in enumerate(log_ns)]
+    order.sort()
+    values = [frame[name].to_numpy().tolist() for name in SIGNALS]
+    with open(path, "wb") as fh:
+        writer = Ros2Writer(fh)
+        schemas = {d: writer.register_msgdef(d, MSGDEFS[d]) for d in {ROS2_SIGNALS[n].datatype for n in SIGNALS}}
+        for t, i, k in order:
+            spec = ROS2_SIGNALS[SIGNALS[i]]
+            header = {"stamp": {"sec": int(stamp[k] // 10**9), "nanosec": int(stamp[k] % 10**9)},
+                      "frame_id": spec.frame_id}
+            value = values[i][k]
+            message = ({"header": header, "name": ["piston"], "position": [value], "velocity": [], "effort": []}
+                       if spec.datatype == "sensor_msgs/msg/JointState" else
+                       {"header": header, "fluid_pressure": value, "variance": 0.0}
+                       if spec.datatype == "sensor_msgs/msg/FluidPressure" else {"data": value})
+            writer.write_message(spec.topic, schemas[spec.datatype], message, log_time=t, publish_time=t, sequence=k)
+        writer.finish()
+
+
+def bench_log_writing(duration_s: float = 100.0) -> list[tuple[str, float]]:
+    """:func:`write_ros2_log` (messages laid out in bulk) against the same messages through ``mcap_ros2``'s
+    per-message writer, on a six-topic 1 kHz frame of ``duration_s``.
+
+    Returns [("log_write_ros2_seconds", t_bulk [s]), ("log_write_ros2_mcap_ros2_seconds", t_baseline [s]),
+    ("log_write_speedup_vs_mcap_ros2", t_baseline / t_bulk)].
+    """
+    with tempfile.TemporaryDirectory() as tmp:
+        frame = example_frame(duration_s, 1000.0, seed=1)
+        t_bulk = min(_timed(lambda: write_ros2_log(Path(tmp) / "bulk.mcap", frame, seed=1)) for _ in range(3))
+        t_base = _timed(lambda: _ros2_log_by_mcap_ros2(Path(tmp) / "mcap_ros2.mcap", frame, seed=1))
+    return [("log_write_ros2_seconds", t_bulk), ("log_write_ros2_mcap_ros2_seconds", t_base),
+            ("log_write_speedup_vs_mcap_ros2", t_base / t_bulk)]
+
+
 def _rosbags_copies(log: Path, tmp: Path) -> tuple[Path, Path]:
     """The log's messages as a ROS 2 SQLite3 bag and as a ROS 1 bag (CDR converted to ROS 1),
     both written by rosbags."""
@@ -178,5 +225,6 @@ def _timed(fn) -> float:
 
 if __name__ == "__main__":
     quick = "--quick" in sys.argv[1:]
-    for name, value in bench_log_reading(20.0 if quick else 100.0) + bench_long_log(600.0 if quick else 3600.0):
+    for name, value in (bench_log_reading(20.0 if quick else 100.0) + bench_log_writing(20.0 if quick else 100.0)
+                        + bench_long_log(600.0 if quick else 3600.0)):
         print(f"{name}: {value:.4g}", flush=True)

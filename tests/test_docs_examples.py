@@ -37,6 +37,7 @@ import io
 import math
 import re
 import shlex
+import shutil
 import warnings
 from dataclasses import dataclass
 from functools import cache
@@ -266,11 +267,29 @@ def _run_python(source: str, name: str, namespace: dict) -> str:
     return buffer.getvalue()
 
 
-def _run_command(command: str) -> tuple[int, str, str]:
-    """Exit status, stdout and stderr of a console command run in this process."""
+def _shared_demo(out: str, shared_data) -> tuple[int, str, str]:
+    """``identify demo --out OUT`` as the session's shared demo run made it (:meth:`datacache.SharedData.demo`:
+    the same command, deterministic, its folder read-only): its files copied into OUT, its stdout with the
+    shared folder's name written as OUT."""
+    built = shared_data.demo()
+    target = Path(out)
+    target.mkdir(parents=True, exist_ok=True)
+    for path in built.iterdir():
+        if path.name not in ("notes.txt", "stdout.txt", "files.json"):
+            (shutil.copytree if path.is_dir() else shutil.copy2)(path, target / path.name)
+    first, _, printed = (built / "stdout.txt").read_text().partition("\n")
+    return int(first.removeprefix("exit status ")), printed.replace(str(built), out), ""
+
+
+def _run_command(command: str, shared_data=None) -> tuple[int, str, str]:
+    """Exit status, stdout and stderr of a console command run in this process (``identify demo --out DIR``
+    into a new folder: the session's shared demo run, with ``shared_data``)."""
     # wildcards expand as a shell's do: sorted matches, an argument without a match kept as written
     argv = [m for arg in shlex.split(command) for m in (sorted(glob.glob(arg)) if glob.has_magic(arg) else [])
             or [arg]]
+    if (shared_data is not None and argv[0] in ("identify", "servopneu") and argv[1:3] == ["demo", "--out"]
+            and len(argv) == 4 and not Path(argv[3]).exists()):
+        return _shared_demo(argv[3], shared_data)
     if argv[0] in ("identify", "servopneu"):
         from servopneu.identify.cli import main
         argv = argv[1:]
@@ -287,12 +306,12 @@ def _run_command(command: str) -> tuple[int, str, str]:
     return status, buffer.getvalue(), errors.getvalue()
 
 
-def _run(example: Example, namespace: dict) -> str:
+def _run(example: Example, namespace: dict, shared_data=None) -> str:
     """Run one example (python in ``namespace``); returns what it printed. A console command must exit
     with status 0, or with status 2 where it shows its one-line error (then its stderr counts as printed)."""
     if example.kind == "python":
         return _run_python(example.command, example.where, namespace)
-    status, printed, errors = _run_command(example.command)
+    status, printed, errors = _run_command(example.command, shared_data)
     if example.shown is not None and ERROR_LINE.search(example.shown):
         assert status == 2, f"{example.where}: exit status {status}, expected 2 (the block shows an error)"
         return printed + errors
@@ -322,25 +341,26 @@ def is_tutorial(example: Example) -> bool:
 
 
 @pytest.mark.parametrize("example", [_param(e) for e in EXAMPLES if not is_tutorial(e)])
-def test_example_prints_what_the_page_shows(example, sessions, tmp_path_factory, monkeypatch):
-    check_example(example, sessions, tmp_path_factory, monkeypatch)
+def test_example_prints_what_the_page_shows(example, sessions, tmp_path_factory, monkeypatch, shared_data):
+    check_example(example, sessions, tmp_path_factory, monkeypatch, shared_data)
 
 
-def check_example(example: Example, sessions: dict, tmp_path_factory, monkeypatch) -> None:
+def check_example(example: Example, sessions: dict, tmp_path_factory, monkeypatch, shared_data=None) -> None:
     """Run ``example`` in its page's session (the page's earlier examples first when it runs alone) and
-    compare what it printed with what the page shows."""
+    compare what it printed with what the page shows. ``identify demo --out DIR`` is the session's shared
+    demo run (the same command, run once: tests/identify/test_demo.py checks it against its truth)."""
     if example.session not in sessions:
         sessions[example.session] = (tmp_path_factory.mktemp("example"), {"__name__": "__docs_example__"})
         monkeypatch.chdir(sessions[example.session][0])
         # run alone (-k): the session's earlier examples first, as the reader would have
         for earlier in EXAMPLES[:EXAMPLES.index(example)]:
             if earlier.session == example.session and not _interrupted(earlier):
-                _run(earlier, sessions[example.session][1])
+                _run(earlier, sessions[example.session][1], shared_data)
     folder, namespace = sessions[example.session]
     monkeypatch.chdir(folder)
     if _interrupted(example):
         pytest.skip(f"{example.where} shows a Ctrl-C, which is not reproduced here")
-    printed = _run(example, namespace)
+    printed = _run(example, namespace, shared_data)
     if example.shown is None:
         assert not printed.strip(), (f"{example.where} prints, but no ```text block follows it; add after the block:\n"
                                      f"```text\n{printed}```")

@@ -19,5 +19,5 @@ def test_there_are_tutorials():
 
 
 @pytest.mark.parametrize("example", [docs._param(e) for e in docs.EXAMPLES if docs.is_tutorial(e)])
-def test_tutorial_prints_what_the_page_shows(example, sessions, tmp_path_factory, monkeypatch):
-    docs.check_example(example, sessions, tmp_path_factory, monkeypatch)
+def test_tutorial_prints_what_the_page_shows(example, sessions, tmp_path_factory, monkeypatch, shared_data):
+    docs.check_example(example, sessions, tmp_path_factory, monkeypatch, shared_data)

@@ -201,6 +201,10 @@ def make_plan(
             raise PlanError(f"[rig] supply_pressure = {rig.supply_pressure:g} Pa gives a pressure swing of {swing:g} Pa "
                             f"over atmosphere; the valve steps need at least 1e+05 Pa: raise the supply to at least "
                             f"{rig.atmospheric_pressure + 1e5:g} Pa absolute")
+        # the steps are sized from what the lab says of its valve: say what was taken
+        notes.append(f"valve steps sized for a dead zone of {settings.dead_zone_guess:g} V, commands within "
+                     f"+-{settings.u_max:g} V and a rated flow of {settings.nominal_flow:g} L/min "
+                     f"(--dead-zone, --u-max, --nominal-flow)")
         for frac in settings.clamp_fractions:
             y_clamp = frac * L
             if not lo <= y_clamp <= hi:

@@ -144,6 +144,10 @@ def test_max_speed_and_command_range(tmp_path):
     assert plan.limits["u_max"] == 4.0 and max(abs(s["u"]) for s in plan.runs[0].record["steps"]) == 4.0
     assert min(abs(s["u"]) for s in plan.runs[0].record["steps"]) == pytest.approx(0.7)
     assert any("paper-sine: omega" in n for n in plan.notes) and any("rise time" in n for n in plan.notes)
+    # the valve the steps were sized for is said, as given (the plan's defaults are the paper's valve)
+    assert "valve steps sized for a dead zone of 0.3 V, commands within +-4 V and a rated flow of 420 L/min " \
+           "(--dead-zone, --u-max, --nominal-flow)" in plan.notes
+    assert not any("valve steps" in n for n in make_plan(_rig_file(tmp_path), only="motion").notes)
 
 
 @pytest.mark.parametrize("options, message", [
