@@ -4,7 +4,8 @@
 writes (same topics, message types, schemas and rig file, :func:`long_log_rig_toml`), but for
 any duration: an hour at 1 kHz on six topics is 21.6 million messages, which the frame-based
 writer would need in memory (and in Python lists) at once. Here a piece of ``piece_s`` seconds
-is synthesised, CDR-encoded with numpy (:mod:`.ros2cdr`) and handed to the ``mcap`` writer, then dropped.
+is synthesised, CDR-encoded with numpy (:mod:`.ros2cdr`) and written as chunks of its own
+(:func:`~servopneu.identify.logs.mcapwrite.write_mcap`), then dropped.
 
 The signals are plausible, not simulated (no plant): a 0.5 Hz sine trajectory with a small
 tracking error, chamber pressures in antiphase, a supply pressure, a valve command, and
@@ -16,14 +17,14 @@ receiving several publishers would; messages are written in log-time order.
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
 
 import numpy as np
-from mcap.writer import CompressionType, Writer
+from mcap.records import Channel, Schema
 
+from servopneu.identify.logs.mcapwrite import COMPRESSIONS, Messages, write_mcap
 from servopneu.plant.errors import InputError
-from servopneu.plant.files import atomic_write
 from servopneu.plant.parameters import check_number
 
 from .logformat import DEFAULT_START_NS, MSGDEFS, ROS2_SIGNALS, example_signals, ros2_rig_toml
@@ -32,7 +33,6 @@ from .ros2cdr import encode_messages, message_layout
 #: the six signals (and topics) of a long log, in writing order
 LONG_LOG_SIGNALS: tuple[str, ...] = ("y", "p1", "p2", "ps", "u", "y_ref")
 
-_COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 
 
 def long_log_signals(t: np.ndarray, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -94,44 +94,36 @@ def write_long_ros2_log(
     duration_s = check_number(f"{where}: duration_s", duration_s, "s", lower=0.0, lower_open=True)
     piece_s = check_number(f"{where}: piece_s", piece_s, "s", lower=0.0, lower_open=True)
     jitter_s = check_number(f"{where}: jitter_s", jitter_s, "s", lower=0.0, upper=1.0 / rate_hz, upper_open=True)
-    if compression not in _COMPRESSIONS:
-        raise InputError(f"{where}: compression: expected one of {', '.join(_COMPRESSIONS)}, found {compression!r}")
+    if compression not in COMPRESSIONS:
+        raise InputError(f"{where}: compression: expected one of {', '.join(COMPRESSIONS)}, found {compression!r}")
     total = int(round(duration_s * rate_hz))
     per_piece = max(1, int(round(piece_s * rate_hz)))
     layouts = {name: message_layout(name) for name in LONG_LOG_SIGNALS}
     period_ns = 1e9 / rate_hz
 
-    def write(fh: Any) -> None:
-        writer = Writer(fh, chunk_size=chunk_size, compression=_COMPRESSIONS[compression])
-        writer.start(profile="ros2", library="servopneu longlog")
-        schema_ids = {}
-        for datatype in sorted({ROS2_SIGNALS[s].datatype for s in LONG_LOG_SIGNALS}):
-            schema_ids[datatype] = writer.register_schema(datatype, "ros2msg", MSGDEFS[datatype].encode())
-        channel_ids = [writer.register_channel(ROS2_SIGNALS[s].topic, "cdr", schema_ids[ROS2_SIGNALS[s].datatype])
-                       for s in LONG_LOG_SIGNALS]
-        add = writer.add_message
+    datatypes = sorted({ROS2_SIGNALS[s].datatype for s in LONG_LOG_SIGNALS})
+    schemas = [Schema(id=j + 1, name=d, encoding="ros2msg", data=MSGDEFS[d].encode()) for j, d in enumerate(datatypes)]
+    channels = [Channel(id=i + 1, topic=ROS2_SIGNALS[s].topic, message_encoding="cdr",
+                        schema_id=datatypes.index(ROS2_SIGNALS[s].datatype) + 1, metadata={})
+                for i, s in enumerate(LONG_LOG_SIGNALS)]
+
+    def pieces() -> Iterator[Messages]:
         for piece, k0 in enumerate(range(0, total, per_piece)):
             k = np.arange(k0, min(k0 + per_piece, total), dtype=np.int64)
             rng = np.random.default_rng([seed, piece])
             values = long_log_signals(k / rate_hz, rng)
             stamp_ns = np.round(k * period_ns).astype(np.int64) + np.int64(start_ns)
             sec, nanosec = stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000
-            log_ns, payloads = [], []
-            for name in LONG_LOG_SIGNALS:
-                log_ns.append(stamp_ns + np.floor(rng.uniform(0.0, jitter_s * 1e9, len(k))).astype(np.int64))
-                block = encode_messages(layouts[name], sec, nanosec, values[name])
-                size = block.shape[1]
-                raw = block.tobytes()
-                payloads.append([raw[i:i + size] for i in range(0, len(raw), size)])
+            log_ns = [stamp_ns + np.floor(rng.uniform(0.0, jitter_s * 1e9, len(k))).astype(np.int64)
+                      for _ in LONG_LOG_SIGNALS]
+            blocks = [encode_messages(layouts[name], sec, nanosec, values[name]) for name in LONG_LOG_SIGNALS]
             times = np.concatenate(log_ns)
             order = np.argsort(times, kind="stable")  # a recorder writes in arrival order
-            topic = (order // len(k)).tolist()
-            index = (order % len(k)).tolist()
-            for s, i, lt in zip(topic, index, times[order].tolist()):
-                add(channel_ids[s], lt, payloads[s][i], lt, sequence=k0 + i)
-        writer.finish()
+            yield Messages.from_blocks(range(1, len(channels) + 1), blocks, order // len(k), order % len(k),
+                                       times[order], sequence=k0 + order % len(k))
 
-    return atomic_write(Path(path), write, binary=True)
+    return write_mcap(path, pieces(), schemas=schemas, channels=channels, profile="ros2",
+                      library="servopneu longlog", compression=compression, chunk_size=chunk_size)
 
 
 def long_log_rig_toml() -> str:

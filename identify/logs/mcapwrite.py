@@ -17,7 +17,7 @@ from __future__ import annotations
 import os
 import struct
 import zlib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
@@ -151,7 +151,40 @@ def _compress(raw: bytes, compression: str) -> bytes:
     return raw
 
 
-def write_mcap(path: str | os.PathLike[str], messages: Messages, *, schemas: Sequence[Schema],
+def _write_chunks(messages: Messages, channels: Sequence[Channel], compression: str, chunk_size: int,
+                  put: Callable[[bytes], None], position: Callable[[], int]) -> Iterator[ChunkIndex]:
+    """Write the messages as chunks, each followed by its message indexes; yields the chunk indexes."""
+    a = 0
+    for b in _chunk_ends(messages, chunk_size) if messages.channel.size else []:
+        records, starts = _message_records(messages, a, b)
+        raw = records.tobytes()
+        data = _compress(raw, compression)
+        times = messages.log_time[a:b]
+        begin, end = int(times.min()), int(times.max())
+        chunk = _record(Chunk(message_start_time=begin, message_end_time=end, uncompressed_size=len(raw),
+                              uncompressed_crc=zlib.crc32(raw), compression="" if compression == "none"
+                              else compression, data=data))
+        start = position()
+        put(chunk)
+        index_start, offsets = position(), {}
+        ids = messages.channel[a:b]
+        for channel in channels:
+            mine = np.flatnonzero(ids == channel.id)
+            if mine.size:
+                entries = np.empty(mine.size, _INDEX_ENTRY)
+                entries["log_time"], entries["offset"] = times[mine], starts[mine]
+                body = entries.tobytes()
+                offsets[channel.id] = position()
+                put(struct.pack("<BQHI", int(Opcode.MESSAGE_INDEX), 2 + 4 + len(body), channel.id, len(body)) + body)
+        yield ChunkIndex(message_start_time=begin, message_end_time=end, chunk_start_offset=start,
+                         chunk_length=len(chunk), message_index_offsets=offsets,
+                         message_index_length=position() - index_start,
+                         compression="" if compression == "none" else compression, compressed_size=len(data),
+                         uncompressed_size=len(raw))
+        a = b
+
+
+def write_mcap(path: str | os.PathLike[str], messages: Messages | Iterable[Messages], *, schemas: Sequence[Schema],
                channels: Sequence[Channel], profile: str = "", library: str = "servopneu",
                metadata: Sequence[tuple[str, Mapping[str, str]]] = (), compression: str = "zstd",
                chunk_size: int = 1024 * 1024) -> Path:
@@ -161,8 +194,9 @@ def write_mcap(path: str | os.PathLike[str], messages: Messages, *, schemas: Seq
     ----------
     path : str or PathLike
         The MCAP file.
-    messages : Messages
-        In file order; a chunk's time range and the message indexes are taken from it.
+    messages : Messages, or an iterable of them
+        In file order; a chunk's time range and the message indexes are taken from it. An iterable
+        (a generator) is written piece by piece, each piece in chunks of its own: memory holds one piece.
     schemas, channels : sequence of mcap.records.Schema, Channel
         Every channel a message names, and the schemas the channels name.
     profile, library : str
@@ -189,10 +223,15 @@ def write_mcap(path: str | os.PathLike[str], messages: Messages, *, schemas: Seq
     if compression not in COMPRESSIONS:
         raise ValueError(f"write_mcap: compression: expected one of {COMPRESSIONS}, found {compression!r}")
     known = {c.id for c in channels}
-    if not {int(c) for c in np.unique(messages.channel)} <= known or not {c.schema_id for c in channels} <= (
-            {s.id for s in schemas} | {0}):
+
+    def check(piece: Messages) -> Messages:
+        if not {int(c) for c in np.unique(piece.channel)} <= known:
+            raise ValueError("write_mcap: every message's channel and every channel's schema must be given")
+        return piece
+
+    if not {c.schema_id for c in channels} <= ({s.id for s in schemas} | {0}):
         raise ValueError("write_mcap: every message's channel and every channel's schema must be given")
-    n = messages.channel.size
+    pieces = [check(messages)] if isinstance(messages, Messages) else map(check, messages)
 
     def write(fh: IO[bytes]) -> None:
         position = 0
@@ -206,35 +245,16 @@ def write_mcap(path: str | os.PathLike[str], messages: Messages, *, schemas: Seq
         put(_record(Header(profile=profile, library=library)))
         for record in (*schemas, *channels):
             put(_record(record))
-        chunk_indexes, a = [], 0
-        for b in (_chunk_ends(messages, chunk_size) if n else []):
-            records, starts = _message_records(messages, a, b)
-            raw = records.tobytes()
-            data = _compress(raw, compression)
-            times = messages.log_time[a:b]
-            begin, end = int(times.min()), int(times.max())
-            chunk = _record(Chunk(message_start_time=begin, message_end_time=end, uncompressed_size=len(raw),
-                                  uncompressed_crc=zlib.crc32(raw), compression="" if compression == "none"
-                                  else compression, data=data))
-            start = position
-            put(chunk)
-            index_start, offsets = position, {}
-            ids = messages.channel[a:b]
-            for channel in channels:
-                mine = np.flatnonzero(ids == channel.id)
-                if mine.size:
-                    entries = np.empty(mine.size, _INDEX_ENTRY)
-                    entries["log_time"], entries["offset"] = times[mine], starts[mine]
-                    body = entries.tobytes()
-                    offsets[channel.id] = position
-                    put(struct.pack("<BQHI", int(Opcode.MESSAGE_INDEX), 2 + 4 + len(body), channel.id, len(body))
-                        + body)
-            chunk_indexes.append(ChunkIndex(message_start_time=begin, message_end_time=end, chunk_start_offset=start,
-                                            chunk_length=len(chunk), message_index_offsets=offsets,
-                                            message_index_length=position - index_start,
-                                            compression="" if compression == "none" else compression,
-                                            compressed_size=len(data), uncompressed_size=len(raw)))
-            a = b
+        chunk_indexes, counts, n, first, last = [], dict.fromkeys(sorted(known), 0), 0, None, None
+        for piece in pieces:
+            if piece.channel.size:
+                ids, k = np.unique(piece.channel, return_counts=True)
+                for c, m in zip(ids.tolist(), k.tolist()):
+                    counts[c] += m
+                n += piece.channel.size
+                lo, hi = int(piece.log_time.min()), int(piece.log_time.max())
+                first, last = lo if first is None else min(first, lo), hi if last is None else max(last, hi)
+                chunk_indexes += list(_write_chunks(piece, channels, compression, chunk_size, put, lambda: position))
         metadata_indexes = []
         for name, values in metadata:
             record = _record(Metadata(name=name, metadata=dict(values)))
@@ -242,16 +262,15 @@ def write_mcap(path: str | os.PathLike[str], messages: Messages, *, schemas: Seq
             put(record)
         put(_record(DataEnd(data_section_crc=0)))
         summary_start = position
-        counts = dict(zip(*(v.tolist() for v in np.unique(messages.channel, return_counts=True)))) if n else {}
         groups: list[tuple[Opcode, bytes]] = [
             (Opcode.SCHEMA, b"".join(_record(s) for s in schemas)),
             (Opcode.CHANNEL, b"".join(_record(c) for c in channels)),
             (Opcode.STATISTICS, _record(Statistics(
                 message_count=n, schema_count=len(schemas), channel_count=len(channels), attachment_count=0,
                 metadata_count=len(metadata_indexes), chunk_count=len(chunk_indexes),
-                message_start_time=int(messages.log_time.min()) if n else 0,
-                message_end_time=int(messages.log_time.max()) if n else 0,
-                channel_message_counts={int(k): int(v) for k, v in counts.items()}))),
+                message_start_time=first if first is not None else 0,
+                message_end_time=last if last is not None else 0,
+                channel_message_counts={k: v for k, v in counts.items() if v}))),
             (Opcode.CHUNK_INDEX, b"".join(_record(c) for c in chunk_indexes)),
             (Opcode.METADATA_INDEX, b"".join(_record(m) for m in metadata_indexes))]
         summary, offsets_part = b"", b""

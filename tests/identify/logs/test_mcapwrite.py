@@ -102,3 +102,17 @@ def test_bad_input_is_a_bug_of_the_caller(tmp_path):
     with pytest.raises(ValueError, match="one more payload offset"):
         Messages(channel, log_time, log_time, sequence, messages.payload, messages.offsets[:-1])
     assert not (tmp_path / "x.mcap").exists()
+
+
+def test_pieces_read_back_as_one_write(tmp_path):
+    """A generator of pieces (each chunked on its own, memory one piece) gives the messages of one write."""
+    channel, payloads, log_time, sequence = _messages(900, 6)
+    whole = tmp_path / "whole.mcap"
+    write_mcap(whole, Messages.from_payloads(channel, payloads, log_time, sequence), schemas=SCHEMAS,
+               channels=CHANNELS, chunk_size=2048)
+    cuts = [0, 1, 300, 301, 900]
+    pieces = (Messages.from_payloads(channel[a:b], payloads[a:b], log_time[a:b], sequence[a:b])
+              for a, b in zip(cuts[:-1], cuts[1:]))
+    split = write_mcap(tmp_path / "pieces.mcap", pieces, schemas=SCHEMAS, channels=CHANNELS, chunk_size=2048)
+    with open(whole, "rb") as a, open(split, "rb") as b:
+        assert _read(SeekingReader(b, validate_crcs=True)) == _read(SeekingReader(a))
