@@ -20,11 +20,11 @@ from __future__ import annotations
 
 import glob
 import os
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from servopneu.identify.logs.errors import read_toml_file
 from servopneu.plant.errors import InputError
 from servopneu.plant.parameters import check_keys
 
@@ -172,14 +172,4 @@ def load_manifest(path: str | os.PathLike[str]) -> Manifest:
         The file is missing, not UTF-8 TOML, or not a valid manifest (:func:`parse_manifest`).
     """
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise ManifestError(f"manifest {path}: cannot read it ({exc.strerror or exc})") from None
-    try:
-        data = tomllib.loads(raw.decode("utf-8"))
-    except UnicodeDecodeError as exc:
-        raise ManifestError(f"manifest {path}: not UTF-8 text (byte {exc.start})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ManifestError(f"manifest {path}: not valid TOML: {exc}") from None
-    return parse_manifest(data, path)
+    return parse_manifest(read_toml_file(path, "manifest", ManifestError), path)

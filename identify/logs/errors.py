@@ -7,7 +7,9 @@ command prints the one-line message and exits with status 2).
 from __future__ import annotations
 
 import re
+import tomllib
 from pathlib import Path
+from typing import Any
 
 from servopneu.plant.errors import InputError
 
@@ -54,6 +56,34 @@ def read_input_file(path: Path, what: str, expected: str, error: type[InputError
         raise error(f"{what} {path}: is a directory, expected {expected}") from None
     except OSError as exc:
         raise error(f"{what} {path}: cannot be read ({exc.strerror})") from None
+
+
+def read_toml_file(path: Path, what: str, error: type[InputError]) -> dict[str, Any]:
+    """The tables of a UTF-8 TOML file the user named (a rig file, a batch manifest).
+
+    Parameters
+    ----------
+    path : the file.
+    what : what it is, for the message (``"rig file"``, ``"manifest"``).
+    error : the error type to raise.
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    InputError
+        ``error`` saying "<what> <path>: ..." (as :func:`read_input_file`; not UTF-8 text, naming the byte;
+        not valid TOML, with tomllib's "(at line L, column C)").
+    """
+    raw = read_input_file(path, what, "a TOML file", error)
+    try:
+        return tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise error(f"{what} {path}: not UTF-8 text (byte {exc.start})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{what} {path}: not valid TOML: {exc}") from None
 
 
 #: characters that would act on a terminal instead of being shown: C0 and C1 controls and DEL,

@@ -9,7 +9,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +21,7 @@ from servopneu.plant.parameters import did_you_mean
 from servopneu.plant.rig import check_rig_values
 from servopneu.plant.signals import REQUIRED_SIGNALS, SIGNAL_NAMES
 
-from .errors import RigFileError, read_input_file
+from .errors import RigFileError, read_toml_file
 from .fieldpath import FieldPath, FieldPathError
 
 #: where a signal's time stamps come from, besides a field path to a ``{sec, nanosec}`` stamp
@@ -117,15 +116,7 @@ def load_rig_file(path: str | os.PathLike[str]) -> RigFile:
         file and the key).
     """
     path = Path(path)
-    text = read_input_file(path, "rig file", "a TOML file", RigFileError)
-    try:
-        data = tomllib.loads(text.decode("utf-8"))
-    except UnicodeDecodeError as exc:
-        raise RigFileError(f"rig file {path}: not UTF-8 text (byte {exc.start})") from None
-    except tomllib.TOMLDecodeError as exc:
-        # tomllib's message carries "(at line L, column C)"
-        raise RigFileError(f"rig file {path}: not valid TOML: {exc}") from None
-    return parse_rig_dict(data, path)
+    return parse_rig_dict(read_toml_file(path, "rig file", RigFileError), path)
 
 
 def parse_rig_dict(data: Mapping[str, Any], path: str | os.PathLike[str] | None = None) -> RigFile:

@@ -304,3 +304,15 @@ def test_two_rigs_writing_one_file_is_an_error(rigs, old, new, message):
     (root / "rigs-bad.toml").write_text(text)
     with pytest.raises(ManifestError, match=message):
         load_manifest(root / "rigs-bad.toml")
+
+
+def test_a_manifest_file_that_cannot_be_read_is_named(tmp_path):
+    """The file-level errors of a manifest, as a rig file's: missing, not UTF-8, not TOML (line and column)."""
+    with pytest.raises(ManifestError, match=r"^manifest .*nothing\.toml: no such file$"):
+        load_manifest(tmp_path / "nothing.toml")
+    (tmp_path / "latin.toml").write_bytes("name = 'b\xe9'\n".encode("latin-1"))
+    with pytest.raises(ManifestError, match=r"latin\.toml: not UTF-8 text \(byte 9\)"):
+        load_manifest(tmp_path / "latin.toml")
+    (tmp_path / "bad.toml").write_text("[[rig]\nname = 'a'\n")
+    with pytest.raises(ManifestError, match=r"bad\.toml: not valid TOML: .*line 1"):
+        load_manifest(tmp_path / "bad.toml")
