@@ -25,6 +25,9 @@ log_inspect_json_seconds       `identify inspect --json` of that log (from its s
 log_read_bag_seconds           reading it as a ROS 2 bag folder of three .mcap splits, same script
 log_read_db3_bag_seconds       ... as a ROS 2 SQLite3 bag (.db3, written by rosbags), same script
 log_read_ros1_bag_seconds      ... as a ROS 1 bag (written by rosbags), same script (one run each)
+log_write_ros2_seconds         writing a six-topic 1 kHz ROS 2 log (20 s; 100 s without --quick) with write_ros2_log
+                               (bulk); _mcap_ros2_seconds the same messages through mcap_ros2's per-message writer,
+                               log_write_speedup_vs_mcap_ros2 their ratio (scripts/bench_logs.py)
 dataset_default_generate_s     generating the default data set (paper rig, all experiments, quick) into a new folder
 dataset_default_reuse_s        finding it again there (manifest read, every file's sha256 checked)
 valve_identify_s               wall time of `identify valve` (read, fit both families, summary) on the default
