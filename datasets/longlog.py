@@ -35,20 +35,9 @@ LONG_LOG_SIGNALS: tuple[str, ...] = ("y", "p1", "p2", "ps", "u", "y_ref")
 
 
 
-def long_log_signals(t: np.ndarray, rng: np.random.Generator) -> dict[str, np.ndarray]:
-    """The synthetic signals at sample times ``t`` [s] (:func:`~servopneu.datasets.logformat.example_signals`).
-
-    Parameters
-    ----------
-    t : sample times [s].
-    rng : the noise generator (seeded by the caller).
-
-    Returns
-    -------
-    dict
-        Signal name (:data:`LONG_LOG_SIGNALS`) -> float64 array like ``t``.
-    """
-    return example_signals(t, rng)
+#: the synthetic signals at sample times ``t`` [s] with noise from ``rng`` (one generator for the example
+#: frame and the long log): signal name (:data:`LONG_LOG_SIGNALS`) -> float64 array like ``t``
+long_log_signals = example_signals
 
 
 def write_long_ros2_log(
